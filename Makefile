@@ -1,0 +1,33 @@
+# Two commands do all the set-up on a fresh machine: `make reproduce` and `make test`.
+PYTHON ?= python3
+VENV   ?= .venv
+PY     := $(VENV)/bin/python
+OUT    ?= results
+
+.PHONY: reproduce test bench lint clean
+
+$(VENV)/.installed: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e .
+	touch $@
+
+$(VENV)/.installed-test: $(VENV)/.installed pyproject.toml
+	$(PY) -m pip install --quiet -e '.[test]'
+	touch $@
+
+reproduce: $(VENV)/.installed
+	$(VENV)/bin/spacerobot reproduce --out $(OUT)
+
+test: $(VENV)/.installed-test
+	$(PY) -m ruff check src tests benchmarks
+	$(PY) -m pytest -n 2 --dist loadfile
+
+bench: $(VENV)/.installed
+	$(PY) benchmarks/bench_simulator.py
+
+lint: $(VENV)/.installed-test
+	$(PY) -m ruff check src tests benchmarks
+
+clean:
+	rm -rf $(VENV) $(OUT) build src/*.egg-info

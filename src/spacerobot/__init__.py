@@ -1,0 +1,39 @@
+"""spacerobot: simulation and control of planar free-floating space manipulators.
+
+Quick start::
+
+    import spacerobot as sr
+    robot = sr.Robot.paper()
+    res = sr.simulate(robot, sr.PD.from_inertia(robot), sr.SumOfSines.paper(),
+                      q0=[1.5, 1.0, 1.0], t_final=30.0, actuator=sr.Actuator.paper())
+    res.plot("errors")
+"""
+
+from .actuators import Actuator, DeadZone, Saturation
+from .control.open_loop import OpenLoop
+from .control.pd import PD
+from .errors import ConfigError, SimulationError
+from .model import Robot
+from .reference import Quintic, Sampled, Sinusoid, SumOfSines
+from .result import SimulationResult
+from .sim import BatchResult, simulate, simulate_batch
+
+__all__ = [
+    "PD",
+    "Actuator",
+    "BatchResult",
+    "ConfigError",
+    "DeadZone",
+    "OpenLoop",
+    "Quintic",
+    "Robot",
+    "Sampled",
+    "Saturation",
+    "SimulationError",
+    "SimulationResult",
+    "Sinusoid",
+    "SumOfSines",
+    "simulate",
+    "simulate_batch",
+]
+__version__ = "0.1.0"

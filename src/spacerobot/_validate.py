@@ -1,0 +1,99 @@
+"""Small validation helpers shared by the configuration objects.
+
+They turn user input into read-only float64 arrays and raise :class:`~spacerobot.errors.ConfigError` with a
+message that names the parameter and the rule it broke.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from .errors import ConfigError
+
+ArrayLike = float | Sequence[float] | np.ndarray
+
+
+def frozen(a: np.ndarray) -> np.ndarray:
+    """Return ``a`` as a read-only C-contiguous float64 array (a copy, so the caller's array stays writable)."""
+    out = np.array(a, dtype=np.float64, copy=True, order="C")
+    out.setflags(write=False)
+    return out
+
+
+def vector(name: str, value: ArrayLike, size: int | None = None, *, broadcast: bool = True) -> np.ndarray:
+    """Validate ``value`` as a finite real vector of length ``size`` (a scalar is broadcast if allowed)."""
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{name} must be a number or a list of numbers, got {value!r}") from None
+    if arr.ndim == 0:
+        if size is None or not broadcast:
+            arr = arr.reshape(1)
+        else:
+            arr = np.full(size, float(arr))
+    if arr.ndim != 1:
+        raise ConfigError(f"{name} must be a vector, got an array of shape {arr.shape}")
+    if size is not None and arr.shape[0] != size:
+        raise ConfigError(f"{name} must have {size} entries, got {arr.shape[0]}")
+    if not np.all(np.isfinite(arr)):
+        raise ConfigError(f"{name} must be finite, got {arr.tolist()}")
+    return frozen(arr)
+
+
+def positive(name: str, value: ArrayLike, size: int | None = None) -> np.ndarray:
+    """A finite vector whose every entry is > 0."""
+    arr = vector(name, value, size)
+    if np.any(arr <= 0):
+        raise ConfigError(f"{name} must be > 0 in every entry, got {arr.tolist()}")
+    return arr
+
+
+def nonnegative(name: str, value: ArrayLike, size: int | None = None) -> np.ndarray:
+    """A finite vector whose every entry is >= 0."""
+    arr = vector(name, value, size)
+    if np.any(arr < 0):
+        raise ConfigError(f"{name} must be >= 0 in every entry, got {arr.tolist()}")
+    return arr
+
+
+def positive_scalar(name: str, value: float) -> float:
+    """A finite number > 0."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{name} must be a number, got {value!r}") from None
+    if not np.isfinite(x) or x <= 0:
+        raise ConfigError(f"{name} must be a finite number > 0, got {value!r}")
+    return x
+
+
+def finite_scalar(name: str, value: float) -> float:
+    """A finite number."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{name} must be a number, got {value!r}") from None
+    if not np.isfinite(x):
+        raise ConfigError(f"{name} must be finite, got {value!r}")
+    return x
+
+
+def gain(name: str, value: ArrayLike, size: int) -> np.ndarray:
+    """A diagonal gain: a scalar, a vector of ``size`` entries, or a diagonal ``size`` x ``size`` matrix.
+
+    Gains must be positive definite; a full matrix that is not diagonal is rejected because every law here
+    uses diagonal gains (the paper's K1..K4 are diagonal).
+    """
+    arr = np.asarray(value, dtype=np.float64) if not isinstance(value, np.ndarray) else value.astype(np.float64)
+    if arr.ndim == 2:
+        if arr.shape != (size, size):
+            raise ConfigError(f"{name} must be {size}x{size}, got shape {arr.shape}")
+        if not np.allclose(arr, np.diag(np.diag(arr))):
+            raise ConfigError(f"{name} must be diagonal (every gain here is diagonal), got {arr.tolist()}")
+        arr = np.diag(arr)
+    vec = vector(name, arr, size)
+    if np.any(vec <= 0):
+        raise ConfigError(f"{name} must be positive definite (every diagonal entry > 0), got {vec.tolist()}")
+    return vec

@@ -1,0 +1,216 @@
+"""Actuator models: the input dead zone of the paper's eq. (2), its exact inverse, and torque saturation.
+
+The chain is ``command v -> DeadZone -> Saturation -> applied torque tau`` (per joint, base torque first).
+The dead zone (right breakpoint ``b_right`` > ``b_left``, slopes ``h_right``, ``h_left`` > 0)::
+
+    tau = h_right (v - b_right)   if v >= b_right
+          0                        if b_left < v < b_right
+          h_left  (v - b_left)     if v <= b_left
+
+(the paper's text swaps the words "left" and "right"; see docs/derivation.md). Packed layout for the kernels::
+
+    ap = [m, b_right (m), b_left (m), h_right (m), h_left (m), has_limits, lower (m), upper (m)]
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from ._validate import ArrayLike, positive, vector
+from .errors import ConfigError
+
+
+@dataclass(frozen=True, eq=False)
+class DeadZone:
+    """Per-joint dead zone [N m]; scalars broadcast to every joint when packed.
+
+    Args:
+        b_right: right breakpoint [N m] (paper: +5).
+        b_left: left breakpoint [N m] (paper: -5); must satisfy ``b_left <= b_right``.
+        h_right, h_left: slopes outside the dead band [-] (paper: 1), > 0.
+    """
+
+    b_right: np.ndarray
+    b_left: np.ndarray
+    h_right: np.ndarray
+    h_left: np.ndarray
+
+    def __init__(
+        self,
+        b_right: ArrayLike = 5.0,
+        b_left: ArrayLike = -5.0,
+        h_right: ArrayLike = 1.0,
+        h_left: ArrayLike = 1.0,
+    ) -> None:
+        br = vector("b_right", b_right)
+        bl = vector("b_left", b_left)
+        hr = positive("h_right", h_right)
+        hl = positive("h_left", h_left)
+        size = max(a.shape[0] for a in (br, bl, hr, hl))
+        arrs = []
+        for name, a in (("b_right", br), ("b_left", bl), ("h_right", hr), ("h_left", hl)):
+            if a.shape[0] not in (1, size):
+                raise ConfigError(f"{name} has {a.shape[0]} entries but another dead-zone parameter has {size}")
+            arrs.append(a if a.shape[0] == size else np.full(size, a[0]))
+        br, bl, hr, hl = arrs
+        bad = np.nonzero(bl > br)[0]
+        if bad.size:
+            i = int(bad[0])
+            raise ConfigError(
+                f"dead zone of joint {i}: left breakpoint b_left = {bl[i]} is above the right breakpoint "
+                f"b_right = {br[i]} (need b_left <= b_right)"
+            )
+        for name, a in (("b_right", br), ("b_left", bl), ("h_right", hr), ("h_left", hl)):
+            b = np.array(a)
+            b.setflags(write=False)
+            object.__setattr__(self, name, b)
+
+    @classmethod
+    def paper(cls) -> DeadZone:
+        """The paper's dead zone: breakpoints +-5 N m, slopes 1."""
+        return cls(5.0, -5.0, 1.0, 1.0)
+
+    @classmethod
+    def none(cls) -> DeadZone:
+        """No dead zone (the identity)."""
+        return cls(0.0, 0.0, 1.0, 1.0)
+
+    def _per_joint(self, m: int) -> tuple[np.ndarray, ...]:
+        out = []
+        for a in (self.b_right, self.b_left, self.h_right, self.h_left):
+            if a.shape[0] == 1:
+                out.append(np.full(m, a[0]))
+            elif a.shape[0] == m:
+                out.append(np.asarray(a))
+            else:
+                raise ConfigError(f"dead zone has {a.shape[0]} entries per parameter, the robot has {m} inputs")
+        return tuple(out)
+
+    def __call__(self, v: ArrayLike) -> np.ndarray:
+        """tau = DZ(v) [N m], element-wise over the last axis (length 1 or the number of joints)."""
+        va = np.asarray(v, dtype=np.float64)
+        br, bl, hr, hl = self._per_joint(va.shape[-1] if va.ndim else 1)
+        return np.where(va >= br, hr * (va - br), np.where(va <= bl, hl * (va - bl), 0.0))
+
+    def inverse(self, u: ArrayLike) -> np.ndarray:
+        """The exact right-inverse: v with DZ(v) = u (v = 0 for u = 0) [N m]."""
+        ua = np.asarray(u, dtype=np.float64)
+        br, bl, hr, hl = self._per_joint(ua.shape[-1] if ua.ndim else 1)
+        return np.where(ua > 0, ua / hr + br, np.where(ua < 0, ua / hl + bl, 0.0))
+
+    def to_dict(self) -> dict[str, list[float]]:
+        return {k: getattr(self, k).tolist() for k in ("b_right", "b_left", "h_right", "h_left")}
+
+
+@dataclass(frozen=True, eq=False)
+class Saturation:
+    """Per-joint torque limits ``lower <= tau <= upper`` [N m]; ``Saturation(50)`` means +-50 N m."""
+
+    lower: np.ndarray
+    upper: np.ndarray
+
+    def __init__(self, upper: ArrayLike, lower: ArrayLike | None = None) -> None:
+        up = vector("upper", upper)
+        lo = vector("lower", -np.asarray(up) if lower is None else lower)
+        if lo.shape[0] != up.shape[0] and 1 not in (lo.shape[0], up.shape[0]):
+            raise ConfigError(f"lower has {lo.shape[0]} entries, upper has {up.shape[0]}")
+        size = max(lo.shape[0], up.shape[0])
+        lo = np.broadcast_to(lo, size).copy()
+        up = np.broadcast_to(up, size).copy()
+        bad = np.nonzero(lo >= up)[0]
+        if bad.size:
+            i = int(bad[0])
+            raise ConfigError(f"torque limits of joint {i}: lower = {lo[i]} must be below upper = {up[i]}")
+        lo.setflags(write=False)
+        up.setflags(write=False)
+        object.__setattr__(self, "lower", lo)
+        object.__setattr__(self, "upper", up)
+
+    def __call__(self, tau: ArrayLike) -> np.ndarray:
+        return np.clip(np.asarray(tau, dtype=np.float64), self.lower, self.upper)
+
+    def to_dict(self) -> dict[str, list[float]]:
+        return {"lower": self.lower.tolist(), "upper": self.upper.tolist()}
+
+
+@dataclass(frozen=True)
+class Actuator:
+    """The composed actuator ``v -> DeadZone -> Saturation -> tau``; either part may be absent (None)."""
+
+    dead_zone: DeadZone | None = None
+    saturation: Saturation | None = None
+
+    def __post_init__(self) -> None:
+        if self.dead_zone is not None and not isinstance(self.dead_zone, DeadZone):
+            raise ConfigError(f"dead_zone must be a DeadZone or None, got {type(self.dead_zone).__name__}")
+        if self.saturation is not None and not isinstance(self.saturation, Saturation):
+            raise ConfigError(f"saturation must be a Saturation or None, got {type(self.saturation).__name__}")
+
+    @classmethod
+    def paper(cls) -> Actuator:
+        """The paper's actuator: the +-5 N m dead zone, no torque limit."""
+        return cls(dead_zone=DeadZone.paper())
+
+    def __call__(self, v: ArrayLike) -> np.ndarray:
+        tau = np.asarray(v, dtype=np.float64)
+        if self.dead_zone is not None:
+            tau = self.dead_zone(tau)
+        if self.saturation is not None:
+            tau = self.saturation(tau)
+        return tau
+
+    def pack(self, m: int) -> np.ndarray:
+        """Packed parameters for :func:`actuate_into` (see the module docstring)."""
+        dz = self.dead_zone if self.dead_zone is not None else DeadZone.none()
+        br, bl, hr, hl = dz._per_joint(m)
+        if self.saturation is None:
+            has, lo, up = 0.0, np.full(m, -np.inf), np.full(m, np.inf)
+        else:
+            has = 1.0
+            lo, up = (np.broadcast_to(a, m) if a.shape[0] == 1 else a for a in (self.saturation.lower,
+                                                                                  self.saturation.upper))
+            if lo.shape[0] != m:
+                raise ConfigError(f"saturation has {lo.shape[0]} entries, the robot has {m} inputs")
+        return np.concatenate([[float(m)], br, bl, hr, hl, [has], lo, up]).astype(np.float64)
+
+
+@njit(cache=True)
+def actuate_into(ap: np.ndarray, v: np.ndarray, tau: np.ndarray) -> None:
+    """tau = Saturation(DeadZone(v)) [N m] for packed actuator parameters ``ap``."""
+    m = int(ap[0])
+    has = ap[1 + 4 * m] > 0.5
+    for i in range(m):
+        br = ap[1 + i]
+        bl = ap[1 + m + i]
+        x = v[i]
+        if x >= br:
+            y = ap[1 + 2 * m + i] * (x - br)
+        elif x <= bl:
+            y = ap[1 + 3 * m + i] * (x - bl)
+        else:
+            y = 0.0
+        if has:
+            lo = ap[2 + 4 * m + i]
+            up = ap[2 + 5 * m + i]
+            if y < lo:
+                y = lo
+            elif y > up:
+                y = up
+        tau[i] = y
+
+
+@njit(cache=True)
+def dead_zone_inverse_into(ap: np.ndarray, u: np.ndarray, v: np.ndarray) -> None:
+    """v = DZinv(u): the command whose dead-zone output is exactly u [N m] (ignores the saturation)."""
+    m = int(ap[0])
+    for i in range(m):
+        x = u[i]
+        if x > 0.0:
+            v[i] = x / ap[1 + 2 * m + i] + ap[1 + i]
+        elif x < 0.0:
+            v[i] = x / ap[1 + 3 * m + i] + ap[1 + m + i]
+        else:
+            v[i] = 0.0

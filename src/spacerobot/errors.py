@@ -1,0 +1,15 @@
+"""Exceptions raised by spacerobot.
+
+Every bad input is reported as a :class:`ConfigError` (a ``ValueError``) whose message names the parameter and
+the rule it broke, so that a user never has to read a traceback to learn what was wrong.
+"""
+
+from __future__ import annotations
+
+
+class ConfigError(ValueError):
+    """A configuration value broke a rule; the message names the parameter and the rule."""
+
+
+class SimulationError(RuntimeError):
+    """A simulation could not be carried out (raised only when the caller asks for errors over statuses)."""

@@ -1,0 +1,182 @@
+"""Compiled (Numba) kernels of the free-floating chain's dynamics.
+
+A robot is packed into one float64 array ``rp`` (see :func:`spacerobot.model.robot.Robot.packed`)::
+
+    rp = [m, P (m*m, row-major), J (m)]
+
+with ``m = n + 1`` bodies, ``J`` the inertias about each body's CoM [kg m^2] and ``P`` the constant matrix
+``P_jk = sum_i m_i N_ij N_ik`` [kg m^2] built from the barycentric vectors ``N`` (docs/derivation.md). With
+absolute angles ``phi = A q`` (``A`` lower-triangular ones) the kinetic energy is ``T = 1/2 phid' G phid``,
+``G_jk = P_jk cos(phi_j - phi_k) + J_j delta_jk``; the Christoffel matrix in absolute angles is
+``Cphi_jk = P_jk sin(phi_j - phi_k) phid_k``; and in relative coordinates ``D = A' G A``, ``C = A' Cphi A``.
+``A' X A`` is a two-dimensional suffix sum, so nothing here allocates when given its scratch arrays.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+# Layout helpers -------------------------------------------------------------------------------------------
+
+
+@njit(cache=True, inline="always")
+def nbodies(rp: np.ndarray) -> int:
+    """Number of bodies m = n + 1 stored in a packed robot."""
+    return int(rp[0])
+
+
+@njit(cache=True, inline="always")
+def _p(rp: np.ndarray, m: int, j: int, k: int) -> float:
+    return rp[1 + j * m + k]
+
+
+@njit(cache=True, inline="always")
+def _J(rp: np.ndarray, m: int, j: int) -> float:
+    return rp[1 + m * m + j]
+
+
+@njit(cache=True)
+def suffix_sum_2d(X: np.ndarray, out: np.ndarray) -> None:
+    """out = A' X A for A lower-triangular ones: out_ij = sum_{a>=i, b>=j} X_ab (X may alias out)."""
+    m = X.shape[0]
+    for i in range(m):
+        acc = 0.0
+        for j in range(m - 1, -1, -1):
+            acc += X[i, j]
+            out[i, j] = acc
+    for j in range(m):
+        acc = 0.0
+        for i in range(m - 1, -1, -1):
+            acc += out[i, j]
+            out[i, j] = acc
+
+
+@njit(cache=True)
+def absolute_angles(q: np.ndarray, dq: np.ndarray, phi: np.ndarray, dphi: np.ndarray) -> None:
+    """phi = A q and dphi = A dq (cumulative sums) [rad, rad/s]."""
+    a = 0.0
+    b = 0.0
+    for i in range(q.shape[0]):
+        a += q[i]
+        b += dq[i]
+        phi[i] = a
+        dphi[i] = b
+
+
+@njit(cache=True)
+def mass_matrix_into(rp: np.ndarray, q: np.ndarray, D: np.ndarray) -> None:
+    """Write the generalised mass matrix D(q) [kg m^2] into ``D`` (m x m)."""
+    m = nbodies(rp)
+    phi0 = 0.0
+    for j in range(m):
+        phi0 += q[j]
+        phik = 0.0
+        for k in range(m):
+            phik += q[k]
+            if k < j:
+                D[j, k] = D[k, j]
+            elif k == j:
+                D[j, j] = _p(rp, m, j, j) + _J(rp, m, j)
+            else:
+                D[j, k] = _p(rp, m, j, k) * np.cos(phi0 - phik)
+    suffix_sum_2d(D, D)
+
+
+@njit(cache=True)
+def coriolis_matrix_into(rp: np.ndarray, q: np.ndarray, dq: np.ndarray, C: np.ndarray) -> None:
+    """Write the Christoffel Coriolis/centrifugal matrix C(q, dq) [kg m^2 / s] into ``C`` (m x m)."""
+    m = nbodies(rp)
+    phij = 0.0
+    for j in range(m):
+        phij += q[j]
+        phik = 0.0
+        dphik = 0.0
+        for k in range(m):
+            phik += q[k]
+            dphik += dq[k]
+            if k == j:
+                C[j, k] = 0.0
+            else:
+                C[j, k] = _p(rp, m, j, k) * np.sin(phij - phik) * dphik
+    suffix_sum_2d(C, C)
+
+
+@njit(cache=True)
+def bias_into(rp: np.ndarray, q: np.ndarray, dq: np.ndarray, h: np.ndarray) -> None:
+    """Write h = C(q, dq) dq [N m] into ``h`` without forming C (suffix sum of the centripetal terms)."""
+    m = nbodies(rp)
+    phij = 0.0
+    for j in range(m):
+        phij += q[j]
+        phik = 0.0
+        dphik = 0.0
+        acc = 0.0
+        for k in range(m):
+            phik += q[k]
+            dphik += dq[k]
+            if k != j:
+                acc += _p(rp, m, j, k) * np.sin(phij - phik) * dphik * dphik
+        h[j] = acc
+    s = 0.0
+    for j in range(m - 1, -1, -1):
+        s += h[j]
+        h[j] = s
+
+
+@njit(cache=True)
+def cholesky_solve_inplace(D: np.ndarray, b: np.ndarray) -> bool:
+    """Solve D x = b for symmetric positive-definite D, overwriting D with its Cholesky factor and b with x.
+
+    Returns False (leaving garbage) if D is not numerically positive definite.
+    """
+    m = D.shape[0]
+    for j in range(m):
+        s = D[j, j]
+        for k in range(j):
+            s -= D[j, k] * D[j, k]
+        if not s > 0.0:
+            return False
+        d = np.sqrt(s)
+        D[j, j] = d
+        for i in range(j + 1, m):
+            s = D[i, j]
+            for k in range(j):
+                s -= D[i, k] * D[j, k]
+            D[i, j] = s / d
+    for i in range(m):
+        s = b[i]
+        for k in range(i):
+            s -= D[i, k] * b[k]
+        b[i] = s / D[i, i]
+    for i in range(m - 1, -1, -1):
+        s = b[i]
+        for k in range(i + 1, m):
+            s -= D[k, i] * b[k]
+        b[i] = s / D[i, i]
+    return True
+
+
+@njit(cache=True)
+def forward_dynamics_into(
+    rp: np.ndarray, q: np.ndarray, dq: np.ndarray, tau: np.ndarray, ddq: np.ndarray, Dwork: np.ndarray
+) -> bool:
+    """ddq = D(q)^-1 (tau - C(q, dq) dq) [rad/s^2]; ``Dwork`` is m x m scratch. False if D is singular."""
+    m = nbodies(rp)
+    bias_into(rp, q, dq, ddq)
+    for i in range(m):
+        ddq[i] = tau[i] - ddq[i]
+    mass_matrix_into(rp, q, Dwork)
+    return cholesky_solve_inplace(Dwork, ddq)
+
+
+@njit(cache=True)
+def kinetic_energy(rp: np.ndarray, q: np.ndarray, dq: np.ndarray, Dwork: np.ndarray) -> float:
+    """T = 1/2 dq' D(q) dq [J]."""
+    mass_matrix_into(rp, q, Dwork)
+    m = q.shape[0]
+    acc = 0.0
+    for i in range(m):
+        for j in range(m):
+            acc += dq[i] * Dwork[i, j] * dq[j]
+    return 0.5 * acc

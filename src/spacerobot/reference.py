@@ -1,0 +1,279 @@
+"""Reference trajectories q_d(t) with exact first and second derivatives.
+
+Each reference packs into one float64 array ``[kind, m, ...]`` evaluated by the compiled
+:func:`reference_into`. Kinds:
+
+* :class:`SumOfSines` (kind 0): ``q_d,i = offset_i + sum_k A_ik sin(w_ik t + p_ik)``; :func:`Sinusoid` and
+  :func:`SumOfSines.paper` (``q_d = sin t`` on every coordinate) are special cases.
+* :class:`Quintic` (kind 1): a rest-to-rest point-to-point move from ``start`` to ``goal`` over
+  ``[t_start, t_end]`` with the 10-15-6 quintic, held before and after.
+* :class:`Sampled` (kind 2): a table of samples interpolated by a C2 cubic spline (SciPy's ``CubicSpline``
+  coefficients evaluated in the kernel), with the spline's exact derivatives.
+
+Units: rad, rad/s, rad/s^2 and s.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+from scipy.interpolate import CubicSpline
+
+from ._validate import ArrayLike, frozen, nonnegative, vector
+from .errors import ConfigError
+
+KIND_SINES, KIND_QUINTIC, KIND_SAMPLED = 0, 1, 2
+
+
+class Reference:
+    """Base class: a reference knows its size (or broadcasts) and packs itself for the kernel."""
+
+    def pack(self, m: int) -> np.ndarray:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def duration_limit(self) -> float:
+        """Largest t [s] at which the reference is defined (inf unless sampled)."""
+        return np.inf
+
+    def evaluate(self, t: ArrayLike, m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q_d, dq_d, ddq_d) at times ``t`` (shape (len(t), m) each)."""
+        ts = np.atleast_1d(np.asarray(t, dtype=np.float64))
+        p = self.pack(m)
+        out = np.empty((3, ts.shape[0], m))
+        _evaluate_many(p, ts, out)
+        return out[0], out[1], out[2]
+
+
+def _per_joint(name: str, a: np.ndarray, m: int) -> np.ndarray:
+    if a.shape[0] == 1:
+        return np.full(m, a[0])
+    if a.shape[0] != m:
+        raise ConfigError(f"{name} has {a.shape[0]} entries, the robot has {m} coordinates")
+    return np.asarray(a)
+
+
+@dataclass(frozen=True, eq=False)
+class SumOfSines(Reference):
+    """``q_d,i(t) = offset_i + sum_k amplitude[i,k] sin(frequency[i,k] t + phase[i,k])``.
+
+    Arrays have shape (m, K) or (K,) (the same terms for every coordinate); ``offset`` is (m,) or a scalar.
+    Frequencies are in rad/s.
+    """
+
+    amplitude: np.ndarray
+    frequency: np.ndarray
+    phase: np.ndarray
+    offset: np.ndarray
+
+    def __init__(
+        self, amplitude: ArrayLike, frequency: ArrayLike, phase: ArrayLike = 0.0, offset: ArrayLike = 0.0
+    ) -> None:
+        A = np.atleast_1d(np.asarray(amplitude, dtype=np.float64))
+        W = np.atleast_1d(np.asarray(frequency, dtype=np.float64))
+        P = np.atleast_1d(np.asarray(phase, dtype=np.float64))
+        shape = np.broadcast_shapes(A.shape, W.shape, P.shape) if A.ndim <= 2 else None
+        if shape is None or len(shape) > 2:
+            raise ConfigError("amplitude, frequency and phase must be arrays of shape (K,) or (m, K)")
+        for name, a in (("amplitude", A), ("frequency", W), ("phase", P)):
+            if not np.all(np.isfinite(a)):
+                raise ConfigError(f"{name} must be finite, got {a.tolist()}")
+        if np.any(np.broadcast_to(W, shape) < 0):
+            raise ConfigError("frequency must be >= 0 (rad/s); use the phase for a sign change")
+        object.__setattr__(self, "amplitude", frozen(np.broadcast_to(A, shape)))
+        object.__setattr__(self, "frequency", frozen(np.broadcast_to(W, shape)))
+        object.__setattr__(self, "phase", frozen(np.broadcast_to(P, shape)))
+        object.__setattr__(self, "offset", vector("offset", offset))
+
+    @classmethod
+    def paper(cls) -> SumOfSines:
+        """The paper's reference: ``q_d = sin t`` on the base attitude and both joints."""
+        return cls(1.0, 1.0)
+
+    def pack(self, m: int) -> np.ndarray:
+        def rows(name: str, a: np.ndarray) -> np.ndarray:
+            if a.ndim == 1:
+                return np.tile(a, (m, 1))
+            if a.shape[0] == 1:
+                return np.tile(a[0], (m, 1))
+            if a.shape[0] != m:
+                raise ConfigError(f"{name} has {a.shape[0]} rows, the robot has {m} coordinates")
+            return np.asarray(a)
+
+        A, W, P = rows("amplitude", self.amplitude), rows("frequency", self.frequency), rows("phase", self.phase)
+        K = A.shape[1]
+        off = _per_joint("offset", self.offset, m)
+        return np.concatenate([[KIND_SINES, m, K], off, A.ravel(), W.ravel(), P.ravel()]).astype(np.float64)
+
+    def to_dict(self) -> dict:
+        return {
+            "type": "sum_of_sines",
+            "amplitude": self.amplitude.tolist(),
+            "frequency": self.frequency.tolist(),
+            "phase": self.phase.tolist(),
+            "offset": self.offset.tolist(),
+        }
+
+
+def Sinusoid(amplitude: ArrayLike = 1.0, frequency: ArrayLike = 1.0, phase: ArrayLike = 0.0,
+             offset: ArrayLike = 0.0) -> SumOfSines:
+    """A single sinusoid per coordinate (vectors of length m or scalars): ``offset + A sin(w t + p)``."""
+    col = [np.atleast_1d(np.asarray(a, dtype=np.float64))[:, None] for a in (amplitude, frequency, phase)]
+    return SumOfSines(col[0], col[1], col[2], offset)
+
+
+@dataclass(frozen=True, eq=False)
+class Quintic(Reference):
+    """Rest-to-rest move from ``start`` to ``goal`` [rad] between ``t_start`` and ``t_end`` [s]."""
+
+    start: np.ndarray
+    goal: np.ndarray
+    t_start: float
+    t_end: float
+
+    def __init__(self, start: ArrayLike, goal: ArrayLike, t_end: float, t_start: float = 0.0) -> None:
+        s = vector("start", start)
+        g = vector("goal", goal)
+        t0 = float(nonnegative("t_start", t_start)[0])
+        t1 = float(vector("t_end", t_end)[0])
+        if t1 <= t0:
+            raise ConfigError(f"t_end = {t1} must be after t_start = {t0}")
+        object.__setattr__(self, "start", s)
+        object.__setattr__(self, "goal", g)
+        object.__setattr__(self, "t_start", t0)
+        object.__setattr__(self, "t_end", t1)
+
+    def pack(self, m: int) -> np.ndarray:
+        s = _per_joint("start", self.start, m)
+        g = _per_joint("goal", self.goal, m)
+        return np.concatenate([[KIND_QUINTIC, m, self.t_start, self.t_end], s, g]).astype(np.float64)
+
+    def to_dict(self) -> dict:
+        return {"type": "quintic", "start": self.start.tolist(), "goal": self.goal.tolist(),
+                "t_start": self.t_start, "t_end": self.t_end}
+
+
+@dataclass(frozen=True, eq=False)
+class Sampled(Reference):
+    """A sampled table ``values[k, i]`` at strictly increasing ``times[k]`` [s], interpolated by a C2 cubic
+    spline (``bc_type`` as in ``scipy.interpolate.CubicSpline``; "clamped" starts and ends at rest)."""
+
+    times: np.ndarray
+    values: np.ndarray
+    bc_type: str
+
+    def __init__(self, times: ArrayLike, values: ArrayLike, bc_type: str = "not-a-knot") -> None:
+        t = vector("times", times)
+        v = np.asarray(values, dtype=np.float64)
+        if v.ndim == 1:
+            v = v[:, None]
+        if v.ndim != 2 or v.shape[0] != t.shape[0]:
+            raise ConfigError(f"values must have one row per time ({t.shape[0]}), got shape {v.shape}")
+        if t.shape[0] < 4:
+            raise ConfigError("a sampled reference needs at least 4 samples")
+        if np.any(np.diff(t) <= 0):
+            raise ConfigError("times must be strictly increasing")
+        if not np.all(np.isfinite(v)):
+            raise ConfigError("values must be finite")
+        if bc_type not in ("not-a-knot", "clamped", "natural"):
+            raise ConfigError(f"bc_type must be 'not-a-knot', 'clamped' or 'natural', got {bc_type!r}")
+        object.__setattr__(self, "times", t)
+        object.__setattr__(self, "values", frozen(v))
+        object.__setattr__(self, "bc_type", bc_type)
+
+    def duration_limit(self) -> float:
+        return float(self.times[-1])
+
+    def pack(self, m: int) -> np.ndarray:
+        vals = self.values
+        if vals.shape[1] == 1:
+            vals = np.tile(vals, (1, m))
+        elif vals.shape[1] != m:
+            raise ConfigError(f"values has {vals.shape[1]} columns, the robot has {m} coordinates")
+        cs = CubicSpline(self.times, vals, bc_type=self.bc_type, axis=0)
+        nk = self.times.shape[0]
+        # coefficients c[p, k, i], p = 0..3 for (x - x_k)^(3-p)
+        return np.concatenate([[KIND_SAMPLED, m, nk], self.times, cs.c.ravel()]).astype(np.float64)
+
+    def to_dict(self) -> dict:
+        return {"type": "sampled", "times": self.times.tolist(), "values": self.values.tolist(),
+                "bc_type": self.bc_type}
+
+
+@njit(cache=True)
+def reference_into(rp: np.ndarray, t: float, qd: np.ndarray, dqd: np.ndarray, ddqd: np.ndarray) -> None:
+    """Evaluate a packed reference at time t [s] into (q_d, dq_d, ddq_d)."""
+    kind = int(rp[0])
+    m = int(rp[1])
+    if kind == KIND_SINES:
+        K = int(rp[2])
+        a0 = 3 + m
+        w0 = a0 + m * K
+        p0 = w0 + m * K
+        for i in range(m):
+            x = rp[3 + i]
+            dx = 0.0
+            ddx = 0.0
+            for k in range(K):
+                A = rp[a0 + i * K + k]
+                w = rp[w0 + i * K + k]
+                arg = w * t + rp[p0 + i * K + k]
+                s = np.sin(arg)
+                c = np.cos(arg)
+                x += A * s
+                dx += A * w * c
+                ddx -= A * w * w * s
+            qd[i] = x
+            dqd[i] = dx
+            ddqd[i] = ddx
+    elif kind == KIND_QUINTIC:
+        t0 = rp[2]
+        t1 = rp[3]
+        T = t1 - t0
+        s = (t - t0) / T
+        if s <= 0.0:
+            p, dp, ddp = 0.0, 0.0, 0.0
+        elif s >= 1.0:
+            p, dp, ddp = 1.0, 0.0, 0.0
+        else:
+            p = s * s * s * (10.0 - 15.0 * s + 6.0 * s * s)
+            dp = 30.0 * s * s * (1.0 - s) * (1.0 - s) / T
+            ddp = 60.0 * s * (1.0 - s) * (1.0 - 2.0 * s) / (T * T)
+        for i in range(m):
+            d = rp[4 + m + i] - rp[4 + i]
+            qd[i] = rp[4 + i] + d * p
+            dqd[i] = d * dp
+            ddqd[i] = d * ddp
+    else:
+        nk = int(rp[2])
+        tk = rp[3 : 3 + nk]
+        c0 = 3 + nk
+        nseg = nk - 1
+        # locate the segment (binary search), clamping to the table
+        lo = 0
+        hi = nseg - 1
+        if t >= tk[nk - 1]:
+            lo = nseg - 1
+        elif t > tk[0]:
+            while lo < hi:
+                mid = (lo + hi + 1) // 2
+                if tk[mid] <= t:
+                    lo = mid
+                else:
+                    hi = mid - 1
+        x = t - tk[lo]
+        for i in range(m):
+            c3 = rp[c0 + (0 * nseg + lo) * m + i]
+            c2 = rp[c0 + (1 * nseg + lo) * m + i]
+            c1 = rp[c0 + (2 * nseg + lo) * m + i]
+            cc = rp[c0 + (3 * nseg + lo) * m + i]
+            qd[i] = ((c3 * x + c2) * x + c1) * x + cc
+            dqd[i] = (3.0 * c3 * x + 2.0 * c2) * x + c1
+            ddqd[i] = 6.0 * c3 * x + 2.0 * c2
+
+
+@njit(cache=True)
+def _evaluate_many(rp: np.ndarray, ts: np.ndarray, out: np.ndarray) -> None:
+    for k in range(ts.shape[0]):
+        reference_into(rp, ts[k], out[0, k], out[1, k], out[2, k])

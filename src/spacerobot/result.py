@@ -1,0 +1,166 @@
+"""The outcome of one simulation: arrays, a status, conversion to tables, lossless files and plots.
+
+Compute first, plot second (python-control style): ``res = simulate(...)``, then ``res.plot()``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from .errors import ConfigError
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas as pd
+    from matplotlib.figure import Figure
+
+_ARRAYS = ("t", "q", "dq", "z", "qd", "dqd", "ddqd", "v", "tau")
+FILE_FORMAT = "spacerobot-result-1"
+
+
+def coordinate_names(m: int) -> list[str]:
+    """Names of the generalised coordinates: base, joint1, ..., joint n."""
+    return ["base"] + [f"joint{i}" for i in range(1, m)]
+
+
+@dataclass(frozen=True, eq=False)
+class SimulationResult:
+    """Recorded closed-loop trajectory (units: s, rad, rad/s, rad/s^2, N m).
+
+    Attributes:
+        t: (N,) record times.
+        q, dq: (N, m) plant state; qd, dqd, ddqd: (N, m) reference.
+        z: (N, nz) controller internal state (e.g. NN weights).
+        v: (N, m) controller command (before the actuator); tau: (N, m) applied torque.
+        status: "ok", "diverged", "left the funnel", "step size too small" or "too many steps".
+        status_time: time at which the run stopped [s] (t_final if it completed).
+        message: a sentence saying what happened (empty when ok).
+        stats: integrator counts (n_steps, n_rejected, n_rhs).
+        meta: JSON-able description of the run (robot, controller, reference, settings).
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    z: np.ndarray
+    qd: np.ndarray
+    dqd: np.ndarray
+    ddqd: np.ndarray
+    v: np.ndarray
+    tau: np.ndarray
+    status: str = "ok"
+    status_time: float = float("nan")
+    message: str = ""
+    stats: dict[str, int] = field(default_factory=dict)
+    meta: dict[str, Any] = field(default_factory=dict)
+    state_labels: tuple[str, ...] = ()
+
+    @property
+    def ok(self) -> bool:
+        """True if the run reached t_final."""
+        return self.status == "ok"
+
+    @property
+    def e(self) -> np.ndarray:
+        """Tracking error e1 = q - q_d [rad]."""
+        return self.q - self.qd
+
+    @property
+    def de(self) -> np.ndarray:
+        """Error rate dq - dq_d [rad/s]."""
+        return self.dq - self.dqd
+
+    @property
+    def n_dof(self) -> int:
+        return self.q.shape[1]
+
+    @property
+    def names(self) -> list[str]:
+        return coordinate_names(self.n_dof)
+
+    def __repr__(self) -> str:
+        label = self.meta.get("controller", {}).get("type", "?")
+        return (f"SimulationResult(controller={label!r}, status={self.status!r}, "
+                f"t=[{self.t[0]:.3g}, {self.t[-1]:.3g}] s, {self.t.shape[0]} records)")
+
+    # -- tables ----------------------------------------------------------------------------------------
+    def to_dataframe(self) -> pd.DataFrame:
+        """One row per record time; columns ``q_base``, ``dq_joint1``, ``e_base``, ``v_...``, ``tau_...``, ``z..``."""
+        import pandas as pd
+
+        cols: dict[str, np.ndarray] = {"t": self.t}
+        for key, arr in (("q", self.q), ("dq", self.dq), ("qd", self.qd), ("dqd", self.dqd),
+                         ("ddqd", self.ddqd), ("e", self.e), ("de", self.de), ("v", self.v), ("tau", self.tau)):
+            for j, name in enumerate(self.names):
+                cols[f"{key}_{name}"] = arr[:, j]
+        labels = self.state_labels or tuple(f"z{i}" for i in range(self.z.shape[1]))
+        for j, name in enumerate(labels):
+            cols[name] = self.z[:, j]
+        df = pd.DataFrame(cols)
+        df.attrs["status"] = self.status
+        return df
+
+    # -- files -----------------------------------------------------------------------------------------
+    def save(self, path: str | os.PathLike[str]) -> Path:
+        """Write every array and the metadata to ``path`` (.npz), losslessly and atomically.
+
+        The file is written beside its destination and renamed into place, so an existing file is never
+        left half-written.
+        """
+        p = Path(path)
+        if p.suffix != ".npz":
+            p = p.with_suffix(p.suffix + ".npz") if p.suffix else p.with_suffix(".npz")
+        header = {
+            "format": FILE_FORMAT,
+            "status": self.status,
+            "status_time": self.status_time,
+            "message": self.message,
+            "stats": self.stats,
+            "meta": self.meta,
+            "state_labels": list(self.state_labels),
+        }
+        p.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".npz", dir=p.parent)
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                np.savez(fh, header=np.array(json.dumps(header)), **{k: getattr(self, k) for k in _ARRAYS})
+            os.replace(tmp, p)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+        return p
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> SimulationResult:
+        """Read a file written by :meth:`save`; a missing or foreign file raises ``ConfigError``."""
+        p = Path(path)
+        if not p.is_file():
+            raise ConfigError(f"no result file at {p}")
+        try:
+            with np.load(p, allow_pickle=False) as data:
+                header = json.loads(str(data["header"]))
+                arrays = {k: np.array(data[k]) for k in _ARRAYS}
+        except (OSError, ValueError, KeyError, json.JSONDecodeError) as exc:
+            raise ConfigError(f"{p} is not a spacerobot result file ({exc})") from None
+        if header.get("format") != FILE_FORMAT:
+            raise ConfigError(f"{p} has format {header.get('format')!r}, expected {FILE_FORMAT!r}")
+        return cls(**arrays, status=header["status"], status_time=float(header["status_time"]),
+                   message=header["message"], stats=header["stats"], meta=header["meta"],
+                   state_labels=tuple(header["state_labels"]))
+
+    # -- plots -----------------------------------------------------------------------------------------
+    def plot(self, kind: str = "tracking", *, funnel: Any = None, ax: Any = None) -> Figure:
+        """Plot the run and return the matplotlib Figure.
+
+        kind: "tracking" (q against q_d), "errors" (e1, with the funnel bounds if ``funnel`` is given),
+        "command" (v and tau) or "states" (the controller's internal state).
+        """
+        from .plotting import plot_result
+
+        return plot_result(self, kind, funnel=funnel, ax=ax)
