@@ -96,10 +96,14 @@ class DeadZone:
         return np.where(va >= br, hr * (va - br), np.where(va <= bl, hl * (va - bl), 0.0))
 
     def inverse(self, u: ArrayLike) -> np.ndarray:
-        """The exact right-inverse: v with DZ(v) = u (v = 0 for u = 0) [N m]."""
+        """The exact right-inverse: v with DZ(v) = u [N m].
+
+        For u = 0 any v in [b_left, b_right] works; we take the point of the band nearest to 0 (0 itself
+        when the band contains 0, as in the paper), so that DZ(inverse(0)) = 0 for every valid dead zone.
+        """
         ua = np.asarray(u, dtype=np.float64)
         br, bl, hr, hl = self._per_joint(ua.shape[-1] if ua.ndim else 1)
-        return np.where(ua > 0, ua / hr + br, np.where(ua < 0, ua / hl + bl, 0.0))
+        return np.where(ua > 0, ua / hr + br, np.where(ua < 0, ua / hl + bl, np.clip(0.0, bl, br)))
 
     def to_dict(self) -> dict[str, list[float]]:
         return {k: getattr(self, k).tolist() for k in ("b_right", "b_left", "h_right", "h_left")}
@@ -204,7 +208,10 @@ def actuate_into(ap: np.ndarray, v: np.ndarray, tau: np.ndarray) -> None:
 
 @njit(cache=True)
 def dead_zone_inverse_into(ap: np.ndarray, u: np.ndarray, v: np.ndarray) -> None:
-    """v = DZinv(u): the command whose dead-zone output is exactly u [N m] (ignores the saturation)."""
+    """v = DZinv(u): the command whose dead-zone output is exactly u [N m] (ignores the saturation).
+
+    For u = 0 it returns the point of [b_left, b_right] nearest to 0 (0 when the band contains 0).
+    """
     m = int(ap[0])
     for i in range(m):
         x = u[i]
@@ -213,4 +220,4 @@ def dead_zone_inverse_into(ap: np.ndarray, u: np.ndarray, v: np.ndarray) -> None
         elif x < 0.0:
             v[i] = x / ap[1 + 3 * m + i] + ap[1 + m + i]
         else:
-            v[i] = 0.0
+            v[i] = min(max(0.0, ap[1 + m + i]), ap[1 + i])
