@@ -34,7 +34,7 @@ def _kernel_inverse(dz: DeadZone, u: np.ndarray) -> np.ndarray:
 
 @pytest.mark.parametrize("dz", _dead_zones(), ids=lambda d: str(d.to_dict()))
 def test_dead_zone_of_its_inverse_is_the_identity(dz: DeadZone) -> None:
-    # measured max|DZ(DZinv(u)) - u| / max(1, |u|) = 1.1e-16 (one rounding in u/h + b - b, times h);
+    # measured max|DZ(DZinv(u)) - u| / max(1, |u|) = 9e-16 (a few roundings in u/h + b - b, times h);
     # tolerance 1e-14. u = 0 is included (v must land inside the band, even when the band excludes 0).
     rng = np.random.default_rng(1)
     u = np.vstack([rng.normal(0.0, 20.0, (2000, 3)), np.zeros((1, 3)), [[1e-300, -1e-300, 0.0]]])
