@@ -46,6 +46,14 @@ class Reference:
         return out[0], out[1], out[2]
 
 
+def _array(name: str, value: ArrayLike) -> np.ndarray:
+    """``value`` as an at-least-1-d float64 array, or a ConfigError naming the parameter."""
+    try:
+        return np.atleast_1d(np.asarray(value, dtype=np.float64))
+    except (TypeError, ValueError):
+        raise ConfigError(f"{name} must be a number or an array of numbers, got {value!r}") from None
+
+
 def _per_joint(name: str, a: np.ndarray, m: int) -> np.ndarray:
     if a.shape[0] == 1:
         return np.full(m, a[0])
@@ -70,10 +78,13 @@ class SumOfSines(Reference):
     def __init__(
         self, amplitude: ArrayLike, frequency: ArrayLike, phase: ArrayLike = 0.0, offset: ArrayLike = 0.0
     ) -> None:
-        A = np.atleast_1d(np.asarray(amplitude, dtype=np.float64))
-        W = np.atleast_1d(np.asarray(frequency, dtype=np.float64))
-        P = np.atleast_1d(np.asarray(phase, dtype=np.float64))
-        shape = np.broadcast_shapes(A.shape, W.shape, P.shape) if A.ndim <= 2 else None
+        A, W, P = (_array(name, a) for name, a in (("amplitude", amplitude), ("frequency", frequency),
+                                                    ("phase", phase)))
+        try:
+            shape = np.broadcast_shapes(A.shape, W.shape, P.shape) if A.ndim <= 2 else None
+        except ValueError:
+            raise ConfigError(f"amplitude, frequency and phase must have broadcastable shapes, got "
+                              f"{A.shape}, {W.shape} and {P.shape}") from None
         if shape is None or len(shape) > 2:
             raise ConfigError("amplitude, frequency and phase must be arrays of shape (K,) or (m, K)")
         for name, a in (("amplitude", A), ("frequency", W), ("phase", P)):
