@@ -36,7 +36,7 @@ def _J(rp: np.ndarray, m: int, j: int) -> float:
     return rp[1 + m * m + j]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def suffix_sum_2d(X: np.ndarray, out: np.ndarray) -> None:
     """out = A' X A for A lower-triangular ones: out_ij = sum_{a>=i, b>=j} X_ab (X may alias out)."""
     m = X.shape[0]
@@ -124,7 +124,7 @@ def bias_into(rp: np.ndarray, q: np.ndarray, dq: np.ndarray, h: np.ndarray) -> N
         h[j] = s
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def cholesky_solve_inplace(D: np.ndarray, b: np.ndarray) -> bool:
     """Solve D x = b for symmetric positive-definite D, overwriting D with its Cholesky factor and b with x.
 
@@ -161,12 +161,37 @@ def cholesky_solve_inplace(D: np.ndarray, b: np.ndarray) -> bool:
 def forward_dynamics_into(
     rp: np.ndarray, q: np.ndarray, dq: np.ndarray, tau: np.ndarray, ddq: np.ndarray, Dwork: np.ndarray
 ) -> bool:
-    """ddq = D(q)^-1 (tau - C(q, dq) dq) [rad/s^2]; ``Dwork`` is m x m scratch. False if D is singular."""
+    """ddq = D(q)^-1 (tau - C(q, dq) dq) [rad/s^2]; ``Dwork`` is m x m scratch. False if D is singular.
+
+    Fused for speed: each angle difference's sine and cosine is computed once and feeds both D and C dq.
+    """
     m = nbodies(rp)
-    bias_into(rp, q, dq, ddq)
-    for i in range(m):
-        ddq[i] = tau[i] - ddq[i]
-    mass_matrix_into(rp, q, Dwork)
+    for j in range(m):
+        ddq[j] = 0.0
+    phij = 0.0
+    dphij = 0.0
+    for j in range(m):
+        phij += q[j]
+        dphij += dq[j]
+        Dwork[j, j] = _p(rp, m, j, j) + _J(rp, m, j)
+        phik = phij
+        dphik = dphij
+        for k in range(j + 1, m):
+            phik += q[k]
+            dphik += dq[k]
+            d = phij - phik
+            pjk = _p(rp, m, j, k)
+            c = pjk * np.cos(d)
+            sn = pjk * np.sin(d)
+            Dwork[j, k] = c
+            Dwork[k, j] = c
+            ddq[j] += sn * dphik * dphik
+            ddq[k] -= sn * dphij * dphij
+    suffix_sum_2d(Dwork, Dwork)
+    acc = 0.0
+    for j in range(m - 1, -1, -1):
+        acc += ddq[j]
+        ddq[j] = tau[j] - acc
     return cholesky_solve_inplace(Dwork, ddq)
 
 

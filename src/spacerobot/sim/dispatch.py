@@ -9,17 +9,20 @@ from __future__ import annotations
 from numba import njit
 
 from ..control import kinds
+from ..control.mbft import mbft_law
 from ..control.open_loop import open_loop_law
 from ..control.pd import pd_law
 
 WORKSPACE_SIZE = 1024  #: float64 scratch handed to every law
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def controller_law(kind, t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws) -> int:
     """Evaluate the law of controller ``kind``: writes v and dz, returns a status (0 = ok)."""
     if kind == kinds.PD:
         return pd_law(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws)
     if kind == kinds.OPEN_LOOP:
         return open_loop_law(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws)
+    if kind == kinds.MBFT:
+        return mbft_law(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws)
     return -1

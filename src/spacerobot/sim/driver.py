@@ -13,7 +13,7 @@ Every output array is preallocated by the caller (so a batch can write straight 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import literally, njit, prange
 
 from ..actuators import actuate_into
 from ..model.kernels import forward_dynamics_into
@@ -49,64 +49,72 @@ _R_OK, _R_FUNNEL, _R_NONFINITE_CMD, _R_SINGULAR, _R_UNKNOWN = 0, 1, 2, 3, 4
 
 
 @njit(cache=True)
-def closed_loop_rhs(t, y, dy, m, rp, ap, refp, ckind, cp, hold, vh, dzh, buf, Dw, ws) -> int:
-    """dy = f(t, y) of the closed loop; returns a code (0 ok, 1 outside funnel, 2 bad command, 3 singular D)."""
+def closed_loop_rhs(t, y, dy, m, rp, ap, refp, ckind, cp, hold, vh, dzh, q, dq, z, qd, dqd, ddqd, v, tau, ddq,
+                    dz, Dw, ws) -> int:
+    """dy = f(t, y) of the closed loop (for callers outside the driver, e.g. benchmarks and tests).
+
+    Returns a code: 0 ok, 1 outside the funnel, 2 non-finite command, 3 singular mass matrix, 4 unknown law.
+    """
     ny = y.shape[0]
-    q = y[:m]
-    dq = y[m : 2 * m]
-    qd = buf[0:m]
-    dqd = buf[m : 2 * m]
-    ddqd = buf[2 * m : 3 * m]
-    v = buf[3 * m : 4 * m]
-    tau = buf[4 * m : 5 * m]
-    reference_into(refp, t, qd, dqd, ddqd)
-    if hold:
-        for i in range(m):
-            v[i] = vh[i]
-        for i in range(2 * m, ny):
-            dy[i] = dzh[i - 2 * m]
-    else:
-        st = controller_law(ckind, t, q, dq, y[2 * m :], qd, dqd, ddqd, cp, v, dy[2 * m :], ws)
-        if st == 1:
-            return _R_FUNNEL
-        if st != 0:
-            return _R_UNKNOWN
-    for i in range(m):
-        if not np.isfinite(v[i]):
-            return _R_NONFINITE_CMD
-    actuate_into(ap, v, tau)
-    for i in range(m):
-        dy[i] = dq[i]
-    if not forward_dynamics_into(rp, q, dq, tau, dy[m : 2 * m], Dw):
-        return _R_SINGULAR
-    return _R_OK
+    K = np.empty((1, ny))
+    A = np.zeros((1, 1))
+    c = np.zeros(1)
+    ytmp = np.empty(ny)
+    code = _rk_stages(t, 0.0, y, K, ytmp, A, c, 0, 1, m, rp, ap, refp, ckind, cp, hold, vh, dzh, q, dq, z, qd,
+                      dqd, ddqd, v, tau, ddq, dz, Dw, ws)
+    for i in range(ny):
+        dy[i] = K[0, i]
+    return code
 
 
 @njit(cache=True)
-def _rk4_step(t, y, h, ynew, K, ytmp, m, rp, ap, refp, ckind, cp, hold, vh, dzh, buf, Dw, ws) -> int:
+def _rk_stages(t, h, y, K, ytmp, A, c, s_first, ns, m, rp, ap, refp, ckind, cp, hold, vh, dzh, q, dq, z, qd, dqd, ddqd,
+               v, tau, ddq, dz, Dw, ws) -> int:
+    """Evaluate stages ``s_first..ns-1`` of an explicit Runge-Kutta step (tableau A, c) into the rows of K.
+
+    The closed-loop right-hand side is written here once, inline: reference -> controller law (or the held
+    command) -> actuator -> forward dynamics. Nothing is sliced: every scratch array is an argument, because
+    array views and rebindings cost reference-counting traffic at every stage. Returns 0, or the code of the
+    first failing stage (1 outside the funnel, 2 non-finite command, 3 singular D, 4 unknown law).
+    """
     ny = y.shape[0]
-    st = closed_loop_rhs(t, y, K[0], m, rp, ap, refp, ckind, cp, hold, vh, dzh, buf, Dw, ws)
-    if st != 0:
-        return st
-    for i in range(ny):
-        ytmp[i] = y[i] + 0.5 * h * K[0, i]
-    st = closed_loop_rhs(t + 0.5 * h, ytmp, K[1], m, rp, ap, refp, ckind, cp, hold, vh, dzh, buf, Dw, ws)
-    if st != 0:
-        return st
-    for i in range(ny):
-        ytmp[i] = y[i] + 0.5 * h * K[1, i]
-    st = closed_loop_rhs(t + 0.5 * h, ytmp, K[2], m, rp, ap, refp, ckind, cp, hold, vh, dzh, buf, Dw, ws)
-    if st != 0:
-        return st
-    for i in range(ny):
-        ytmp[i] = y[i] + h * K[2, i]
-    st = closed_loop_rhs(t + h, ytmp, K[3], m, rp, ap, refp, ckind, cp, hold, vh, dzh, buf, Dw, ws)
-    if st != 0:
-        return st
-    h6 = h / 6.0
-    for i in range(ny):
-        ynew[i] = y[i] + h6 * (K[0, i] + 2.0 * K[1, i] + 2.0 * K[2, i] + K[3, i])
-    return 0
+    nz = ny - 2 * m
+    for s in range(s_first, ns):
+        for i in range(ny):
+            acc = y[i]
+            for j in range(s):
+                acc += h * A[s, j] * K[j, i]
+            ytmp[i] = acc
+        ts = t + c[s] * h
+        for i in range(m):
+            q[i] = ytmp[i]
+            dq[i] = ytmp[m + i]
+        for i in range(nz):
+            z[i] = ytmp[2 * m + i]
+        reference_into(refp, ts, qd, dqd, ddqd)
+        if hold:
+            for i in range(m):
+                v[i] = vh[i]
+            for i in range(nz):
+                dz[i] = dzh[i]
+        else:
+            st = controller_law(ckind, ts, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws)
+            if st == 1:
+                return _R_FUNNEL
+            if st != 0:
+                return _R_UNKNOWN
+        for i in range(m):
+            if not np.isfinite(v[i]):
+                return _R_NONFINITE_CMD
+        actuate_into(ap, v, tau)
+        if not forward_dynamics_into(rp, q, dq, tau, ddq, Dw):
+            return _R_SINGULAR
+        for i in range(m):
+            K[s, i] = dq[i]
+            K[s, m + i] = ddq[i]
+        for i in range(nz):
+            K[s, 2 * m + i] = dz[i]
+    return _R_OK
 
 
 @njit(cache=True)
@@ -124,23 +132,55 @@ def _state_check(y, state_limit) -> int:
 
 
 @njit(cache=True)
-def _record(k, t, y, m, rp, ap, refp, ckind, cp, hold, vh, T, Y, V, TAU, REF, buf, dzs, ws) -> int:
+def _record(k, t, y, m, ap, refp, ckind, cp, hold, vh, T, Y, V, TAU, REF, q, dq, z, qd, dqd, ddqd, v, tau, dz,
+            ws) -> int:
+    """Store record k: the state, the reference, and the command/torque recomputed from the state."""
     ny = y.shape[0]
+    nz = ny - 2 * m
     T[k] = t
     for i in range(ny):
         Y[k, i] = y[i]
-    qd = REF[k, 0:m]
-    reference_into(refp, t, qd, REF[k, m : 2 * m], REF[k, 2 * m : 3 * m])
+    for i in range(m):
+        q[i] = y[i]
+        dq[i] = y[m + i]
+    for i in range(nz):
+        z[i] = y[2 * m + i]
+    reference_into(refp, t, qd, dqd, ddqd)
     st = 0
     if hold:
         for i in range(m):
-            V[k, i] = vh[i]
+            v[i] = vh[i]
     else:
-        st = controller_law(ckind, t, y[:m], y[m : 2 * m], y[2 * m :], REF[k, 0:m], REF[k, m : 2 * m],
-                            REF[k, 2 * m : 3 * m], cp, V[k], dzs, ws)
-    actuate_into(ap, V[k], TAU[k])
+        st = controller_law(ckind, t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws)
+    actuate_into(ap, v, tau)
+    for i in range(m):
+        REF[k, i] = qd[i]
+        REF[k, m + i] = dqd[i]
+        REF[k, 2 * m + i] = ddqd[i]
+        V[k, i] = v[i]
+        TAU[k, i] = tau[i]
     return st
 
+
+@njit(cache=True)
+def _zoh_sample(t, y, m, refp, ckind, cp, vh, dzh, q, dq, z, qd, dqd, ddqd, ws) -> int:
+    """Sample the controller at t and hold its command (and state derivative) until the next sample."""
+    ny = y.shape[0]
+    for i in range(m):
+        q[i] = y[i]
+        dq[i] = y[m + i]
+    for i in range(ny - 2 * m):
+        z[i] = y[2 * m + i]
+    reference_into(refp, t, qd, dqd, ddqd)
+    st = controller_law(ckind, t, q, dq, z, qd, dqd, ddqd, cp, vh, dzh, ws)
+    if st == 1:
+        return _R_FUNNEL
+    if st != 0:
+        return _R_UNKNOWN
+    for i in range(m):
+        if not np.isfinite(vh[i]):
+            return _R_NONFINITE_CMD
+    return 0
 
 
 @njit(cache=True)
@@ -155,8 +195,48 @@ def _rhs_cause(code) -> int:
 
 
 @njit(cache=True)
+def _fail_from_rhs(code):
+    if code == _R_FUNNEL:
+        return ST_LEFT_FUNNEL, CAUSE_BARRIER
+    if code == _R_UNKNOWN:
+        return ST_INTERNAL, CAUSE_UNKNOWN_CONTROLLER
+    return ST_DIVERGED, _rhs_cause(code)
+
+
+@njit(cache=True)
 def run_closed_loop(y0, m, t_final, dt, method, rtol, atol, rec_every, rec_dt, zoh_every, dt_min, state_limit,
                     max_steps, rp, ap, refp, ckind, cp, T, Y, V, TAU, REF, info) -> None:
+    """Integrate the closed loop (see :func:`_run_closed_loop`).
+
+    The controller kind is made a compile-time literal, so Numba compiles (and caches) one specialisation of
+    the single driver source per controller law, with the dispatch branches pruned: no per-stage dispatch
+    and no reference-counting traffic across it.
+    """
+    _run_closed_loop(y0, m, t_final, dt, method, rtol, atol, rec_every, rec_dt, zoh_every, dt_min, state_limit,
+                     max_steps, rp, ap, refp, literally(ckind), cp, T, Y, V, TAU, REF, info)
+
+
+# Butcher tableaux: classical RK4 and Dormand-Prince 5(4) (7 stages, FSAL, e = b5 - b4)
+_RK4_A = np.array([[0.0, 0.0, 0.0, 0.0], [0.5, 0.0, 0.0, 0.0], [0.0, 0.5, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]])
+_RK4_B = np.array([1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0])
+_RK4_C = np.array([0.0, 0.5, 0.5, 1.0])
+_DP_A = np.array([
+    [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [1.0 / 5.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [3.0 / 40.0, 9.0 / 40.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0, 0.0, 0.0, 0.0, 0.0],
+    [19372.0 / 6561.0, -25360.0 / 2187.0, 64448.0 / 6561.0, -212.0 / 729.0, 0.0, 0.0, 0.0],
+    [9017.0 / 3168.0, -355.0 / 33.0, 46732.0 / 5247.0, 49.0 / 176.0, -5103.0 / 18656.0, 0.0, 0.0],
+    [35.0 / 384.0, 0.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0, 0.0],
+])
+_DP_C = np.array([0.0, 0.2, 0.3, 0.8, 8.0 / 9.0, 1.0, 1.0])
+_DP_E = np.array([71.0 / 57600.0, 0.0, -71.0 / 16695.0, 71.0 / 1920.0, -17253.0 / 339200.0, 22.0 / 525.0,
+                  -1.0 / 40.0])
+
+
+@njit(cache=True)
+def _run_closed_loop(y0, m, t_final, dt, method, rtol, atol, rec_every, rec_dt, zoh_every, dt_min, state_limit,
+                     max_steps, rp, ap, refp, ckind, cp, T, Y, V, TAU, REF, info) -> None:
     """Integrate the closed loop from t = 0 to t_final, writing the records and ``info`` (see module doc).
 
     method 0 = RK4 with fixed step ``dt`` (records every ``rec_every`` steps; ZOH every ``zoh_every`` steps
@@ -164,17 +244,26 @@ def run_closed_loop(y0, m, t_final, dt, method, rtol, atol, rec_every, rec_dt, z
     """
     ny = y0.shape[0]
     nz = ny - 2 * m
+    nzz = max(nz, 1)
     nrec = T.shape[0]
     y = y0.copy()
     ynew = np.empty(ny)
     ytmp = np.empty(ny)
-    K = np.empty((7, ny))
-    buf = np.empty(5 * m)
-    Dw = np.empty((m, m))
+    K = np.zeros((7, ny))
+    q = np.zeros(m)
+    dq = np.zeros(m)
+    z = np.zeros(nzz)
+    qd = np.zeros(m)
+    dqd = np.zeros(m)
+    ddqd = np.zeros(m)
+    v = np.zeros(m)
+    tau = np.zeros(m)
+    ddq = np.zeros(m)
+    dz = np.zeros(nzz)
+    Dw = np.zeros((m, m))
     ws = np.zeros(WORKSPACE_SIZE)
     vh = np.zeros(m)
-    dzh = np.zeros(max(nz, 1))
-    dzs = np.zeros(max(nz, 1))
+    dzh = np.zeros(nzz)
     for i in range(8):
         info[i] = 0.0
     n_steps = 0
@@ -186,14 +275,15 @@ def run_closed_loop(y0, m, t_final, dt, method, rtol, atol, rec_every, rec_dt, z
     t_stop = t_final
     hold = zoh_every > 0
     if hold:
-        st = _zoh_sample(t, y, m, refp, ckind, cp, vh, dzh, buf, ws)
+        st = _zoh_sample(t, y, m, refp, ckind, cp, vh, dzh, q, dq, z, qd, dqd, ddqd, ws)
         if st != 0:
             status, cause = _fail_from_rhs(st)
             t_stop = 0.0
-    st = _record(0, 0.0, y, m, rp, ap, refp, ckind, cp, hold, vh, T, Y, V, TAU, REF, buf, dzs, ws)
+    st = _record(0, 0.0, y, m, ap, refp, ckind, cp, hold, vh, T, Y, V, TAU, REF, q, dq, z, qd, dqd, ddqd, v,
+                 tau, dz, ws)
     k = 1
     if status == ST_OK and st != 0:
-        status, cause = _fail_from_rhs(1 if st == 1 else 4)
+        status, cause = _fail_from_rhs(_R_FUNNEL if st == 1 else _R_UNKNOWN)
         t_stop = 0.0
     if status == ST_OK and method == 0:
         nsteps_total = (nrec - 1) * rec_every
@@ -206,12 +296,13 @@ def run_closed_loop(y0, m, t_final, dt, method, rtol, atol, rec_every, rec_dt, z
             while dt - done > 1e-12 * dt:
                 if h > dt - done:
                     h = dt - done
-                code = _rk4_step(t + done, y, h, ynew, K, ytmp, m, rp, ap, refp, ckind, cp, hold, vh, dzh,
-                                 buf, Dw, ws)
+                code = _rk_stages(t + done, h, y, K, ytmp, _RK4_A, _RK4_C, 0, 4, m, rp, ap, refp, ckind, cp, hold,
+                                  vh, dzh, q, dq, z, qd, dqd, ddqd, v, tau, ddq, dz, Dw, ws)
                 n_rhs += 4
                 if code == 0:
                     for i in range(ny):
-                        y[i] = ynew[i]
+                        y[i] += h * (_RK4_B[0] * K[0, i] + _RK4_B[1] * K[1, i] + _RK4_B[2] * K[2, i]
+                                     + _RK4_B[3] * K[3, i])
                     done += h
                     if h < dt:
                         h = min(2.0 * h, dt)
@@ -234,38 +325,40 @@ def run_closed_loop(y0, m, t_final, dt, method, rtol, atol, rec_every, rec_dt, z
                 t_stop = (step + 1) * dt
                 break
             if hold and (step + 1) % zoh_every == 0:
-                st = _zoh_sample((step + 1) * dt, y, m, refp, ckind, cp, vh, dzh, buf, ws)
+                st = _zoh_sample((step + 1) * dt, y, m, refp, ckind, cp, vh, dzh, q, dq, z, qd, dqd, ddqd, ws)
                 if st != 0:
                     status, cause = _fail_from_rhs(st)
                     t_stop = (step + 1) * dt
                     break
             if (step + 1) % rec_every == 0:
                 tr = (step + 1) * dt
-                st = _record(k, tr, y, m, rp, ap, refp, ckind, cp, hold, vh, T, Y, V, TAU, REF, buf, dzs, ws)
+                st = _record(k, tr, y, m, ap, refp, ckind, cp, hold, vh, T, Y, V, TAU, REF, q, dq, z, qd, dqd,
+                             ddqd, v, tau, dz, ws)
                 k += 1
                 if st != 0 and not hold:
-                    status, cause = _fail_from_rhs(1 if st == 1 else 4)
+                    status, cause = _fail_from_rhs(_R_FUNNEL if st == 1 else _R_UNKNOWN)
                     t_stop = tr
                     break
     elif status == ST_OK:
-        # Dormand-Prince 5(4) with FSAL, stepping onto every record time
+        # Dormand-Prince 5(4), stepping onto every record time; FSAL: stage 7 of a step is stage 1 of the next
         h = dt
-        code = closed_loop_rhs(t, y, K[0], m, rp, ap, refp, ckind, cp, False, vh, dzh, buf, Dw, ws)
+        code = _rk_stages(t, 0.0, y, K, ytmp, _DP_A, _DP_C, 0, 1, m, rp, ap, refp, ckind, cp, False, vh, dzh, q,
+                          dq, z, qd, dqd, ddqd, v, tau, ddq, dz, Dw, ws)
         n_rhs += 1
         if code != 0:
             status, cause = _fail_from_rhs(code)
             t_stop = 0.0
         while status == ST_OK and k < nrec:
-            t_target = k * rec_dt
-            if t_target > t_final:
-                t_target = t_final
+            t_target = min(k * rec_dt, t_final)
             if n_steps >= max_steps:
                 status = ST_MAX_STEPS
                 t_stop = t
                 break
             if h > t_target - t:
                 h = t_target - t
-            code = _dopri_stage(t, y, h, ynew, ytmp, K, m, rp, ap, refp, ckind, cp, vh, dzh, buf, Dw, ws)
+            # stages 2..7 (stage 1 is K[0], from the last stage of the previous step: FSAL)
+            code = _rk_stages(t, h, y, K, ytmp, _DP_A, _DP_C, 1, 7, m, rp, ap, refp, ckind, cp, False, vh, dzh,
+                              q, dq, z, qd, dqd, ddqd, v, tau, ddq, dz, Dw, ws)
             n_rhs += 6
             n_steps += 1
             if code == _R_FUNNEL:
@@ -280,11 +373,16 @@ def run_closed_loop(y0, m, t_final, dt, method, rtol, atol, rec_every, rec_dt, z
                 status, cause = _fail_from_rhs(code)
                 t_stop = t
                 break
+            # the 7th stage's argument is the 5th-order solution; rebuild it, and the error estimate
             err = 0.0
             for i in range(ny):
-                e = h * (71.0 / 57600.0 * K[0, i] - 71.0 / 16695.0 * K[2, i] + 71.0 / 1920.0 * K[3, i]
-                         - 17253.0 / 339200.0 * K[4, i] + 22.0 / 525.0 * K[5, i] - 1.0 / 40.0 * K[6, i])
-                sc = atol + rtol * max(abs(y[i]), abs(ynew[i]))
+                acc = y[i]
+                e = 0.0
+                for j in range(7):
+                    acc += h * _DP_A[6, j] * K[j, i]
+                    e += h * _DP_E[j] * K[j, i]
+                ynew[i] = acc
+                sc = atol + rtol * max(abs(y[i]), abs(acc))
                 err += (e / sc) ** 2
             err = np.sqrt(err / ny)
             if not np.isfinite(err):
@@ -306,10 +404,11 @@ def run_closed_loop(y0, m, t_final, dt, method, rtol, atol, rec_every, rec_dt, z
                 fac = 5.0 if err == 0.0 else min(5.0, max(0.2, 0.9 * err ** -0.2))
                 h_next = h * fac
                 if t == t_target:
-                    st = _record(k, t, y, m, rp, ap, refp, ckind, cp, False, vh, T, Y, V, TAU, REF, buf, dzs, ws)
+                    st = _record(k, t, y, m, ap, refp, ckind, cp, False, vh, T, Y, V, TAU, REF, q, dq, z, qd,
+                                 dqd, ddqd, v, tau, dz, ws)
                     k += 1
                     if st != 0:
-                        status, cause = _fail_from_rhs(1 if st == 1 else 4)
+                        status, cause = _fail_from_rhs(_R_FUNNEL if st == 1 else _R_UNKNOWN)
                         t_stop = t
                         break
                 h = h_next
@@ -331,73 +430,17 @@ def run_closed_loop(y0, m, t_final, dt, method, rtol, atol, rec_every, rec_dt, z
 
 
 @njit(cache=True)
-def _fail_from_rhs(code):
-    if code == _R_FUNNEL:
-        return ST_LEFT_FUNNEL, CAUSE_BARRIER
-    if code == _R_UNKNOWN:
-        return ST_INTERNAL, CAUSE_UNKNOWN_CONTROLLER
-    return ST_DIVERGED, _rhs_cause(code)
-
-
-@njit(cache=True)
-def _zoh_sample(t, y, m, refp, ckind, cp, vh, dzh, buf, ws) -> int:
-    qd = buf[0:m]
-    dqd = buf[m : 2 * m]
-    ddqd = buf[2 * m : 3 * m]
-    reference_into(refp, t, qd, dqd, ddqd)
-    st = controller_law(ckind, t, y[:m], y[m : 2 * m], y[2 * m :], qd, dqd, ddqd, cp, vh, dzh, ws)
-    if st == 1:
-        return _R_FUNNEL
-    if st != 0:
-        return _R_UNKNOWN
-    for i in range(m):
-        if not np.isfinite(vh[i]):
-            return _R_NONFINITE_CMD
-    return 0
-
-
-@njit(cache=True)
-def _dopri_stage(t, y, h, ynew, ytmp, K, m, rp, ap, refp, ckind, cp, vh, dzh, buf, Dw, ws) -> int:
-    ny = y.shape[0]
-    for i in range(ny):
-        ytmp[i] = y[i] + h * (0.2 * K[0, i])
-    st = closed_loop_rhs(t + 0.2 * h, ytmp, K[1], m, rp, ap, refp, ckind, cp, False, vh, dzh, buf, Dw, ws)
-    if st != 0:
-        return st
-    for i in range(ny):
-        ytmp[i] = y[i] + h * (3.0 / 40.0 * K[0, i] + 9.0 / 40.0 * K[1, i])
-    st = closed_loop_rhs(t + 0.3 * h, ytmp, K[2], m, rp, ap, refp, ckind, cp, False, vh, dzh, buf, Dw, ws)
-    if st != 0:
-        return st
-    for i in range(ny):
-        ytmp[i] = y[i] + h * (44.0 / 45.0 * K[0, i] - 56.0 / 15.0 * K[1, i] + 32.0 / 9.0 * K[2, i])
-    st = closed_loop_rhs(t + 0.8 * h, ytmp, K[3], m, rp, ap, refp, ckind, cp, False, vh, dzh, buf, Dw, ws)
-    if st != 0:
-        return st
-    for i in range(ny):
-        ytmp[i] = y[i] + h * (19372.0 / 6561.0 * K[0, i] - 25360.0 / 2187.0 * K[1, i]
-                              + 64448.0 / 6561.0 * K[2, i] - 212.0 / 729.0 * K[3, i])
-    st = closed_loop_rhs(t + 8.0 / 9.0 * h, ytmp, K[4], m, rp, ap, refp, ckind, cp, False, vh, dzh, buf, Dw, ws)
-    if st != 0:
-        return st
-    for i in range(ny):
-        ytmp[i] = y[i] + h * (9017.0 / 3168.0 * K[0, i] - 355.0 / 33.0 * K[1, i] + 46732.0 / 5247.0 * K[2, i]
-                              + 49.0 / 176.0 * K[3, i] - 5103.0 / 18656.0 * K[4, i])
-    st = closed_loop_rhs(t + h, ytmp, K[5], m, rp, ap, refp, ckind, cp, False, vh, dzh, buf, Dw, ws)
-    if st != 0:
-        return st
-    for i in range(ny):
-        ynew[i] = y[i] + h * (35.0 / 384.0 * K[0, i] + 500.0 / 1113.0 * K[2, i] + 125.0 / 192.0 * K[3, i]
-                              - 2187.0 / 6784.0 * K[4, i] + 11.0 / 84.0 * K[5, i])
-    st = closed_loop_rhs(t + h, ynew, K[6], m, rp, ap, refp, ckind, cp, False, vh, dzh, buf, Dw, ws)
-    return st
-
-
-@njit(cache=True, parallel=True)
 def run_batch(Y0, m, t_final, dt, method, rtol, atol, rec_every, rec_dt, zoh_every, dt_min, state_limit,
               max_steps, RP, AP, REFP, ckind, CP, T, Y, V, TAU, REF, INFO) -> None:
     """Run many closed loops in parallel; row r of every input/output array belongs to run r."""
+    _run_batch(Y0, m, t_final, dt, method, rtol, atol, rec_every, rec_dt, zoh_every, dt_min, state_limit,
+               max_steps, RP, AP, REFP, literally(ckind), CP, T, Y, V, TAU, REF, INFO)
+
+
+@njit(cache=True, parallel=True)
+def _run_batch(Y0, m, t_final, dt, method, rtol, atol, rec_every, rec_dt, zoh_every, dt_min, state_limit,
+               max_steps, RP, AP, REFP, ckind, CP, T, Y, V, TAU, REF, INFO) -> None:
     for r in prange(Y0.shape[0]):
-        run_closed_loop(Y0[r], m, t_final, dt, method, rtol, atol, rec_every, rec_dt, zoh_every, dt_min,
-                        state_limit, max_steps, RP[r], AP[r], REFP[r], ckind, CP[r], T[r], Y[r], V[r], TAU[r],
-                        REF[r], INFO[r])
+        _run_closed_loop(Y0[r], m, t_final, dt, method, rtol, atol, rec_every, rec_dt, zoh_every, dt_min,
+                         state_limit, max_steps, RP[r], AP[r], REFP[r], ckind, CP[r], T[r], Y[r], V[r], TAU[r],
+                         REF[r], INFO[r])

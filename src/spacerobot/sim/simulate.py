@@ -151,7 +151,7 @@ def _plan(
     return _Plan(
         y0=y0, m=m, t_final=t_final, dt=dt, method=METHODS[method], rtol=rtol, atol=atol, rec_every=rec_every,
         rec_dt=record_dt, nrec=nrec, zoh_every=zoh_every, dt_min=dt_min, state_limit=state_limit,
-        max_steps=int(max_steps), rp=np.ascontiguousarray(robot.packed), ap=actuator.pack(m),
+        max_steps=int(max_steps), rp=np.array(robot.packed), ap=actuator.pack(m),
         refp=reference.pack(m), ckind=int(controller.kind), cp=np.ascontiguousarray(controller.pack(m),
                                                                                      dtype=np.float64),
         nz=nz, meta=meta, state_labels=tuple(controller.state_labels(m)),
