@@ -19,7 +19,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
-from scipy.interpolate import CubicSpline
 
 from ._validate import ArrayLike, frozen, nonnegative, vector
 from .errors import ConfigError
@@ -202,6 +201,8 @@ class Sampled(Reference):
             vals = np.tile(vals, (1, m))
         elif vals.shape[1] != m:
             raise ConfigError(f"values has {vals.shape[1]} columns, the robot has {m} coordinates")
+        from scipy.interpolate import CubicSpline  # imported here: SciPy's interpolate costs ~0.3 s at import
+
         cs = CubicSpline(self.times, vals, bc_type=self.bc_type, axis=0)
         nk = self.times.shape[0]
         # coefficients c[p, k, i], p = 0..3 for (x - x_k)^(3-p)
