@@ -1,0 +1,70 @@
+"""Every gain choice of the project in one place: the paper's printed gains and our baseline designs.
+
+The paper prints the funnel, K1..K4, Gamma and sigma for MBFT/NNFT (section 4) but gives no design for PD,
+SMC or PNN, no regularisation constant c and no ideal-weight data. Our choices (spec section 7,
+docs/derivation.md section 9) scale every baseline gain with the diagonal of the nominal inertia matrix at
+q = 0, so each joint gets the same closed-loop bandwidth whatever its inertia:
+
+* PD: ``Kp = wn^2 diag D^(0)``, ``Kd = 2 zeta wn diag D^(0)`` with wn = 5 rad/s, zeta = 1 (critically damped,
+  a 5 rad/s loop is 5x faster than the 1 rad/s reference);
+* SMC: ``s = e1_dot + Lam e1`` with Lam = 5 1/s (the same 5 rad/s), ``Ks = Lam diag D^(0)`` (so the
+  linear part ``Ks s ~ Lam^2 D e1`` equals the PD's stiffness), switching gain ``k_sw = 10 N m`` = twice the
+  dead-zone breakpoint (|Delta_u| <= 5 N m), boundary layer 0.05 rad/s when a smooth switch is chosen;
+* PNN: ``Kd = 5 diag D^(0)`` (same bandwidth as SMC's Ks), H-infinity damping ``1/(2 gamma^2)`` with
+  gamma = 1, Lam = 5, gradient gain Gamma = 10.
+
+Each number below is used by a preset (``SMC.default``, ``PNN.default``, ``PD.from_inertia``); change it here.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..model import Robot
+
+# -- the paper (section 4) ---------------------------------------------------------------------------------
+PAPER_K1 = 2.5  #: virtual-control unit-vector gain [1/s]
+PAPER_K2 = 0.1  #: virtual-control cubic gain [1/(rad^2 s)]
+PAPER_K3 = (0.5, 1.0, 0.5)  #: torque unit-vector gain [N m]
+PAPER_K4 = (6.0, 2.0, 2.0)  #: torque cubic gain [N m s^3/rad^3]
+PAPER_GAMMA = 1.0  #: NN update gain Gamma_i [-]
+PAPER_SIGMA_W = 0.5  #: NN sigma-leakage [-]
+#: regularisation of every unit vector x/sqrt(x.x + c) (the paper leaves c open; spec section 8)
+DEFAULT_C = 1e-4
+
+# -- NNFT "strong": the printed K3, K4 scaled by 20 (spec section 6) -------------------------------------------
+#: K3 above the 5 N m dead zone, K4 scaled toward the inertia; tested to keep the error inside the funnel
+STRONG_K3 = (10.0, 20.0, 10.0)
+STRONG_K4 = (120.0, 40.0, 40.0)
+
+# -- baselines (ours; spec section 7) ---------------------------------------------------------------------------
+PD_WN = 5.0  #: PD natural frequency [rad/s]
+PD_ZETA = 1.0  #: PD damping ratio [-]
+SMC_LAMBDA = 5.0  #: sliding-surface slope [1/s]
+SMC_K_SWITCH = 10.0  #: switching gain [N m], 2x the dead-zone breakpoint
+SMC_BOUNDARY = 0.05  #: boundary-layer width for the smooth switches [rad/s]
+PNN_LAMBDA = 5.0  #: sliding-surface slope [1/s]
+PNN_KD_FACTOR = 5.0  #: Kd = factor * diag D^(0) [1/s]
+PNN_GAMMA_H = 1.0  #: H-infinity attenuation level gamma; adds 1/(2 gamma^2) damping [-]
+PNN_GAMMA = 10.0  #: gradient update gain Gamma [-]
+
+
+def inertia_diagonal(robot: Robot) -> np.ndarray:
+    """diag D(0) [kg m^2]: the scale of every baseline gain (33.54, 9.85, 2.20 for the paper's robot)."""
+    return np.diag(robot.mass_matrix(np.zeros(robot.n_dof))).copy()
+
+
+def pd_gains(robot: Robot, wn: float = PD_WN, zeta: float = PD_ZETA) -> tuple[np.ndarray, np.ndarray]:
+    """(Kp, Kd) = (wn^2 diag D(0), 2 zeta wn diag D(0)) [N m/rad, N m s/rad]."""
+    d = inertia_diagonal(robot)
+    return wn * wn * d, 2.0 * zeta * wn * d
+
+
+def smc_ks(robot: Robot, lam: float | np.ndarray = SMC_LAMBDA) -> np.ndarray:
+    """SMC linear gain Ks = Lam diag D(0) [N m s/rad]."""
+    return np.asarray(lam, dtype=np.float64) * inertia_diagonal(robot)
+
+
+def pnn_kd(robot: Robot, factor: float = PNN_KD_FACTOR) -> np.ndarray:
+    """PNN damping Kd = factor diag D(0) [N m s/rad]."""
+    return factor * inertia_diagonal(robot)

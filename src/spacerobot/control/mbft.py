@@ -1,0 +1,278 @@
+"""Model-based fixed-time funnel control, MBFT (paper section 3.1, eq. 17 and 24, corrected; spec section 5).
+
+::
+
+    e1 = q - q_d,  e2 = dq - alpha,  u_c(x) = x / sqrt(x.x + c)
+    alpha = dq_d + rho^-1 (-K1 u_c(eta) - K2 eta (eta.eta) - phi xi_dot + eps Y_u_dot - vs Y_l_dot)
+    u     = -rho eta - K3 u_c(e2) - K4 e2 (e2.e2) + C^(q, dq) alpha + D^(q) alpha_dot
+    v     = DZinv(u)          (the exact solution of the paper's algebraic loop v = u - Delta_u(v))
+
+``^`` marks the controller's own nominal robot (it may differ from the plant; that is how model uncertainty
+enters), and alpha_dot comes from one complex-step evaluation of alpha (control/funnel.py). With an exact
+model and the same dead zone in the plant, ``V2 = eta.eta/2 + e2' D e2/2`` has
+``V2_dot = -K1 |eta|^2/|eta|_c - K2 |eta|^4 - K3 |e2|^2/|e2|_c - K4 |e2|^4 <= 0`` (tests/test_mbft.py).
+
+Packed layout (m coordinates)::
+
+    cp = [m, funnel (8m), K1 (m), K2 (m), K3 (m), K4 (m), c_eta, c_e2, has_dead_zone, nominal rp (1 + m^2 + m),
+          dead-zone actuator ap (6m + 2)]
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+from numba import njit
+
+from ..actuators import Actuator, DeadZone, dead_zone_inverse_into
+from ..errors import ConfigError
+from ..model import Robot
+from . import gains, kinds
+from .base import Controller, per_joint
+from .bounds import FixedTimeBound, mbft_bound
+from .funnel import (
+    FUNNEL_STRIDE,
+    Funnel,
+    funnel_signals,
+    validate_gain,
+    validate_regularisation,
+    virtual_control_into,
+)
+
+PAPER_DEAD_ZONE = DeadZone.paper()  #: default dead zone the MBFT inverts (immutable, shared)
+WS_LIMIT = 1024  #: the driver's float64 scratch (sim/dispatch.py WORKSPACE_SIZE)
+
+
+def mbft_workspace(m: int) -> int:
+    """float64 scratch used by :func:`mbft_law` for m coordinates."""
+    return 15 * m
+
+
+@njit(cache=True, inline="always")
+def inertial_product_into(rp, q, dq, a, b, out, tmp) -> None:
+    """out = D(q) b + C(q, dq) a [N m] without forming D or C (``tmp``: 5 m float64 scratch).
+
+    With absolute angles phi = A q, ``D = A' G A`` and ``C = A' Cphi A`` (model/kernels.py), so
+    ``D b + C a = A' (G (A b) + Cphi (A a))`` with ``G_jk = P_jk cos(phi_j - phi_k) + J_j delta_jk`` and
+    ``Cphi_jk = P_jk sin(phi_j - phi_k) dphi_k``; cos/sin of the differences come from one sin/cos per body.
+    Checked against Robot.mass_matrix / coriolis_matrix in tests/test_mbft.py.
+    """
+    m = int(rp[0])
+    cs = tmp[0:m]
+    sn = tmp[m : 2 * m]
+    dphi = tmp[2 * m : 3 * m]
+    Aa = tmp[3 * m : 4 * m]
+    Ab = tmp[4 * m : 5 * m]
+    phi = 0.0
+    w = 0.0
+    sa = 0.0
+    sb = 0.0
+    for j in range(m):
+        phi += q[j]
+        w += dq[j]
+        sa += a[j]
+        sb += b[j]
+        cs[j] = np.cos(phi)
+        sn[j] = np.sin(phi)
+        dphi[j] = w
+        Aa[j] = sa
+        Ab[j] = sb
+    for j in range(m):
+        y = rp[1 + m * m + j] * Ab[j]
+        for k in range(m):
+            ckj = cs[j] * cs[k] + sn[j] * sn[k]
+            skj = sn[j] * cs[k] - cs[j] * sn[k]
+            y += rp[1 + j * m + k] * (ckj * Ab[k] + skj * dphi[k] * Aa[k])
+        out[j] = y
+    acc = 0.0
+    for j in range(m - 1, -1, -1):
+        acc += out[j]
+        out[j] = acc
+
+
+@dataclass(frozen=True, eq=False)
+class MBFT(Controller):
+    """Model-based fixed-time funnel controller (paper eq. 24, corrected).
+
+    Args:
+        nominal: the controller's model of the robot (D^, C^).
+        funnel: the error funnel (default: the paper's).
+        K1: virtual-control gain [rad/s], diagonal positive definite (scalar, vector or diagonal matrix).
+        K2: virtual-control cubic gain [1/(rad^2 s)].
+        K3: torque gain on u_c(e2) [N m].
+        K4: torque cubic gain [N m s^3/rad^3].
+        c_eta, c_e2: regularisation of eta/|eta| and e2/|e2| [rad^2, rad^2/s^2], > 0 (c = 0 diverges).
+        dead_zone: the dead zone the controller inverts exactly (``None``: no compensation, v = u).
+    """
+
+    kind: ClassVar[int] = kinds.MBFT
+    label: ClassVar[str] = "MBFT"
+    nominal: Robot
+    funnel: Funnel
+    K1: np.ndarray
+    K2: np.ndarray
+    K3: np.ndarray
+    K4: np.ndarray
+    c_eta: float
+    c_e2: float
+    dead_zone: DeadZone | None
+
+    def __init__(self, nominal: Robot, funnel: Funnel | None = None, K1: Any = gains.PAPER_K1,
+                 K2: Any = gains.PAPER_K2, K3: Any = gains.PAPER_K3, K4: Any = gains.PAPER_K4,
+                 c_eta: float = gains.DEFAULT_C, c_e2: float = gains.DEFAULT_C,
+                 dead_zone: DeadZone | None = PAPER_DEAD_ZONE) -> None:
+        if not isinstance(nominal, Robot):
+            raise ConfigError(f"nominal must be a spacerobot.Robot, got {type(nominal).__name__}")
+        funnel = Funnel.paper() if funnel is None else funnel
+        if not isinstance(funnel, Funnel):
+            raise ConfigError(f"funnel must be a Funnel, got {type(funnel).__name__}")
+        if dead_zone is not None and not isinstance(dead_zone, DeadZone):
+            raise ConfigError(f"dead_zone must be a DeadZone or None, got {type(dead_zone).__name__}")
+        object.__setattr__(self, "nominal", nominal)
+        object.__setattr__(self, "funnel", funnel)
+        for name, val in (("K1", K1), ("K2", K2), ("K3", K3), ("K4", K4)):
+            object.__setattr__(self, name, validate_gain(name, val))
+        object.__setattr__(self, "c_eta", validate_regularisation("c_eta", c_eta))
+        object.__setattr__(self, "c_e2", validate_regularisation("c_e2", c_e2))
+        object.__setattr__(self, "dead_zone", dead_zone)
+        self.check_compatible(nominal.n_dof)
+
+    @classmethod
+    def paper(cls, nominal: Robot | None = None, **changes: Any) -> MBFT:
+        """The paper's gains and funnel, c = 1e-4, the paper's dead zone inverted; nominal = Robot.paper()."""
+        return cls(Robot.paper() if nominal is None else nominal, **changes)
+
+    def replace(self, **changes: Any) -> MBFT:
+        """A copy with some parameters changed (validated again)."""
+        kw = {k: getattr(self, k) for k in ("nominal", "funnel", "K1", "K2", "K3", "K4", "c_eta", "c_e2",
+                                            "dead_zone")}
+        unknown = set(changes) - set(kw)
+        if unknown:
+            raise ConfigError(f"unknown MBFT parameter(s) {sorted(unknown)}")
+        kw.update(changes)
+        return MBFT(**kw)
+
+    # -- Controller interface -------------------------------------------------------------------------
+    def check_compatible(self, m: int) -> None:
+        if self.nominal.n_dof != m:
+            raise ConfigError(f"the MBFT's nominal robot has {self.nominal.n_dof} coordinates, the plant has {m}")
+        self.funnel.check_compatible(m)
+        for name in ("K1", "K2", "K3", "K4"):
+            per_joint(name, getattr(self, name), m)
+        if self.dead_zone is not None:
+            self.dead_zone._per_joint(m)
+        if mbft_workspace(m) > WS_LIMIT:
+            raise ConfigError(f"MBFT needs {mbft_workspace(m)} scratch entries for {m} coordinates; the driver "
+                              f"provides {WS_LIMIT}")
+
+    def gains(self, m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(K1, K2, K3, K4) as per-joint vectors of length m."""
+        return tuple(per_joint(n, getattr(self, n), m) for n in ("K1", "K2", "K3", "K4"))  # type: ignore[return-value]
+
+    def pack(self, m: int) -> np.ndarray:
+        self.check_compatible(m)
+        K1, K2, K3, K4 = self.gains(m)
+        dz = self.dead_zone if self.dead_zone is not None else DeadZone.none()
+        ap = Actuator(dead_zone=dz).pack(m)
+        return np.concatenate([[float(m)], self.funnel.pack(m), K1, K2, K3, K4,
+                               [self.c_eta, self.c_e2, 0.0 if self.dead_zone is None else 1.0],
+                               self.nominal.packed, ap]).astype(np.float64)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "type": "mbft", "nominal": self.nominal.to_dict(), "funnel": self.funnel.to_dict(),
+            "K1": self.K1.tolist(), "K2": self.K2.tolist(), "K3": self.K3.tolist(), "K4": self.K4.tolist(),
+            "c_eta": self.c_eta, "c_e2": self.c_e2,
+            "dead_zone": None if self.dead_zone is None else self.dead_zone.to_dict(),
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> MBFT:
+        kw = {k: v for k, v in d.items() if k != "type"}
+        if d.get("type", "mbft") != "mbft":
+            raise ConfigError(f"not an MBFT description: type = {d.get('type')!r}")
+        kw["nominal"] = Robot(**kw["nominal"])
+        if "funnel" in kw:
+            kw["funnel"] = Funnel.from_dict(kw["funnel"])
+        if kw.get("dead_zone") is not None:
+            kw["dead_zone"] = DeadZone(**kw["dead_zone"])
+        return cls(**kw)
+
+    # -- analysis -------------------------------------------------------------------------------------
+    def fixed_time_bound(self, robot: Robot | None = None) -> FixedTimeBound:
+        """Theorem 1's settling-time bound, corrected (control/bounds.py), for plant ``robot`` (default nominal)."""
+        m = self.nominal.n_dof
+        return mbft_bound(*self.gains(m), self.nominal if robot is None else robot)
+
+    def virtual_control(self, t: Any, e1: Any, de1: Any, dqd: Any, ddqd: Any) -> dict[str, np.ndarray]:
+        """alpha, alpha_dot, eta, rho, g, xi at samples (t (K,), others (K, m)), as the compiled law sees them."""
+        m = np.atleast_2d(e1).shape[1]
+        K1, K2, _, _ = self.gains(m)
+        return funnel_signals(self.funnel, K1, K2, self.c_eta, t, e1, de1, dqd, ddqd)
+
+    def internal_signals(self, res: Any, robot: Robot | None = None) -> dict[str, np.ndarray]:
+        """From a SimulationResult: alpha, alpha_dot, eta, rho, g, xi, e2 and the Lyapunov functions
+        ``V1 = eta.eta/2`` and ``V2 = V1 + e2' D e2 / 2`` (D of ``robot``, default the nominal)."""
+        sig = self.virtual_control(res.t, res.e, res.de, res.dqd, res.ddqd)
+        return _with_lyapunov(sig, res, self.nominal if robot is None else robot)
+
+
+def _with_lyapunov(sig: dict[str, np.ndarray], res: Any, robot: Robot) -> dict[str, np.ndarray]:
+    e2 = res.dq - sig["alpha"]
+    sig["e2"] = e2
+    V1 = 0.5 * np.sum(sig["eta"] ** 2, axis=1)
+    De = np.array([robot.mass_matrix(q) @ x for q, x in zip(res.q, e2, strict=True)])
+    sig["V1"] = V1
+    sig["V2"] = V1 + 0.5 * np.sum(e2 * De, axis=1)
+    return sig
+
+
+@njit(cache=True)
+def mbft_law(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws) -> int:
+    """The compiled MBFT law (signature of control/base.py); returns 1 if a barrier is outside its set."""
+    m = q.shape[0]
+    o_f = 1
+    o_k = o_f + FUNNEL_STRIDE * m
+    K1 = cp[o_k : o_k + m]
+    K2 = cp[o_k + m : o_k + 2 * m]
+    K3 = cp[o_k + 2 * m : o_k + 3 * m]
+    K4 = cp[o_k + 3 * m : o_k + 4 * m]
+    o_c = o_k + 4 * m
+    c_eta = cp[o_c]
+    c_e2 = cp[o_c + 1]
+    has_dz = cp[o_c + 2] > 0.5
+    o_rp = o_c + 3
+    rp = cp[o_rp : o_rp + 1 + m * m + m]
+    o_ap = o_rp + 1 + m * m + m
+    ap = cp[o_ap : o_ap + 6 * m + 2]
+    alpha = ws[0:m]
+    alpha_dot = ws[m : 2 * m]
+    eta = ws[2 * m : 3 * m]
+    rho = ws[3 * m : 4 * m]
+    e1 = ws[4 * m : 5 * m]
+    de1 = ws[5 * m : 6 * m]
+    for i in range(m):
+        e1[i] = q[i] - qd[i]
+        de1[i] = dq[i] - dqd[i]
+    st = virtual_control_into(cp[o_f:o_k], K1, K2, c_eta, t, e1, de1, dqd, ddqd, alpha, alpha_dot, eta, rho,
+                              ws[6 * m : 10 * m])
+    if st != 0:
+        return 1
+    e2 = e1  # e1 is no longer needed: reuse its slot
+    s2 = 0.0
+    for i in range(m):
+        e2[i] = dq[i] - alpha[i]
+        s2 += e2[i] * e2[i]
+    inv = 1.0 / np.sqrt(s2 + c_e2)
+    u = de1  # reuse
+    inertial_product_into(rp, q, dq, alpha, alpha_dot, u, ws[10 * m : 15 * m])  # D^ alpha_dot + C^ alpha
+    for i in range(m):
+        u[i] += -rho[i] * eta[i] - K3[i] * e2[i] * inv - K4[i] * e2[i] * s2
+    if has_dz:
+        dead_zone_inverse_into(ap, u, v)
+    else:
+        for i in range(m):
+            v[i] = u[i]
+    return 0
