@@ -130,6 +130,9 @@ class SimulationResult:
         try:
             with os.fdopen(fd, "wb") as fh:
                 np.savez(fh, header=np.array(json.dumps(header)), **{k: getattr(self, k) for k in _ARRAYS})
+            umask = os.umask(0)
+            os.umask(umask)
+            os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the file the permissions open() would
             os.replace(tmp, p)
         except BaseException:
             Path(tmp).unlink(missing_ok=True)
