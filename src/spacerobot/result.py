@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 import os
 import tempfile
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -149,13 +150,17 @@ class SimulationResult:
             with np.load(p, allow_pickle=False) as data:
                 header = json.loads(str(data["header"]))
                 arrays = {k: np.array(data[k]) for k in _ARRAYS}
-        except (OSError, ValueError, KeyError, json.JSONDecodeError) as exc:
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:  # JSONDecodeError: ValueError
             raise ConfigError(f"{p} is not a spacerobot result file ({exc})") from None
-        if header.get("format") != FILE_FORMAT:
-            raise ConfigError(f"{p} has format {header.get('format')!r}, expected {FILE_FORMAT!r}")
-        return cls(**arrays, status=header["status"], status_time=float(header["status_time"]),
-                   message=header["message"], stats=header["stats"], meta=header["meta"],
-                   state_labels=tuple(header["state_labels"]))
+        if not isinstance(header, dict) or header.get("format") != FILE_FORMAT:
+            found = header.get("format") if isinstance(header, dict) else None
+            raise ConfigError(f"{p} has format {found!r}, expected {FILE_FORMAT!r}")
+        try:
+            return cls(**arrays, status=header["status"], status_time=float(header["status_time"]),
+                       message=header["message"], stats=header["stats"], meta=header["meta"],
+                       state_labels=tuple(header["state_labels"]))
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ConfigError(f"{p} has a damaged header ({exc!r})") from None
 
     # -- plots -----------------------------------------------------------------------------------------
     def plot(self, kind: str = "tracking", *, funnel: Any = None, ax: Any = None) -> Figure:
