@@ -1,0 +1,357 @@
+"""The user-facing API: validation of Robot and simulate inputs, results (files, tables, plots), divergence
+reporting, simulate_batch, and the geometry of Robot.body_positions."""
+
+from __future__ import annotations
+
+import json
+
+import matplotlib
+import numpy as np
+import pytest
+
+import spacerobot as sr
+from full_planar_model import random_robot_parameters
+from spacerobot import (
+    PD,
+    Actuator,
+    ConfigError,
+    OpenLoop,
+    Robot,
+    Sampled,
+    SimulationError,
+    SimulationResult,
+    SumOfSines,
+    simulate,
+    simulate_batch,
+)
+
+matplotlib.use("Agg")
+
+ROBOT = Robot.paper()
+PD_PAPER = PD.from_inertia(ROBOT)
+Q0 = [1.5, 1.0, 1.0]
+ROBOT_N3 = Robot(**random_robot_parameters(np.random.default_rng(1), 3))
+
+
+def _run(**kw) -> SimulationResult:
+    args = {"q0": Q0, "t_final": 0.5, "actuator": Actuator.paper()}
+    args.update(kw)
+    return simulate(ROBOT, PD_PAPER, SumOfSines.paper(), **args)
+
+
+# -- Robot validation -----------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize(
+    ("change", "pattern"),
+    [
+        ({"masses": [0.0, 4.0, 3.0]}, "masses must be > 0"),
+        ({"masses": [-40.0, 4.0, 3.0]}, "masses must be > 0"),
+        ({"masses": [np.nan, 4.0, 3.0]}, "masses must be finite"),
+        ({"inertias": [16.67, 0.0, 1.5]}, "inertias must be > 0"),
+        ({"inertias": [16.67, np.inf, 1.5]}, "inertias must be finite"),
+        ({"lengths": [1.0, -1.0, 1.0]}, "lengths must be > 0"),
+        ({"lengths": [1.0, 1.0, np.nan]}, "lengths must be finite"),
+        ({"com_offsets": [0.5, 1.5, 0.5]}, r"com_offsets\[1\].*exceeds lengths\[1\]"),
+        ({"com_offsets": [-0.1, 0.5, 0.5]}, "com_offsets must be >= 0"),
+        ({"inertias": [16.67, 1.5]}, "inertias must have 3 entries"),
+        ({"lengths": [1.0, 1.0, 1.0, 1.0]}, "lengths must have 3 entries"),
+        ({"com_offsets": [[0.5, 0.5, 0.5]]}, "com_offsets must be a vector"),
+        ({"masses": "heavy"}, "masses must be a number"),
+    ],
+)
+def test_bad_robot_parameters_raise_config_error_naming_the_parameter(change, pattern) -> None:
+    params = ROBOT.to_dict()
+    params.update(change)
+    with pytest.raises(ConfigError, match=pattern):
+        Robot(**params)
+
+
+def test_robot_needs_a_base_and_a_link_and_rejects_unknown_parameters() -> None:
+    with pytest.raises(ConfigError, match="masses must list the base and at least one link"):
+        Robot(masses=[1.0], inertias=[1.0], lengths=[1.0], com_offsets=[0.5])
+    with pytest.raises(ConfigError, match="unknown Robot parameter"):
+        ROBOT.replace(mass=[1.0, 2.0, 3.0])
+    with pytest.raises(ConfigError, match="base_com_to_joint1"):
+        Robot.paper(base_com_to_joint1="d0")
+    with pytest.raises(TypeError):
+        Robot(masses=[1.0, 1.0], inertias=[1.0, 1.0], lengths=[1.0, 1.0], com_offsets=[0.5, 0.5], gravity=9.8)
+    with pytest.raises(ConfigError, match="q must have 3 entries"):
+        ROBOT.mass_matrix([0.0, 0.0])
+    with pytest.raises(ConfigError, match="energy_coefficients"):
+        Robot(**random_robot_parameters(np.random.default_rng(0), 3)).energy_coefficients()
+
+
+def test_robot_is_immutable_and_round_trips_through_its_dict() -> None:
+    assert Robot(**ROBOT.to_dict()) == ROBOT
+    assert hash(Robot(**ROBOT.to_dict())) == hash(ROBOT)
+    assert ROBOT.replace(masses=[41.0, 4.0, 3.0]) != ROBOT
+    with pytest.raises(ValueError, match="read-only"):
+        ROBOT.masses[0] = 1.0
+    with pytest.raises(AttributeError):
+        ROBOT.masses = np.ones(3)  # type: ignore[misc]
+
+
+# -- simulate validation --------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize(
+    ("change", "pattern"),
+    [
+        ({"dt": 0.0}, "dt must be a finite number > 0"),
+        ({"dt": -1e-3}, "dt must be a finite number > 0"),
+        ({"dt": np.nan}, "dt must be a finite number > 0"),
+        ({"dt": 1.0}, "dt = 1.0 must not exceed t_final"),
+        ({"t_final": 0.0}, "t_final must be a finite number > 0"),
+        ({"t_final": np.inf}, "t_final must be a finite number > 0"),
+        ({"t_final": 0.5005}, "t_final .* whole multiple of dt"),
+        ({"method": "euler"}, "method must be one of"),
+        ({"record_dt": 1.5e-3}, "record_dt .* whole multiple of dt"),
+        ({"record_dt": 1.0}, "record_dt = 1.0 must not exceed t_final"),
+        ({"record_dt": -0.1}, "record_dt must be a finite number > 0"),
+        ({"q0": [1.0, 1.0]}, "q0 must have 3 entries"),
+        ({"q0": [1.0, np.nan, 1.0]}, "q0 must be finite"),
+        ({"dq0": [0.0, 0.0, 0.0, 0.0]}, "dq0 must have 3 entries"),
+        ({"dq0": [np.inf, 0.0, 0.0]}, "dq0 must be finite"),
+        ({"z0": [1.0]}, "z0 must have 0 entries"),
+        ({"sample_period": 1.5e-3}, "sample_period .* whole multiple of dt"),
+        ({"sample_period": 0.01, "method": "dopri5"}, "sample_period"),
+        ({"sample_period": 0.0}, "sample_period must be a finite number > 0"),
+        ({"rtol": 0.0, "method": "dopri5"}, "rtol must be a finite number > 0"),
+        ({"atol": -1.0, "method": "dopri5"}, "atol must be a finite number > 0"),
+        ({"state_limit": 0.0}, "state_limit must be a finite number > 0"),
+        ({"dt_min": 0.0}, "dt_min must be a finite number > 0"),
+        ({"max_steps": 0}, "max_steps must be a positive integer"),
+        ({"max_steps": 2.5}, "max_steps must be a positive integer"),
+        ({"actuator": "dead zone"}, "actuator must be a spacerobot.Actuator"),
+    ],
+)
+def test_bad_simulate_arguments_raise_config_error_naming_the_parameter(change, pattern) -> None:
+    with pytest.raises(ConfigError, match=pattern):
+        _run(**change)
+
+
+def test_simulate_rejects_wrong_object_types_and_incompatible_parts() -> None:
+    with pytest.raises(ConfigError, match=r"robot must be a spacerobot\.Robot"):
+        simulate("robot", PD_PAPER, q0=Q0, t_final=1.0)
+    with pytest.raises(ConfigError, match="controller must be"):
+        simulate(ROBOT, "PD", q0=Q0, t_final=1.0)
+    with pytest.raises(ConfigError, match="reference must be"):
+        simulate(ROBOT, PD_PAPER, "sin", q0=Q0, t_final=1.0)
+    with pytest.raises(ConfigError, match="kp has 2 entries"):
+        simulate(ROBOT, PD([1.0, 1.0], [1.0, 1.0]), q0=Q0, t_final=1.0)
+    with pytest.raises(ConfigError, match=r"t_final .* past the end of the sampled reference"):
+        simulate(ROBOT, PD_PAPER, Sampled([0.0, 1.0, 2.0, 3.0], [0.0, 1.0, 0.0, 1.0]), q0=Q0, t_final=4.0)
+
+
+def test_unknown_simulate_keyword_raises_type_error_naming_it() -> None:
+    with pytest.raises(TypeError, match="dtt"):
+        _run(dtt=1e-3)
+
+
+# -- results: files, tables, plots ---------------------------------------------------------------------------
+
+def _assert_same_result(a: SimulationResult, b: SimulationResult) -> None:
+    for name in ("t", "q", "dq", "z", "qd", "dqd", "ddqd", "v", "tau"):
+        x, y = getattr(a, name), getattr(b, name)
+        assert x.dtype == y.dtype and x.shape == y.shape, name
+        np.testing.assert_array_equal(x, y, err_msg=name)
+    assert (a.status, a.status_time, a.message, a.stats, a.state_labels) == (
+        b.status, b.status_time, b.message, b.stats, b.state_labels)
+    assert json.dumps(a.meta, sort_keys=True) == json.dumps(b.meta, sort_keys=True)
+
+
+def test_save_and_load_round_trip_is_exact(tmp_path) -> None:
+    res = _run(record_dt=1e-3)
+    path = res.save(tmp_path / "run.npz")
+    _assert_same_result(res, SimulationResult.load(path))
+    # a name without the suffix gets one
+    assert res.save(tmp_path / "run2").name == "run2.npz"
+    # a diverged run keeps its status, time and message
+    bad = _run(state_limit=1.2, t_final=0.5)
+    assert bad.status == "diverged"
+    _assert_same_result(bad, SimulationResult.load(bad.save(tmp_path / "bad.npz")))
+
+
+def test_round_trip_check_detects_a_changed_value(tmp_path) -> None:
+    # negative control of the equality helper
+    res = _run()
+    loaded = SimulationResult.load(res.save(tmp_path / "run.npz"))
+    loaded.q[3, 1] = np.nextafter(loaded.q[3, 1], np.inf)
+    with pytest.raises(AssertionError):
+        _assert_same_result(res, loaded)
+
+
+def test_loading_a_missing_corrupt_or_foreign_file_raises_config_error(tmp_path) -> None:
+    good = _run().save(tmp_path / "good.npz")
+    data = good.read_bytes()
+    (tmp_path / "truncated.npz").write_bytes(data[: len(data) // 2])
+    (tmp_path / "garbage.npz").write_bytes(b"not a result file" * 10)
+    np.savez(tmp_path / "foreign.npz", t=np.zeros(3))
+    with np.load(good) as d:
+        arrays = {k: d[k] for k in d.files}
+    header = json.loads(str(arrays["header"]))
+    np.savez(tmp_path / "other_format.npz", **{**arrays, "header": np.array(json.dumps({**header, "format": "x"}))})
+    del header["status"]
+    np.savez(tmp_path / "damaged_header.npz", **{**arrays, "header": np.array(json.dumps(header))})
+    for name in ("missing", "truncated", "garbage", "foreign", "other_format", "damaged_header"):
+        with pytest.raises(ConfigError):
+            SimulationResult.load(tmp_path / f"{name}.npz")
+
+
+def test_to_dataframe_has_one_column_per_signal_and_coordinate() -> None:
+    res = _run(record_dt=0.01)
+    df = res.to_dataframe()
+    names = ["base", "joint1", "joint2"]
+    expected = ["t"] + [f"{k}_{n}" for k in ("q", "dq", "qd", "dqd", "ddqd", "e", "de", "v", "tau") for n in names]
+    assert list(df.columns) == expected
+    assert len(df) == res.t.size
+    np.testing.assert_array_equal(df["tau_joint2"].to_numpy(), res.tau[:, 2])
+    np.testing.assert_array_equal(df["e_base"].to_numpy(), res.q[:, 0] - res.qd[:, 0])
+    assert df.attrs["status"] == "ok"
+
+
+@pytest.mark.parametrize("kind", ["tracking", "errors", "command", "states"])
+def test_plot_returns_a_figure_for_each_kind(kind: str) -> None:
+    from matplotlib.figure import Figure
+    from matplotlib.pyplot import close
+
+    fig = _run(record_dt=0.01).plot(kind)
+    assert isinstance(fig, Figure)
+    assert len(fig.axes) == (1 if kind == "states" else 3)
+    close(fig)
+
+
+def test_plot_rejects_an_unknown_kind() -> None:
+    with pytest.raises(ConfigError, match="kind must be one of"):
+        _run(record_dt=0.01).plot("phase portrait")
+
+
+# -- divergence ----------------------------------------------------------------------------------------------
+
+def test_unstable_run_is_reported_as_diverged_not_raised() -> None:
+    # PD gains far too stiff for dt = 1e-2: explicit RK4 blows up within the first steps
+    res = simulate(ROBOT, PD(1e8, 1e4), q0=Q0, t_final=2.0, dt=1e-2, record_dt=1e-2)
+    assert res.status == "diverged" and not res.ok
+    assert 0.0 < res.status_time < 2.0
+    assert res.message.startswith("diverged at t =")
+    assert np.all(np.isfinite(res.q)) and np.all(np.isfinite(res.dq))  # no garbage rows are returned
+    assert res.t[-1] <= res.status_time
+    # without the state limit the same run is caught when the state turns non-finite
+    res_nan = simulate(ROBOT, PD(1e8, 1e4), q0=Q0, t_final=2.0, dt=1e-2, record_dt=1e-2, state_limit=1e300)
+    assert res_nan.status == "diverged" and "non-finite" in res_nan.message
+    with pytest.raises(SimulationError, match="diverged"):
+        simulate(ROBOT, PD(1e8, 1e4), q0=Q0, t_final=2.0, dt=1e-2, record_dt=1e-2, raise_on_failure=True)
+
+
+@pytest.mark.parametrize("method", ["rk4", "dopri5"])
+def test_state_limit_stops_the_run_with_status_time_and_cause(method: str) -> None:
+    res = _run(state_limit=1.2, method=method)
+    assert res.status == "diverged"
+    assert "state_limit" in res.message
+    assert res.status_time == pytest.approx(1e-3)
+    # negative control: the same run with the default limit completes
+    assert _run(method=method).ok
+
+
+# -- batches -------------------------------------------------------------------------------------------------
+
+def test_simulate_batch_equals_individual_runs_exactly() -> None:
+    rng = np.random.default_rng(9)
+    other_robot = ROBOT.replace(masses=[44.0, 4.4, 3.3])
+    variants = [{"q0": rng.uniform(-1.5, 1.5, 3)} for _ in range(3)]
+    variants += [{"q0": Q0, "robot": other_robot}, {"q0": Q0, "controller": PD.from_inertia(ROBOT, wn=3.0)},
+                 {"q0": Q0, "dq0": [0.1, -0.2, 0.3], "actuator": Actuator()}]
+    common = {"robot": ROBOT, "controller": PD_PAPER, "reference": SumOfSines.paper(), "t_final": 0.5,
+              "dt": 1e-3, "record_dt": 1e-2, "actuator": Actuator.paper()}
+    batch = simulate_batch(variants, **common)
+    assert len(batch) == len(variants)
+    assert batch.q.shape == (len(variants), 51, 3)
+    assert batch.status == ("ok",) * len(variants)
+    for i, var in enumerate(variants):
+        single = simulate(**{**common, **var})
+        _assert_same_result(single, batch[i])
+        np.testing.assert_array_equal(batch.q[i], single.q)
+        np.testing.assert_array_equal(batch.tau[i], single.tau)
+    np.testing.assert_array_equal(batch.t, batch[0].t)
+    lean = simulate_batch(variants, keep_results=False, **common)
+    np.testing.assert_array_equal(lean.q, batch.q)
+    assert len(lean.results) == 0
+
+
+def test_simulate_batch_reports_a_diverged_member_without_spoiling_the_others() -> None:
+    common = {"robot": ROBOT, "controller": PD_PAPER, "t_final": 0.5, "record_dt": 1e-2}
+    batch = simulate_batch([{"q0": Q0}, {"q0": Q0, "controller": PD(1e8, 1e4)}], dt=1e-2, **common)
+    assert batch.status == ("ok", "diverged")
+    assert batch.n_recorded[0] == 51 and batch.n_recorded[1] < 51
+    np.testing.assert_array_equal(batch.q[0], simulate(q0=Q0, dt=1e-2, **common).q)
+
+
+@pytest.mark.parametrize(
+    ("variants", "pattern"),
+    [
+        ([], "non-empty list"),
+        ({"q0": Q0}, "non-empty list"),
+        ([{"q0": Q0}, {"q0": Q0, "dt": 2e-3}], "variant 1 differs"),
+        ([{"q0": Q0}, {"q0": Q0, "t_final": 0.4}], "variant 1 differs"),
+        ([{"q0": Q0}, {"q0": Q0, "controller": OpenLoop.zero()}], "variant 1 differs"),
+        ([{"q0": Q0}, {"q0": np.zeros(4), "robot": ROBOT_N3, "controller": PD.from_inertia(ROBOT_N3)}],
+         "variant 1 differs"),
+        ([{"q0": Q0}, {"q0": np.zeros(4), "robot": ROBOT_N3}], "kp has 3 entries, the robot has 4"),
+        ([{"q0": Q0}, {"q00": Q0}], "variant 1: unknown argument"),
+        ([{"q0": [1.0, 1.0]}], "q0 must have 3 entries"),
+    ],
+)
+def test_simulate_batch_rejects_inconsistent_variants(variants, pattern) -> None:
+    with pytest.raises(ConfigError, match=pattern):
+        simulate_batch(variants, robot=ROBOT, controller=PD_PAPER, t_final=0.5, dt=1e-3, record_dt=1e-2)
+
+
+def test_simulate_batch_rejects_unknown_or_missing_common_arguments() -> None:
+    with pytest.raises(ConfigError, match="unknown simulate_batch argument"):
+        simulate_batch([{"q0": Q0}], robot=ROBOT, controller=PD_PAPER, t_final=0.5, speed=2)
+    with pytest.raises(ConfigError, match="robot is required"):
+        simulate_batch([{"q0": Q0}], controller=PD_PAPER, t_final=0.5)
+
+
+# -- body positions ------------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("n", [1, 2, 3])
+def test_body_positions_put_the_system_com_at_the_origin_and_respect_link_lengths(n: int) -> None:
+    # measured residuals <= 4e-16 m; tolerance 1e-13 m
+    rng = np.random.default_rng(70 + n)
+    robot = Robot.paper() if n == 2 else Robot(**random_robot_parameters(rng, n))
+    qs = rng.uniform(-np.pi, np.pi, (40, robot.n_dof))
+    pos = robot.body_positions(qs)  # a trajectory: leading axis kept
+    assert pos.com.shape == (40, n + 1, 2) and pos.joints.shape == (40, n, 2) and pos.end_effector.shape == (40, 2)
+    np.testing.assert_allclose(np.einsum("i,tia->ta", robot.masses, pos.com), 0.0, atol=1e-13)
+    L, d = robot.lengths, robot.com_offsets
+    # base CoM to joint 1: a0 = l0 - d0; joint i to joint i+1: l_i; last joint to end effector: l_n
+    np.testing.assert_allclose(np.linalg.norm(pos.joints[:, 0] - pos.com[:, 0], axis=-1), L[0] - d[0], atol=1e-13)
+    for i in range(1, n):
+        np.testing.assert_allclose(np.linalg.norm(pos.joints[:, i] - pos.joints[:, i - 1], axis=-1), L[i],
+                                   atol=1e-13)
+    np.testing.assert_allclose(np.linalg.norm(pos.end_effector - pos.joints[:, -1], axis=-1), L[-1], atol=1e-13)
+    # link i's CoM lies d_i from joint i, along the link (towards the next joint or the end effector)
+    distal = np.concatenate([pos.joints[:, 1:], pos.end_effector[:, None]], axis=1)
+    for i in range(1, n + 1):
+        np.testing.assert_allclose(np.linalg.norm(pos.com[:, i] - pos.joints[:, i - 1], axis=-1), d[i], atol=1e-13)
+        np.testing.assert_allclose(pos.joints[:, i - 1] + d[i] / L[i] * (distal[:, i - 1] - pos.joints[:, i - 1]),
+                                   pos.com[:, i], atol=1e-13)
+    # a single configuration gives the same as the first row of the trajectory
+    one = robot.body_positions(qs[0])
+    np.testing.assert_allclose(one.com, pos.com[0], atol=0)
+
+
+def test_body_positions_reject_wrong_shapes_and_differ_for_the_other_base_geometry() -> None:
+    with pytest.raises(ConfigError, match="q must have 3 entries"):
+        ROBOT.body_positions(np.zeros((5, 2)))
+    q = np.array([0.3, 0.2, -0.5])
+    other = Robot.paper(base_com_to_joint1="l0").body_positions(q)
+    # negative control: a0 = 1 m instead of 0.5 m moves joint 1 away from the base CoM
+    a = np.linalg.norm(other.joints[0] - other.com[0])
+    assert a == pytest.approx(1.0, abs=1e-13)
+    assert np.linalg.norm(ROBOT.body_positions(q).joints[0] - ROBOT.body_positions(q).com[0]) == pytest.approx(0.5)
+
+
+def test_package_exports_what_the_readme_example_uses() -> None:
+    for name in ("Robot", "PD", "SumOfSines", "Actuator", "simulate", "simulate_batch", "ConfigError"):
+        assert hasattr(sr, name)
