@@ -51,7 +51,7 @@ class PD(Controller):
         return {"type": "pd", "kp": self.kp.tolist(), "kd": self.kd.tolist()}
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def pd_law(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws) -> int:
     m = q.shape[0]
     for i in range(m):

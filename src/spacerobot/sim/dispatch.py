@@ -16,7 +16,7 @@ from ..control.pd import pd_law
 WORKSPACE_SIZE = 1024  #: float64 scratch handed to every law
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def controller_law(kind, t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws) -> int:
     """Evaluate the law of controller ``kind``: writes v and dz, returns a status (0 = ok)."""
     if kind == kinds.PD:
