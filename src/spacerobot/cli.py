@@ -1,0 +1,220 @@
+"""The ``spacerobot`` command line: ``reproduce``, ``run``, ``list``, ``show``.
+
+Exit status: 0 on success; 1 when a ``run`` did not complete (diverged, left the funnel, ...: its results are
+still written); 2 for invalid input (a missing, unreadable or invalid scenario file, an unknown name, a bad
+option); 3 for an unexpected internal error. Every error is one line on stderr, never a traceback.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import sys
+import time
+from pathlib import Path
+from typing import Annotated, Any
+
+import click
+import typer
+
+from .errors import ConfigError, SimulationError
+
+EXIT_OK, EXIT_RUN_FAILED, EXIT_INVALID, EXIT_INTERNAL = 0, 1, 2, 3
+
+app = typer.Typer(
+    name="spacerobot",
+    help="Simulate a free-floating space robot and reproduce Ai et al., Aerospace 2025, 12, 593.",
+    add_completion=False,
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    rich_markup_mode=None,
+    context_settings={"help_option_names": ["-h", "--help"]},
+)
+
+
+class RunFailedError(Exception):
+    """A single run did not complete (its outputs are written; the exit status says so)."""
+
+
+def _err(msg: str) -> None:
+    line = " ".join(str(msg).split())
+    sys.stderr.write(f"spacerobot: error: {line}\n")
+    sys.stderr.flush()
+
+
+# -- reproduce -------------------------------------------------------------------------------------------------
+@app.command()
+def reproduce(
+    out: Annotated[Path, typer.Option("--out", "-o", help="output folder (replaced whole at the end)")] = Path(
+        "results"),
+    quick: Annotated[bool, typer.Option("--quick", help="shortened runs (3 s, Ts = 1.5 s) to test the pipeline")
+                     ] = False,
+    jobs: Annotated[int, typer.Option("--jobs", "-j", min=1, help="worker processes (default: cores)")] = 0,
+    actuator_limit: Annotated[float, typer.Option(
+        "--actuator-limit", help="the report's actuator limit on every coordinate [N m]")] = 100.0,
+) -> None:
+    """Run the paper's Examples 1-4 and write figures, metrics, claims and report.html into OUT."""
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from .experiments import reproduce as run_all
+
+    console = Console(stderr=True)
+    t0 = time.perf_counter()
+    with Progress(TextColumn("{task.description:<12}"), BarColumn(), MofNCompleteColumn(),
+                  TextColumn("{task.fields[item]}"), TimeElapsedColumn(), console=console,
+                  transient=False) as prog:
+        tasks: dict[str, Any] = {}
+
+        def cb(phase: str, item: str, done: int, total: int) -> None:
+            if phase not in tasks:
+                tasks[phase] = prog.add_task(phase, total=total, item="")
+            prog.update(tasks[phase], completed=done, total=total, item=item)
+
+        rep = run_all(out, quick=quick, jobs=jobs or None, actuator_limit=actuator_limit, progress=cb)
+    stopped = [f"{n} ({m.status} at t = {m.status_time:.3g} s)" for n, m in rep.metrics.items() if not m.completed]
+    counts: dict[str, dict[str, int]] = {}
+    for setting, results in rep.claims.items():
+        for c in results:
+            counts.setdefault(setting, {}).setdefault(c.verdict.verdict, 0)
+            counts[setting][c.verdict.verdict] += 1
+    print(f"wrote {rep.out / 'report.html'} ({len(rep.metrics)} runs, {len(rep.figures)} figures) in "
+          f"{time.perf_counter() - t0:.1f} s")
+    if stopped:
+        print("runs that stopped early (reported as results): " + "; ".join(stopped))
+    for setting, cnt in counts.items():
+        print(f"claims, NNFT {setting} gains: " + ", ".join(f"{n} {v}" for v, n in cnt.items()))
+
+
+# -- run ---------------------------------------------------------------------------------------------------------
+@app.command()
+def run(
+    scenario: Annotated[str, typer.Argument(help="a scenario TOML file (or the name of a shipped scenario)")],
+    out: Annotated[Path | None, typer.Option("--out", "-o", help="output folder (default: results-<name>)")] = None,
+) -> None:
+    """Simulate one scenario; write its result, metrics (CSV, JSON) and figures into OUT."""
+    from .experiments import check_funnel, commit_folder
+    from .metrics import compute_metrics, write_metrics
+    from .report.figures import Curve, error_figure, save_figure, torque_figure, tracking_figure, weights_figure
+    from .scenarios import load, load_shipped, shipped_names
+
+    p = Path(scenario)
+    if p.suffix == "" and not p.exists() and scenario in shipped_names():
+        sc = load_shipped(scenario)
+    else:
+        sc = load(p)
+    dest = Path(out) if out is not None else Path(f"results-{sc.name}")
+    dest = dest.resolve()
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    import tempfile
+
+    tmp = Path(tempfile.mkdtemp(prefix=f".{dest.name}.tmp-", dir=dest.parent))
+    try:
+        t0 = time.perf_counter()
+        res = sc.simulate()
+        wall = time.perf_counter() - t0
+        res.save(tmp / "result.npz")
+        (tmp / "scenario.toml").write_text(sc.to_toml(), encoding="utf-8")
+        funnel = check_funnel(sc)
+        rm = compute_metrics(res, run=sc.name, funnel=funnel, t_final=sc.solver.t_final)
+        write_metrics([rm], tmp)
+        figs = tmp / "figures"
+        curve = Curve(res, sc.controller_type.upper(), None)
+        save_figure(tracking_figure([curve], f"{sc.name}: tracking"), figs, "tracking")
+        save_figure(error_figure([curve], funnel, f"{sc.name}: errors"), figs, "errors")
+        save_figure(torque_figure(curve, f"{sc.name}: control input", None), figs, "torque")
+        if res.z.shape[1]:
+            save_figure(weights_figure(curve, f"{sc.name}: controller state"), figs, "weights")
+        (tmp / "run.json").write_text(json.dumps({"scenario": sc.name, "source": sc.source, "status": res.status,
+                                                  "message": res.message, "stats": res.stats, "wall_s": wall},
+                                                 indent=1), encoding="utf-8")
+        commit_folder(tmp, dest)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=f"{sc.name}: {res.status}" + (f" at t = {res.status_time:.4g} s" if not res.ok else ""))
+    table.add_column("metric")
+    for name in rm.joints:
+        table.add_column(name, justify="right")
+    for metric in ("rmse", "rmse_after_ts", "variance", "max_abs_error_after_ts", "settling_time",
+                   "in_funnel_after_ts", "peak_command", "peak_torque", "effort", "total_variation"):
+        table.add_row(metric, *[f"{v:.4g}" if metric != "in_funnel_after_ts" else str(bool(v))
+                                for v in rm.values(metric)])
+    Console().print(table)
+    print(f"wrote {dest} in {wall:.2f} s of simulation")
+    if not res.ok:
+        raise RunFailedError(f"{sc.name}: {res.message} (results written to {dest})")
+
+
+# -- list / show ---------------------------------------------------------------------------------------------------
+@app.command("list")
+def list_() -> None:
+    """List the scenarios shipped with the package."""
+    from rich.console import Console
+    from rich.table import Table
+
+    from .scenarios import load_shipped, shipped_names
+
+    table = Table(title="shipped scenarios (spacerobot show NAME prints one)")
+    for col in ("name", "controller", "q0 [rad]", "t_final [s]", "title"):
+        table.add_column(col)
+    for name in shipped_names():
+        sc = load_shipped(name)
+        table.add_row(name, sc.controller_type, ", ".join(f"{x:g}" for x in sc.q0), f"{sc.solver.t_final:g}",
+                      sc.title)
+    Console(width=max(120, shutil.get_terminal_size().columns)).print(table)
+
+
+@app.command()
+def show(name: Annotated[str, typer.Argument(help="a shipped scenario name (see spacerobot list)")]) -> None:
+    """Print a shipped scenario's TOML (copy it, edit it, run it with `spacerobot run`)."""
+    from .scenarios import shipped_text
+
+    sys.stdout.write(shipped_text(name))
+
+
+# -- entry point ---------------------------------------------------------------------------------------------------
+def main(argv: list[str] | None = None) -> None:
+    """Console entry point: run the app and turn every error into one line on stderr and an exit status."""
+    args = sys.argv[1:] if argv is None else argv
+    try:
+        rv = app(args=args, prog_name="spacerobot", standalone_mode=False)
+    except click.exceptions.Abort:
+        _err("aborted")
+        sys.exit(130)
+    except click.exceptions.Exit as exc:
+        sys.exit(exc.exit_code)
+    except click.exceptions.UsageError as exc:
+        hint = f" (try 'spacerobot {exc.ctx.info_name if exc.ctx and exc.ctx.parent else ''} --help')".replace(
+            "spacerobot spacerobot", "spacerobot").replace("  ", " ")
+        _err(exc.format_message() + hint)
+        sys.exit(EXIT_INVALID)
+    except click.exceptions.ClickException as exc:
+        _err(exc.format_message())
+        sys.exit(EXIT_INVALID)
+    except ConfigError as exc:
+        _err(str(exc))
+        sys.exit(EXIT_INVALID)
+    except (RunFailedError, SimulationError) as exc:
+        _err(str(exc))
+        sys.exit(EXIT_RUN_FAILED)
+    except KeyboardInterrupt:
+        _err("interrupted")
+        sys.exit(130)
+    except OSError as exc:
+        _err(f"{exc.strerror or exc}{': ' + str(exc.filename) if exc.filename else ''}")
+        sys.exit(EXIT_INTERNAL)
+    except Exception as exc:
+        _err(f"internal error ({type(exc).__name__}): {exc}")
+        if os.environ.get("SPACEROBOT_DEBUG"):
+            raise
+        sys.exit(EXIT_INTERNAL)
+    sys.exit(rv if isinstance(rv, int) else EXIT_OK)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

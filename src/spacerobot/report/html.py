@@ -1,0 +1,378 @@
+"""``report.html``: one self-contained file (figures embedded as base64 PNG) that opens in any browser.
+
+Every number in it is computed from the scenarios, the metrics and the claim rules of the run that made it;
+the only typed-in text is explanation (what a choice is and why it was made).
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .. import metrics as metrics_mod
+from ..metrics import JOINT_METRICS, UNITS, WEIGHT_METRICS, RunMetrics
+from ..scenarios import Scenario
+from . import claims as claims_mod
+from .claims import NOT_EVALUABLE, NOT_REPRODUCED, PARTLY, REPRODUCED, ClaimResult
+
+PAPER = ("Ai, Jiang, Zhu, Fu: Neural-network-based fixed-time funnel control of a free-floating space "
+         "manipulator with input dead zone, Aerospace 2025, 12, 593")
+VERDICT_CLASS = {REPRODUCED: "ok", PARTLY: "partly", NOT_REPRODUCED: "no", NOT_EVALUABLE: "na"}
+
+
+@dataclass
+class ReportData:
+    """Everything the report shows."""
+
+    reproduction: Any  #: experiments.Reproduction
+    manifest: dict[str, Any]
+    steady_torque: np.ndarray  #: max |D qdd_d + C qd_d| + dead zone over one period, per coordinate [N m]
+    fig_dir: Path
+
+
+def steady_tracking_torque(sc: Scenario, samples: int = 2001) -> np.ndarray:
+    """Largest torque that exact tracking of the scenario's reference needs on its plant, plus the dead zone.
+
+    ``max_t |D(q_d) qdd_d + C(q_d, qd_d) qd_d| + max(b_right, -b_left)`` over ``t`` in [0, 2 pi] s (one period of
+    the paper's reference) [N m], per coordinate. It sizes the report's actuator limit.
+    """
+    m = sc.robot.n_dof
+    ts = np.linspace(0.0, 2 * np.pi, samples)
+    qd, dqd, ddqd = sc.reference.evaluate(ts, m)
+    peak = np.zeros(m)
+    for k in range(ts.shape[0]):
+        tau = sc.robot.mass_matrix(qd[k]) @ ddqd[k] + sc.robot.coriolis_matrix(qd[k], dqd[k]) @ dqd[k]
+        peak = np.maximum(peak, np.abs(tau))
+    dz = sc.actuator.dead_zone
+    if dz is not None:
+        br, bl, _, _ = dz._per_joint(m)
+        peak = peak + np.maximum(br, -bl)
+    return peak
+
+
+# -- formatting ----------------------------------------------------------------------------------------------------
+def _e(x: Any) -> str:
+    return html.escape(str(x), quote=True)
+
+
+def _num(x: Any, digits: int = 4) -> str:
+    if isinstance(x, bool | np.bool_):
+        return "yes" if x else "no"
+    if x is None:
+        return "–"
+    try:
+        f = float(x)
+    except (TypeError, ValueError):
+        return _e(x)
+    if math.isnan(f):
+        return "–"
+    if math.isinf(f):
+        return "∞"
+    if f != 0 and (abs(f) >= 1e5 or abs(f) < 1e-3):
+        return f"{f:.{digits - 1}e}"
+    return f"{f:.{digits}g}"
+
+
+def _vec(v: Iterable[Any], digits: int = 4) -> str:
+    return "(" + ", ".join(_num(x, digits) for x in v) + ")"
+
+
+def _table(header: Sequence[str], rows: Iterable[Sequence[Any]], cls: str = "") -> str:
+    h = "".join(f"<th>{_e(c)}</th>" for c in header)
+    body = "".join("<tr>" + "".join(f"<td>{c}</td>" for c in row) + "</tr>" for row in rows)
+    return f'<table class="{cls}"><thead><tr>{h}</tr></thead><tbody>{body}</tbody></table>'
+
+
+def _verdict(v: str) -> str:
+    return f'<span class="verdict {VERDICT_CLASS.get(v, "na")}">{_e(v)}</span>'
+
+
+def _status(rm: RunMetrics) -> str:
+    if rm.completed:
+        return '<span class="verdict ok">ok</span>'
+    return f'<span class="verdict no">{_e(rm.status)} at t = {rm.status_time:.4g} s</span>'
+
+
+# -- sections --------------------------------------------------------------------------------------------------------
+def _claims_section(rep: Any) -> str:
+    claims: dict[str, list[ClaimResult]] = rep.claims
+    rows = []
+    for i, c_paper in enumerate(claims["paper"]):
+        c_strong = claims["strong"][i]
+        claim = c_paper.claim
+
+        def cell(cr: ClaimResult) -> str:
+            v = cr.verdict
+            nums = "".join(f"<li>{_e(k)}: <b>{_e(val)}</b></li>" for k, val in v.numbers)
+            checks = "".join(f'<li class="{"holds" if h else "fails"}">{"✔" if h else "✘"} {_e(c)}</li>'
+                             for c, h in v.checks)
+            return (f'{_verdict(v.verdict)}<div class="reason">{_e(v.reason)}</div>'
+                    f'<details><summary>numbers and checks</summary><ul class="nums">{nums}</ul>'
+                    f'<ul class="checks">{checks}</ul></details>')
+
+        strong = cell(c_strong) if claim.uses_nnft else (
+            '<span class="same">same runs as the paper-gains column (no NNFT involved)</span>')
+        rows.append([str(i + 1), f"<b>{_e(claim.text)}</b><div class='where'>{_e(claim.where)}</div>",
+                     _e(claim.rule), cell(c_paper), strong])
+    counts = {s: {v: sum(1 for c in claims[s] if c.verdict.verdict == v) for v in claims_mod.VERDICTS}
+              for s in claims}
+    summary = "; ".join(
+        f"<b>{_e(s)} gains</b>: " + ", ".join(f"{n} {_e(v)}" for v, n in counts[s].items() if n) for s in claims)
+    p = rep.params
+    return (f'<section id="claims"><h2>Claims of the paper\'s section 4</h2>'
+            f"<p>Each verdict is computed from the metrics by the rule shown (code: "
+            f"<code>spacerobot.report.claims</code>); nothing is typed in. {summary}.</p>"
+            f"<p>Thresholds (report parameters, the paper gives none): actuator limit "
+            f"<b>{p.actuator_limit:g} N·m</b> on every coordinate; initial stage t ≤ {p.initial_window:g} s; "
+            f"weights bounded if growth ≤ {p.weight_growth_max:g}, converged if spread ≤ "
+            f"{p.weight_spread_max:g} over the final {p.final_window:g} s.</p>"
+            + _table(["#", "claim (paper)", "rule", "verdict: NNFT paper gains", "verdict: NNFT strong gains"], rows,
+                     "claims")
+            + f'<details><summary>General rules</summary><pre>{_e(claims_mod.__doc__)}</pre></details></section>')
+
+
+def _runs_section(rep: Any) -> str:
+    rows = []
+    for name, sc in rep.scenarios.items():
+        rm = rep.metrics[name]
+        r = rep.runs[name]
+        st = r.get("stats", {})
+        rows.append([f"<code>{_e(name)}</code>", _e(sc.title), _e(sc.controller_type.upper()), _vec(sc.q0, 3),
+                     _status(rm), _e(r.get("message") or ""), _num(sc.solver.dt), _num(st.get("n_steps")),
+                     _num(st.get("n_rejected")), _num(r.get("wall_simulate"), 3)])
+    return ('<section id="runs"><h2>Runs</h2><p>A run that stops ("left the funnel": an integrator stage left '
+            "the barrier's feasible set even at the smallest step; \"diverged\") is a result, shown as such in "
+            "every table and figure. Its metrics cover the recorded part, and the claims treat it as not "
+            "completed.</p>"
+            + _table(["scenario", "title", "controller", "q0 [rad]", "status", "message", "dt [s]", "steps",
+                      "rejected stages", "wall [s]"], rows) + "</section>")
+
+
+def _pct(a: np.ndarray, b: np.ndarray) -> str:
+    with np.errstate(divide="ignore", invalid="ignore"):
+        d = np.where(b != 0, 100.0 * (a - b) / b, np.nan)
+    return "(" + ", ".join("0" if x == 0 else f"{x:+.3g} %" for x in d) + ")"
+
+
+def _setup_section(rep: Any, data: ReportData) -> str:
+    sc: Scenario = rep.scenarios["mbft"]
+    plant, nominal = sc.robot, sc.nominal
+    rows = []
+    for key, unit in (("masses", "kg"), ("inertias", "kg·m²"), ("lengths", "m"), ("com_offsets", "m")):
+        a, b = getattr(plant, key), getattr(nominal, key)
+        rows.append([_e(key), _e(unit), _vec(b), _vec(a), _pct(a, b)])
+    a0p = plant.lengths[0] - plant.com_offsets[0]
+    a0n = nominal.lengths[0] - nominal.com_offsets[0]
+    rows.append(["base CoM to joint 1, a0 = l0 - d0", "m", _num(a0n), _num(a0p), _pct(np.array([a0p]),
+                                                                                          np.array([a0n]))])
+    robot_t = _table(["parameter (base, link 1, link 2)", "unit", "nominal (paper; the controllers' model)",
+                      "plant (simulated)", "uncertainty"], rows)
+    dz = sc.actuator.dead_zone
+    fun = sc.funnel
+    ref = sc.reference.to_dict()
+    sol = sc.solver
+    items = [
+        ("dead zone (plant)", f"b_right = {_vec(dz.b_right)}, b_left = {_vec(dz.b_left)} N·m, slopes "
+                              f"{_vec(dz.h_right)}, {_vec(dz.h_left)}"),
+        ("actuator saturation in the simulation", "none" if sc.actuator.saturation is None else
+         _e(sc.actuator.saturation.to_dict())),
+        ("funnel", ", ".join(f"{k} = {_e(v)}" for k, v in fun.to_dict().items())
+         + f"; half-rise time of ξ: {_vec(np.atleast_1d(fun.half_rise_time()), 3)} s"),
+        ("reference", _e(ref)),
+        ("duration, integrator", f"t_final = {_num(sol.t_final)} s, {_e(sol.method)}, dt = {_num(sol.dt)} s, "
+                                 f"record every {_num(sol.record_dt)} s (metrics use this grid), "
+                                 f"stage-guard floor dt_min = {_num(sol.dt_min)} s"),
+        ("torque that exact steady tracking of q_d needs on the plant (+ dead zone)",
+         f"{_vec(data.steady_torque, 3)} N·m (max over one period of |D(q_d) q̈_d + C(q_d, q̇_d) q̇_d| + 5)"),
+    ]
+    bounds = []
+    for name in ("mbft", "nnft_paper_case1", "nnft_strong_case1"):
+        s = rep.scenarios.get(name)
+        f = getattr(getattr(s, "controller", None), "fixed_time_bound", None)
+        if f is None:
+            continue
+        try:
+            b = f(s.nominal if s.nominal is not None else s.robot)
+            bounds.append(f"{_e(name)}: T_max = {_num(b.T_max)} s (paper's formula: {_num(b.T_max_paper)} s)")
+        except Exception as exc:  # the bound is informative only; a failure is shown, not hidden
+            bounds.append(f"{_e(name)}: not computed ({_e(type(exc).__name__)}: {_e(exc)})")
+    if bounds:
+        items.append(("fixed-time bounds of Theorems 1-2 (corrected), for comparison with Ts",
+                      "; ".join(bounds)))
+    lst = "".join(f"<tr><th>{_e(k)}</th><td>{v}</td></tr>" for k, v in items)
+    return (f'<section id="setup"><h2>Set-up</h2><p>The paper\'s robot (section 4) as the controllers\' nominal '
+            f"model; the simulated plant is perturbed (model uncertainty). All runs share the plant, dead zone, "
+            f"reference and integrator; the scenario files (folder <code>scenarios/</code>) hold every value."
+            f"</p>{robot_t}<table class='kv'>{lst}</table></section>")
+
+
+def _choices_section(rep: Any) -> str:
+    sc = rep.scenarios
+    mb = sc["mbft"].controller
+    nn_p = sc["nnft_paper_case1"]
+    nn_s = sc["nnft_strong_case1"].controller
+    pd = sc["pd"].controller
+    smc = sc["smc"].raw["controller"]
+    pnn = sc["pnn"].raw["controller"]
+    net = nn_p.raw["controller"]["network"]
+    z0 = nn_p.controller.initial_state(nn_p.robot.n_dof)
+    rows = [
+        ("initial velocities dq0", _vec(sc["mbft"].dq0) + " rad/s (every run)",
+         "not given; rest is the natural reading, so e1_dot(0) = -q_d_dot(0) = -1 rad/s"),
+        ("initial NN weights W(0)", f"all {len(z0)} entries = {_num(float(np.max(np.abs(z0))) if len(z0) else 0)}",
+         "not given; zero is the usual choice"),
+        ("model uncertainty", "plant vs nominal in the set-up table",
+         "not given; +10 % base, +20 % link masses and inertias, +10 % link CoM offsets (spec section 8)"),
+        ("regularisation c of x/sqrt(x·x + c)", f"c_eta = {_num(mb.c_eta)}, c_e2 = {_num(mb.c_e2)}",
+         "the paper leaves c open; c > 0 is required (c = 0 diverges)"),
+        ("funnel order n in ξ(t)", _e(mb.funnel.to_dict()["order"]),
+         "n = 1 makes the torque jump at Ts; n = 3 (= DoF)"),
+        ("RBF network", f"inputs {_e(net['inputs'])}, {net['n_nodes']} nodes, width b = {_e(net['width'])}, "
+                        f"centre levels {_e(net['centres'])}", "\"b 2\" read as b²; centres on the diagonal"),
+        ("MBFT dead-zone term -Δu", "exact dead-zone inverse of the plant's dead zone",
+         "the paper's v = u - Δu(v) is an algebraic loop; its exact solution"),
+        ("PD gains", f"kp = {_vec(pd.kp)}, kd = {_vec(pd.kd)}", "ωn = 5 rad/s, ζ = 1 scaled by diag D(0)"),
+        ("SMC gains", f"λ = {_vec(smc['lam'])}, ks = {_vec(smc['ks'])}, k_sw = {_vec(smc['k_sw'])}, "
+                      f"switching = {_e(smc['switching'])}, boundary = {_num(smc['boundary'])}",
+         "same 5 rad/s bandwidth; k_sw twice the dead zone"),
+        ("PNN gains", f"kd = {_vec(pnn['kd'])}, λ = {_vec(pnn['lam'])}, γ = {_num(pnn['gamma_h'])}, "
+                      f"Γ = {_num(pnn['Gamma'])}", "style of the paper's ref. [46]"),
+        ("stronger NNFT setting", f"K3 = {_vec(nn_s.K3)}, K4 = {_vec(nn_s.K4)} (paper: "
+                                  f"{_vec(nn_p.controller.K3)}, {_vec(nn_p.controller.K4)})",
+         "the printed K3 < dead zone cannot track; x20 does (spec section 6)"),
+        ("integrator and step", f"{_e(sc['mbft'].solver.method)}, dt = {_num(sc['mbft'].solver.dt)} s, stage guard "
+                                f"down to {_num(sc['mbft'].solver.dt_min)} s",
+         "the barrier is stiff: RK4 at dt = 1e-3 s steps across it with the paper's NNFT gains"),
+        ("actuator limit (report parameter)", f"{rep.params.actuator_limit:g} N·m on every coordinate",
+         "the paper says PD/PNN torques exceed 'the limit' without a number; not enforced in the simulation"),
+    ]
+    body = _table(["choice", "value used", "why"], [[_e(a), b, _e(c)] for a, b, c in rows])
+    return (f'<section id="choices"><h2>Choices the paper left open</h2>{body}</section>')
+
+
+def _metrics_table(rms: Sequence[tuple[str, RunMetrics]]) -> str:
+    cols = [m for m in JOINT_METRICS]
+    has_w = any(not np.isnan(rm.values("weight_norm_max")).all() for _, rm in rms)
+    if has_w:
+        cols += list(WEIGHT_METRICS)
+    header = ["run", "joint", *[f"{c} [{UNITS[c]}]" if UNITS[c] else c for c in cols]]
+    rows = []
+    for label, rm in rms:
+        for j, (name, jm) in enumerate(rm.joints.items()):
+            first = f"{_e(label)}<br>{_status(rm)}" if j == 0 else ""
+            rows.append([first, _e(name), *[_num(getattr(jm, c)) for c in cols]])
+    return _table(header, rows, "metrics")
+
+
+def _figure_html(f: dict[str, Any], caption: str) -> str:
+    data = base64.b64encode(Path(f["png"]).read_bytes()).decode("ascii")
+    return (f'<figure id="{_e(f["stem"])}"><img class="fig" alt="{_e(caption)}" '
+            f'src="data:image/png;base64,{data}"><figcaption>{_e(caption)} '
+            f'<span class="file">({_e(f["stem"])}.png / .svg)</span></figcaption></figure>')
+
+
+def _examples_section(rep: Any) -> str:
+    from ..experiments import EXAMPLES, FIGURES, SETTING_TITLES, labels, roles
+
+    figs = {(f["number"], f["setting"]): f for f in rep.figures}
+    specs = {f.number: f for f in FIGURES}
+    parts = []
+    for ex in EXAMPLES:
+        tables = []
+        uses_nnft = any(r in ("nnft", "case1", "case2", "case3") for r in ex.roles)
+        for setting in (("paper", "strong") if uses_nnft else ("paper",)):
+            lab = labels(setting, rep.scenarios)
+            rl = roles(setting)
+            rms = [(f"{lab[r]} [{rl[r]}]", rep.metrics[rl[r]]) for r in ex.roles]
+            tables.append(f"<h4>{_e(SETTING_TITLES[setting]) if uses_nnft else 'Metrics'}</h4>{_metrics_table(rms)}")
+        fig_html = []
+        for n in ex.figures:
+            spec = specs[n]
+            cap = f"Figure {n} (paper: “{spec.caption}”)"
+            if spec.uses_nnft:
+                cells = "".join(f'<div class="col"><h5>{_e(SETTING_TITLES[s])}</h5>'
+                                f"{_figure_html(figs[(n, s)], cap + ' – ' + SETTING_TITLES[s])}</div>"
+                                for s in ("paper", "strong") if (n, s) in figs)
+                fig_html.append(f'<div class="pair">{cells}</div>')
+            elif (n, "paper") in figs:
+                fig_html.append(f'<div class="single">{_figure_html(figs[(n, "paper")], cap)}</div>')
+        parts.append(f'<section id="{_e(ex.id)}"><h2>{_e(ex.title)}</h2><p>{_e(ex.text)}</p>'
+                     f"<h3>Metrics</h3>{''.join(tables)}<h3>Figures</h3>{''.join(fig_html)}</section>")
+    return "".join(parts)
+
+
+CSS = """
+body{font-family:system-ui,-apple-system,Segoe UI,Roboto,sans-serif;margin:0 auto;max-width:1500px;padding:1em 2em;
+color:#222;line-height:1.4}
+h1{font-size:1.6em}h2{border-bottom:2px solid #ccc;padding-bottom:.2em;margin-top:2em}
+table{border-collapse:collapse;margin:.6em 0;font-size:.86em}th,td{border:1px solid #ccc;padding:.25em .5em;
+vertical-align:top;text-align:left}thead th{background:#f0f0f0;position:sticky;top:0}
+table.metrics td{font-variant-numeric:tabular-nums;text-align:right}table.metrics td:first-child,
+table.metrics td:nth-child(2){text-align:left}
+table.kv th{background:#fafafa;width:22em}
+.verdict{display:inline-block;padding:.1em .5em;border-radius:.6em;font-weight:600;white-space:nowrap}
+.verdict.ok{background:#d4f4d4;color:#145214}.verdict.partly{background:#fff0c0;color:#6a4b00}
+.verdict.no{background:#ffd6d6;color:#7a1010}.verdict.na{background:#e4e4e4;color:#444}
+.reason{font-size:.85em;color:#444;margin:.2em 0}.where{font-size:.8em;color:#666}
+ul.nums,ul.checks{margin:.2em 0 .2em 1em;padding:0;font-size:.82em}li.holds{color:#145214}li.fails{color:#7a1010}
+.same{color:#777;font-size:.85em}
+.pair{display:flex;gap:1em;flex-wrap:wrap}.pair .col{flex:1 1 600px;min-width:0}
+figure{margin:.5em 0}img.fig{max-width:100%;height:auto;border:1px solid #ddd}
+figcaption{font-size:.85em;color:#444}.file{color:#888}
+.banner{background:#ffe0a0;border:1px solid #d09000;padding:.6em 1em;font-weight:600}
+pre{white-space:pre-wrap;font-size:.82em;background:#f7f7f7;padding:.6em}
+nav a{margin-right:1em}
+"""
+
+CHECK_SCRIPT = """
+<script>
+window.addEventListener('load', function () {
+  var imgs = Array.prototype.slice.call(document.images);
+  var ok = imgs.filter(function (i) { return i.complete && i.naturalWidth > 0; }).length;
+  var el = document.getElementById('figure-check');
+  el.textContent = 'figures loaded: ' + ok + ' of ' + imgs.length;
+  el.setAttribute('data-loaded', String(ok));
+  el.setAttribute('data-total', String(imgs.length));
+});
+</script>
+"""
+
+
+def render_report(data: ReportData) -> str:
+    """The whole report as one HTML string."""
+    rep = data.reproduction
+    man = data.manifest
+    banner = ""
+    if rep.quick:
+        banner = ('<p class="banner">QUICK MODE: shortened runs (t_final = 3 s, funnel Ts = 1.5 s) for testing the '
+                  "pipeline. These numbers and verdicts are NOT the reproduction; run <code>spacerobot reproduce"
+                  "</code> without <code>--quick</code>.</p>")
+    timings = ", ".join(f"{k}: {v:.1f} s" for k, v in man.get("timings_s", {}).items())
+    n_stopped = sum(1 for rm in rep.metrics.values() if not rm.completed)
+    head = (f"<h1>Reproduction report: {_e(PAPER)}</h1>{banner}"
+            f"<p>Generated {_e(man.get('generated'))} by spacerobot (commit {_e(man.get('spacerobot_commit'))}), "
+            f"Python {_e(man.get('python'))}, {_e(man.get('machine'))}, {man.get('workers')} worker process(es). "
+            f"{len(rep.metrics)} runs ({n_stopped} stopped early), {len(rep.figures)} figures. "
+            f"Wall time {rep.wall_time:.1f} s ({_e(timings)}).</p>"
+            '<nav><a href="#claims">claims</a><a href="#runs">runs</a><a href="#setup">set-up</a>'
+            '<a href="#choices">open choices</a><a href="#example1">Example 1</a><a href="#example2">Example 2</a>'
+            '<a href="#example3">Example 3</a><a href="#example4">Example 4</a><a href="#definitions">'
+            "definitions</a></nav>")
+    defs = (f'<section id="definitions"><h2>Metric definitions</h2><pre>{_e(metrics_mod.__doc__)}</pre>'
+            "<p>Files next to this report: <code>metrics.csv</code>, <code>metrics.json</code>, "
+            "<code>claims.json</code>, <code>figures/*.png|svg</code>, <code>runs/*.npz</code> (every recorded "
+            "array; <code>SimulationResult.load</code>), <code>scenarios/*.toml</code> (the exact inputs), "
+            "<code>manifest.json</code>.</p></section>")
+    foot = '<footer><p id="figure-check" data-loaded="0" data-total="0">figures loaded: (script not run)</p></footer>'
+    body = (head + _claims_section(rep) + _runs_section(rep) + _setup_section(rep, data) + _choices_section(rep)
+            + _examples_section(rep) + defs + foot)
+    return (f'<!DOCTYPE html><html lang="en"><head><meta charset="utf-8"><meta name="viewport" '
+            f'content="width=device-width, initial-scale=1"><title>spacerobot reproduction report</title>'
+            f"<style>{CSS}</style></head><body>{body}{CHECK_SCRIPT}</body></html>\n")

@@ -1,0 +1,56 @@
+"""Scenario files (TOML): load, validate and run; the scenarios shipped with the package.
+
+>>> from spacerobot import scenarios
+>>> sc = scenarios.load_shipped("mbft")          # doctest: +SKIP
+>>> res = sc.simulate()                            # doctest: +SKIP
+
+See :mod:`spacerobot.scenarios.schema` for the file format.
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+from ..errors import ConfigError
+from .schema import Scenario, SolverSettings, dumps_toml, from_dict, load, loads
+
+__all__ = [
+    "Scenario",
+    "SolverSettings",
+    "dumps_toml",
+    "from_dict",
+    "load",
+    "load_shipped",
+    "loads",
+    "shipped_names",
+    "shipped_path",
+    "shipped_text",
+]
+
+
+def _data_dir() -> Path:
+    return Path(str(resources.files(__package__).joinpath("data")))
+
+
+def shipped_names() -> list[str]:
+    """Names of the scenarios shipped with the package (file stems, sorted)."""
+    return sorted(p.stem for p in _data_dir().glob("*.toml"))
+
+
+def shipped_path(name: str) -> Path:
+    """Path of a shipped scenario; an unknown name raises ConfigError listing the known ones."""
+    p = _data_dir() / f"{name}.toml"
+    if not name or "/" in name or "\\" in name or not p.is_file():
+        raise ConfigError(f"no shipped scenario named {name!r}; known: {', '.join(shipped_names())}")
+    return p
+
+
+def shipped_text(name: str) -> str:
+    """The TOML text of a shipped scenario (with its comments), to copy and edit."""
+    return shipped_path(name).read_text(encoding="utf-8")
+
+
+def load_shipped(name: str) -> Scenario:
+    """Load and validate a shipped scenario by name."""
+    return load(shipped_path(name))
