@@ -167,7 +167,10 @@ class Quintic(Reference):
 @dataclass(frozen=True, eq=False)
 class Sampled(Reference):
     """A sampled table ``values[k, i]`` at strictly increasing ``times[k]`` [s], interpolated by a C2 cubic
-    spline (``bc_type`` as in ``scipy.interpolate.CubicSpline``; "clamped" starts and ends at rest)."""
+    spline (``bc_type`` as in ``scipy.interpolate.CubicSpline``; "clamped" starts and ends at rest).
+
+    The table must cover the run: ``times[0] <= 0`` (checked here) and ``times[-1] >= t_final`` (checked by
+    ``simulate``), so the spline is never extrapolated."""
 
     times: np.ndarray
     values: np.ndarray
@@ -184,6 +187,9 @@ class Sampled(Reference):
             raise ConfigError("a sampled reference needs at least 4 samples")
         if np.any(np.diff(t) <= 0):
             raise ConfigError("times must be strictly increasing")
+        if t[0] > 0.0:
+            # simulations start at t = 0; before the first sample the spline would be extrapolated silently
+            raise ConfigError(f"times must start at or before t = 0 s (simulations start there), got {t[0]}")
         if not np.all(np.isfinite(v)):
             raise ConfigError("values must be finite")
         if bc_type not in ("not-a-knot", "clamped", "natural"):
