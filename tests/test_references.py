@@ -194,6 +194,7 @@ def test_single_column_table_broadcasts_to_every_coordinate() -> None:
         (lambda: Sampled([0.0, 1.0, 2.0, 3.0], [0.0, np.nan, 2.0, 3.0]), "values"),
         (lambda: Sampled([0.0, 1.0, 2.0, np.inf], [0.0, 1.0, 2.0, 3.0]), "times"),
         (lambda: Sampled([0.0, 1.0, 2.0, 3.0], [0.0, 1.0, 2.0]), "values"),
+        (lambda: Sampled([1.0, 2.0, 3.0, 4.0], [0.0, 1.0, 0.0, 1.0]), "start at or before t = 0"),
         (lambda: Sampled([0.0, 1.0, 2.0, 3.0], [0.0, 1.0, 2.0, 3.0], bc_type="periodic"), "bc_type"),
         (lambda: Sampled([0.0, 1.0, 2.0, 3.0], np.zeros((4, 2))).pack(3), "values"),
     ],
