@@ -355,3 +355,32 @@ def test_body_positions_reject_wrong_shapes_and_differ_for_the_other_base_geomet
 def test_package_exports_what_the_readme_example_uses() -> None:
     for name in ("Robot", "PD", "SumOfSines", "Actuator", "simulate", "simulate_batch", "ConfigError"):
         assert hasattr(sr, name)
+
+
+# -- known driver/simulate defects (reported in /work/notes/requests.md; strict xfail flips when fixed) --------
+
+@pytest.mark.xfail(strict=True, reason="requests.md: rk4 stops at the last record when record_dt does not "
+                                        "divide t_final, yet reports status ok at t_final")
+def test_rk4_run_reaches_t_final_or_rejects_a_record_dt_that_does_not_divide_it() -> None:
+    try:
+        res = simulate(ROBOT, PD_PAPER, q0=Q0, t_final=1.0, dt=1e-3, record_dt=0.3)
+    except ConfigError:
+        return  # rejecting the combination is an acceptable fix
+    assert res.t[-1] == pytest.approx(1.0)
+    assert res.stats["n_steps"] == 1000
+
+
+@pytest.mark.xfail(strict=True, reason="requests.md: simulate_batch runs every variant with variant 0's "
+                                        "state_limit, rtol, atol, dt_min and max_steps")
+@pytest.mark.parametrize("override", [{"state_limit": 1.2}, {"max_steps": 3, "method": "dopri5"}])
+def test_simulate_batch_honours_or_rejects_per_variant_solver_settings(override) -> None:
+    common = {"robot": ROBOT, "controller": PD_PAPER, "t_final": 0.5, "record_dt": 1e-2}
+    method = override.get("method", "rk4")
+    variants = [{"q0": Q0, "method": method}, {"q0": Q0, **override}]
+    try:
+        batch = simulate_batch(variants, **common)
+    except ConfigError:
+        return  # rejecting settings that a batch cannot vary is an acceptable fix
+    single = simulate(q0=Q0, **{**common, **override})
+    assert single.status != "ok"  # the override matters on its own
+    assert batch.status[1] == single.status
