@@ -151,6 +151,7 @@ def _funnel_arrays(funnel: Any, t: np.ndarray, m: int) -> tuple[np.ndarray, np.n
 
 
 def _draw_funnel(ax: Any, funnel: Any, t: np.ndarray, j: int, m: int, ylim: float, legend: bool) -> None:
+    t = np.linspace(float(t[0]), float(t[-1]), min(t.shape[0], 1500))  # smooth curves: a coarse grid suffices
     lo, hi, xi = _funnel_arrays(funnel, t, m)
     Ts = float(np.broadcast_to(np.atleast_1d(np.asarray(funnel.Ts, dtype=float)), (m,))[j])
     after = t >= Ts

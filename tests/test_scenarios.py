@@ -1,0 +1,239 @@
+"""Scenario files: every shipped one loads, matches the documented presets, round-trips, and bad files are rejected
+with one message that names the key."""
+
+from __future__ import annotations
+
+import copy
+import tomllib
+
+import numpy as np
+import pytest
+
+from spacerobot import scenarios
+from spacerobot.control import gains
+from spacerobot.errors import ConfigError
+from spacerobot.experiments import run_names
+from spacerobot.model import Robot
+from spacerobot.scenarios.schema import control_class
+
+SHIPPED = scenarios.shipped_names()
+PLANT = {"masses": [44.0, 4.8, 3.6], "inertias": [18.337, 1.8, 1.8], "lengths": [1.0, 1.0, 1.0],
+         "com_offsets": [0.5, 0.55, 0.55]}
+CASES = {1: [1.5, 1.0, 1.0], 2: [1.2, 0.8, 0.8], 3: [1.0, 0.5, 0.5]}
+
+
+def per_joint(d, m: int = 3):
+    """A to_dict() with every length-1 list broadcast to m entries (the presets use scalars, files vectors)."""
+    if isinstance(d, dict):
+        return {k: per_joint(v, m) for k, v in d.items()}
+    if isinstance(d, list) and len(d) == 1 and not isinstance(d[0], list):
+        return d * m
+    if isinstance(d, list):
+        return [per_joint(v, m) for v in d]
+    return d
+
+
+def raw(name: str) -> dict:
+    return tomllib.loads(scenarios.shipped_text(name))
+
+
+def test_the_reproduction_runs_are_all_shipped_and_nothing_else_is():
+    assert sorted(run_names()) == SHIPPED
+    assert len(SHIPPED) == 10
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_every_shipped_scenario_loads_and_names_itself_after_its_file(name):
+    sc = scenarios.load_shipped(name)
+    assert sc.name == name
+    assert sc.robot.n_dof == 3 and sc.q0.shape == (3,) and sc.dq0.shape == (3,)
+    assert sc.controller.to_dict()["type"] == sc.controller_type
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_every_shipped_plant_is_the_documented_perturbation_of_the_paper_robot(name):
+    sc = scenarios.load_shipped(name)
+    assert sc.robot == Robot(**PLANT)
+    assert sc.robot.lengths[0] - sc.robot.com_offsets[0] == 0.5  # base CoM to joint 1, as in the nominal robot
+    if sc.nominal is not None:
+        assert sc.nominal == Robot.paper()
+    assert sc.solver.method == "rk4" and sc.solver.t_final == 30.0 and sc.solver.record_dt == 1e-3
+    np.testing.assert_array_equal(sc.dq0, 0.0)
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_a_shipped_scenario_round_trips_through_toml(name):
+    sc = scenarios.load_shipped(name)
+    back = scenarios.loads(sc.to_toml())
+    assert back.raw == sc.raw
+    assert back.controller.to_dict() == sc.controller.to_dict()
+    assert back.robot == sc.robot
+
+
+def test_initial_conditions_are_the_paper_three_cases():
+    for setting in ("paper", "strong"):
+        for k, q0 in CASES.items():
+            assert scenarios.load_shipped(f"nnft_{setting}_case{k}").q0.tolist() == q0
+    for name in ("mbft", "pd", "smc", "pnn"):
+        assert scenarios.load_shipped(name).q0.tolist() == CASES[1]
+
+
+def test_mbft_scenario_is_the_paper_preset():
+    sc = scenarios.load_shipped("mbft")
+    ref = control_class("MBFT").paper()
+    assert per_joint(sc.controller.to_dict()) == per_joint(ref.to_dict())
+
+
+def test_pd_scenario_is_the_documented_inertia_scaled_design():
+    sc = scenarios.load_shipped("pd")
+    kp, kd = gains.pd_gains(Robot.paper())
+    np.testing.assert_allclose(sc.controller.kp, kp, rtol=1e-15)
+    np.testing.assert_allclose(sc.controller.kd, kd, rtol=1e-15)
+
+
+def test_nnft_scenarios_are_the_paper_and_strong_presets():
+    NNFT = control_class("NNFT")
+    for setting, preset in (("paper", NNFT.paper()), ("strong", NNFT.strong())):
+        for k in CASES:
+            sc = scenarios.load_shipped(f"nnft_{setting}_case{k}")
+            assert per_joint(sc.controller.to_dict()) == per_joint(preset.to_dict()), (setting, k)
+    # negative control: the two settings do differ
+    assert NNFT.paper().to_dict() != NNFT.strong().to_dict()
+
+
+def test_smc_and_pnn_scenarios_use_the_documented_baseline_gains():
+    smc = scenarios.load_shipped("smc").raw["controller"]
+    assert smc["lam"] == [gains.SMC_LAMBDA] * 3 and smc["k_sw"] == [gains.SMC_K_SWITCH] * 3
+    np.testing.assert_allclose(smc["ks"], gains.smc_ks(Robot.paper()), rtol=1e-15)
+    pnn = scenarios.load_shipped("pnn").raw["controller"]
+    np.testing.assert_allclose(pnn["kd"], gains.pnn_kd(Robot.paper()), rtol=1e-15)
+    assert pnn["Gamma"] == gains.PNN_GAMMA and pnn["gamma_h"] == gains.PNN_GAMMA_H
+    assert pnn["lam"] == [gains.PNN_LAMBDA] * 3
+
+
+def test_override_changes_a_value_and_validates_again():
+    sc = scenarios.load_shipped("mbft")
+    short = sc.override({"solver.t_final": 3.0, "controller.funnel.Ts": 1.5})
+    assert short.solver.t_final == 3.0 and short.funnel.Ts == 1.5
+    assert sc.solver.t_final == 30.0  # the original is unchanged
+    with pytest.raises(ConfigError, match=r"solver\.dt: -1.0 s must not exceed|solver\.dt: must be a finite"):
+        sc.override({"solver.dt": -1.0})
+    with pytest.raises(ConfigError, match="no such key"):
+        sc.override({"solver.t_finale": 3.0})
+    assert not scenarios.load_shipped("pd").has("controller.funnel.Ts")
+
+
+def _set(d: dict, key: str, value) -> dict:
+    d = copy.deepcopy(d)
+    node = d
+    parts = key.split(".")
+    for p in parts[:-1]:
+        node = node[p]
+    if value is _DELETE:
+        del node[parts[-1]]
+    else:
+        node[parts[-1]] = value
+    return d
+
+
+_DELETE = object()
+
+BAD = [
+    # (scenario, key, value, message fragment)
+    ("pd", "frobnicate", 1, "frobnicate: unknown key (allowed here: schema_version"),
+    ("mbft", "controller.K5", [1.0, 1.0, 1.0], "controller.K5: unknown key (allowed here: type, nominal, funnel"),
+    ("mbft", "controller.funnel.tau", 1.0, "controller.funnel.tau: unknown key"),
+    ("mbft", "controller.K3", [0.5, 1.0], "controller.K3: must have 3 entries"),
+    ("mbft", "controller.K3", "big", "controller.K3: must be a list of numbers, got 'big'"),
+    ("mbft", "controller.c_eta", 0.0, "controller.c_eta"),
+    ("mbft", "controller.c_eta", -1e-4, "controller.c_eta"),
+    ("mbft", "controller.funnel.Ts", 0.0, "controller.funnel.Ts: must be > 0"),
+    ("mbft", "controller.funnel.order", 1.5, "controller.funnel.order: must be an integer"),
+    ("mbft", "controller.funnel.lower_amplitude", 0.2, "controller.funnel"),
+    ("mbft", "controller.nominal.masses", [40.0, 4.0], "controller.nominal.masses: must have 3 entries"),
+    ("mbft", "controller.K1", [2.5, -1.0, 2.5], "controller.K1"),
+    ("pd", "solver.dt", "fast", "solver.dt: must be a number, got 'fast' (a string)"),
+    ("pd", "solver.dt", True, "solver.dt: must be a number, got True (a boolean)"),
+    ("pd", "solver.dt", -1e-4, "solver.dt: must be a finite number > 0"),
+    ("pd", "solver.record_dt", 1.5e-4, "solver.record_dt: 0.00015 s must be a whole multiple of solver.dt"),
+    ("pd", "solver.method", "euler", "solver.method: must be one of 'rk4' or 'dopri5'"),
+    ("pd", "solver.rtol", 1e-8, "solver.rtol: only used by method = \"dopri5\""),
+    ("pd", "solver.t_final", _DELETE, "solver.t_final: missing (required)"),
+    ("pd", "robot.masses", [-44.0, 4.8, 3.6], "robot.masses: must be > 0"),
+    ("pd", "robot.com_offsets", [0.5, 1.5, 0.55], "robot.com_offsets[1] = 1.5 exceeds lengths[1]"),
+    ("pd", "robot.inertias", [18.337, 1.8], "robot.inertias: must have 3 entries"),
+    ("pd", "robot", "heavy", "robot: must be a table"),
+    ("pd", "controller.type", "lqr", "controller.type: 'lqr' is not one of pd, smc, mbft, nnft, pnn"),
+    ("pd", "controller.kp", [-1.0, 1.0, 1.0], "controller.kp"),
+    ("pd", "initial_state.q0", [1.5, "a", 1.0], "initial_state.q0: entry 1 must be a number"),
+    ("pd", "initial_state", _DELETE, "initial_state: missing (required)"),
+    ("pd", "actuator.dead_zone.b_left", [6.0, -5.0, -5.0], "actuator.dead_zone"),
+    ("pd", "reference.amplitude", [[1.0], [1.0]], "reference.amplitude: must have 1 row (shared) or 3 rows"),
+    ("pd", "name", "Bad Name", "name: must match"),
+    ("pd", "schema_version", 2, "schema_version: this spacerobot reads version 1"),
+    ("nnft_paper_case1", "controller.network.n_nodes", 0, "controller.network.n_nodes: must be >= 1"),
+    ("nnft_paper_case1", "controller.network.inputs", ["q", "torque"], "controller.network"),
+    ("nnft_paper_case1", "controller.network.centres", [0.0, 1.0], "controller.network.centres: must have n_nodes"),
+]
+
+
+@pytest.mark.parametrize(("name", "key", "value", "fragment"), BAD, ids=[f"{b[0]}:{b[1]}" for b in BAD])
+def test_a_bad_value_is_rejected_with_the_key_path_in_one_line(name, key, value, fragment):
+    with pytest.raises(ConfigError) as info:
+        scenarios.from_dict(_set(raw(name), key, value), source=f"{name}.toml")
+    msg = str(info.value)
+    assert msg.startswith(f"{name}.toml: ")
+    assert fragment in msg, msg
+    assert "\n" not in msg
+
+
+def test_the_unmodified_files_pass_the_same_path_as_a_negative_control():
+    for name in ("pd", "mbft", "nnft_paper_case1"):
+        scenarios.from_dict(raw(name), source=f"{name}.toml")
+
+
+def test_empty_not_toml_missing_and_binary_files_are_rejected(tmp_path):
+    empty = tmp_path / "empty.toml"
+    empty.write_text("  \n")
+    with pytest.raises(ConfigError, match=r"empty\.toml: the file is empty"):
+        scenarios.load(empty)
+    broken = tmp_path / "broken.toml"
+    broken.write_text("[solver\nmethod = 'rk4'\n")
+    with pytest.raises(ConfigError, match=r"broken\.toml: not valid TOML"):
+        scenarios.load(broken)
+    with pytest.raises(ConfigError, match="no such file"):
+        scenarios.load(tmp_path / "missing.toml")
+    with pytest.raises(ConfigError, match="not a file"):
+        scenarios.load(tmp_path)
+    binary = tmp_path / "binary.toml"
+    binary.write_bytes(b"\xff\xfe\x00\x01")
+    with pytest.raises(ConfigError, match="not UTF-8"):
+        scenarios.load(binary)
+    only_comment = tmp_path / "comment.toml"
+    only_comment.write_text("# nothing here\n")
+    with pytest.raises(ConfigError, match="the scenario is empty"):
+        scenarios.load(only_comment)
+
+
+def test_an_unknown_shipped_name_lists_the_known_ones():
+    with pytest.raises(ConfigError, match="known: mbft"):
+        scenarios.shipped_path("nope")
+    with pytest.raises(ConfigError):
+        scenarios.shipped_path("../pyproject")
+
+
+def test_a_dopri5_scenario_needs_its_tolerances():
+    d = _set(raw("pd"), "solver.method", "dopri5")
+    with pytest.raises(ConfigError, match=r"solver\.rtol: missing \(required for method = \"dopri5\"\)"):
+        scenarios.from_dict(d)
+    d = _set(_set(d, "solver.rtol", 1e-8), "solver.atol", 1e-10)
+    sc = scenarios.from_dict(d)
+    assert sc.solver.simulate_kwargs()["rtol"] == 1e-8
+
+
+def test_a_saturation_table_is_optional_and_validated():
+    d = _set(raw("pd"), "actuator.saturation", {"lower": [-100.0] * 3, "upper": [100.0] * 3})
+    sc = scenarios.from_dict(d)
+    assert sc.actuator.saturation.upper.tolist() == [100.0] * 3
+    with pytest.raises(ConfigError, match=r"actuator\.saturation"):
+        scenarios.from_dict(_set(d, "actuator.saturation.lower", [200.0] * 3))
