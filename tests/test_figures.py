@@ -5,17 +5,14 @@ from __future__ import annotations
 
 import inspect
 
-import matplotlib
+import numpy as np
+import pytest
 
-matplotlib.use("Agg")
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
-
-from spacerobot.experiments import FIGURES  # noqa: E402
-from spacerobot.metrics import compute_metrics  # noqa: E402
-from spacerobot.report import figures as F  # noqa: E402
-from spacerobot.result import SimulationResult  # noqa: E402
-from spacerobot.scenarios.schema import control_class  # noqa: E402
+from spacerobot.experiments import FIGURES
+from spacerobot.metrics import compute_metrics
+from spacerobot.report import figures as figs
+from spacerobot.result import SimulationResult
+from spacerobot.scenarios.schema import control_class
 
 Funnel = control_class("Funnel")
 T_END = 20.0
@@ -53,19 +50,19 @@ RUNS = {
     "pnn": fake(1.5, 0.5, torque=150.0),
 }
 METRICS = {k: compute_metrics(r, run=k, funnel=FUNNEL, t_final=T_END) for k, r in RUNS.items()}
-OPTS = F.FigureOptions(funnel=FUNNEL, actuator_limit=100.0, setting="NNFT paper gains")
+OPTS = figs.FigureOptions(funnel=FUNNEL, actuator_limit=100.0, setting="NNFT paper gains")
 
 
 def draw(spec):
-    func = F.FIGURE_FUNCTIONS[spec.number]
+    func = figs.FIGURE_FUNCTIONS[spec.number]
     source = METRICS if spec.uses_metrics else RUNS
     return func(*[source[r] for r in spec.roles], opts=OPTS)
 
 
 def test_there_is_one_function_per_paper_figure_5_to_22_with_the_roles_the_experiments_give_it():
-    assert sorted(F.FIGURE_FUNCTIONS) == list(range(5, 23))
+    assert sorted(figs.FIGURE_FUNCTIONS) == list(range(5, 23))
     for spec in FIGURES:
-        params = [p for p in inspect.signature(F.FIGURE_FUNCTIONS[spec.number]).parameters.values()
+        params = [p for p in inspect.signature(figs.FIGURE_FUNCTIONS[spec.number]).parameters.values()
                   if p.kind is p.POSITIONAL_OR_KEYWORD]
         assert [p.name for p in params] == list(spec.roles), spec.number
 
@@ -83,7 +80,7 @@ def test_each_figure_draws_labels_its_axes_with_units_and_writes_png_and_svg(spe
         assert "time [s]" in xlabels
     assert any(ax.get_legend() is not None for ax in axes)
     assert f"Fig. {spec.number}" in fig._suptitle.get_text()
-    paths = F.save_figure(fig, tmp_path, spec.stem("paper"))
+    paths = figs.save_figure(fig, tmp_path, spec.stem("paper"))
     png, svg = paths["png"].read_bytes(), paths["svg"].read_text()
     assert png.startswith(b"\x89PNG") and len(png) > 10_000
     assert svg.lstrip().startswith("<?xml") and "</svg>" in svg
@@ -94,7 +91,7 @@ def _legend_texts(fig) -> list[str]:
 
 
 def test_error_figures_show_the_funnel_bounds_after_ts_and_the_effective_bounds_before():
-    fig = F.fig09_nnft_vs_mbft_errors(RUNS["nnft"], RUNS["mbft"], opts=OPTS)
+    fig = figs.fig09_nnft_vs_mbft_errors(RUNS["nnft"], RUNS["mbft"], opts=OPTS)
     texts = " ".join(_legend_texts(fig))
     assert "funnel" in texts and "effective bounds" in texts
     ax = fig.axes[0]
@@ -105,22 +102,22 @@ def test_error_figures_show_the_funnel_bounds_after_ts_and_the_effective_bounds_
     assert x.min() >= FUNNEL.Ts
     np.testing.assert_allclose(y, FUNNEL.bounds(x, 3)[1][:, 0], rtol=1e-12)
     # negative control: without a funnel nothing of the kind is drawn
-    fig2 = F.error_figure([F.Curve(RUNS["mbft"], "MBFT")], None, "no funnel")
+    fig2 = figs.error_figure([figs.Curve(RUNS["mbft"], "MBFT")], None, "no funnel")
     assert "funnel" not in " ".join(_legend_texts(fig2))
 
 
 def test_a_run_that_stopped_early_says_so_in_the_legend_and_ends_with_a_cross():
-    fig = F.fig08_nnft_errors(RUNS["nnft"], opts=OPTS)
+    fig = figs.fig08_nnft_errors(RUNS["nnft"], opts=OPTS)
     assert any("left the funnel at t = 12.3 s" in s for s in _legend_texts(fig))
     crosses = [ln for ln in fig.axes[0].get_lines() if ln.get_marker() == "x"]
     assert crosses and np.isclose(crosses[0].get_xdata()[0], 12.34)
-    fig_ok = F.fig06_mbft_errors(RUNS["mbft"], opts=OPTS)  # negative control
+    fig_ok = figs.fig06_mbft_errors(RUNS["mbft"], opts=OPTS)  # negative control
     assert not any("at t =" in s for s in _legend_texts(fig_ok))
     assert not [ln for ln in fig_ok.axes[0].get_lines() if ln.get_marker() == "x"]
 
 
 def test_torque_figures_show_the_actuator_limit_and_the_peak():
-    fig = F.fig15_pd_input(RUNS["pd"], opts=OPTS)
+    fig = figs.fig15_pd_input(RUNS["pd"], opts=OPTS)
     assert any("actuator limit ±100 N·m" in s for s in _legend_texts(fig))
     peaks = [t.get_text() for t in fig.axes[0].texts]
     expected = float(np.max(np.abs(RUNS["pd"].tau[:, 0])))
@@ -128,7 +125,7 @@ def test_torque_figures_show_the_actuator_limit_and_the_peak():
 
 
 def test_bar_figures_show_one_bar_per_run_and_joint_with_the_metric_values():
-    fig = F.fig19_rmse_pd_smc_nnft(METRICS["nnft"], METRICS["pd"], METRICS["smc"], opts=OPTS)
+    fig = figs.fig19_rmse_pd_smc_nnft(METRICS["nnft"], METRICS["pd"], METRICS["smc"], opts=OPTS)
     ax = fig.axes[0]
     heights = [p.get_height() for p in ax.patches]
     assert len(heights) == 9
@@ -142,14 +139,14 @@ def test_the_envelope_thinning_keeps_every_peak():
     y = np.sin(t)
     y[12345] = 1e4  # a one-sample spike
     y[20000] = -5e3
-    tt, yy = F.envelope(t, y, max_points=1000)
+    tt, yy = figs.envelope(t, y, max_points=1000)
     assert len(tt) <= 1000
     assert yy.max() == 1e4 and yy.min() == -5e3
     assert np.all(np.diff(tt) >= 0)
 
 
 def test_the_weights_figure_draws_every_weight_and_the_column_norms():
-    fig = F.fig10_nnft_weights(RUNS["case1"], opts=OPTS)
+    fig = figs.fig10_nnft_weights(RUNS["case1"], opts=OPTS)
     norms_ax, weights_ax = fig.axes[0], fig.axes[1]
     assert len(norms_ax.get_lines()) == 3
     assert len(weights_ax.get_lines()) == 15
