@@ -247,7 +247,12 @@ def test_state_limit_stops_the_run_with_status_time_and_cause(method: str) -> No
     res = _run(state_limit=1.2, method=method)
     assert res.status == "diverged"
     assert "state_limit" in res.message
-    assert res.status_time == pytest.approx(1e-3)
+    # q0 = 1.5 rad already exceeds the limit: the run is reported at t = 0, with the initial record kept
+    assert res.status_time == 0.0
+    assert res.t.shape == (1,)
+    # a limit first crossed during the run is reported when it is crossed
+    later = _run(state_limit=1.6, method=method)
+    assert later.status == "diverged" and 0.0 < later.status_time < 1.0
     # negative control: the same run with the default limit completes
     assert _run(method=method).ok
 
@@ -357,10 +362,8 @@ def test_package_exports_what_the_readme_example_uses() -> None:
         assert hasattr(sr, name)
 
 
-# -- known driver/simulate defects (reported in /work/notes/requests.md; strict xfail flips when fixed) --------
+# -- driver/simulate defects found by this suite, now fixed (kept as regressions) -------------------------
 
-@pytest.mark.xfail(strict=True, reason="requests.md: rk4 stops at the last record when record_dt does not "
-                                        "divide t_final, yet reports status ok at t_final")
 def test_rk4_run_reaches_t_final_or_rejects_a_record_dt_that_does_not_divide_it() -> None:
     try:
         res = simulate(ROBOT, PD_PAPER, q0=Q0, t_final=1.0, dt=1e-3, record_dt=0.3)
@@ -370,8 +373,6 @@ def test_rk4_run_reaches_t_final_or_rejects_a_record_dt_that_does_not_divide_it(
     assert res.stats["n_steps"] == 1000
 
 
-@pytest.mark.xfail(strict=True, reason="requests.md: simulate_batch runs every variant with variant 0's "
-                                        "state_limit, rtol, atol, dt_min and max_steps")
 @pytest.mark.parametrize("override", [{"state_limit": 1.2}, {"max_steps": 3, "method": "dopri5"}])
 def test_simulate_batch_honours_or_rejects_per_variant_solver_settings(override) -> None:
     common = {"robot": ROBOT, "controller": PD_PAPER, "t_final": 0.5, "record_dt": 1e-2}

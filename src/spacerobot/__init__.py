@@ -9,6 +9,7 @@ Quick start::
     res.plot("errors")
 """
 
+from . import _jit_cache as _jit_cache  # first: clears a stale Numba cache before any kernel is imported
 from .actuators import Actuator, DeadZone, Saturation
 from .control.open_loop import OpenLoop
 from .control.pd import PD

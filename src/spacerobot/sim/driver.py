@@ -274,7 +274,12 @@ def _run_closed_loop(y0, m, t_final, dt, method, rtol, atol, rec_every, rec_dt, 
     t = 0.0
     t_stop = t_final
     hold = zoh_every > 0
-    if hold:
+    c0 = _state_check(y, state_limit)
+    if c0 != CAUSE_NONE:  # the initial state itself is out of bounds: report it at t = 0
+        status = ST_DIVERGED
+        cause = c0
+        t_stop = 0.0
+    if hold and status == ST_OK:
         st = _zoh_sample(t, y, m, refp, ckind, cp, vh, dzh, q, dq, z, qd, dqd, ddqd, ws)
         if st != 0:
             status, cause = _fail_from_rhs(st)
@@ -286,7 +291,7 @@ def _run_closed_loop(y0, m, t_final, dt, method, rtol, atol, rec_every, rec_dt, 
         status, cause = _fail_from_rhs(_R_FUNNEL if st == 1 else _R_UNKNOWN)
         t_stop = 0.0
     if status == ST_OK and method == 0:
-        nsteps_total = (nrec - 1) * rec_every
+        nsteps_total = int(round(t_final / dt))
         for step in range(nsteps_total):
             t = step * dt
             # guarded advance over [t, t + dt]: halve on a barrier violation, down to dt_min
@@ -330,7 +335,7 @@ def _run_closed_loop(y0, m, t_final, dt, method, rtol, atol, rec_every, rec_dt, 
                     status, cause = _fail_from_rhs(st)
                     t_stop = (step + 1) * dt
                     break
-            if (step + 1) % rec_every == 0:
+            if (step + 1) % rec_every == 0 or step + 1 == nsteps_total:
                 tr = (step + 1) * dt
                 st = _record(k, tr, y, m, ap, refp, ckind, cp, hold, vh, T, Y, V, TAU, REF, q, dq, z, qd, dqd,
                              ddqd, v, tau, dz, ws)
@@ -430,17 +435,21 @@ def _run_closed_loop(y0, m, t_final, dt, method, rtol, atol, rec_every, rec_dt, 
 
 
 @njit(cache=True)
-def run_batch(Y0, m, t_final, dt, method, rtol, atol, rec_every, rec_dt, zoh_every, dt_min, state_limit,
-              max_steps, RP, AP, REFP, ckind, CP, T, Y, V, TAU, REF, INFO) -> None:
-    """Run many closed loops in parallel; row r of every input/output array belongs to run r."""
-    _run_batch(Y0, m, t_final, dt, method, rtol, atol, rec_every, rec_dt, zoh_every, dt_min, state_limit,
-               max_steps, RP, AP, REFP, literally(ckind), CP, T, Y, V, TAU, REF, INFO)
+def run_batch(Y0, m, t_final, dt, method, RTOL, ATOL, rec_every, rec_dt, zoh_every, DT_MIN, STATE_LIMIT,
+              MAX_STEPS, RP, AP, REFP, ckind, CP, T, Y, V, TAU, REF, INFO) -> None:
+    """Run many closed loops in parallel; row r of every input/output array belongs to run r.
+
+    The time grid, method and controller kind are shared; tolerances, dt_min, state_limit and max_steps are
+    per run (arrays).
+    """
+    _run_batch(Y0, m, t_final, dt, method, RTOL, ATOL, rec_every, rec_dt, zoh_every, DT_MIN, STATE_LIMIT,
+               MAX_STEPS, RP, AP, REFP, literally(ckind), CP, T, Y, V, TAU, REF, INFO)
 
 
 @njit(cache=True, parallel=True)
-def _run_batch(Y0, m, t_final, dt, method, rtol, atol, rec_every, rec_dt, zoh_every, dt_min, state_limit,
-               max_steps, RP, AP, REFP, ckind, CP, T, Y, V, TAU, REF, INFO) -> None:
+def _run_batch(Y0, m, t_final, dt, method, RTOL, ATOL, rec_every, rec_dt, zoh_every, DT_MIN, STATE_LIMIT,
+               MAX_STEPS, RP, AP, REFP, ckind, CP, T, Y, V, TAU, REF, INFO) -> None:
     for r in prange(Y0.shape[0]):
-        _run_closed_loop(Y0[r], m, t_final, dt, method, rtol, atol, rec_every, rec_dt, zoh_every, dt_min,
-                         state_limit, max_steps, RP[r], AP[r], REFP[r], ckind, CP[r], T[r], Y[r], V[r], TAU[r],
-                         REF[r], INFO[r])
+        _run_closed_loop(Y0[r], m, t_final, dt, method, RTOL[r], ATOL[r], rec_every, rec_dt, zoh_every, DT_MIN[r],
+                         STATE_LIMIT[r], MAX_STEPS[r], RP[r], AP[r], REFP[r], ckind, CP[r], T[r], Y[r], V[r],
+                         TAU[r], REF[r], INFO[r])

@@ -113,7 +113,8 @@ def _plan(
         if abs(n_steps - round(n_steps)) > 1e-6 * max(1.0, n_steps):
             raise ConfigError(f"t_final = {t_final} must be a whole multiple of dt = {dt} with rk4")
         n_steps = round(n_steps)
-        nrec = n_steps // rec_every + 1
+        # a record every rec_every steps, and one at t_final when record_dt does not divide it
+        nrec = n_steps // rec_every + 1 + (1 if n_steps % rec_every else 0)
     else:
         nrec = math.floor(t_final / record_dt * (1 + 1e-12)) + 1
         if (nrec - 1) * record_dt < t_final * (1 - 1e-12):
@@ -298,7 +299,10 @@ def simulate_batch(variants: Sequence[Mapping[str, Any]], *, keep_results: bool 
         except KeyError as exc:
             raise ConfigError(f"variant {i}: {exc.args[0]} is required") from None
         reference = kw.pop("reference", None)
-        plans.append(_plan(robot, controller, reference, **kw))
+        try:
+            plans.append(_plan(robot, controller, reference, **kw))
+        except ConfigError as exc:
+            raise ConfigError(f"variant {i}: {exc}") from None
     p0 = plans[0]
     for i, p in enumerate(plans[1:], 1):
         same = (p.m, p.ckind, p.nz, p.nrec, p.t_final, p.dt, p.method, p.rec_every, p.rec_dt, p.zoh_every) == (
@@ -325,9 +329,13 @@ def simulate_batch(variants: Sequence[Mapping[str, Any]], *, keep_results: bool 
     TAU = np.zeros((R, nrec, m))
     REF = np.zeros((R, nrec, 3 * m))
     INFO = np.zeros((R, 8))
-    driver.run_batch(Y0, m, p0.t_final, p0.dt, p0.method, p0.rtol, p0.atol, p0.rec_every, p0.rec_dt,
-                     p0.zoh_every, p0.dt_min, p0.state_limit, p0.max_steps, stack("rp"), stack("ap"),
-                     stack("refp"), p0.ckind, stack("cp"), T, Y, V, TAU, REF, INFO)
+    def per_run(attr: str, dtype: type = np.float64) -> np.ndarray:
+        return np.array([getattr(p, attr) for p in plans], dtype=dtype)
+
+    driver.run_batch(Y0, m, p0.t_final, p0.dt, p0.method, per_run("rtol"), per_run("atol"), p0.rec_every,
+                     p0.rec_dt, p0.zoh_every, per_run("dt_min"), per_run("state_limit"),
+                     per_run("max_steps", np.int64), stack("rp"), stack("ap"), stack("refp"), p0.ckind,
+                     stack("cp"), T, Y, V, TAU, REF, INFO)
     results = tuple(_result(p, T[r], Y[r], V[r], TAU[r], REF[r], INFO[r], False) for r, p in
                     enumerate(plans)) if keep_results else ()
     t_grid = T[int(np.argmax(INFO[:, 3]))]
