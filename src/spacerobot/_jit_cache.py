@@ -3,8 +3,9 @@
 Numba invalidates a cached function only when *its own* source file changes. The driver (sim/driver.py) compiles
 the controller laws, the dynamics kernels, the actuator and the references into itself, so after an edit to, say,
 control/mbft.py a stale cache would keep running the old law. Before any kernel is imported, this module hashes
-every source file of the package and, when the hash differs from the one recorded beside the cache, deletes the
-package's cached kernels (``__pycache__/*.nbi``, ``*.nbc``) so that they are compiled again from the sources.
+every source file of the package that holds compiled code and, when the hash differs from the one recorded
+beside the cache, deletes the package's cached kernels (``__pycache__/*.nbi``, ``*.nbc``) so that they are
+compiled again from the sources.
 
 It costs about a millisecond at import. When ``NUMBA_CACHE_DIR`` points elsewhere, the user manages that cache.
 """
@@ -22,11 +23,17 @@ _STAMP = _ROOT / "__pycache__" / "numba-sources.sha256"
 
 
 def sources_digest(root: Path = _ROOT) -> str:
-    """SHA-256 over the relative paths and contents of every ``*.py`` file of the package."""
+    """SHA-256 over the relative paths and contents of every source file that defines compiled code.
+
+    Files without Numba (report, CLI, scenarios) are left out, so editing them never forces a recompile.
+    """
     h = hashlib.sha256()
     for path in sorted(root.rglob("*.py")):
+        data = path.read_bytes()
+        if b"numba" not in data:
+            continue
         h.update(str(path.relative_to(root)).encode())
-        h.update(path.read_bytes())
+        h.update(data)
     return h.hexdigest()
 
 
