@@ -229,6 +229,11 @@ def reference_into(rp: np.ndarray, t: float, qd: np.ndarray, dqd: np.ndarray, dd
         a0 = 3 + m
         w0 = a0 + m * K
         p0 = w0 + m * K
+        # coordinates often share a term (the paper: sin t on all three): reuse sin/cos of an argument that
+        # equals the previous coordinate's, which removes two thirds of the trigonometric calls there
+        last_arg = np.nan
+        s = 0.0
+        c = 1.0
         for i in range(m):
             x = rp[3 + i]
             dx = 0.0
@@ -237,8 +242,10 @@ def reference_into(rp: np.ndarray, t: float, qd: np.ndarray, dqd: np.ndarray, dd
                 A = rp[a0 + i * K + k]
                 w = rp[w0 + i * K + k]
                 arg = w * t + rp[p0 + i * K + k]
-                s = np.sin(arg)
-                c = np.cos(arg)
+                if arg != last_arg:
+                    s = np.sin(arg)
+                    c = np.cos(arg)
+                    last_arg = arg
                 x += A * s
                 dx += A * w * c
                 ddx -= A * w * w * s

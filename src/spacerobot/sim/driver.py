@@ -61,7 +61,7 @@ def closed_loop_rhs(t, y, dy, m, rp, ap, refp, ckind, cp, hold, vh, dzh, q, dq, 
     c = np.zeros(1)
     ytmp = np.empty(ny)
     code = _rk_stages(t, 0.0, y, K, ytmp, A, c, 0, 1, m, rp, ap, refp, ckind, cp, hold, vh, dzh, q, dq, z, qd,
-                      dqd, ddqd, v, tau, ddq, dz, Dw, ws)
+                      dqd, ddqd, v, tau, ddq, dz, Dw, ws, np.empty(5 * m))
     for i in range(ny):
         dy[i] = K[0, i]
     return code
@@ -69,13 +69,16 @@ def closed_loop_rhs(t, y, dy, m, rp, ap, refp, ckind, cp, hold, vh, dzh, q, dq, 
 
 @njit(cache=True)
 def _rk_stages(t, h, y, K, ytmp, A, c, s_first, ns, m, rp, ap, refp, ckind, cp, hold, vh, dzh, q, dq, z, qd, dqd, ddqd,
-               v, tau, ddq, dz, Dw, ws) -> int:
+               v, tau, ddq, dz, Dw, ws, rec0) -> int:
     """Evaluate stages ``s_first..ns-1`` of an explicit Runge-Kutta step (tableau A, c) into the rows of K.
 
     The closed-loop right-hand side is written here once, inline: reference -> controller law (or the held
     command) -> actuator -> forward dynamics. Nothing is sliced: every scratch array is an argument, because
     array views and rebindings cost reference-counting traffic at every stage. Returns 0, or the code of the
     first failing stage (1 outside the funnel, 2 non-finite command, 3 singular D, 4 unknown law).
+
+    Stage 0 is evaluated at (t, y) itself, so its reference, command and torque are what a record at t holds:
+    they are kept in ``rec0 = [qd, dqd, ddqd, v, tau]`` and the driver records them without evaluating again.
     """
     ny = y.shape[0]
     nz = ny - 2 * m
@@ -107,6 +110,13 @@ def _rk_stages(t, h, y, K, ytmp, A, c, s_first, ns, m, rp, ap, refp, ckind, cp, 
             if not np.isfinite(v[i]):
                 return _R_NONFINITE_CMD
         actuate_into(ap, v, tau)
+        if s == 0:
+            for i in range(m):
+                rec0[i] = qd[i]
+                rec0[m + i] = dqd[i]
+                rec0[2 * m + i] = ddqd[i]
+                rec0[3 * m + i] = v[i]
+                rec0[4 * m + i] = tau[i]
         if not forward_dynamics_into(rp, q, dq, tau, ddq, Dw):
             return _R_SINGULAR
         for i in range(m):
@@ -264,6 +274,7 @@ def _run_closed_loop(y0, m, t_final, dt, method, rtol, atol, rec_every, rec_dt, 
     ws = np.zeros(WORKSPACE_SIZE)
     vh = np.zeros(m)
     dzh = np.zeros(nzz)
+    rec0 = np.zeros(5 * m)
     for i in range(8):
         info[i] = 0.0
     n_steps = 0
@@ -291,7 +302,11 @@ def _run_closed_loop(y0, m, t_final, dt, method, rtol, atol, rec_every, rec_dt, 
         status, cause = _fail_from_rhs(_R_FUNNEL if st == 1 else _R_UNKNOWN)
         t_stop = 0.0
     if status == ST_OK and method == 0:
-        nsteps_total = int(round(t_final / dt))
+        nsteps_total = round(t_final / dt)
+        # A record at the end of a step stores t and y at once; its reference, command and torque are taken from
+        # stage 0 of the next step (evaluated at that very (t, y)), so recording costs no extra law evaluation.
+        # ``pending`` is the record still waiting for them; a run that ends leaves it to an explicit _record.
+        pending = -1
         for step in range(nsteps_total):
             t = step * dt
             # guarded advance over [t, t + dt]: halve on a barrier violation, down to dt_min
@@ -302,9 +317,16 @@ def _run_closed_loop(y0, m, t_final, dt, method, rtol, atol, rec_every, rec_dt, 
                 if h > dt - done:
                     h = dt - done
                 code = _rk_stages(t + done, h, y, K, ytmp, _RK4_A, _RK4_C, 0, 4, m, rp, ap, refp, ckind, cp, hold,
-                                  vh, dzh, q, dq, z, qd, dqd, ddqd, v, tau, ddq, dz, Dw, ws)
+                                  vh, dzh, q, dq, z, qd, dqd, ddqd, v, tau, ddq, dz, Dw, ws, rec0)
                 n_rhs += 4
                 if code == 0:
+                    if pending >= 0:  # stage 0 of the first successful (sub)step ran at the pending record
+                        for i in range(3 * m):
+                            REF[pending, i] = rec0[i]
+                        for i in range(m):
+                            V[pending, i] = rec0[3 * m + i]
+                            TAU[pending, i] = rec0[4 * m + i]
+                        pending = -1
                     for i in range(ny):
                         y[i] += h * (_RK4_B[0] * K[0, i] + _RK4_B[1] * K[1, i] + _RK4_B[2] * K[2, i]
                                      + _RK4_B[3] * K[3, i])
@@ -336,19 +358,22 @@ def _run_closed_loop(y0, m, t_final, dt, method, rtol, atol, rec_every, rec_dt, 
                     t_stop = (step + 1) * dt
                     break
             if (step + 1) % rec_every == 0 or step + 1 == nsteps_total:
-                tr = (step + 1) * dt
-                st = _record(k, tr, y, m, ap, refp, ckind, cp, hold, vh, T, Y, V, TAU, REF, q, dq, z, qd, dqd,
-                             ddqd, v, tau, dz, ws)
+                T[k] = (step + 1) * dt
+                for i in range(ny):
+                    Y[k, i] = y[i]
+                pending = k
                 k += 1
-                if st != 0 and not hold:
-                    status, cause = _fail_from_rhs(_R_FUNNEL if st == 1 else _R_UNKNOWN)
-                    t_stop = tr
-                    break
+        if pending >= 0:  # the last record (or one whose next step never completed stage 0): evaluate it here
+            st = _record(pending, T[pending], Y[pending], m, ap, refp, ckind, cp, hold, vh, T, Y, V, TAU, REF, q,
+                         dq, z, qd, dqd, ddqd, v, tau, dz, ws)
+            if st != 0 and status == ST_OK and not hold:
+                status, cause = _fail_from_rhs(_R_FUNNEL if st == 1 else _R_UNKNOWN)
+                t_stop = T[pending]
     elif status == ST_OK:
         # Dormand-Prince 5(4), stepping onto every record time; FSAL: stage 7 of a step is stage 1 of the next
         h = dt
         code = _rk_stages(t, 0.0, y, K, ytmp, _DP_A, _DP_C, 0, 1, m, rp, ap, refp, ckind, cp, False, vh, dzh, q,
-                          dq, z, qd, dqd, ddqd, v, tau, ddq, dz, Dw, ws)
+                          dq, z, qd, dqd, ddqd, v, tau, ddq, dz, Dw, ws, rec0)
         n_rhs += 1
         if code != 0:
             status, cause = _fail_from_rhs(code)
@@ -363,7 +388,7 @@ def _run_closed_loop(y0, m, t_final, dt, method, rtol, atol, rec_every, rec_dt, 
                 h = t_target - t
             # stages 2..7 (stage 1 is K[0], from the last stage of the previous step: FSAL)
             code = _rk_stages(t, h, y, K, ytmp, _DP_A, _DP_C, 1, 7, m, rp, ap, refp, ckind, cp, False, vh, dzh,
-                              q, dq, z, qd, dqd, ddqd, v, tau, ddq, dz, Dw, ws)
+                              q, dq, z, qd, dqd, ddqd, v, tau, ddq, dz, Dw, ws, rec0)
             n_rhs += 6
             n_steps += 1
             if code == _R_FUNNEL:
