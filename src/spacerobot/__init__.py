@@ -11,6 +11,7 @@ Quick start::
 
 from . import _jit_cache as _jit_cache  # first: clears a stale Numba cache before any kernel is imported
 from .actuators import Actuator, DeadZone, Saturation
+from .control import MBFT, NNFT, PNN, SMC, Funnel, RBFNetwork
 from .control.open_loop import OpenLoop
 from .control.pd import PD
 from .errors import ConfigError, SimulationError
@@ -20,13 +21,19 @@ from .result import SimulationResult
 from .sim import BatchResult, simulate, simulate_batch
 
 __all__ = [
+    "MBFT",
+    "NNFT",
     "PD",
+    "PNN",
+    "SMC",
     "Actuator",
     "BatchResult",
     "ConfigError",
     "DeadZone",
+    "Funnel",
     "OpenLoop",
     "Quintic",
+    "RBFNetwork",
     "Robot",
     "Sampled",
     "Saturation",

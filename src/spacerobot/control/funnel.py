@@ -162,9 +162,9 @@ def barrier(e, xi, Yl, Yu):
 
 
 @njit(cache=True, inline="always")
-def funnel_point(fp, i, t, e, de):
-    """Joint i at real time t, error e and error rate de, complex-stepped along (1, de):
-    returns complex (g, eta, rho, drift) evaluated at (t + i h, e + i h de).
+def funnel_point(p, b, t, e, de):
+    """One joint (its 10 packed numbers at ``p[b:b+10]``) at real time t, error e and error rate de,
+    complex-stepped along (1, de): returns complex (g, eta, rho, drift) evaluated at (t + i h, e + i h de).
 
     ``drift = -phi xi_dot + eps Y_u_dot - vs Y_l_dot``, so that ``eta_dot = rho e1_dot - drift``: the part of
     eta_dot that the virtual control must cancel (it appears in alpha with a plus sign). The t-only primitives
@@ -172,16 +172,15 @@ def funnel_point(fp, i, t, e, de):
     ``f(t + i h) = f(t) + i h f'(t)`` (exact to rounding for h = CS_STEP); everything after is complex
     arithmetic, so Im(.)/h is the exact directional derivative.
     """
-    b = FUNNEL_STRIDE * i
     h = CS_STEP
-    xi, dxi, ddxi = switching_jet(t, fp[b], fp[b + 2], fp[b + 8], fp[b + 9])
-    w = fp[b + 7]
+    xi, dxi, ddxi = switching_jet(t, p[b], p[b + 2], p[b + 8], p[b + 9])
+    w = p[b + 7]
     sn = np.sin(w * t)
     cs = np.cos(w * t)
-    la = fp[b + 4]
-    ua = fp[b + 6]
-    Yl = complex(fp[b + 3] + la * sn, h * la * w * cs)
-    Yu = complex(fp[b + 5] + ua * sn, h * ua * w * cs)
+    la = p[b + 4]
+    ua = p[b + 6]
+    Yl = complex(p[b + 3] + la * sn, h * la * w * cs)
+    Yu = complex(p[b + 5] + ua * sn, h * ua * w * cs)
     dYl = complex(la * w * cs, -h * la * w * w * sn)
     dYu = complex(ua * w * cs, -h * ua * w * w * sn)
     g, eta, rho, phi, eps, vs = barrier(complex(e, h * de), complex(xi, h * dxi), Yl, Yu)
@@ -190,41 +189,42 @@ def funnel_point(fp, i, t, e, de):
 
 
 @njit(cache=True, inline="always")
-def virtual_control_into(fp, K1, K2, c_eta, t, e1, de1, dqd, ddqd, alpha, alpha_dot, eta, rho, ws) -> int:
-    """alpha (eq. 17, corrected) and its exact time derivative, for every joint; returns 1 if any g <= 0.
+def virtual_control(cp, o_f, o_k1, o_k2, c_eta, t, q, dq, qd, dqd, ddqd, ws, o) -> int:
+    """alpha (eq. 17, corrected) and its exact time derivative for every joint; returns 1 if any g <= 0.
 
-    ``alpha = dqd + rho^-1 (-K1 eta/sqrt(eta.eta + c) - K2 eta (eta.eta) - phi xi_dot + eps Yu_dot - vs Yl_dot)``.
-    The funnel part f(t, e1) is evaluated once at ``(t + i h, e1 + i h e1_dot)``: its real part is f and its
-    imaginary part / h is ``df/dt + (df/de1) e1_dot`` exactly (no differencing). ``eta`` and ``rho`` receive
-    the real barrier and its e1-partial. ``ws`` needs 4 m float64 entries (complex parts kept as two reals).
+    ``alpha = dqd + rho^-1 (-K1 eta/sqrt(eta.eta + c) - K2 eta (eta.eta) - phi xi_dot + eps Yu_dot - vs Yl_dot)``
+    with e1 = q - qd. The funnel part f(t, e1) is evaluated once at ``(t + i h, e1 + i h e1_dot)``: its real
+    part is f and its imaginary part / h is ``df/dt + (df/de1) e1_dot`` exactly (no differencing).
+
+    Reads the funnel at ``cp[o_f:]`` and K1, K2 at ``cp[o_k1:]``, ``cp[o_k2:]``. Writes, in ``ws`` from offset o,
+    ``alpha (m), alpha_dot (m), eta (m), rho (m)`` and uses 4 m more entries as scratch (complex parts kept as
+    pairs of reals). Indexing by offsets (no array views) keeps the law free of reference-counting traffic.
     """
-    m = e1.shape[0]
+    m = q.shape[0]
     h = CS_STEP
-    eta_im = ws[0:m]
-    rho_im = ws[m : 2 * m]
-    dr_re = ws[2 * m : 3 * m]
-    dr_im = ws[3 * m : 4 * m]
+    oa, oad, oe, orh, oei, ori, odr, odi = o, o + m, o + 2 * m, o + 3 * m, o + 4 * m, o + 5 * m, o + 6 * m, o + 7 * m
     status = 0
     s = complex(0.0, 0.0)
     for i in range(m):
-        g, et, rh, dr = funnel_point(fp, i, t, e1[i], de1[i])
+        g, et, rh, dr = funnel_point(cp, o_f + FUNNEL_STRIDE * i, t, q[i] - qd[i], dq[i] - dqd[i])
         if not g.real > 0.0:
             status = 1
-        eta[i] = et.real
-        eta_im[i] = et.imag
-        rho[i] = rh.real
-        rho_im[i] = rh.imag
-        dr_re[i] = dr.real
-        dr_im[i] = dr.imag
+        ws[oe + i] = et.real
+        ws[oei + i] = et.imag
+        ws[orh + i] = rh.real
+        ws[ori + i] = rh.imag
+        ws[odr + i] = dr.real
+        ws[odi + i] = dr.imag
         s += et * et
     if status != 0:
         return 1
     inv = _recip(_sqrt_cs(s + c_eta))
     for i in range(m):
-        et = complex(eta[i], eta_im[i])
-        f = (-K1[i] * et * inv - K2[i] * et * s + complex(dr_re[i], dr_im[i])) * _recip(complex(rho[i], rho_im[i]))
-        alpha[i] = dqd[i] + f.real
-        alpha_dot[i] = ddqd[i] + f.imag / h
+        et = complex(ws[oe + i], ws[oei + i])
+        f = (-cp[o_k1 + i] * et * inv - cp[o_k2 + i] * et * s + complex(ws[odr + i], ws[odi + i])) \
+            * _recip(complex(ws[orh + i], ws[ori + i]))
+        ws[oa + i] = dqd[i] + f.real
+        ws[oad + i] = ddqd[i] + f.imag / h
     return 0
 
 
@@ -480,44 +480,37 @@ def validate_regularisation(name: str, value: float) -> float:
 
 
 @njit(cache=True)
-def virtual_control_many(fp, K1, K2, c_eta, ts, E, dE, dQd, ddQd, out) -> None:
-    """Along a record: out[k, i, 0..5] = alpha, alpha_dot, eta, rho, g, xi (NaN where g <= 0)."""
-    m = E.shape[1]
-    ws = np.empty(4 * m)
-    alpha = np.empty(m)
-    alpha_dot = np.empty(m)
-    eta = np.empty(m)
-    rho = np.empty(m)
+def virtual_control_many(cp, c_eta, ts, Q, dQ, Qd, dQd, ddQd, out) -> None:
+    """Along a record: out[k, i, 0..5] = alpha, alpha_dot, eta, rho, g, xi (NaN where some g <= 0).
+
+    ``cp = [funnel (10 m), K1 (m), K2 (m)]``.
+    """
+    m = Q.shape[1]
+    ws = np.empty(8 * m)
+    o_k1 = FUNNEL_STRIDE * m
     for k in range(ts.shape[0]):
-        st = virtual_control_into(fp, K1, K2, c_eta, ts[k], E[k], dE[k], dQd[k], ddQd[k], alpha, alpha_dot,
-                                  eta, rho, ws)
+        st = virtual_control(cp, 0, o_k1, o_k1 + m, c_eta, ts[k], Q[k], dQ[k], Qd[k], dQd[k], ddQd[k], ws, 0)
         for i in range(m):
             b = FUNNEL_STRIDE * i
-            xi, _ = switching(ts[k], fp[b], fp[b + 1], fp[b + 2])
-            Yl, Yu, _, _ = bounds_at(fp, i, ts[k])
-            g = (Yl + xi * E[k, i]) * (Yu - xi * E[k, i])
-            out[k, i, 4] = g
+            xi, _ = switching(ts[k], cp[b], cp[b + 1], cp[b + 2])
+            Yl, Yu, _, _ = bounds_at(cp, i, ts[k])
+            e = Q[k, i] - Qd[k, i]
+            out[k, i, 4] = (Yl + xi * e) * (Yu - xi * e)
             out[k, i, 5] = xi
-            if st == 0:
-                out[k, i, 0] = alpha[i]
-                out[k, i, 1] = alpha_dot[i]
-                out[k, i, 2] = eta[i]
-                out[k, i, 3] = rho[i]
-            else:
-                for j in range(4):
-                    out[k, i, j] = np.nan
+            for j in range(4):
+                out[k, i, j] = ws[j * m + i] if st == 0 else np.nan
 
 
-def funnel_signals(funnel: Funnel, K1: np.ndarray, K2: np.ndarray, c_eta: float, t: np.ndarray, e1: np.ndarray,
-                   de1: np.ndarray, dqd: np.ndarray, ddqd: np.ndarray) -> dict[str, np.ndarray]:
-    """alpha, alpha_dot, eta, rho, g and xi along samples (arrays (K, m)); NaN where outside the funnel."""
-    E = np.ascontiguousarray(np.atleast_2d(e1), dtype=np.float64)
-    K, m = E.shape
+def funnel_signals(funnel: Funnel, K1: np.ndarray, K2: np.ndarray, c_eta: float, t: ArrayLike, q: ArrayLike,
+                   dq: ArrayLike, qd: ArrayLike, dqd: ArrayLike, ddqd: ArrayLike) -> dict[str, np.ndarray]:
+    """alpha, alpha_dot, eta, rho, g and xi at samples (t (K,), the rest (K, m)); NaN outside the funnel."""
+    def arr(x: ArrayLike) -> np.ndarray:
+        return np.ascontiguousarray(np.atleast_2d(np.asarray(x, dtype=np.float64)))
+
+    Q = arr(q)
+    K, m = Q.shape
+    cp = np.concatenate([funnel.pack(m), np.broadcast_to(K1, m), np.broadcast_to(K2, m)]).astype(np.float64)
     out = np.empty((K, m, 6))
-    virtual_control_many(funnel.pack(m), np.ascontiguousarray(np.broadcast_to(K1, m), dtype=np.float64),
-                         np.ascontiguousarray(np.broadcast_to(K2, m), dtype=np.float64), float(c_eta),
-                         np.ascontiguousarray(np.atleast_1d(t), dtype=np.float64), E,
-                         np.ascontiguousarray(np.atleast_2d(de1), dtype=np.float64),
-                         np.ascontiguousarray(np.atleast_2d(dqd), dtype=np.float64),
-                         np.ascontiguousarray(np.atleast_2d(ddqd), dtype=np.float64), out)
+    virtual_control_many(cp, float(c_eta), np.ascontiguousarray(np.atleast_1d(t), dtype=np.float64), Q, arr(dq),
+                         arr(qd), arr(dqd), arr(ddqd), out)
     return {k: out[:, :, j] for j, k in enumerate(("alpha", "alpha_dot", "eta", "rho", "g", "xi"))}

@@ -26,7 +26,7 @@ from typing import Any, ClassVar
 import numpy as np
 from numba import njit
 
-from ..actuators import Actuator, DeadZone, dead_zone_inverse_into
+from ..actuators import Actuator, DeadZone
 from ..errors import ConfigError
 from ..model import Robot
 from . import gains, kinds
@@ -38,7 +38,7 @@ from .funnel import (
     funnel_signals,
     validate_gain,
     validate_regularisation,
-    virtual_control_into,
+    virtual_control,
 )
 
 PAPER_DEAD_ZONE = DeadZone.paper()  #: default dead zone the MBFT inverts (immutable, shared)
@@ -51,20 +51,17 @@ def mbft_workspace(m: int) -> int:
 
 
 @njit(cache=True, inline="always")
-def inertial_product_into(rp, q, dq, a, b, out, tmp) -> None:
-    """out = D(q) b + C(q, dq) a [N m] without forming D or C (``tmp``: 5 m float64 scratch).
+def inertial_product(rp, o_rp, q, dq, ws, o_a, o_b, o_out, o_tmp) -> None:
+    """ws[o_out:o_out+m] = D(q) b + C(q, dq) a [N m] with a = ws[o_a:], b = ws[o_b:], without forming D or C.
 
-    With absolute angles phi = A q, ``D = A' G A`` and ``C = A' Cphi A`` (model/kernels.py), so
+    ``rp[o_rp:]`` is a packed robot (model/kernels.py: ``[m, P (m*m), J (m)]``); ``ws[o_tmp:]`` gives 5 m
+    scratch. With absolute angles phi = A q, ``D = A' G A`` and ``C = A' Cphi A``, so
     ``D b + C a = A' (G (A b) + Cphi (A a))`` with ``G_jk = P_jk cos(phi_j - phi_k) + J_j delta_jk`` and
     ``Cphi_jk = P_jk sin(phi_j - phi_k) dphi_k``; cos/sin of the differences come from one sin/cos per body.
     Checked against Robot.mass_matrix / coriolis_matrix in tests/test_mbft.py.
     """
-    m = int(rp[0])
-    cs = tmp[0:m]
-    sn = tmp[m : 2 * m]
-    dphi = tmp[2 * m : 3 * m]
-    Aa = tmp[3 * m : 4 * m]
-    Ab = tmp[4 * m : 5 * m]
+    m = int(rp[o_rp])
+    oc, osn, odp, oAa, oAb = o_tmp, o_tmp + m, o_tmp + 2 * m, o_tmp + 3 * m, o_tmp + 4 * m
     phi = 0.0
     w = 0.0
     sa = 0.0
@@ -72,24 +69,59 @@ def inertial_product_into(rp, q, dq, a, b, out, tmp) -> None:
     for j in range(m):
         phi += q[j]
         w += dq[j]
-        sa += a[j]
-        sb += b[j]
-        cs[j] = np.cos(phi)
-        sn[j] = np.sin(phi)
-        dphi[j] = w
-        Aa[j] = sa
-        Ab[j] = sb
+        sa += ws[o_a + j]
+        sb += ws[o_b + j]
+        ws[oc + j] = np.cos(phi)
+        ws[osn + j] = np.sin(phi)
+        ws[odp + j] = w
+        ws[oAa + j] = sa
+        ws[oAb + j] = sb
+    oP = o_rp + 1
+    oJ = o_rp + 1 + m * m
     for j in range(m):
-        y = rp[1 + m * m + j] * Ab[j]
+        cj = ws[oc + j]
+        sj = ws[osn + j]
+        y = rp[oJ + j] * ws[oAb + j]
         for k in range(m):
-            ckj = cs[j] * cs[k] + sn[j] * sn[k]
-            skj = sn[j] * cs[k] - cs[j] * sn[k]
-            y += rp[1 + j * m + k] * (ckj * Ab[k] + skj * dphi[k] * Aa[k])
-        out[j] = y
+            ck = ws[oc + k]
+            sk = ws[osn + k]
+            y += rp[oP + j * m + k] * ((cj * ck + sj * sk) * ws[oAb + k] + (sj * ck - cj * sk) * ws[odp + k]
+                                       * ws[oAa + k])
+        ws[o_out + j] = y
     acc = 0.0
     for j in range(m - 1, -1, -1):
-        acc += out[j]
-        out[j] = acc
+        acc += ws[o_out + j]
+        ws[o_out + j] = acc
+
+
+@njit(cache=True, inline="always")
+def dead_zone_inverse_scalar(ap, o_ap, i, u) -> float:
+    """v with DZ(v) = u for joint i of a packed actuator at ``ap[o_ap:]`` (same rule as
+    actuators.dead_zone_inverse_into, inlined without array views; equality tested in tests/test_mbft.py)."""
+    m = int(ap[o_ap])
+    if u > 0.0:
+        return u / ap[o_ap + 1 + 2 * m + i] + ap[o_ap + 1 + i]
+    if u < 0.0:
+        return u / ap[o_ap + 1 + 3 * m + i] + ap[o_ap + 1 + m + i]
+    return 0.0
+
+
+@njit(cache=True)
+def _inertial_product_py(rp, q, dq, a, b, out) -> None:
+    m = q.shape[0]
+    ws = np.zeros(8 * m)
+    ws[0:m] = a
+    ws[m : 2 * m] = b
+    inertial_product(rp, 0, q, dq, ws, 0, m, 2 * m, 3 * m)
+    out[:] = ws[2 * m : 3 * m]
+
+
+def inertial_product_py(robot: Robot, q: Any, dq: Any, a: Any, b: Any) -> np.ndarray:
+    """D(q) b + C(q, dq) a via the compiled matrix-free kernel (for tests and analysis)."""
+    out = np.empty(robot.n_dof)
+    f = [np.ascontiguousarray(x, dtype=np.float64) for x in (q, dq, a, b)]
+    _inertial_product_py(np.array(robot.packed), *f, out)
+    return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -210,7 +242,11 @@ class MBFT(Controller):
         """alpha, alpha_dot, eta, rho, g, xi at samples (t (K,), others (K, m)), as the compiled law sees them."""
         m = np.atleast_2d(e1).shape[1]
         K1, K2, _, _ = self.gains(m)
-        return funnel_signals(self.funnel, K1, K2, self.c_eta, t, e1, de1, dqd, ddqd)
+        e1a = np.atleast_2d(np.asarray(e1, dtype=np.float64))
+        dqda = np.atleast_2d(np.asarray(dqd, dtype=np.float64))
+        # the kernel forms e1 = q - qd and e1_dot = dq - dqd: feed q = e1, qd = 0, dq = e1_dot + dqd
+        return funnel_signals(self.funnel, K1, K2, self.c_eta, t, e1a, np.asarray(de1) + dqda,
+                              np.zeros_like(e1a), dqda, ddqd)
 
     def internal_signals(self, res: Any, robot: Robot | None = None) -> dict[str, np.ndarray]:
         """From a SimulationResult: alpha, alpha_dot, eta, rho, g, xi, e2 and the Lyapunov functions
@@ -231,48 +267,34 @@ def _with_lyapunov(sig: dict[str, np.ndarray], res: Any, robot: Robot) -> dict[s
 
 @njit(cache=True)
 def mbft_law(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws) -> int:
-    """The compiled MBFT law (signature of control/base.py); returns 1 if a barrier is outside its set."""
+    """The compiled MBFT law (signature of control/base.py); returns 1 if a barrier is outside its set.
+
+    Scratch (``ws``, offsets in units of m): alpha 0, alpha_dot 1, eta 2, rho 3, complex parts 4-7, e2 8,
+    u 9, inertial-product scratch 10-14.
+    """
     m = q.shape[0]
     o_f = 1
     o_k = o_f + FUNNEL_STRIDE * m
-    K1 = cp[o_k : o_k + m]
-    K2 = cp[o_k + m : o_k + 2 * m]
-    K3 = cp[o_k + 2 * m : o_k + 3 * m]
-    K4 = cp[o_k + 3 * m : o_k + 4 * m]
+    o_k3 = o_k + 2 * m
+    o_k4 = o_k + 3 * m
     o_c = o_k + 4 * m
     c_eta = cp[o_c]
     c_e2 = cp[o_c + 1]
     has_dz = cp[o_c + 2] > 0.5
     o_rp = o_c + 3
-    rp = cp[o_rp : o_rp + 1 + m * m + m]
     o_ap = o_rp + 1 + m * m + m
-    ap = cp[o_ap : o_ap + 6 * m + 2]
-    alpha = ws[0:m]
-    alpha_dot = ws[m : 2 * m]
-    eta = ws[2 * m : 3 * m]
-    rho = ws[3 * m : 4 * m]
-    e1 = ws[4 * m : 5 * m]
-    de1 = ws[5 * m : 6 * m]
-    for i in range(m):
-        e1[i] = q[i] - qd[i]
-        de1[i] = dq[i] - dqd[i]
-    st = virtual_control_into(cp[o_f:o_k], K1, K2, c_eta, t, e1, de1, dqd, ddqd, alpha, alpha_dot, eta, rho,
-                              ws[6 * m : 10 * m])
-    if st != 0:
+    if virtual_control(cp, o_f, o_k, o_k + m, c_eta, t, q, dq, qd, dqd, ddqd, ws, 0) != 0:
         return 1
-    e2 = e1  # e1 is no longer needed: reuse its slot
+    oa, oad, oe, orh, oe2, ou = 0, m, 2 * m, 3 * m, 8 * m, 9 * m
     s2 = 0.0
     for i in range(m):
-        e2[i] = dq[i] - alpha[i]
-        s2 += e2[i] * e2[i]
+        x = dq[i] - ws[oa + i]
+        ws[oe2 + i] = x
+        s2 += x * x
     inv = 1.0 / np.sqrt(s2 + c_e2)
-    u = de1  # reuse
-    inertial_product_into(rp, q, dq, alpha, alpha_dot, u, ws[10 * m : 15 * m])  # D^ alpha_dot + C^ alpha
+    inertial_product(cp, o_rp, q, dq, ws, oa, oad, ou, 10 * m)  # D^ alpha_dot + C^ alpha
     for i in range(m):
-        u[i] += -rho[i] * eta[i] - K3[i] * e2[i] * inv - K4[i] * e2[i] * s2
-    if has_dz:
-        dead_zone_inverse_into(ap, u, v)
-    else:
-        for i in range(m):
-            v[i] = u[i]
+        x = ws[oe2 + i]
+        u = ws[ou + i] - ws[orh + i] * ws[oe + i] - cp[o_k3 + i] * x * inv - cp[o_k4 + i] * x * s2
+        v[i] = dead_zone_inverse_scalar(cp, o_ap, i, u) if has_dz else u
     return 0

@@ -157,17 +157,16 @@ class RBFNetwork:
         return "RBFNetwork(" + ", ".join(f"{k}={v}" for k, v in self.to_dict().items()) + ")"
 
 
-@njit(cache=True)
-def rbf_features_into(netp, q, dq, qd, dqd, ddqd, Z, S) -> None:
-    """Assemble Z from the loop's signals and write S_j = exp(-|Z - c_j|^2 / b_j^2) (N entries) into S.
-
-    ``Z`` needs n_inputs float64 entries (scratch); ``netp`` is the packed network.
+@njit(cache=True, inline="always")
+def rbf_features(p, o, q, dq, qd, dqd, ddqd, ws, o_z, o_s) -> None:
+    """Assemble Z (into ``ws[o_z:]``) from the loop's signals and write S_j = exp(-|Z - c_j|^2 / b_j^2) into
+    ``ws[o_s:o_s+N]``; the packed network starts at ``p[o]``. Offsets, not views, so no refcount traffic.
     """
     m = q.shape[0]
-    N = int(netp[0])
-    k = int(netp[1])
+    N = int(p[o])
+    k = int(p[o + 1])
     for a in range(k):
-        code = int(netp[2 + a])
+        code = int(p[o + 2 + a])
         for i in range(m):
             if code == 0:
                 x = q[i]
@@ -183,14 +182,35 @@ def rbf_features_into(netp, q, dq, qd, dqd, ddqd, Z, S) -> None:
                 x = dqd[i]
             else:
                 x = ddqd[i]
-            Z[a * m + i] = x
+            ws[o_z + a * m + i] = x
     nin = k * m
-    w0 = 2 + k
+    w0 = o + 2 + k
     c0 = w0 + N
     for j in range(N):
         acc = 0.0
         for r in range(nin):
-            d = Z[r] - netp[c0 + j * nin + r]
+            d = ws[o_z + r] - p[c0 + j * nin + r]
             acc += d * d
-        b = netp[w0 + j]
-        S[j] = np.exp(-acc / (b * b))
+        b = p[w0 + j]
+        ws[o_s + j] = np.exp(-acc / (b * b))
+
+
+@njit(cache=True)
+def _features_many(p, Q, dQ, Qd, dQd, ddQd, out) -> None:
+    m = Q.shape[1]
+    N = int(p[0])
+    nin = int(p[1]) * m
+    ws = np.empty(nin + N)
+    for k in range(Q.shape[0]):
+        rbf_features(p, 0, Q[k], dQ[k], Qd[k], dQd[k], ddQd[k], ws, 0, nin)
+        for j in range(N):
+            out[k, j] = ws[nin + j]
+
+
+def features_along(net: RBFNetwork, q: np.ndarray, dq: np.ndarray, qd: np.ndarray, dqd: np.ndarray,
+                   ddqd: np.ndarray) -> np.ndarray:
+    """S(Z) along a record (arrays (K, m)) with the compiled kernel the laws use; returns (K, N)."""
+    arrs = [np.ascontiguousarray(np.atleast_2d(x), dtype=np.float64) for x in (q, dq, qd, dqd, ddqd)]
+    out = np.empty((arrs[0].shape[0], net.n_nodes))
+    _features_many(net.pack(arrs[0].shape[1]), *arrs, out)
+    return out

@@ -10,8 +10,11 @@ from numba import njit
 
 from ..control import kinds
 from ..control.mbft import mbft_law
+from ..control.nnft import nnft_law
 from ..control.open_loop import open_loop_law
 from ..control.pd import pd_law
+from ..control.pnn import pnn_law
+from ..control.smc import smc_law
 
 WORKSPACE_SIZE = 1024  #: float64 scratch handed to every law
 
@@ -25,4 +28,10 @@ def controller_law(kind, t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws) -> int:
         return open_loop_law(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws)
     if kind == kinds.MBFT:
         return mbft_law(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws)
+    if kind == kinds.NNFT:
+        return nnft_law(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws)
+    if kind == kinds.SMC:
+        return smc_law(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws)
+    if kind == kinds.PNN:
+        return pnn_law(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws)
     return -1

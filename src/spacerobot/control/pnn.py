@@ -1,0 +1,159 @@
+"""Passivity-based RBF neural-network control, PNN (a baseline in the style of the paper's ref. [46];
+spec section 7, control/gains.py).
+
+::
+
+    s       = e1_dot + Lam e1
+    v       = W^T S(Z) - (Kd + I/(2 gamma^2)) s
+    W_dot   = -Gamma S(Z) s^T          (pure gradient law, per joint column: W_i_dot = -Gamma_i S s_i)
+
+Lyapunov function ``V = s' D s/2 + tr(W~' Gamma^-1 W~)/2`` with ``F = D qr_ddot + C qr_dot - Delta_u = W^T S
++ eps`` gives ``V_dot = -s' (Kd + I/(2 gamma^2)) s - s' eps``: the H-infinity part of [46] reduced to the
+extra damping ``1/(2 gamma^2)``. The nominal robot only scales the default Kd (``5 diag D^(0)``). The weights
+(N x m, ``z[j m + i] = W[j, i]``) start at 0 and are integrated by the simulator.
+
+Packed layout: ``cp = [m, Lam (m), Kd + 1/(2 gamma^2) (m), Gamma (m), network]``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+from numba import njit
+
+from .._validate import ArrayLike, positive
+from ..errors import ConfigError
+from ..model import Robot
+from . import gains, kinds
+from .base import Controller, per_joint
+from .funnel import validate_gain
+from .mbft import WS_LIMIT
+from .rbf import RBFNetwork, features_along, rbf_features
+
+
+@dataclass(frozen=True, eq=False)
+class PNN(Controller):
+    """Passivity-based NN controller.
+
+    Args:
+        nominal: robot used only to scale the default Kd.
+        network: the RBF network (default: the paper's, shared with NNFT).
+        kd: damping gain [N m s/rad], diagonal positive definite; default ``5 diag D^(0)``.
+        lam: sliding-surface slope Lam [1/s], > 0.
+        gamma_h: H-infinity attenuation level gamma [-], > 0; adds ``1/(2 gamma^2)`` to the damping.
+        Gamma: gradient update gain per joint column [-], > 0.
+    """
+
+    kind: ClassVar[int] = kinds.PNN
+    label: ClassVar[str] = "PNN"
+    nominal: Robot
+    network: RBFNetwork
+    kd: np.ndarray
+    lam: np.ndarray
+    gamma_h: float
+    Gamma: np.ndarray
+
+    def __init__(self, nominal: Robot, network: RBFNetwork | None = None, kd: Any = None,
+                 lam: ArrayLike = gains.PNN_LAMBDA, gamma_h: float = gains.PNN_GAMMA_H,
+                 Gamma: ArrayLike = gains.PNN_GAMMA) -> None:
+        if not isinstance(nominal, Robot):
+            raise ConfigError(f"nominal must be a spacerobot.Robot, got {type(nominal).__name__}")
+        network = RBFNetwork() if network is None else network
+        if not isinstance(network, RBFNetwork):
+            raise ConfigError(f"network must be an RBFNetwork, got {type(network).__name__}")
+        object.__setattr__(self, "nominal", nominal)
+        object.__setattr__(self, "network", network)
+        object.__setattr__(self, "kd", validate_gain("kd", gains.pnn_kd(nominal) if kd is None else kd))
+        object.__setattr__(self, "lam", positive("lam", lam))
+        gh = positive("gamma_h", gamma_h)
+        if gh.shape[0] != 1:
+            raise ConfigError(f"gamma_h must be a single number, got {gh.tolist()}")
+        object.__setattr__(self, "gamma_h", float(gh[0]))
+        object.__setattr__(self, "Gamma", positive("Gamma", Gamma))
+        self.check_compatible(nominal.n_dof)
+
+    @classmethod
+    def default(cls, nominal: Robot, **changes: Any) -> PNN:
+        """Our baseline (control/gains.py): Kd = 5 diag D^(0), gamma = 1, Lam = 5, Gamma = 10, paper's RBF."""
+        return cls(nominal, **changes)
+
+    def replace(self, **changes: Any) -> PNN:
+        kw = {k: getattr(self, k) for k in ("nominal", "network", "kd", "lam", "gamma_h", "Gamma")}
+        unknown = set(changes) - set(kw)
+        if unknown:
+            raise ConfigError(f"unknown PNN parameter(s) {sorted(unknown)}")
+        kw.update(changes)
+        return PNN(**kw)
+
+    def state_size(self, m: int) -> int:
+        return self.network.n_nodes * m
+
+    def state_labels(self, m: int) -> list[str]:
+        return [f"W[{j},{i}]" for j in range(self.network.n_nodes) for i in range(m)]
+
+    def weights(self, z: np.ndarray, m: int) -> np.ndarray:
+        """The weight matrices W (..., N, m) from controller states z (..., N m)."""
+        za = np.asarray(z)
+        return za.reshape(*za.shape[:-1], self.network.n_nodes, m)
+
+    def check_compatible(self, m: int) -> None:
+        if self.nominal.n_dof != m:
+            raise ConfigError(f"the PNN's nominal robot has {self.nominal.n_dof} coordinates, the plant has {m}")
+        for name in ("kd", "lam", "Gamma"):
+            per_joint(name, getattr(self, name), m)
+        self.network.check_compatible(m)
+        if self.network.n_inputs(m) + self.network.n_nodes > WS_LIMIT:
+            raise ConfigError("PNN network too large for the driver's scratch")
+
+    def pack(self, m: int) -> np.ndarray:
+        self.check_compatible(m)
+        kd_eff = per_joint("kd", self.kd, m) + 1.0 / (2.0 * self.gamma_h**2)
+        return np.concatenate([[float(m)], per_joint("lam", self.lam, m), kd_eff, per_joint("Gamma", self.Gamma, m),
+                               self.network.pack(m)]).astype(np.float64)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"type": "pnn", "nominal": self.nominal.to_dict(), "network": self.network.to_dict(),
+                "kd": self.kd.tolist(), "lam": self.lam.tolist(), "gamma_h": self.gamma_h,
+                "Gamma": self.Gamma.tolist()}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> PNN:
+        if d.get("type", "pnn") != "pnn":
+            raise ConfigError(f"not a PNN description: type = {d.get('type')!r}")
+        kw = {k: v for k, v in d.items() if k != "type"}
+        kw["nominal"] = Robot(**kw["nominal"])
+        if "network" in kw:
+            kw["network"] = RBFNetwork.from_dict(kw["network"])
+        return cls(**kw)
+
+    def internal_signals(self, res: Any) -> dict[str, np.ndarray]:
+        """From a SimulationResult: s (K, m), features S (K, N), weights W (K, N, m), output W^T S (K, m)."""
+        m = res.q.shape[1]
+        lam = per_joint("lam", self.lam, m)
+        S = features_along(self.network, res.q, res.dq, res.qd, res.dqd, res.ddqd)
+        W = self.weights(res.z, m)
+        return {"s": res.de + lam * res.e, "S": S, "W": W, "nn_output": np.einsum("kjm,kj->km", W, S)}
+
+
+@njit(cache=True)
+def pnn_law(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws) -> int:
+    """The compiled PNN law (signature of control/base.py). Scratch: Z then S."""
+    m = q.shape[0]
+    o_l, o_kd, o_g = 1, 1 + m, 1 + 2 * m
+    o_n = 1 + 3 * m
+    N = int(cp[o_n])
+    oz = 0
+    os_ = int(cp[o_n + 1]) * m
+    rbf_features(cp, o_n, q, dq, qd, dqd, ddqd, ws, oz, os_)
+    for i in range(m):
+        s = (dq[i] - dqd[i]) + cp[o_l + i] * (q[i] - qd[i])
+        nn = 0.0
+        for j in range(N):
+            nn += z[j * m + i] * ws[os_ + j]
+        v[i] = nn - cp[o_kd + i] * s
+        G = cp[o_g + i]
+        for j in range(N):
+            dz[j * m + i] = -G * ws[os_ + j] * s
+    return 0

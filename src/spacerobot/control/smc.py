@@ -1,0 +1,139 @@
+"""Sliding-mode control (a baseline; the paper gives no design, spec section 7, control/gains.py).
+
+::
+
+    s       = e1_dot + Lam e1,   qr_dot = dq_d - Lam e1,   qr_ddot = ddq_d - Lam e1_dot
+    v       = D^(q) qr_ddot + C^(q, dq) qr_dot - Ks s - k_sw sw(s)
+
+with the controller's nominal robot (D^, C^) and the switching function ``sw`` chosen as
+
+* ``"sign"``: sgn(s) (discontinuous; use fixed-step integration only),
+* ``"saturation"``: clip(s/phi, -1, 1) (boundary layer of width phi = ``boundary``),
+* ``"tanh"``: tanh(s/phi).
+
+No dead-zone compensation: ``k_sw = 10 N m`` exceeds the dead zone's |Delta_u| <= 5 N m.
+
+Packed layout: ``cp = [m, Lam (m), Ks (m), k_sw (m), mode, boundary (m), nominal rp (1 + m^2 + m)]``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+from numba import njit
+
+from .._validate import ArrayLike, positive
+from ..errors import ConfigError
+from ..model import Robot
+from . import gains, kinds
+from .base import Controller, per_joint
+from .funnel import validate_gain
+from .mbft import inertial_product
+
+SWITCHING = {"sign": 0, "saturation": 1, "tanh": 2}
+
+
+@dataclass(frozen=True, eq=False)
+class SMC(Controller):
+    """Sliding-mode controller with a computed-torque nominal part.
+
+    Args:
+        nominal: the controller's model of the robot (D^, C^).
+        lam: sliding-surface slope Lam [1/s], > 0.
+        ks: linear gain on s [N m s/rad], > 0; default ``Lam diag D^(0)`` (control/gains.py).
+        k_sw: switching gain [N m], > 0 (default 10 = 2x the dead-zone breakpoint).
+        switching: "sign", "saturation" or "tanh".
+        boundary: boundary-layer width phi [rad/s], > 0 (used by "saturation" and "tanh").
+    """
+
+    kind: ClassVar[int] = kinds.SMC
+    label: ClassVar[str] = "SMC"
+    nominal: Robot
+    lam: np.ndarray
+    ks: np.ndarray
+    k_sw: np.ndarray
+    switching: str
+    boundary: np.ndarray
+
+    def __init__(self, nominal: Robot, lam: ArrayLike = gains.SMC_LAMBDA, ks: Any = None,
+                 k_sw: ArrayLike = gains.SMC_K_SWITCH, switching: str = "sign",
+                 boundary: ArrayLike = gains.SMC_BOUNDARY) -> None:
+        if not isinstance(nominal, Robot):
+            raise ConfigError(f"nominal must be a spacerobot.Robot, got {type(nominal).__name__}")
+        if switching not in SWITCHING:
+            raise ConfigError(f"switching must be one of {list(SWITCHING)}, got {switching!r}")
+        lam_a = positive("lam", lam)
+        object.__setattr__(self, "nominal", nominal)
+        object.__setattr__(self, "lam", lam_a)
+        ks_v = gains.smc_ks(nominal, per_joint("lam", lam_a, nominal.n_dof)) if ks is None else ks
+        object.__setattr__(self, "ks", validate_gain("ks", ks_v))
+        object.__setattr__(self, "k_sw", positive("k_sw", k_sw))
+        object.__setattr__(self, "switching", switching)
+        object.__setattr__(self, "boundary", positive("boundary", boundary))
+        self.check_compatible(nominal.n_dof)
+
+    @classmethod
+    def default(cls, nominal: Robot, **changes: Any) -> SMC:
+        """Our baseline (control/gains.py): Lam = 5, Ks = Lam diag D^(0), k_sw = 10, sign switching."""
+        return cls(nominal, **changes)
+
+    def replace(self, **changes: Any) -> SMC:
+        kw = {k: getattr(self, k) for k in ("nominal", "lam", "ks", "k_sw", "switching", "boundary")}
+        unknown = set(changes) - set(kw)
+        if unknown:
+            raise ConfigError(f"unknown SMC parameter(s) {sorted(unknown)}")
+        kw.update(changes)
+        return SMC(**kw)
+
+    def check_compatible(self, m: int) -> None:
+        if self.nominal.n_dof != m:
+            raise ConfigError(f"the SMC's nominal robot has {self.nominal.n_dof} coordinates, the plant has {m}")
+        for name in ("lam", "ks", "k_sw", "boundary"):
+            per_joint(name, getattr(self, name), m)
+
+    def pack(self, m: int) -> np.ndarray:
+        self.check_compatible(m)
+        parts = [per_joint(n, getattr(self, n), m) for n in ("lam", "ks", "k_sw")]
+        return np.concatenate([[float(m)], *parts, [float(SWITCHING[self.switching])],
+                               per_joint("boundary", self.boundary, m), self.nominal.packed]).astype(np.float64)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"type": "smc", "nominal": self.nominal.to_dict(), "lam": self.lam.tolist(),
+                "ks": self.ks.tolist(), "k_sw": self.k_sw.tolist(), "switching": self.switching,
+                "boundary": self.boundary.tolist()}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> SMC:
+        if d.get("type", "smc") != "smc":
+            raise ConfigError(f"not an SMC description: type = {d.get('type')!r}")
+        kw = {k: v for k, v in d.items() if k != "type"}
+        kw["nominal"] = Robot(**kw["nominal"])
+        return cls(**kw)
+
+
+@njit(cache=True)
+def smc_law(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws) -> int:
+    """The compiled SMC law (signature of control/base.py). Scratch: qr_dot 0, qr_ddot m, out 2m, tmp 3m-8m."""
+    m = q.shape[0]
+    o_l, o_ks, o_sw = 1, 1 + m, 1 + 2 * m
+    mode = int(cp[1 + 3 * m])
+    o_b = 2 + 3 * m
+    o_rp = 2 + 4 * m
+    for i in range(m):
+        lam = cp[o_l + i]
+        ws[i] = dqd[i] - lam * (q[i] - qd[i])
+        ws[m + i] = ddqd[i] - lam * (dq[i] - dqd[i])
+    inertial_product(cp, o_rp, q, dq, ws, 0, m, 2 * m, 3 * m)  # D^ qr_ddot + C^ qr_dot
+    for i in range(m):
+        s = (dq[i] - dqd[i]) + cp[o_l + i] * (q[i] - qd[i])
+        if mode == 0:
+            sw = 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)
+        elif mode == 1:
+            x = s / cp[o_b + i]
+            sw = 1.0 if x > 1.0 else (-1.0 if x < -1.0 else x)
+        else:
+            sw = np.tanh(s / cp[o_b + i])
+        v[i] = ws[2 * m + i] - cp[o_ks + i] * s - cp[o_sw + i] * sw
+    return 0
