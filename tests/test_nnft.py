@@ -1,0 +1,162 @@
+"""NNFT (paper eq. 29-30): the weight update column by column, the cubic-leakage bound on the weights, the
+RBF features, both presets' measured behaviour, and the corrected Theorem-2 bound."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import spacerobot as sr
+from spacerobot.control.rbf import features_along
+
+NOMINAL = sr.Robot.paper()
+PLANT = NOMINAL.replace(masses=[44, 4.8, 3.6], inertias=[18.337, 1.8, 1.8], com_offsets=[0.5, 0.55, 0.55])
+ACT = sr.Actuator.paper()
+Q0 = [1.5, 1.0, 1.0]
+
+
+@pytest.fixture(scope="module")
+def paper_run():
+    ctl = sr.NNFT.paper()
+    res = sr.simulate(PLANT, ctl, q0=Q0, t_final=10.0, dt=1e-3, actuator=ACT)
+    assert res.ok, res.message
+    return ctl, res, ctl.internal_signals(res)
+
+
+def test_compiled_features_match_the_numpy_definition() -> None:
+    rng = np.random.default_rng(0)
+    for net in (sr.RBFNetwork(), sr.RBFNetwork(width=[1.0, 2.0, 3.0], centres=[-1.0, 0.0, 2.0], inputs=("e", "de")),
+                sr.RBFNetwork(centres=rng.normal(size=(4, 9)), inputs=("q", "qd", "ddqd"))):
+        q, dq, qd, dqd, ddqd = rng.normal(size=(5, 50, 3))
+        Z = {"q": q, "dq": dq, "e": q - qd, "de": dq - dqd, "qd": qd, "dqd": dqd, "ddqd": ddqd}
+        ref = net.features(np.concatenate([Z[k] for k in net.inputs], axis=1))
+        assert np.allclose(features_along(net, q, dq, qd, dqd, ddqd), ref, rtol=1e-14, atol=0)
+
+
+def test_paper_network_has_five_diagonal_centres_and_width_five() -> None:
+    net = sr.RBFNetwork.paper()
+    C = net.centre_matrix(3)
+    assert C.shape == (5, 12) and np.allclose(C[:, 0], [-1, -0.5, 0, 0.5, 1]) and np.all(C[:, :1] == C)
+    assert net.features(np.zeros(12)).tolist() == pytest.approx(np.exp(-12 * np.array([1, .25, 0, .25, 1]) / 25))
+    with pytest.raises(sr.ConfigError, match="columns"):
+        sr.RBFNetwork(centres=np.zeros((5, 4))).pack(3)
+    with pytest.raises(sr.ConfigError, match="unknown RBF input"):
+        sr.RBFNetwork(inputs=("q", "torque"))
+    with pytest.raises(sr.ConfigError, match="width"):
+        sr.RBFNetwork(width=0.0)
+    assert sr.RBFNetwork.from_dict(net.to_dict()).to_dict() == net.to_dict()
+
+
+def test_weight_update_is_eq30_applied_column_by_column(paper_run) -> None:
+    """Central differences of the integrated weights equal -Gamma_i (S e2_i + |W_i|^2 W_i + sigma W_i)."""
+    _, res, sig = paper_run
+    W, S, e2 = sig["W"], sig["S"], sig["e2"]
+    fd = (W[2:] - W[:-2]) / (res.t[2:] - res.t[:-2])[:, None, None]
+    col = -(S[:, :, None] * e2[:, None, :] + W * np.sum(W * W, axis=1)[:, None, :] + 0.5 * W)[1:-1]
+    scale = np.abs(col).max()
+    # measured floor 1.3e-4 of the largest rate (central difference over 2 ms); tolerance 5e-3
+    assert np.abs(fd - col).max() < 5e-3 * scale
+    # negative control: the full matrix product W W^T W of the printed eq. (30) is a different law (0.65)
+    mat = -(S[:, :, None] * e2[:, None, :] + np.einsum("kjm,kim,kil->kjl", W, W, W) + 0.5 * W)[1:-1]
+    assert np.abs(fd - mat).max() > 0.1 * scale
+
+
+@pytest.mark.parametrize("gamma", [1.0, 20.0])
+def test_weight_columns_never_exceed_the_cubic_leakage_bound(gamma) -> None:
+    """d/dt |W_i|^2/2 < 0 whenever |W_i|^3 > |S||e2_i| (whatever Gamma is), and W(0) = 0, so
+    |W_i(t)| <= max_{s <= t} (|S(s)||e2_i(s)|)^(1/3). Pointwise the bound lags (e2_i crosses 0, W cannot jump),
+    so the pointwise form is checked against the sup over the last second once settled (t >= 2 s)."""
+    ctl = sr.NNFT.paper(gamma=gamma)
+    res = sr.simulate(PLANT, ctl, q0=Q0, t_final=10.0, dt=2e-4 if gamma > 1 else 1e-3, actuator=ACT)
+    assert res.ok, res.message
+    sig = ctl.internal_signals(res)
+    Wn = np.linalg.norm(sig["W"], axis=1)
+    bound = (np.linalg.norm(sig["S"], axis=1)[:, None] * np.abs(sig["e2"])) ** (1 / 3)
+    # measured max ratio 0.79-0.93 over 30 s for Gamma = 1 and 20 (and 0.52 for NNFT.strong)
+    assert (Wn / np.maximum.accumulate(bound, axis=0)).max() < 1.0
+    K = round(1.0 / (res.t[1] - res.t[0]))
+    window = np.lib.stride_tricks.sliding_window_view(bound, K, axis=0).max(axis=-1)
+    settled = res.t[K - 1 :] >= 2.0
+    assert (Wn[K - 1 :][settled] / window[settled]).max() < 1.0
+    # the network's output is then at most |S|^(4/3)|e2|^(1/3): below the 5 N m dead zone
+    assert np.abs(sig["nn_output"]).max() < 5.0
+
+
+def test_weight_bound_check_fails_for_a_law_without_cubic_leakage() -> None:
+    """Negative control: PNN's pure gradient law (same network) exceeds the analogous bound by 5-13x."""
+    ctl = sr.PNN.default(NOMINAL)
+    res = sr.simulate(PLANT, ctl, q0=Q0, t_final=10.0, dt=1e-3, actuator=ACT)
+    sig = ctl.internal_signals(res)
+    Wn = np.linalg.norm(sig["W"], axis=1)
+    bound = (np.linalg.norm(sig["S"], axis=1)[:, None] * np.abs(sig["s"])) ** (1 / 3)
+    assert (Wn / np.maximum.accumulate(bound, axis=0)).max() > 2.0
+
+
+@pytest.mark.parametrize("q0", [Q0, [1.2, 0.8, 0.8], [1.0, 0.5, 0.5]])
+def test_strong_preset_tracks_inside_the_funnel_after_Ts(q0) -> None:
+    """Measured for q0 = (1.5, 1, 1): RMSE after Ts (2.2, 2.0, 1.1)e-3 rad, max |e| 2.7e-3 rad, peak torque 3.0e3
+    N m, identical at dt = 1e-3, 5e-4 and 1e-4 with no rejected step (the barrier never gets close)."""
+    ctl = sr.NNFT.strong()
+    res = sr.simulate(PLANT, ctl, q0=q0, t_final=30.0, dt=1e-3, actuator=ACT)
+    assert res.ok, res.message
+    after = res.t >= ctl.funnel.Ts
+    assert ctl.funnel.contains(res.t[after], res.e[after]).all()
+    assert np.abs(res.e[after]).max() < 5e-3  # spec section 11: NNFT-x20 max|e| after Ts < 5e-3
+    assert res.stats["n_rejected"] == 0
+
+
+def test_paper_preset_rides_the_funnel_boundary_with_large_torque_spikes() -> None:
+    """NNFT.paper(): measured at dt = 1e-3 .. 5e-5 (docs/derivation.md 6.3): RMSE after Ts 0.074-0.076,
+    0.063-0.065, 0.052-0.057 rad; max |e|/bound 0.98; peak |v| 5.7e3-1.0e4 N m. Checked with margins."""
+    ctl = sr.NNFT.paper()
+    res = sr.simulate(PLANT, ctl, q0=Q0, t_final=30.0, dt=5e-4, actuator=ACT)
+    assert res.ok, res.message
+    after = res.t >= ctl.funnel.Ts
+    e = res.e[after]
+    lo, up = ctl.funnel.bounds(res.t[after], 3)
+    ratio = np.where(e > 0, e / up, -e / lo)
+    assert ctl.funnel.contains(res.t[after], e).all()  # the barrier holds...
+    assert ratio.max() > 0.95  # ...but the error is pressed against it
+    rmse = np.sqrt((e**2).mean(axis=0))
+    assert np.all(rmse > 0.04) and np.all(rmse < 0.1)
+    assert np.abs(res.v).max() > 3000.0
+
+
+def test_paper_preset_is_chaotic_in_its_barrier_phase_unlike_mbft() -> None:
+    """A 1e-12 change of q0 grows to ~1e-9 at 15 s and 1e-3..0.1 rad by 25-30 s for NNFT.paper(); for MBFT
+    (negative control: the same measurement on a non-chaotic loop) it stays at 1e-12."""
+    def spread(ctl) -> float:
+        a = sr.simulate(PLANT, ctl, q0=Q0, t_final=25.0, dt=5e-4, actuator=ACT, record_dt=0.01)
+        b = sr.simulate(PLANT, ctl, q0=[Q0[0] + 1e-12, *Q0[1:]], t_final=25.0, dt=5e-4, actuator=ACT,
+                        record_dt=0.01)
+        return float(np.abs(a.q - b.q).max())
+
+    assert spread(sr.NNFT.paper()) > 1e-6
+    assert spread(sr.MBFT.paper()) < 1e-10
+
+
+def test_fixed_time_bound_of_theorem_2_corrected() -> None:
+    b = sr.NNFT.paper().fixed_time_bound()
+    lam = 39.74
+    c4 = 1 - 9 / (4 * 2 ** (4 / 3)) - 1 / (4 * 2**4)
+    assert b.chi["chi3"] == pytest.approx(min(2.5, 0.5 / np.sqrt(lam), 0.5), rel=1e-3)
+    assert b.chi["chi4"] == pytest.approx(min(0.1, 2 / lam**2, c4), rel=1e-3)
+    assert b.T_max == pytest.approx(1 / (0.5 * 4 * b.chi["chi4"] / 5) + np.sqrt(2) / b.chi["chi3"], rel=1e-12)
+    assert b.T_max > 1000  # vacuous next to Ts = 15 s
+    assert b.residual_V > 0
+    assert b.T_max_paper < b.T_max
+    with pytest.raises(sr.ConfigError, match="kappa"):
+        sr.NNFT.paper().fixed_time_bound(kappa1=1.0)
+    with pytest.raises(sr.ConfigError, match="omega"):
+        sr.NNFT.paper().fixed_time_bound(omega=1.0)
+
+
+def test_nnft_configuration_round_trips_and_labels_its_state() -> None:
+    ctl = sr.NNFT.strong(gamma=[1.0, 2.0, 3.0], network=sr.RBFNetwork(n_nodes=3, width=2.0))
+    d = ctl.to_dict()
+    assert d["type"] == "nnft" and sr.NNFT.from_dict(d).to_dict() == d
+    assert ctl.state_size(3) == 9 and ctl.state_labels(3)[:4] == ["W[0,0]", "W[0,1]", "W[0,2]", "W[1,0]"]
+    assert np.array_equal(sr.NNFT.from_dict(d).pack(3), ctl.pack(3))
+    assert ctl.initial_state(3).tolist() == [0.0] * 9
+    with pytest.raises(sr.ConfigError, match="disagree"):
+        sr.NNFT(K3=[1.0, 2.0], K4=[1.0, 2.0, 3.0])
