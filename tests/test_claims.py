@@ -38,7 +38,7 @@ def good() -> dict[str, RunMetrics]:
     """Metrics under which every claim of the paper holds."""
     nn = dict(rmse=0.05, rmse_after_ts=5e-4, variance=0.005, settling_time=1.0, peak_torque=40.0,
               peak_torque_initial=40.0, total_variation=50.0, weight_norm_max=2.0, weight_growth=1.0,
-              weight_spread_final=0.05)
+              weight_period_change=0.05)
     return {
         "mbft": rm("mbft", "mbft", rmse=0.19, rmse_after_ts=1e-3, settling_time=1.4, peak_torque=800.0),
         "nnft": rm("nnft_case1", "nnft", **nn),
@@ -79,9 +79,12 @@ CHANGES = [
     ("mbft", "rmse_after_ts", [1e-5] * 3, "nnft_better_than_mbft", PARTLY),
     ("nnft", "settling_time", [2.0, 1.0, 1.0], "nnft_faster_than_mbft", PARTLY),
     ("nnft", "settling_time", [NAN] * 3, "nnft_faster_than_mbft", NOT_REPRODUCED),
-    ("nnft", "weight_spread_final", [0.5] * 3, "nn_weights_bounded", PARTLY),
+    ("nnft", "weight_period_change", [0.5] * 3, "nn_weights_bounded", PARTLY),
     ("nnft", "weight_growth", [3.0] * 3, "nn_weights_bounded", PARTLY),
     ("case2", "in_funnel_after_ts", [True, False, True], "nnft_three_initial_conditions", PARTLY),
+    ("case3", "rmse_after_ts", [0.05, 1e-3, 1e-3], "nnft_three_initial_conditions", PARTLY),
+    ("case1", "settling_time", [16.0, 1.0, 1.0], "nnft_three_initial_conditions", PARTLY),
+    ("mbft", "rmse_after_ts", [0.05, 1e-3, 1e-3], "mbft_fixed_time", PARTLY),
     ("nnft", "variance", [1.0] * 3, "nnft_rmse_variance_vs_pd_smc", PARTLY),
     ("nnft", "rmse", [1.0] * 3, "nnft_rmse_variance_vs_pd_smc", PARTLY),
     ("pd", "rmse", [0.01] * 3, "nnft_rmse_variance_vs_pd_smc", PARTLY),
@@ -89,6 +92,7 @@ CHANGES = [
     ("nnft", "peak_torque", [4000.0] * 3, "nnft_torque_vs_pd_smc", NOT_REPRODUCED),
     ("pd", "peak_torque", [90.0, 50.0, 20.0], "pd_torque_too_large", NOT_REPRODUCED),
     ("smc", "total_variation", [10.0] * 3, "smc_torque_large_unstable", PARTLY),
+    ("nnft", "total_variation", [50.0, 50.0, 1e5], "smc_torque_large_unstable", PARTLY),
     ("smc", "peak_torque", [90.0] * 3, "smc_torque_large_unstable", PARTLY),
     ("pnn", "peak_torque_initial", [50.0] * 3, "pnn_exceeds_limit_at_start", PARTLY),
     ("pnn", "settling_time", [0.5] * 3, "nnft_faster_than_pnn", NOT_REPRODUCED),

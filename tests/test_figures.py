@@ -152,3 +152,10 @@ def test_the_weights_figure_draws_every_weight_and_the_column_norms():
     assert len(weights_ax.get_lines()) == 15
     W = RUNS["case1"].z[-1].reshape(5, 3)
     np.testing.assert_allclose(norms_ax.get_lines()[0].get_ydata()[-1], np.linalg.norm(W[:, 0]), rtol=1e-12)
+
+
+def test_a_run_shorter_than_ts_draws_its_errors_without_the_zoom_column():
+    short = fake(1.5, 3.0, t_stop=2.0)
+    fig = figs.fig06_mbft_errors(short, opts=OPTS)
+    assert len(fig.axes) == 3  # one column: nothing to zoom on before Ts - 3 s
+    assert len(figs.fig06_mbft_errors(RUNS["mbft"], opts=OPTS).axes) == 6

@@ -160,12 +160,30 @@ def test_weight_metrics_tell_settled_from_growing_weights():
     # column norm = sqrt(1 + 4) (1 - e^-t)
     np.testing.assert_allclose(settled.values("weight_norm_max"), math.sqrt(5) * (1 - math.exp(-30)), rtol=1e-9)
     assert settled.values("weight_growth").max() < 1.001
-    assert settled.values("weight_spread_final").max() < 1e-9
+    # closed form: e^-(30 - 2 pi) - e^-30 at the start of the last period ~ 2.8e-8
+    assert settled.values("weight_period_change").max() < 1e-7
     z, labels = _weights(t, lambda t: t)  # negative control: growing linearly
     growing = compute_metrics(make_result(np.zeros(t.size), t_end=30.0, z=z, labels=labels), run="w",
                               funnel=flat_funnel())
     np.testing.assert_allclose(growing.values("weight_growth"), 30.0 / 20.0, rtol=1e-3)
-    assert growing.values("weight_spread_final").min() > 0.1
+    # |W| = sqrt(5) t: the change over one period 2 pi, relative to the max over two periods, is 2 pi / 30
+    np.testing.assert_allclose(growing.values("weight_period_change"), 2 * np.pi / 30.0, rtol=1e-3)
+
+
+def test_weights_in_a_periodic_steady_state_count_as_converged_and_a_drifting_oscillation_does_not():
+    t = np.arange(0.0, 30.0 + DT / 2, DT)
+    z, labels = _weights(t, lambda t: 1.0 + 0.5 * np.sin(t))  # periodic, large oscillation
+    periodic = compute_metrics(make_result(np.zeros(t.size), t_end=30.0, z=z, labels=labels), run="w",
+                               funnel=flat_funnel())
+    # 1 ms grid against a 2 pi period: the shift is rounded to 6283 samples, measured change ~2e-4
+    assert periodic.values("weight_period_change").max() < 1e-3
+    z, labels = _weights(t, lambda t: (1.0 + 0.5 * np.sin(t)) * (1 + 0.05 * t))  # negative control: drifting
+    drifting = compute_metrics(make_result(np.zeros(t.size), t_end=30.0, z=z, labels=labels), run="w",
+                               funnel=flat_funnel())
+    assert drifting.values("weight_period_change").min() > 0.1
+    short = compute_metrics(make_result(lambda tt: np.zeros(tt.size), t_end=10.0, z=z[:10001], labels=labels), run="w",
+                            funnel=flat_funnel())
+    assert np.isnan(short.values("weight_period_change")).all()  # shorter than two periods
 
 
 def test_weight_columns_reads_the_labelled_layout_and_ignores_other_states():

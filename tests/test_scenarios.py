@@ -96,7 +96,13 @@ def test_nnft_scenarios_are_the_paper_and_strong_presets():
     for setting, preset in (("paper", NNFT.paper()), ("strong", NNFT.strong())):
         for k in CASES:
             sc = scenarios.load_shipped(f"nnft_{setting}_case{k}")
-            assert per_joint(sc.controller.to_dict()) == per_joint(preset.to_dict()), (setting, k)
+            mine, ref = per_joint(sc.controller.to_dict()), per_joint(preset.to_dict())
+            net, ref_net = mine.pop("network"), ref.pop("network")
+            assert mine == ref, (setting, k)
+            # the file spells the centres out; the preset uses the default levels: the same matrix
+            np.testing.assert_array_equal(sc.controller.network.centre_matrix(3), preset.network.centre_matrix(3))
+            assert (net["width"], net["n_nodes"], net["inputs"]) == (ref_net["width"], ref_net["n_nodes"],
+                                                                     ref_net["inputs"])
     # negative control: the two settings do differ
     assert NNFT.paper().to_dict() != NNFT.strong().to_dict()
 

@@ -15,7 +15,6 @@ import time
 from pathlib import Path
 from typing import Annotated, Any
 
-import click
 import typer
 
 from .errors import ConfigError, SimulationError
@@ -50,7 +49,8 @@ def reproduce(
         "results"),
     quick: Annotated[bool, typer.Option("--quick", help="shortened runs (3 s, Ts = 1.5 s) to test the pipeline")
                      ] = False,
-    jobs: Annotated[int, typer.Option("--jobs", "-j", min=1, help="worker processes (default: cores)")] = 0,
+    jobs: Annotated[int | None, typer.Option("--jobs", "-j", min=1, help="worker processes (default: cores)")
+                    ] = None,
     actuator_limit: Annotated[float, typer.Option(
         "--actuator-limit", help="the report's actuator limit on every coordinate [N m]")] = 100.0,
 ) -> None:
@@ -72,7 +72,7 @@ def reproduce(
                 tasks[phase] = prog.add_task(phase, total=total, item="")
             prog.update(tasks[phase], completed=done, total=total, item=item)
 
-        rep = run_all(out, quick=quick, jobs=jobs or None, actuator_limit=actuator_limit, progress=cb)
+        rep = run_all(out, quick=quick, jobs=jobs, actuator_limit=actuator_limit, progress=cb)
     stopped = [f"{n} ({m.status} at t = {m.status_time:.3g} s)" for n, m in rep.metrics.items() if not m.completed]
     counts: dict[str, dict[str, int]] = {}
     for setting, results in rep.claims.items():
@@ -94,7 +94,7 @@ def run(
     out: Annotated[Path | None, typer.Option("--out", "-o", help="output folder (default: results-<name>)")] = None,
 ) -> None:
     """Simulate one scenario; write its result, metrics (CSV, JSON) and figures into OUT."""
-    from .experiments import check_funnel, commit_folder
+    from .experiments import check_funnel, commit_folder, tmp_sibling
     from .metrics import compute_metrics, write_metrics
     from .report.figures import Curve, error_figure, save_figure, torque_figure, tracking_figure, weights_figure
     from .scenarios import load, load_shipped, shipped_names
@@ -107,9 +107,7 @@ def run(
     dest = Path(out) if out is not None else Path(f"results-{sc.name}")
     dest = dest.resolve()
     dest.parent.mkdir(parents=True, exist_ok=True)
-    import tempfile
-
-    tmp = Path(tempfile.mkdtemp(prefix=f".{dest.name}.tmp-", dir=dest.parent))
+    tmp = tmp_sibling(dest)
     try:
         t0 = time.perf_counter()
         res = sc.simulate()
@@ -183,18 +181,19 @@ def main(argv: list[str] | None = None) -> None:
     args = sys.argv[1:] if argv is None else argv
     try:
         rv = app(args=args, prog_name="spacerobot", standalone_mode=False)
-    except click.exceptions.Abort:
+    except typer.Exit as exc:
+        sys.exit(exc.exit_code)
+    except typer.Abort:
         _err("aborted")
         sys.exit(130)
-    except click.exceptions.Exit as exc:
-        sys.exit(exc.exit_code)
-    except click.exceptions.UsageError as exc:
-        hint = f" (try 'spacerobot {exc.ctx.info_name if exc.ctx and exc.ctx.parent else ''} --help')".replace(
-            "spacerobot spacerobot", "spacerobot").replace("  ", " ")
-        _err(exc.format_message() + hint)
-        sys.exit(EXIT_INVALID)
-    except click.exceptions.ClickException as exc:
-        _err(exc.format_message())
+    except typer.TyperException as exc:  # click's usage errors (typer vendors click)
+        ctx = getattr(exc, "ctx", None)
+        if type(exc).__name__ == "NoArgsIsHelpError" and ctx is not None:
+            sys.stdout.write(ctx.get_help() + "\n")
+            sys.exit(EXIT_INVALID)
+        where = f" (see 'spacerobot {ctx.info_name} --help')" if ctx is not None and ctx.parent is not None \
+            else " (see 'spacerobot --help')"
+        _err(exc.format_message() + where)
         sys.exit(EXIT_INVALID)
     except ConfigError as exc:
         _err(str(exc))

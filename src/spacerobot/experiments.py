@@ -45,6 +45,8 @@ SHARED_ROLES = {"mbft": "mbft", "pd": "pd", "smc": "smc", "pnn": "pnn"}
 #: quick mode (tests): shortened runs, with the funnel's Ts scaled so that every phase still happens
 QUICK_T_FINAL = 3.0
 QUICK_TS = 1.5
+#: "a small error": RMSE after Ts at most this fraction of the funnel's narrowest bound
+SMALL_ERROR_FRACTION = 0.25
 
 
 def roles(setting: str) -> dict[str, str]:
@@ -192,14 +194,15 @@ def check_funnel(sc: Scenario, quick: bool = False) -> Any:
 
 def report_parameters(quick: bool = False, actuator_limit: float | None = None) -> ReportParameters:
     """The report's thresholds (windows scaled down in quick mode)."""
-    p = ReportParameters() if not quick else ReportParameters(initial_window=0.5, final_window=0.5)
+    kw: dict[str, float] = {"initial_window": 0.5, "period": 1.0} if quick else {}
+    f = reference_funnel(quick)
+    lo, hi = f.bounds(np.linspace(0.0, 100.0, 100_001), 1)
+    kw["small_error"] = SMALL_ERROR_FRACTION * float(min(lo.min(), hi.min()))
     if actuator_limit is not None:
         if not (actuator_limit > 0 and np.isfinite(actuator_limit)):
             raise ConfigError(f"actuator limit must be a finite number > 0 N m, got {actuator_limit!r}")
-        p = ReportParameters(actuator_limit=float(actuator_limit), initial_window=p.initial_window,
-                             final_window=p.final_window, weight_growth_max=p.weight_growth_max,
-                             weight_spread_max=p.weight_spread_max)
-    return p
+        kw["actuator_limit"] = float(actuator_limit)
+    return ReportParameters(**kw)
 
 
 # -- worker tasks (top level: they run in the process pool) ------------------------------------------------------
@@ -208,7 +211,7 @@ def _funnel_from(d: Mapping[str, Any]) -> Any:
 
 
 def run_task(name: str, toml_text: str, funnel: Mapping[str, Any], runs_dir: str, initial_window: float,
-             final_window: float) -> dict[str, Any]:
+             period: float) -> dict[str, Any]:
     """Simulate one scenario, save its result and return its metrics (as a dict) and timings."""
     t0 = time.perf_counter()
     sc = loads(toml_text, source=f"{name}.toml")
@@ -216,7 +219,7 @@ def run_task(name: str, toml_text: str, funnel: Mapping[str, Any], runs_dir: str
     t_sim = time.perf_counter() - t0
     res.save(Path(runs_dir) / f"{name}.npz")
     rm = compute_metrics(res, run=name, funnel=_funnel_from(funnel), t_final=sc.solver.t_final,
-                         initial_window=initial_window, final_window=final_window)
+                         initial_window=initial_window, period=period)
     return {"name": name, "metrics": rm.to_dict(), "status": res.status, "message": res.message,
             "stats": res.stats, "wall_simulate": t_sim, "wall_total": time.perf_counter() - t0}
 
@@ -268,10 +271,22 @@ def _pool(jobs: int) -> ProcessPoolExecutor:
     return ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context(method))
 
 
-def _warm_up(scenarios: Sequence[Scenario]) -> None:
-    """Compile (or load from Numba's cache) the driver once in this process before the pool forks."""
-    sc = scenarios[0]
-    sc.simulate(t_final=4 * sc.solver.dt, record_dt=sc.solver.dt)
+def _warm_up(scenarios: Sequence[Scenario], quick: bool) -> None:
+    """Compile (or load from Numba's cache) every compiled function the runs need, in this process, in turn.
+
+    The driver is specialised per controller type. Doing this serially before the pool forks means each
+    specialisation is compiled once, and never by two processes at once: Numba's cache index is not safe
+    against two processes adding different specialisations of one function at the same moment. The forked
+    workers inherit the compiled code.
+    """
+    seen = set()
+    for sc in scenarios:
+        if sc.controller_type in seen:
+            continue
+        seen.add(sc.controller_type)
+        sc.simulate(t_final=4 * sc.solver.dt, record_dt=sc.solver.dt)
+    f = reference_funnel(quick)
+    f.xi(np.linspace(0.0, 1.0, 3), 3)
 
 
 def _git_commit() -> str:
@@ -288,9 +303,18 @@ def _git_commit() -> str:
     return "unknown"
 
 
-def _tmp_sibling(out: Path) -> Path:
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def tmp_sibling(out: Path) -> Path:
+    """A new empty folder next to ``out`` (same file system, so the final rename is atomic), mode 0777 & ~umask."""
     out.parent.mkdir(parents=True, exist_ok=True)
-    return Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
+    tmp.chmod(0o777 & ~_umask())
+    return tmp
 
 
 def commit_folder(tmp: Path, out: Path) -> None:
@@ -333,7 +357,7 @@ def reproduce(out: str | os.PathLike[str], *, quick: bool = False, jobs: int | N
     scenarios = load_runs(quick)
     names = list(scenarios)
     n_jobs = max(1, min(jobs or (os.cpu_count() or 1), len(names)))
-    tmp = _tmp_sibling(out)
+    tmp = tmp_sibling(out)
     timings: dict[str, float] = {}
     try:
         runs_dir = tmp / "runs"
@@ -344,20 +368,21 @@ def reproduce(out: str | os.PathLike[str], *, quick: bool = False, jobs: int | N
         for name, sc in scenarios.items():
             (sc_dir / f"{name}.toml").write_text(sc.to_toml(), encoding="utf-8")
         t0 = time.perf_counter()
-        _warm_up(list(scenarios.values()))
+        _warm_up(list(scenarios.values()), quick)
         timings["compile_or_cache_load"] = time.perf_counter() - t0
         runs: dict[str, dict[str, Any]] = {}
         metrics: dict[str, RunMetrics] = {}
         figures: list[dict[str, Any]] = []
         cb("simulate", "", 0, len(names))
         t0 = time.perf_counter()
-        with _pool(n_jobs) as pool:
+        pool = _pool(n_jobs)
+        try:
             futs: dict[Future, str] = {}
             for name in names:
                 sc = scenarios[name]
                 fdict = check_funnel(sc, quick).to_dict()
                 futs[pool.submit(run_task, name, sc.to_toml(), fdict, str(runs_dir), params.initial_window,
-                                 params.final_window)] = name
+                                 params.period)] = name
             pending = set(futs)
             while pending:
                 done, pending = wait(pending, return_when=FIRST_COMPLETED)
@@ -385,6 +410,8 @@ def reproduce(out: str | os.PathLike[str], *, quick: bool = False, jobs: int | N
                     figures.append(f.result())
                     cb("figures", figures[-1]["stem"], len(figures), len(jobs_))
             timings["figures"] = time.perf_counter() - t0
+        finally:
+            pool.shutdown(wait=True, cancel_futures=True)
         t0 = time.perf_counter()
         cb("report", "", 0, 1)
         claims = {s: evaluate({role: metrics[name] for role, name in roles(s).items()}, params, setting=s)

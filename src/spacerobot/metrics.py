@@ -35,8 +35,10 @@ tracking error ``e = q - q_d`` [rad]:
 Run-level fields: ``status`` (the simulator's), ``status_time``, ``t_end`` (last recorded time) and, for
 controllers whose internal state holds neural-network weights, per joint column ``i`` the norm ``|W_i|(t)``
 summaries ``weight_norm_max`` (over the run), ``weight_growth`` (max over the last third of the run divided by
-the max over the middle third; > 1 means still growing) and ``weight_spread_final`` ((max - min) / max of
-``|W_i|`` over the last ``final_window`` seconds; small means settled).
+the max over the middle third; > 1 means still growing) and ``weight_period_change``
+(``max |(|W_i|(t) - |W_i|(t - P))|`` over the last period ``P`` of the reference, divided by ``max |W_i|`` over
+the last two periods: 0 when the weights have converged to the periodic steady state that a periodic reference
+produces, NaN if the run is shorter than two periods).
 """
 
 from __future__ import annotations
@@ -84,9 +86,9 @@ UNITS = {
     "total_variation": "N·m",
     "weight_norm_max": "",
     "weight_growth": "",
-    "weight_spread_final": "",
+    "weight_period_change": "",
 }
-WEIGHT_METRICS = ("weight_norm_max", "weight_growth", "weight_spread_final")
+WEIGHT_METRICS = ("weight_norm_max", "weight_growth", "weight_period_change")
 
 
 class FunnelLike(Protocol):
@@ -115,7 +117,7 @@ class JointMetrics:
     total_variation: float
     weight_norm_max: float = math.nan
     weight_growth: float = math.nan
-    weight_spread_final: float = math.nan
+    weight_period_change: float = math.nan
 
 
 @dataclass(frozen=True)
@@ -237,7 +239,7 @@ def compute_metrics(
     funnel: FunnelLike,
     t_final: float | None = None,
     initial_window: float = 2.0,
-    final_window: float = 5.0,
+    period: float = 2 * math.pi,
 ) -> RunMetrics:
     """Compute the metrics of ``res`` (see the module docstring for the definitions).
 
@@ -247,12 +249,12 @@ def compute_metrics(
         funnel: the funnel the error is checked against (the controller's own, or the paper's).
         t_final: the planned end of the run [s] (default: from ``res.meta``, else the last record).
         initial_window: length of the "initial stage" for ``peak_torque_initial`` [s].
-        final_window: window at the end of the run for ``weight_spread_final`` [s].
+        period: the reference's period, for ``weight_period_change`` [s] (2 pi for q_d = sin t).
     """
-    if res.t.shape[0] < 2:
-        raise ConfigError(f"run {run!r} recorded {res.t.shape[0]} sample(s); metrics need at least 2")
-    if initial_window <= 0 or final_window <= 0:
-        raise ConfigError("initial_window and final_window must be > 0 s")
+    if res.t.shape[0] < 1:
+        raise ConfigError(f"run {run!r} recorded no sample; metrics need at least one")
+    if not (initial_window > 0 and period > 0):
+        raise ConfigError("initial_window and period must be > 0 s")
     t = res.t
     e = res.e
     m = res.n_dof
@@ -298,13 +300,11 @@ def compute_metrics(
             t_end = t[-1]
             mid = (t >= t_end / 3) & (t < 2 * t_end / 3)
             last = t >= 2 * t_end / 3
-            fin = t >= t_end - final_window
             mid_max = float(wj[mid].max()) if mid.any() else math.nan
             wkw["weight_norm_max"] = float(wj.max())
             wkw["weight_growth"] = (float(wj[last].max()) / mid_max if mid_max > 0 else
                                     (1.0 if last.any() and wj[last].max() == 0 else math.inf))
-            fmax = float(wj[fin].max())
-            wkw["weight_spread_final"] = (fmax - float(wj[fin].min())) / fmax if fmax > 0 else 0.0
+            wkw["weight_period_change"] = _period_change(t, wj, period)
         joints[name] = JointMetrics(
             rmse=rmse,
             rmse_after_ts=rmse_a,
@@ -323,6 +323,23 @@ def compute_metrics(
     return RunMetrics(run=run, controller=str(res.meta.get("controller", {}).get("type", "?")),
                       status=res.status, status_time=float(res.status_time), t_end=float(t[-1]),
                       t_final=float(t_final), Ts=float(Ts_j.max()), joints=joints)
+
+
+def _period_change(t: np.ndarray, w: np.ndarray, period: float) -> float:
+    """max |w(t) - w(t - P)| over the last period, relative to max |w| over the last two (NaN if too short)."""
+    if t.shape[0] < 3 or t[-1] - t[0] < 2 * period:
+        return math.nan
+    step = float(t[1] - t[0])
+    k = round(period / step)
+    if k < 1 or abs(k * step - period) > 0.5 * step:
+        return math.nan
+    last = t >= t[-1] - period
+    idx = np.nonzero(last)[0]
+    idx = idx[idx >= k]
+    scale = float(np.max(np.abs(w[t >= t[-1] - 2 * period])))
+    if scale == 0.0:
+        return 0.0
+    return float(np.max(np.abs(w[idx] - w[idx - k]))) / scale
 
 
 # -- tables ------------------------------------------------------------------------------------------------
@@ -351,6 +368,9 @@ def _atomic_write(path: Path, text: str) -> None:
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
             fh.write(text)
+        mask = os.umask(0)
+        os.umask(mask)
+        os.chmod(tmp, 0o666 & ~mask)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

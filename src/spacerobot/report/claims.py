@@ -41,23 +41,26 @@ class ReportParameters:
             and PNN's torques "cannot be output" / "exceed the limit of the actuator" without a number; 100 N m
             is about twice what steady tracking of q_d = sin t needs on the base (the report computes it).
         initial_window: the "initial stage" of Example 4 [s].
-        final_window: window at the end of a run in which the NN weights must have settled [s].
+        period: the reference's period [s] (2 pi for q_d = sin t): converged weights repeat with it.
         weight_growth_max: weights are "bounded" if max |W_i| over the last third of the run is at most this
             times the max over the middle third.
-        weight_spread_max: weights have "converged" if (max - min)/max of |W_i| over ``final_window`` is at
-            most this.
+        weight_change_max: weights have "converged" (to the periodic steady state of the periodic reference)
+            if |W_i| changes by at most this fraction of its size from one period to the next at the end.
+        small_error: an RMSE after Ts at most this counts as "tracks well / a small error" [rad]; the default is
+            a quarter of the paper funnel's narrowest bound (min over t of Y_l, Y_u = 0.075 rad).
     """
 
     actuator_limit: float = 100.0
     initial_window: float = 2.0
-    final_window: float = 5.0
+    period: float = 2 * math.pi
     weight_growth_max: float = 1.1
-    weight_spread_max: float = 0.1
+    weight_change_max: float = 0.1
+    small_error: float = 0.25 * 0.075
 
     def to_dict(self) -> dict[str, float]:
         return {"actuator_limit": self.actuator_limit, "initial_window": self.initial_window,
-                "final_window": self.final_window, "weight_growth_max": self.weight_growth_max,
-                "weight_spread_max": self.weight_spread_max}
+                "period": self.period, "weight_growth_max": self.weight_growth_max,
+                "weight_change_max": self.weight_change_max, "small_error": self.small_error}
 
 
 @dataclass(frozen=True)
@@ -71,7 +74,7 @@ class Verdict:
 
     def to_dict(self) -> dict[str, Any]:
         return {"verdict": self.verdict, "reason": self.reason,
-                "checks": [{"check": c, "holds": h} for c, h in self.checks],
+                "checks": [{"check": c, "holds": bool(h)} for c, h in self.checks],
                 "numbers": [{"quantity": k, "value": v} for k, v in self.numbers]}
 
 
@@ -125,6 +128,7 @@ def _late(x: float) -> float:
 
 
 def _from_checks(checks: Sequence[tuple[str, bool]], numbers: Sequence[tuple[str, str]], what: str) -> Verdict:
+    checks = [(c, bool(h)) for c, h in checks]
     n_ok = sum(1 for _, h in checks if h)
     n = len(checks)
     if n == 0:
@@ -165,12 +169,14 @@ def _mbft_fixed_time(ms: Mapping[str, RunMetrics], p: ReportParameters) -> Verdi
         return stop
     if _missing(mb, "rmse_after_ts"):
         return Verdict(NOT_EVALUABLE, "the run has no sample after Ts", (), tuple(numbers))
+    numbers.append(("small error (report parameter)", _fmt(p.small_error, "rad")))
     checks = []
     for j, name in enumerate(_joint_names(mb)):
         st = mb.values("settling_time")[j]
         checks.append((f"{name}: settles by Ts", _late(st) <= mb.Ts))
         checks.append((f"{name}: stays in the funnel after Ts", bool(mb.values("in_funnel_after_ts")[j])))
-    return _from_checks(checks, numbers, "settling by Ts and staying inside the funnel")
+        checks.append((f"{name}: RMSE after Ts <= small error", mb.values("rmse_after_ts")[j] <= p.small_error))
+    return _from_checks(checks, numbers, "settling by Ts, staying inside the funnel, small error after Ts")
 
 
 def _nnft_better_than_mbft(ms: Mapping[str, RunMetrics], p: ReportParameters) -> Verdict:
@@ -216,8 +222,8 @@ def _weights_bounded(ms: Mapping[str, RunMetrics], p: ReportParameters) -> Verdi
     nn = ms["nnft"]
     numbers = [("max |W_i| over the run", _vec(nn, "weight_norm_max")),
                ("growth: max |W_i| last third / middle third", _vec(nn, "weight_growth")),
-               (f"spread of |W_i| over the final {p.final_window:g} s", _vec(nn, "weight_spread_final")),
-               ("thresholds", f"growth <= {p.weight_growth_max:g}, spread <= {p.weight_spread_max:g}")]
+               ("change of |W_i| over the last reference period", _vec(nn, "weight_period_change")),
+               ("thresholds", f"growth <= {p.weight_growth_max:g}, change <= {p.weight_change_max:g}")]
     stop = _stopped(nn, "NNFT", numbers)
     if stop:
         return stop
@@ -226,11 +232,12 @@ def _weights_bounded(ms: Mapping[str, RunMetrics], p: ReportParameters) -> Verdi
     checks = []
     for j, name in enumerate(_joint_names(nn)):
         g = nn.values("weight_growth")[j]
-        s = nn.values("weight_spread_final")[j]
+        s = nn.values("weight_period_change")[j]
         wmax = nn.values("weight_norm_max")[j]
         checks.append((f"{name}: |W| bounded (finite, not growing)", bool(math.isfinite(wmax) and g <=
                                                                             p.weight_growth_max)))
-        checks.append((f"{name}: |W| converged (settled over the final window)", bool(s <= p.weight_spread_max)))
+        checks.append((f"{name}: |W| converged (repeats with the reference period)",
+                       bool(s <= p.weight_change_max)))
     return _from_checks(checks, numbers, "boundedness and convergence of each weight column")
 
 
@@ -241,11 +248,17 @@ def _three_initial_conditions(ms: Mapping[str, RunMetrics], p: ReportParameters)
         rm = ms[role]
         numbers.append((f"{role}: status", rm.status if rm.completed else f"{rm.status} at t = {rm.status_time:.4g} s"))
         numbers.append((f"{role}: max |e| after Ts", _vec(rm, "max_abs_error_after_ts", "rad")))
+        numbers.append((f"{role}: RMSE after Ts", _vec(rm, "rmse_after_ts", "rad")))
         numbers.append((f"{role}: settling time", _vec(rm, "settling_time", "s")))
         inside = rm.values("in_funnel_after_ts")
+        settle = np.array([_late(x) for x in rm.values("settling_time")])
         checks.append((f"{role}: run completed and every joint in the funnel after Ts",
                        bool(rm.completed and inside.all())))
-    return _from_checks(checks, numbers, "one per initial condition")
+        checks.append((f"{role}: every joint settles by Ts", bool(rm.completed and np.all(settle <= rm.Ts))))
+        checks.append((f"{role}: small error (RMSE after Ts <= {p.small_error:.3g} rad) on every joint",
+                       bool(rm.completed and np.all(rm.values("rmse_after_ts") <= p.small_error))))
+    numbers.append(("small error (report parameter)", _fmt(p.small_error, "rad")))
+    return _from_checks(checks, numbers, "funnel, settling by Ts and small error, per initial condition")
 
 
 def _better_than_pd_smc(ms: Mapping[str, RunMetrics], p: ReportParameters) -> Verdict:
@@ -306,11 +319,12 @@ def _smc_torque_large_unstable(ms: Mapping[str, RunMetrics], p: ReportParameters
                ("actuator limit (report parameter)", _fmt(p.actuator_limit, "N·m")),
                ("SMC total variation of v", _vec(smc, "total_variation", "N·m")),
                ("NNFT total variation of v", _vec(nn, "total_variation", "N·m"))]
-    base = _joint_names(smc)[0]
-    checks = [(f"{base}: SMC peak torque exceeds the limit", bool(smc.values("peak_torque")[0] > p.actuator_limit)),
-              (f"{base}: SMC command chatters more than NNFT's (total variation)",
-               bool(smc.values("total_variation")[0] > nn.values("total_variation")[0]))]
-    return _from_checks(checks, numbers, "base torque against the limit and chattering against NNFT")
+    names = _joint_names(smc)
+    checks = [(f"{names[0]}: SMC peak torque exceeds the limit", bool(smc.values("peak_torque")[0] > p.actuator_limit))]
+    for j, name in enumerate(names):
+        checks.append((f"{name}: SMC command chatters more than NNFT's (total variation)",
+                       bool(smc.values("total_variation")[j] > nn.values("total_variation")[j])))
+    return _from_checks(checks, numbers, "base torque against the limit, chattering against NNFT per joint")
 
 
 def _pnn_exceeds_at_start(ms: Mapping[str, RunMetrics], p: ReportParameters) -> Verdict:
@@ -328,7 +342,8 @@ def _pnn_exceeds_at_start(ms: Mapping[str, RunMetrics], p: ReportParameters) -> 
 
 CLAIMS: tuple[Claim, ...] = (
     Claim("mbft_fixed_time", "MBFT converges within the fixed time Ts and tracks well",
-          "Example 1, Figs. 5-6", "per joint: settling time <= Ts, and the error stays inside the funnel after Ts",
+          "Example 1, Figs. 5-6", "per joint: settling time <= Ts, the error stays inside the funnel after Ts, and its "
+          "RMSE after Ts is small (<= the small-error threshold)",
           ("mbft",), _mbft_fixed_time, uses_nnft=False),
     Claim("nnft_better_than_mbft", "NNFT tracks better than MBFT (smaller error)", "Example 1, Figs. 8-9",
           "per joint: NNFT's RMSE < MBFT's, over the run and after Ts; the NNFT run must complete",
@@ -338,10 +353,12 @@ CLAIMS: tuple[Claim, ...] = (
           ("nnft", "mbft"), _nnft_faster_than_mbft),
     Claim("nn_weights_bounded", "The NN weights converge over time and stay within a bound", "Example 1, Fig. 10",
           "per weight column: bounded (max over the last third <= growth limit x max over the middle third) and "
-          "converged (relative spread over the final window <= spread limit)", ("nnft",), _weights_bounded),
+          "converged (|W_i| repeats with the reference period: relative change over the last period <= limit)",
+          ("nnft",), _weights_bounded),
     Claim("nnft_three_initial_conditions", "NNFT tracks quickly with a small error from all three initial "
           "conditions", "Example 2, Figs. 11-12",
-          "per initial condition: the run completes and every joint stays inside the funnel after Ts",
+          "per initial condition: the run completes, every joint stays inside the funnel after Ts, settles by Ts "
+          "and has a small RMSE after Ts (<= the small-error threshold)",
           ("case1", "case2", "case3"), _three_initial_conditions),
     Claim("nnft_rmse_variance_vs_pd_smc", "NNFT has a smaller RMSE and variance than PD and SMC",
           "Example 3, Figs. 18-19", "per joint: NNFT's RMSE and error variance (over the run) < PD's and SMC's",
@@ -354,7 +371,8 @@ CLAIMS: tuple[Claim, ...] = (
           "Example 3, Fig. 15", "PD's peak |tau| exceeds the actuator limit on at least one coordinate", ("pd",),
           _pd_torque_large, uses_nnft=False),
     Claim("smc_torque_large_unstable", "SMC's base torque is excessively large and unstable",
-          "Example 3, Fig. 16", "base: SMC's peak |tau| > actuator limit, and SMC's total variation of v > NNFT's",
+          "Example 3, Fig. 16", "base: SMC's peak |tau| > actuator limit; per joint: SMC's total variation of the "
+          "command v (chattering) > NNFT's",
           ("smc", "nnft"), _smc_torque_large_unstable),
     Claim("pnn_exceeds_limit_at_start", "PNN exceeds the actuator limit in the initial stage", "Example 4, Fig. 22",
           "PNN's peak |tau| over the initial window exceeds the actuator limit on some coordinate (partly: only "

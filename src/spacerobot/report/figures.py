@@ -151,6 +151,8 @@ def _funnel_arrays(funnel: Any, t: np.ndarray, m: int) -> tuple[np.ndarray, np.n
 
 
 def _draw_funnel(ax: Any, funnel: Any, t: np.ndarray, j: int, m: int, ylim: float, legend: bool) -> None:
+    if t.shape[0] < 2:
+        return
     t = np.linspace(float(t[0]), float(t[-1]), min(t.shape[0], 1500))  # smooth curves: a coarse grid suffices
     lo, hi, xi = _funnel_arrays(funnel, t, m)
     Ts = float(np.broadcast_to(np.atleast_1d(np.asarray(funnel.Ts, dtype=float)), (m,))[j])
@@ -178,10 +180,11 @@ def error_figure(curves: Sequence[Curve], funnel: Any, title: str, zoom_before_t
     """e1(t) = q - q_d per coordinate [rad], the funnel bounds, and a zoom on t >= Ts - zoom_before_ts."""
     ref = curves[0].result
     m = ref.n_dof
-    with_zoom = funnel is not None
-    fig, axes = _grid(m, 2 if with_zoom else 1)
     longest = max(curves, key=lambda c: c.result.t[-1]).result
     t = longest.t
+    with_zoom = funnel is not None and \
+        t[-1] > max(0.0, float(np.max(np.atleast_1d(np.asarray(funnel.Ts, dtype=float)))) - zoom_before_ts)
+    fig, axes = _grid(m, 2 if with_zoom else 1)
     for j in range(m):
         ax = axes[j, 0]
         emax = max(float(np.max(np.abs(c.result.e[:, j]))) for c in curves)
@@ -250,7 +253,7 @@ def torque_figure(curve: Curve, title: str, limit: float | None) -> Any:
 
 
 def weights_figure(curve: Curve, title: str) -> Any:
-    """NN weight norms |W_i|(t) per joint column, and every weight W[node, joint] [-]."""
+    """NN weight norms |W_i|(t) per joint column, and every weight W[node, joint] [N m] (S(Z) is dimensionless)."""
     r = curve.result
     W = weight_columns(r)
     fig, axes = _grid(2, height=2.6)
@@ -272,8 +275,8 @@ def weights_figure(curve: Curve, title: str) -> Any:
     for ax in axes[:, 0]:
         _mark_stop(ax, curve, np.zeros(r.t.shape[0]))
         ax.grid(alpha=0.3)
-    axes[0, 0].set_ylabel("column norm $|W_i|$ [-]")
-    axes[1, 0].set_ylabel("weights $W_{ji}$ [-]")
+    axes[0, 0].set_ylabel("column norm $|W_i|$ [N·m]")
+    axes[1, 0].set_ylabel("weights $W_{ji}$ [N·m]")
     axes[0, 0].legend(loc="upper right", fontsize="small")
     axes[1, 0].legend(loc="upper right", fontsize="x-small")
     axes[-1, 0].set_xlabel("time [s]")

@@ -75,6 +75,8 @@ def _num(x: Any, digits: int = 4) -> str:
         return "–"
     if math.isinf(f):
         return "∞"
+    if f == int(f) and abs(f) < 1e9 and (isinstance(x, int | np.integer) or abs(f) >= 1e3):
+        return f"{int(f):,}".replace(",", " ")
     if f != 0 and (abs(f) >= 1e5 or abs(f) < 1e-3):
         return f"{f:.{digits - 1}e}"
     return f"{f:.{digits}g}"
@@ -113,9 +115,9 @@ def _claims_section(rep: Any) -> str:
             nums = "".join(f"<li>{_e(k)}: <b>{_e(val)}</b></li>" for k, val in v.numbers)
             checks = "".join(f'<li class="{"holds" if h else "fails"}">{"✔" if h else "✘"} {_e(c)}</li>'
                              for c, h in v.checks)
-            return (f'{_verdict(v.verdict)}<div class="reason">{_e(v.reason)}</div>'
-                    f'<details><summary>numbers and checks</summary><ul class="nums">{nums}</ul>'
-                    f'<ul class="checks">{checks}</ul></details>')
+            return (f'{_verdict(v.verdict)}<div class="reason">{_e(v.reason)}</div><ul class="nums">{nums}</ul>'
+                    f'<details><summary>the {len(v.checks)} checks</summary><ul class="checks">{checks}</ul>'
+                    "</details>")
 
         strong = cell(c_strong) if claim.uses_nnft else (
             '<span class="same">same runs as the paper-gains column (no NNFT involved)</span>')
@@ -131,8 +133,9 @@ def _claims_section(rep: Any) -> str:
             f"<code>spacerobot.report.claims</code>); nothing is typed in. {summary}.</p>"
             f"<p>Thresholds (report parameters, the paper gives none): actuator limit "
             f"<b>{p.actuator_limit:g} N·m</b> on every coordinate; initial stage t ≤ {p.initial_window:g} s; "
-            f"weights bounded if growth ≤ {p.weight_growth_max:g}, converged if spread ≤ "
-            f"{p.weight_spread_max:g} over the final {p.final_window:g} s.</p>"
+            f"weights bounded if growth ≤ {p.weight_growth_max:g}, converged if |W| changes by ≤ "
+            f"{p.weight_change_max:g} (relative) over the last reference period of {p.period:.4g} s; a small "
+            f"error is an RMSE after Ts ≤ {p.small_error:.4g} rad.</p>"
             + _table(["#", "claim (paper)", "rule", "verdict: NNFT paper gains", "verdict: NNFT strong gains"], rows,
                      "claims")
             + f'<details><summary>General rules</summary><pre>{_e(claims_mod.__doc__)}</pre></details></section>')

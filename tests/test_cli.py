@@ -1,0 +1,215 @@
+"""The `spacerobot` command line, end to end in subprocesses: help, list, show, run (valid, invalid, failing runs),
+reproduce --quick, exit statuses, one-line errors without tracebacks, and whole-or-nothing output folders."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from spacerobot import scenarios
+from spacerobot.errors import ConfigError
+from spacerobot.scenarios.schema import dumps_toml
+
+EXE = Path(sys.executable).with_name("spacerobot")
+ENV = {**os.environ, "COLUMNS": "160", "NO_COLOR": "1"}
+
+
+def cli(*args: str, cwd: Path | None = None, timeout: float = 300) -> subprocess.CompletedProcess:
+    return subprocess.run([str(EXE), *args], capture_output=True, text=True, timeout=timeout, cwd=cwd, env=ENV,
+                          check=False)
+
+
+def one_error_line(p: subprocess.CompletedProcess) -> str:
+    """stderr must be exactly one line 'spacerobot: error: ...' and carry no traceback."""
+    assert "Traceback" not in p.stderr and "Traceback" not in p.stdout
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1, p.stderr
+    assert lines[0].startswith("spacerobot: error: "), lines[0]
+    return lines[0]
+
+
+def short_scenario(tmp_path: Path, name: str = "pd", **changes) -> Path:
+    """A shipped scenario shortened to 0.5 s (plus changes given as dotted keys), written to a file."""
+    raw = tomllib.loads(scenarios.shipped_text(name))
+    raw["solver"]["t_final"] = 0.5
+    for key, value in changes.items():
+        node = raw
+        parts = key.split("__")
+        for p in parts[:-1]:
+            node = node[p]
+        node[parts[-1]] = value
+    path = tmp_path / f"{name}_short.toml"
+    path.write_text(dumps_toml(raw))
+    return path
+
+
+def test_exe_is_the_installed_entry_point():
+    assert EXE.is_file(), f"{EXE} missing: install the package (pip install -e .)"
+
+
+@pytest.mark.parametrize("args", [["--help"], ["reproduce", "--help"], ["run", "--help"], ["list", "--help"],
+                                  ["show", "--help"], ["-h"]])
+def test_every_command_has_help_and_exits_zero(args):
+    p = cli(*args)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.startswith("Usage: spacerobot")
+    assert not p.stderr
+
+
+def test_top_level_help_lists_the_four_commands():
+    out = cli("--help").stdout
+    for cmd in ("reproduce", "run", "list", "show"):
+        assert cmd in out
+
+
+def test_list_shows_every_shipped_scenario():
+    p = cli("list")
+    assert p.returncode == 0, p.stderr
+    for name in scenarios.shipped_names():
+        assert name in p.stdout
+
+
+def test_show_prints_the_shipped_file_verbatim_and_it_loads():
+    p = cli("show", "mbft")
+    assert p.returncode == 0
+    assert p.stdout == scenarios.shipped_text("mbft")
+    assert scenarios.loads(p.stdout).name == "mbft"
+
+
+def test_show_of_an_unknown_name_is_one_error_line_and_status_2():
+    p = cli("show", "nosuch")
+    assert p.returncode == 2
+    assert "no shipped scenario named 'nosuch'" in one_error_line(p)
+
+
+INVALID = {
+    "unknown_key": ("[solver]\n", "[solver]\nfrobnicate = 1\n", "solver.frobnicate: unknown key"),
+    "wrong_type": ("dt = 0.0001", 'dt = "small"', "solver.dt: must be a number, got 'small'"),
+    "impossible_value": ("masses = [44.0, 4.8, 3.6]", "masses = [44.0, -4.8, 3.6]", "robot.masses: must be > 0"),
+    "short_vector": ("q0 = [1.5, 1.0, 1.0]", "q0 = [1.5, 1.0]", "initial_state.q0: must have 3 entries"),
+    "not_toml": ("[solver]", "[solver", "not valid TOML"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(INVALID))
+def test_run_of_an_invalid_file_exits_2_with_one_line_naming_the_key(case, tmp_path):
+    old, new, fragment = INVALID[case]
+    text = scenarios.shipped_text("pd")
+    assert old in text
+    bad = tmp_path / f"{case}.toml"
+    bad.write_text(text.replace(old, new, 1))
+    out = tmp_path / "out"
+    p = cli("run", str(bad), "--out", str(out))
+    assert p.returncode == 2
+    line = one_error_line(p)
+    assert f"{case}.toml: " in line and fragment in line, line
+    assert not out.exists()
+    assert not list(tmp_path.glob(".out.tmp-*"))
+
+
+def test_run_of_an_empty_or_missing_file_exits_2_with_one_line(tmp_path):
+    empty = tmp_path / "empty.toml"
+    empty.write_text("")
+    p = cli("run", str(empty))
+    assert p.returncode == 2 and "the file is empty" in one_error_line(p)
+    p = cli("run", str(tmp_path / "missing.toml"))
+    assert p.returncode == 2 and "no such file" in one_error_line(p)
+    p = cli("run")  # a usage error is one line too
+    assert p.returncode == 2 and "Missing argument" in one_error_line(p)
+
+
+def test_run_of_a_valid_scenario_writes_result_metrics_and_figures(tmp_path):
+    out = tmp_path / "res"
+    p = cli("run", str(short_scenario(tmp_path)), "--out", str(out))
+    assert p.returncode == 0, p.stderr
+    assert "Traceback" not in p.stderr
+    for f in ("result.npz", "metrics.csv", "metrics.json", "scenario.toml", "run.json", "figures/tracking.png",
+              "figures/errors.svg", "figures/torque.png"):
+        assert (out / f).is_file(), f
+    payload = json.loads((out / "metrics.json").read_text())
+    assert payload["runs"]["pd"]["status"] == "ok"
+    assert len((out / "metrics.csv").read_text().strip().splitlines()) == 1 + 3
+    assert scenarios.load(out / "scenario.toml").solver.t_final == 0.5
+
+
+def test_run_that_diverges_exits_1_with_one_line_and_still_writes_its_results(tmp_path):
+    # |q0| = 1.5 rad > state_limit = 1.2: the simulator flags the run as diverged at once
+    path = short_scenario(tmp_path, solver__state_limit=1.2)
+    out = tmp_path / "res"
+    p = cli("run", str(path), "--out", str(out))
+    assert p.returncode == 1
+    line = one_error_line(p)
+    assert "diverged at t =" in line
+    assert json.loads((out / "run.json").read_text())["status"] == "diverged"
+
+
+def test_run_replaces_an_existing_output_folder_whole_or_leaves_it_untouched(tmp_path):
+    out = tmp_path / "res"
+    out.mkdir()
+    (out / "old_marker.txt").write_text("previous results")
+    bad = tmp_path / "bad.toml"
+    bad.write_text(scenarios.shipped_text("pd").replace("dt = 0.0001", "dt = -1.0"))
+    assert cli("run", str(bad), "--out", str(out)).returncode == 2
+    assert (out / "old_marker.txt").read_text() == "previous results"  # failure: untouched
+    assert cli("run", str(short_scenario(tmp_path)), "--out", str(out)).returncode == 0
+    assert not (out / "old_marker.txt").exists()  # success: replaced whole
+    assert (out / "result.npz").is_file()
+    assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith(".")) == []
+
+
+def test_reproduce_quick_end_to_end(tmp_path):
+    out = tmp_path / "results"
+    p = cli("reproduce", "--quick", "--out", str(out), timeout=600)
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert "Traceback" not in p.stderr
+    assert "wrote" in p.stdout and "report.html" in p.stdout
+    html = (out / "report.html").read_text()
+    assert "QUICK MODE" in html
+    metrics = json.loads((out / "metrics.json").read_text())["runs"]
+    assert sorted(metrics) == scenarios.shipped_names()
+    assert len((out / "metrics.csv").read_text().strip().splitlines()) == 1 + 3 * len(metrics)
+    claims = json.loads((out / "claims.json").read_text())["claims"]
+    assert {c["setting"] for c in claims} == {"paper", "strong"}
+    assert all(c["verdict"] in ("reproduced", "partly", "not reproduced", "not evaluable") for c in claims)
+    pngs = sorted((out / "figures").glob("*.png"))
+    svgs = sorted((out / "figures").glob("*.svg"))
+    assert len(pngs) == len(svgs) == 30
+    for n in range(5, 23):
+        assert any(p.name.startswith(f"fig{n:02d}_") for p in pngs), n
+    assert len(list((out / "runs").glob("*.npz"))) == len(metrics)
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
+
+
+def test_reproduce_leaves_an_existing_folder_untouched_when_it_fails(tmp_path, monkeypatch):
+    from spacerobot import experiments
+
+    out = tmp_path / "results"
+    out.mkdir()
+    (out / "keep.txt").write_text("old")
+
+    def boom(cls, d):
+        raise RuntimeError("collecting a run failed on purpose")
+
+    # fails in the parent while the runs come back, after the temporary folder has been filled in part
+    monkeypatch.setattr(experiments.RunMetrics, "from_dict", classmethod(boom))
+    with pytest.raises(RuntimeError, match="on purpose"):
+        experiments.reproduce(out, quick=True, jobs=2)
+    assert (out / "keep.txt").read_text() == "old"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["results"]
+
+
+def test_commit_folder_refuses_to_replace_a_file(tmp_path):
+    from spacerobot.experiments import commit_folder, tmp_sibling
+
+    target = tmp_path / "results"
+    target.write_text("a file")
+    tmp = tmp_sibling(target)
+    with pytest.raises(ConfigError, match="not a folder"):
+        commit_folder(tmp, target)
+    assert target.read_text() == "a file"
