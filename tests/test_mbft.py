@@ -122,3 +122,17 @@ def test_mbft_configuration_round_trips_and_packs() -> None:
     assert ctl.state_size(3) == 0
     with pytest.raises(sr.ConfigError, match="coordinates"):
         ctl.pack(4)
+
+
+def test_vanishing_regularisation_destabilises_the_loop_and_c_equal_zero_is_refused() -> None:
+    """Why c > 0 is enforced: as c -> 0 the derivative of eta/|eta|_c grows like 1/|eta|. Measured at dt = 1e-3:
+    c = 1e-4 runs (peak |v| 818 N m), c = 1e-6 runs (7.2e3 N m), c = 1e-8 diverges at 11.07 s, c = 1e-12 diverges at
+    1.586 s with |v| ~ 8e11 N m (at dt = 1e-4 it leaves the funnel at 11.84 s instead)."""
+    res = sr.simulate(PLANT, sr.MBFT.paper(c_eta=1e-12, c_e2=1e-12), q0=Q0S[0], t_final=3.0, dt=1e-3, actuator=ACT)
+    assert res.status == "diverged" and res.status_time < 2.0
+    assert np.abs(res.v).max() > 1e9
+    # negative control: the default c on the same run is well behaved
+    ok = sr.simulate(PLANT, sr.MBFT.paper(), q0=Q0S[0], t_final=3.0, dt=1e-3, actuator=ACT)
+    assert ok.ok and np.abs(ok.v).max() < 1e3
+    with pytest.raises(sr.ConfigError, match="diverges"):
+        sr.MBFT.paper(c_eta=0.0)
