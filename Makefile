@@ -25,6 +25,7 @@ test: $(VENV)/.installed-test
 
 bench: $(VENV)/.installed
 	$(PY) benchmarks/bench_simulator.py
+	$(PY) benchmarks/bench_controllers.py
 
 lint: $(VENV)/.installed-test
 	$(PY) -m ruff check src tests benchmarks
