@@ -14,6 +14,7 @@ import pytest
 
 from spacerobot import scenarios
 from spacerobot.errors import ConfigError
+from spacerobot.experiments import STEP_STUDY_DTS, step_study_name
 from spacerobot.scenarios.schema import dumps_toml
 
 EXE = Path(sys.executable).with_name("spacerobot")
@@ -172,8 +173,11 @@ def test_reproduce_quick_end_to_end(tmp_path):
     html = (out / "report.html").read_text()
     assert "QUICK MODE" in html
     metrics = json.loads((out / "metrics.json").read_text())["runs"]
-    assert sorted(metrics) == scenarios.shipped_names()
+    study = [step_study_name(dt) for dt in STEP_STUDY_DTS]
+    assert sorted(metrics) == sorted(scenarios.shipped_names() + study)
     assert len((out / "metrics.csv").read_text().strip().splitlines()) == 1 + 3 * len(metrics)
+    assert sorted(p.stem for p in (out / "scenarios").glob("*.toml")) == sorted(metrics)
+    assert scenarios.load(out / "scenarios" / "mbft.toml").solver.t_final == 3.0  # the quick inputs, as run
     claims = json.loads((out / "claims.json").read_text())["claims"]
     assert {c["setting"] for c in claims} == {"paper", "strong"}
     assert all(c["verdict"] in ("reproduced", "partly", "not reproduced", "not evaluable") for c in claims)

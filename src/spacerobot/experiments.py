@@ -170,6 +170,24 @@ def quick_overrides(sc: Scenario) -> dict[str, Any]:
     return ch
 
 
+#: step-size check: the chaotic barrier phase of NNFT with the paper's gains, re-run at coarser steps
+STEP_STUDY_SCENARIO = "nnft_paper_case1"
+STEP_STUDY_DTS = (1e-3, 5e-4, 2e-4)
+
+
+def step_study_name(dt: float) -> str:
+    return f"{STEP_STUDY_SCENARIO}_dt{dt:.0e}".replace("-", "m")
+
+
+def load_step_study(base: Scenario) -> dict[str, Scenario]:
+    """The step-size check runs: ``base`` at each of STEP_STUDY_DTS (stage-guard floor dt/1024)."""
+    out = {}
+    for dt in STEP_STUDY_DTS:
+        sc = base.override({"solver.dt": dt, "solver.dt_min": dt / 1024, "name": step_study_name(dt).lower()})
+        out[sc.name] = sc
+    return out
+
+
 def load_runs(quick: bool = False) -> dict[str, Scenario]:
     """Load (and in quick mode shorten) every scenario of :func:`run_names`."""
     out = {}
@@ -264,6 +282,7 @@ class Reproduction:
     quick: bool
     wall_time: float = 0.0
     timings: dict[str, float] = field(default_factory=dict)
+    step_study: dict[str, Scenario] = field(default_factory=dict)
 
 
 def _pool(jobs: int) -> ProcessPoolExecutor:
@@ -355,7 +374,9 @@ def reproduce(out: str | os.PathLike[str], *, quick: bool = False, jobs: int | N
     cb = progress or (lambda *a: None)
     params = report_parameters(quick, actuator_limit)
     scenarios = load_runs(quick)
-    names = list(scenarios)
+    study = load_step_study(scenarios[STEP_STUDY_SCENARIO])
+    names = list(scenarios) + list(study)
+    all_runs = {**scenarios, **study}
     n_jobs = max(1, min(jobs or (os.cpu_count() or 1), len(names)))
     tmp = tmp_sibling(out)
     timings: dict[str, float] = {}
@@ -365,7 +386,7 @@ def reproduce(out: str | os.PathLike[str], *, quick: bool = False, jobs: int | N
         sc_dir = tmp / "scenarios"
         for d in (runs_dir, fig_dir, sc_dir):
             d.mkdir()
-        for name, sc in scenarios.items():
+        for name, sc in all_runs.items():
             (sc_dir / f"{name}.toml").write_text(sc.to_toml(), encoding="utf-8")
         t0 = time.perf_counter()
         _warm_up(list(scenarios.values()), quick)
@@ -379,7 +400,7 @@ def reproduce(out: str | os.PathLike[str], *, quick: bool = False, jobs: int | N
         try:
             futs: dict[Future, str] = {}
             for name in names:
-                sc = scenarios[name]
+                sc = all_runs[name]
                 fdict = check_funnel(sc, quick).to_dict()
                 futs[pool.submit(run_task, name, sc.to_toml(), fdict, str(runs_dir), params.initial_window,
                                  params.period)] = name
@@ -422,7 +443,7 @@ def reproduce(out: str | os.PathLike[str], *, quick: bool = False, jobs: int | N
             indent=1, allow_nan=False), encoding="utf-8")
         figures.sort(key=lambda f: (f["number"], f["setting"]))
         rep = Reproduction(out=out, scenarios=scenarios, metrics=metrics, runs=runs, claims=claims,
-                           figures=figures, params=params, quick=quick, timings=timings)
+                           figures=figures, params=params, quick=quick, timings=timings, step_study=study)
         rep.wall_time = time.perf_counter() - t_start
         manifest = {
             "generated": time.strftime("%Y-%m-%d %H:%M:%S %z"),

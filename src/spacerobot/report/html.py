@@ -143,7 +143,7 @@ def _claims_section(rep: Any) -> str:
 
 def _runs_section(rep: Any) -> str:
     rows = []
-    for name, sc in rep.scenarios.items():
+    for name, sc in {**rep.scenarios, **(getattr(rep, "step_study", {}) or {})}.items():
         rm = rep.metrics[name]
         r = rep.runs[name]
         st = r.get("stats", {})
@@ -156,6 +156,30 @@ def _runs_section(rep: Any) -> str:
             "completed.</p>"
             + _table(["scenario", "title", "controller", "q0 [rad]", "status", "message", "dt [s]", "steps",
                       "rejected stages", "wall [s]"], rows) + "</section>")
+
+
+def _step_section(rep: Any) -> str:
+    from ..experiments import STEP_STUDY_SCENARIO
+
+    study = getattr(rep, "step_study", {}) or {}
+    if not study:
+        return ""
+    main = rep.scenarios[STEP_STUDY_SCENARIO]
+    rows = []
+    for name, sc in sorted([(STEP_STUDY_SCENARIO, main), *study.items()], key=lambda kv: -kv[1].solver.dt):
+        rm = rep.metrics[name]
+        st = rep.runs[name].get("stats", {})
+        rows.append([_num(sc.solver.dt), f"<code>{_e(name)}</code>", _status(rm), _num(st.get("n_rejected")),
+                     _vec(rm.values("rmse_after_ts")), _vec(rm.values("max_abs_error_after_ts")),
+                     _vec(rm.values("peak_torque")), _vec(rm.values("total_variation"))])
+    return ('<section id="steps"><h2>Step-size check (NNFT, paper gains)</h2><p>The barrier phase of NNFT with the '
+            "paper's gains is stiff and chaotic (spec section 6): trajectories differ between step sizes, "
+            "statistics should not. The same scenario at coarser RK4 steps, each with the stage guard (a stage "
+            "outside the barrier's feasible set halves the step, down to dt/1024). The reproduction uses the "
+            "finest step for every run.</p>"
+            + _table(["dt [s]", "run", "status", "rejected stages", "RMSE after Ts [rad]",
+                      "max |e| after Ts [rad]", "peak |τ| [N·m]", "total variation of v [N·m]"], rows)
+            + "</section>")
 
 
 def _pct(a: np.ndarray, b: np.ndarray) -> str:
@@ -271,7 +295,8 @@ def _metrics_table(rms: Sequence[tuple[str, RunMetrics]]) -> str:
         for j, (name, jm) in enumerate(rm.joints.items()):
             first = f"{_e(label)}<br>{_status(rm)}" if j == 0 else ""
             rows.append([first, _e(name), *[_num(getattr(jm, c)) for c in cols]])
-    return _table(header, rows, "metrics")
+    return f'<div class="scroll">{_table(header, rows, "metrics")}</div>'
+
 
 
 def _figure_html(f: dict[str, Any], caption: str) -> str:
@@ -320,6 +345,9 @@ vertical-align:top;text-align:left}thead th{background:#f0f0f0;position:sticky;t
 table.metrics td{font-variant-numeric:tabular-nums;text-align:right}table.metrics td:first-child,
 table.metrics td:nth-child(2){text-align:left}
 table.kv th{background:#fafafa;width:22em}
+.scroll{overflow-x:auto;max-width:100%}table.metrics{font-size:.78em}
+table.claims td:nth-child(2){width:16%}table.claims td:nth-child(3){width:18%}
+table.claims td:nth-child(4),table.claims td:nth-child(5){width:31%}
 .verdict{display:inline-block;padding:.1em .5em;border-radius:.6em;font-weight:600;white-space:nowrap}
 .verdict.ok{background:#d4f4d4;color:#145214}.verdict.partly{background:#fff0c0;color:#6a4b00}
 .verdict.no{background:#ffd6d6;color:#7a1010}.verdict.na{background:#e4e4e4;color:#444}
@@ -366,8 +394,8 @@ def render_report(data: ReportData) -> str:
             f"Wall time {rep.wall_time:.1f} s ({_e(timings)}).</p>"
             '<nav><a href="#claims">claims</a><a href="#runs">runs</a><a href="#setup">set-up</a>'
             '<a href="#choices">open choices</a><a href="#example1">Example 1</a><a href="#example2">Example 2</a>'
-            '<a href="#example3">Example 3</a><a href="#example4">Example 4</a><a href="#definitions">'
-            "definitions</a></nav>")
+            '<a href="#example3">Example 3</a><a href="#example4">Example 4</a><a href="#steps">step size</a>'
+            '<a href="#definitions">definitions</a></nav>')
     defs = (f'<section id="definitions"><h2>Metric definitions</h2><pre>{_e(metrics_mod.__doc__)}</pre>'
             "<p>Files next to this report: <code>metrics.csv</code>, <code>metrics.json</code>, "
             "<code>claims.json</code>, <code>figures/*.png|svg</code>, <code>runs/*.npz</code> (every recorded "
@@ -375,7 +403,7 @@ def render_report(data: ReportData) -> str:
             "<code>manifest.json</code>.</p></section>")
     foot = '<footer><p id="figure-check" data-loaded="0" data-total="0">figures loaded: (script not run)</p></footer>'
     body = (head + _claims_section(rep) + _runs_section(rep) + _setup_section(rep, data) + _choices_section(rep)
-            + _examples_section(rep) + defs + foot)
+            + _examples_section(rep) + _step_section(rep) + defs + foot)
     return (f'<!DOCTYPE html><html lang="en"><head><meta charset="utf-8"><meta name="viewport" '
             f'content="width=device-width, initial-scale=1"><title>spacerobot reproduction report</title>'
             f"<style>{CSS}</style></head><body>{body}{CHECK_SCRIPT}</body></html>\n")
