@@ -150,7 +150,8 @@ class NNFT(Controller):
         return {
             "type": "nnft", "funnel": self.funnel.to_dict(), "K1": self.K1.tolist(), "K2": self.K2.tolist(),
             "K3": self.K3.tolist(), "K4": self.K4.tolist(), "gamma": self.gamma.tolist(),
-            "sigma_w": self.sigma_w.tolist(), "network": self.network.to_dict(), "c_eta": self.c_eta,
+            "sigma_w": float(self.sigma_w[0]) if self.sigma_w.shape[0] == 1 else self.sigma_w.tolist(),
+            "network": self.network.to_dict(), "c_eta": self.c_eta,
             "c_e2": self.c_e2,
         }
 

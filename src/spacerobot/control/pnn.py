@@ -116,7 +116,7 @@ class PNN(Controller):
     def to_dict(self) -> dict[str, Any]:
         return {"type": "pnn", "nominal": self.nominal.to_dict(), "network": self.network.to_dict(),
                 "kd": self.kd.tolist(), "lam": self.lam.tolist(), "gamma_h": self.gamma_h,
-                "Gamma": self.Gamma.tolist()}
+                "Gamma": float(self.Gamma[0]) if self.Gamma.shape[0] == 1 else self.Gamma.tolist()}
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> PNN:

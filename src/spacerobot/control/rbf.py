@@ -104,9 +104,7 @@ class RBFNetwork:
         """The (N, n_inputs) centres for m coordinates [units of Z]."""
         k = self.n_inputs(m)
         if self.centres is None:
-            N = self.n_nodes
-            levels = np.zeros(1) if N == 1 else -1.0 + 2.0 * np.arange(N) / (N - 1)
-            return np.repeat(levels[:, None], k, axis=1)
+            return np.repeat(self.levels()[:, None], k, axis=1)
         if self.centres.ndim == 1:
             return np.repeat(np.asarray(self.centres)[:, None], k, axis=1)
         if self.centres.shape[1] != k:
@@ -138,9 +136,15 @@ class RBFNetwork:
         d2 = np.sum((Za[..., None, :] - C) ** 2, axis=-1)
         return np.exp(-d2 / w**2)
 
+    def levels(self) -> np.ndarray:
+        """The default diagonal centre levels: -1 + 2 (j - 1)/(N - 1), i.e. -1, -0.5, 0, 0.5, 1 for N = 5."""
+        N = self.n_nodes
+        return np.zeros(1) if N == 1 else -1.0 + 2.0 * np.arange(N) / (N - 1)
+
     def to_dict(self) -> dict[str, Any]:
+        """JSON-able description; default centres are written as their explicit levels (same network)."""
         return {
-            "centres": None if self.centres is None else self.centres.tolist(),
+            "centres": self.levels().tolist() if self.centres is None else self.centres.tolist(),
             "width": float(self.width[0]) if self.width.shape[0] == 1 else self.width.tolist(),
             "n_nodes": self.n_nodes,
             "inputs": list(self.inputs),

@@ -102,7 +102,7 @@ class SMC(Controller):
     def to_dict(self) -> dict[str, Any]:
         return {"type": "smc", "nominal": self.nominal.to_dict(), "lam": self.lam.tolist(),
                 "ks": self.ks.tolist(), "k_sw": self.k_sw.tolist(), "switching": self.switching,
-                "boundary": self.boundary.tolist()}
+                "boundary": float(self.boundary[0]) if self.boundary.shape[0] == 1 else self.boundary.tolist()}
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> SMC:
