@@ -136,3 +136,19 @@ def test_vanishing_regularisation_destabilises_the_loop_and_c_equal_zero_is_refu
     assert ok.ok and np.abs(ok.v).max() < 1e3
     with pytest.raises(sr.ConfigError, match="diverges"):
         sr.MBFT.paper(c_eta=0.0)
+
+
+def test_alpha_dot_matches_central_differences_of_alpha_along_the_simulated_trajectory() -> None:
+    """alpha evaluated on the recorded states of an MBFT run (0.1 ms records, through the rise of xi and past Ts),
+    differenced centrally, equals the complex-step alpha_dot the law used. Measured floor 6.9e-5 relative (at the
+    fast arrival transient, t = 1.56 s; 2e-5 at the 99.9 % quantile); tolerance 1e-3. Dropping the e1_dot
+    direction gives 15."""
+    ctl = sr.MBFT.paper()
+    dt = 1e-4
+    res = sr.simulate(PLANT, ctl, q0=Q0S[0], t_final=16.0, dt=dt, actuator=ACT, record_dt=dt)
+    sig = ctl.virtual_control(res.t, res.e, res.de, res.dqd, res.ddqd)
+    fd = (sig["alpha"][2:] - sig["alpha"][:-2]) / (2 * dt)
+    ad = sig["alpha_dot"][1:-1]
+    assert (np.abs(fd - ad) / (np.abs(ad) + 1.0)).max() < 1e-3
+    wrong = ctl.virtual_control(res.t, res.e, np.zeros_like(res.de), res.dqd, res.ddqd)["alpha_dot"][1:-1]
+    assert (np.abs(fd - wrong) / (np.abs(wrong) + 1.0)).max() > 1.0
