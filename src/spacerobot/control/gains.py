@@ -23,7 +23,7 @@ import numpy as np
 from ..model import Robot
 
 # -- the paper (section 4) ---------------------------------------------------------------------------------
-PAPER_K1 = 2.5  #: virtual-control unit-vector gain [1/s]
+PAPER_K1 = 2.5  #: virtual-control unit-vector gain [rad/s]
 PAPER_K2 = 0.1  #: virtual-control cubic gain [1/(rad^2 s)]
 PAPER_K3 = (0.5, 1.0, 0.5)  #: torque unit-vector gain [N m]
 PAPER_K4 = (6.0, 2.0, 2.0)  #: torque cubic gain [N m s^3/rad^3]
