@@ -14,7 +14,7 @@ import pytest
 
 from spacerobot import scenarios
 from spacerobot.errors import ConfigError
-from spacerobot.experiments import STEP_STUDY_DTS, step_study_name
+from spacerobot.experiments import EXAMPLES, FIGURES, SETTINGS, STEP_STUDY_DTS, roles, step_study_name
 from spacerobot.scenarios.schema import dumps_toml
 
 EXE = Path(sys.executable).with_name("spacerobot")
@@ -187,6 +187,16 @@ def test_reproduce_quick_end_to_end(tmp_path):
     for n in range(5, 23):
         assert any(p.name.startswith(f"fig{n:02d}_") for p in pngs), n
     assert len(list((out / "runs").glob("*.npz"))) == len(metrics)
+    # every example: the metrics of its runs and each of its figures (both NNFT settings where NNFT is drawn)
+    for ex in EXAMPLES:
+        for setting in SETTINGS:
+            for role in ex.roles:
+                assert roles(setting)[role] in metrics
+        for spec in FIGURES:
+            if spec.number in ex.figures:
+                for setting in (SETTINGS if spec.uses_nnft else ("paper",)):
+                    assert (out / "figures" / f"{spec.stem(setting)}.png").is_file(), spec.stem(setting)
+                    assert (out / "figures" / f"{spec.stem(setting)}.svg").is_file(), spec.stem(setting)
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
 
 

@@ -95,7 +95,7 @@ def run(
 ) -> None:
     """Simulate one scenario; write its result, metrics (CSV, JSON) and figures into OUT."""
     from .experiments import check_funnel, commit_folder, tmp_sibling
-    from .metrics import compute_metrics, write_metrics
+    from .metrics import UNITS, compute_metrics, write_metrics
     from .report.figures import Curve, error_figure, save_figure, torque_figure, tracking_figure, weights_figure
     from .scenarios import load, load_shipped, shipped_names
 
@@ -140,8 +140,9 @@ def run(
         table.add_column(name, justify="right")
     for metric in ("rmse", "rmse_after_ts", "variance", "max_abs_error_after_ts", "settling_time",
                    "in_funnel_after_ts", "peak_command", "peak_torque", "effort", "total_variation"):
-        table.add_row(metric, *[f"{v:.4g}" if metric != "in_funnel_after_ts" else str(bool(v))
-                                for v in rm.values(metric)])
+        unit = f" [{UNITS[metric]}]" if UNITS[metric] else ""
+        table.add_row(metric + unit, *[f"{v:.4g}" if metric != "in_funnel_after_ts" else str(bool(v))
+                                       for v in rm.values(metric)])
     Console().print(table)
     print(f"wrote {dest} in {wall:.2f} s of simulation")
     if not res.ok:

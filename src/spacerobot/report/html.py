@@ -77,8 +77,6 @@ def _num(x: Any, digits: int = 4) -> str:
         return "∞"
     if f == int(f) and abs(f) < 1e9 and (isinstance(x, int | np.integer) or abs(f) >= 1e3):
         return f"{int(f):,}".replace(",", " ")
-    if f != 0 and (abs(f) >= 1e5 or abs(f) < 1e-3):
-        return f"{f:.{digits - 1}e}"
     return f"{f:.{digits}g}"
 
 
@@ -226,13 +224,13 @@ def _setup_section(rep: Any, data: ReportData) -> str:
         if f is None:
             continue
         try:
-            b = f(s.nominal if s.nominal is not None else s.robot)
+            b = f(s.robot)
             bounds.append(f"{_e(name)}: T_max = {_num(b.T_max)} s (paper's formula: {_num(b.T_max_paper)} s)")
         except Exception as exc:  # the bound is informative only; a failure is shown, not hidden
             bounds.append(f"{_e(name)}: not computed ({_e(type(exc).__name__)}: {_e(exc)})")
     if bounds:
-        items.append(("fixed-time bounds of Theorems 1-2 (corrected), for comparison with Ts",
-                      "; ".join(bounds)))
+        items.append(("fixed-time bounds of Theorems 1-2 (corrected; control/bounds.py, for the simulated "
+                      "plant, default assumptions), for comparison with Ts", "; ".join(bounds)))
     lst = "".join(f"<tr><th>{_e(k)}</th><td>{v}</td></tr>" for k, v in items)
     return (f'<section id="setup"><h2>Set-up</h2><p>The paper\'s robot (section 4) as the controllers\' nominal '
             f"model; the simulated plant is perturbed (model uncertainty). All runs share the plant, dead zone, "
