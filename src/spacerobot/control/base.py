@@ -17,7 +17,8 @@ that writes the command ``v`` [N m] and the state derivative ``dz`` and returns 
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+import dataclasses
+from typing import Any, ClassVar, Self
 
 import numpy as np
 
@@ -51,6 +52,36 @@ class Controller:
 
     def to_dict(self) -> dict[str, Any]:  # pragma: no cover - abstract
         raise NotImplementedError
+
+    def replace(self, **changes: Any) -> Self:
+        """A copy with some parameters changed (validated again); an unknown name raises ConfigError.
+
+        Every controller is a frozen dataclass whose fields are exactly its constructor's parameters.
+        """
+        kw = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}  # type: ignore[arg-type]
+        unknown = set(changes) - set(kw)
+        if unknown:
+            raise ConfigError(f"unknown {type(self).__name__} parameter(s) {sorted(unknown)}; "
+                              f"expected some of {sorted(kw)}")
+        kw.update(changes)
+        return type(self)(**kw)
+
+
+class NetworkWeights:
+    """Mixin for controllers whose internal state is the weight matrix W (n_nodes x m) of ``self.network``."""
+
+    network: Any
+
+    def state_size(self, m: int) -> int:
+        return self.network.n_nodes * m
+
+    def state_labels(self, m: int) -> list[str]:
+        return [f"W[{j},{i}]" for j in range(self.network.n_nodes) for i in range(m)]
+
+    def weights(self, z: np.ndarray, m: int) -> np.ndarray:
+        """The weight matrices W (..., N, m) from controller states z (..., N m)."""
+        za = np.asarray(z)
+        return za.reshape(*za.shape[:-1], self.network.n_nodes, m)
 
 
 def per_joint(name: str, a: np.ndarray, m: int) -> np.ndarray:

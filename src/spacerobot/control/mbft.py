@@ -176,16 +176,6 @@ class MBFT(Controller):
         """The paper's gains and funnel, c = 1e-4, the paper's dead zone inverted; nominal = Robot.paper()."""
         return cls(Robot.paper() if nominal is None else nominal, **changes)
 
-    def replace(self, **changes: Any) -> MBFT:
-        """A copy with some parameters changed (validated again)."""
-        kw = {k: getattr(self, k) for k in ("nominal", "funnel", "K1", "K2", "K3", "K4", "c_eta", "c_e2",
-                                            "dead_zone")}
-        unknown = set(changes) - set(kw)
-        if unknown:
-            raise ConfigError(f"unknown MBFT parameter(s) {sorted(unknown)}")
-        kw.update(changes)
-        return MBFT(**kw)
-
     # -- Controller interface -------------------------------------------------------------------------
     def check_compatible(self, m: int) -> None:
         if self.nominal.n_dof != m:

@@ -30,7 +30,7 @@ from .._validate import ArrayLike, positive
 from ..errors import ConfigError
 from ..model import Robot
 from . import gains, kinds
-from .base import Controller, per_joint
+from .base import Controller, NetworkWeights, per_joint
 from .bounds import FixedTimeBound, nnft_bound
 from .funnel import FUNNEL_STRIDE, Funnel, funnel_signals, validate_gain, validate_regularisation, virtual_control
 from .mbft import WS_LIMIT, _with_lyapunov
@@ -43,7 +43,7 @@ def nnft_workspace(m: int, net: RBFNetwork) -> int:
 
 
 @dataclass(frozen=True, eq=False)
-class NNFT(Controller):
+class NNFT(NetworkWeights, Controller):
     """NN-based fixed-time funnel controller (paper eq. 29-30).
 
     Args:
@@ -106,27 +106,7 @@ class NNFT(Controller):
         kw.update(changes)
         return cls(**kw)
 
-    def replace(self, **changes: Any) -> NNFT:
-        kw = {k: getattr(self, k) for k in ("funnel", "K1", "K2", "K3", "K4", "gamma", "sigma_w", "network",
-                                            "c_eta", "c_e2")}
-        unknown = set(changes) - set(kw)
-        if unknown:
-            raise ConfigError(f"unknown NNFT parameter(s) {sorted(unknown)}")
-        kw.update(changes)
-        return NNFT(**kw)
-
     # -- Controller interface -------------------------------------------------------------------------
-    def state_size(self, m: int) -> int:
-        return self.network.n_nodes * m
-
-    def state_labels(self, m: int) -> list[str]:
-        return [f"W[{j},{i}]" for j in range(self.network.n_nodes) for i in range(m)]
-
-    def weights(self, z: np.ndarray, m: int) -> np.ndarray:
-        """The weight matrices W (..., N, m) from controller states z (..., N m)."""
-        za = np.asarray(z)
-        return za.reshape(*za.shape[:-1], self.network.n_nodes, m)
-
     def check_compatible(self, m: int) -> None:
         self.funnel.check_compatible(m)
         for name in ("K1", "K2", "K3", "K4", "gamma", "sigma_w"):

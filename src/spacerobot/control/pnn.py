@@ -27,14 +27,14 @@ from .._validate import ArrayLike, positive
 from ..errors import ConfigError
 from ..model import Robot
 from . import gains, kinds
-from .base import Controller, per_joint
+from .base import Controller, NetworkWeights, per_joint
 from .funnel import validate_gain
 from .mbft import WS_LIMIT
 from .rbf import RBFNetwork, features_along, rbf_features
 
 
 @dataclass(frozen=True, eq=False)
-class PNN(Controller):
+class PNN(NetworkWeights, Controller):
     """Passivity-based NN controller.
 
     Args:
@@ -78,25 +78,6 @@ class PNN(Controller):
     def default(cls, nominal: Robot, **changes: Any) -> PNN:
         """Our baseline (control/gains.py): Kd = 5 diag D^(0), gamma = 1, Lam = 5, Gamma = 10, paper's RBF."""
         return cls(nominal, **changes)
-
-    def replace(self, **changes: Any) -> PNN:
-        kw = {k: getattr(self, k) for k in ("nominal", "network", "kd", "lam", "gamma_h", "Gamma")}
-        unknown = set(changes) - set(kw)
-        if unknown:
-            raise ConfigError(f"unknown PNN parameter(s) {sorted(unknown)}")
-        kw.update(changes)
-        return PNN(**kw)
-
-    def state_size(self, m: int) -> int:
-        return self.network.n_nodes * m
-
-    def state_labels(self, m: int) -> list[str]:
-        return [f"W[{j},{i}]" for j in range(self.network.n_nodes) for i in range(m)]
-
-    def weights(self, z: np.ndarray, m: int) -> np.ndarray:
-        """The weight matrices W (..., N, m) from controller states z (..., N m)."""
-        za = np.asarray(z)
-        return za.reshape(*za.shape[:-1], self.network.n_nodes, m)
 
     def check_compatible(self, m: int) -> None:
         if self.nominal.n_dof != m:

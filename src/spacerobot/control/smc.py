@@ -79,14 +79,6 @@ class SMC(Controller):
         """Our baseline (control/gains.py): Lam = 5, Ks = Lam diag D^(0), k_sw = 10, sign switching."""
         return cls(nominal, **changes)
 
-    def replace(self, **changes: Any) -> SMC:
-        kw = {k: getattr(self, k) for k in ("nominal", "lam", "ks", "k_sw", "switching", "boundary")}
-        unknown = set(changes) - set(kw)
-        if unknown:
-            raise ConfigError(f"unknown SMC parameter(s) {sorted(unknown)}")
-        kw.update(changes)
-        return SMC(**kw)
-
     def check_compatible(self, m: int) -> None:
         if self.nominal.n_dof != m:
             raise ConfigError(f"the SMC's nominal robot has {self.nominal.n_dof} coordinates, the plant has {m}")
