@@ -152,7 +152,8 @@ def test_run_that_diverges_exits_1_with_one_line_and_still_writes_its_results(tm
 
 def test_run_replaces_an_existing_output_folder_whole_or_leaves_it_untouched(tmp_path):
     out = tmp_path / "res"
-    out.mkdir()
+    out.mkdir()  # a previous run's folder
+    (out / "run.json").write_text("{}")
     (out / "old_marker.txt").write_text("previous results")
     bad = tmp_path / "bad.toml"
     bad.write_text(scenarios.shipped_text("pd").replace("dt = 0.0001", "dt = -1.0"))
@@ -204,7 +205,8 @@ def test_reproduce_leaves_an_existing_folder_untouched_when_it_fails(tmp_path, m
     from spacerobot import experiments
 
     out = tmp_path / "results"
-    out.mkdir()
+    out.mkdir()  # a previous reproduction
+    (out / "manifest.json").write_text("{}")
     (out / "keep.txt").write_text("old")
 
     def boom(cls, d):
@@ -216,6 +218,22 @@ def test_reproduce_leaves_an_existing_folder_untouched_when_it_fails(tmp_path, m
         experiments.reproduce(out, quick=True, jobs=2)
     assert (out / "keep.txt").read_text() == "old"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["results"]
+
+
+def test_an_existing_folder_that_spacerobot_did_not_write_is_never_replaced(tmp_path):
+    precious = tmp_path / "project"
+    precious.mkdir()
+    (precious / "thesis.tex").write_text("years of work")
+    p = cli("run", str(short_scenario(tmp_path)), "--out", str(precious))
+    assert p.returncode == 2
+    assert "refusing to replace" in one_error_line(p)
+    p = cli("reproduce", "--quick", "--out", str(precious))
+    assert p.returncode == 2
+    assert "refusing to replace" in one_error_line(p)
+    assert [f.name for f in precious.iterdir()] == ["thesis.tex"]
+    empty = tmp_path / "empty"
+    empty.mkdir()  # negative control: an empty folder may be replaced
+    assert cli("run", str(short_scenario(tmp_path)), "--out", str(empty)).returncode == 0
 
 
 def test_commit_folder_refuses_to_replace_a_file(tmp_path):

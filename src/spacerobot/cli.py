@@ -94,7 +94,7 @@ def run(
     out: Annotated[Path | None, typer.Option("--out", "-o", help="output folder (default: results-<name>)")] = None,
 ) -> None:
     """Simulate one scenario; write its result, metrics (CSV, JSON) and figures into OUT."""
-    from .experiments import check_funnel, commit_folder, tmp_sibling
+    from .experiments import check_funnel, check_replaceable, commit_folder, tmp_sibling
     from .metrics import UNITS, compute_metrics, write_metrics
     from .report.figures import Curve, error_figure, save_figure, torque_figure, tracking_figure, weights_figure
     from .scenarios import load, load_shipped, shipped_names
@@ -106,7 +106,7 @@ def run(
         sc = load(p)
     dest = Path(out) if out is not None else Path(f"results-{sc.name}")
     dest = dest.resolve()
-    dest.parent.mkdir(parents=True, exist_ok=True)
+    check_replaceable(dest)
     tmp = tmp_sibling(dest)
     try:
         t0 = time.perf_counter()

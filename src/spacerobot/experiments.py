@@ -336,10 +336,28 @@ def tmp_sibling(out: Path) -> Path:
     return tmp
 
 
-def commit_folder(tmp: Path, out: Path) -> None:
-    """Move the finished ``tmp`` folder to ``out``, replacing an existing ``out`` whole."""
-    if out.exists() and not out.is_dir():
+OUTPUT_MARKERS = ("manifest.json", "run.json")  #: files that identify a folder this package wrote
+
+
+def check_replaceable(out: Path) -> None:
+    """Refuse to replace anything but a missing or empty folder, or one that spacerobot wrote.
+
+    Replacing ``--out .`` or a home directory whole would destroy unrelated files, so a non-empty folder must
+    hold one of :data:`OUTPUT_MARKERS`.
+    """
+    if not out.exists():
+        return
+    if not out.is_dir():
         raise ConfigError(f"{out} exists and is not a folder")
+    if any(out.iterdir()) and not any((out / m).is_file() for m in OUTPUT_MARKERS):
+        raise ConfigError(f"refusing to replace {out}: it is not empty and not a spacerobot output folder (it has "
+                          f"no {' or '.join(OUTPUT_MARKERS)}); choose another --out or remove it yourself")
+
+
+def commit_folder(tmp: Path, out: Path) -> None:
+    """Move the finished ``tmp`` folder to ``out``, replacing an existing ``out`` whole (see
+    :func:`check_replaceable`)."""
+    check_replaceable(out)
     old = None
     if out.exists():
         old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=out.parent))
@@ -372,6 +390,7 @@ def reproduce(out: str | os.PathLike[str], *, quick: bool = False, jobs: int | N
     t_start = time.perf_counter()
     out = Path(out).resolve()
     cb = progress or (lambda *a: None)
+    check_replaceable(out)  # fail before any work, not after it
     params = report_parameters(quick, actuator_limit)
     scenarios = load_runs(quick)
     study = load_step_study(scenarios[STEP_STUDY_SCENARIO])
