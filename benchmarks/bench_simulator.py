@@ -22,7 +22,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from numba import njit
+from numba import literally, njit
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
@@ -62,15 +62,27 @@ def best_of(fn, repeat: int) -> tuple[float, object]:
 
 
 @njit(cache=True)
-def _rhs_loop(n, y, dy, m, rp, ap, refp, ckind, cp, vh, dzh, q, dq, z, qd, dqd, ddqd, v, tau, ddq, dz, Dw,
-              ws) -> float:
-    """Call the driver's closed_loop_rhs n times (t varies so nothing is hoisted); returns a checksum."""
+def _rhs_loop_literal(n, y, dy, m, rp, ap, refp, ckind, cp, vh, dzh, q, dq, z, qd, dqd, ddqd, v, tau, ddq, dz, Dw,
+              ws, ytmp, rec0) -> float:
+    """Call the driver's closed_loop_rhs n times (t varies so nothing is hoisted); returns a checksum.
+
+    The controller kind must reach closed_loop_rhs as a compile-time literal, as in the driver (see
+    :func:`_rhs_loop`), so that its dispatch is resolved at compile time.
+    """
     acc = 0.0
     for k in range(n):
         closed_loop_rhs(1e-6 * k, y, dy, m, rp, ap, refp, ckind, cp, False, vh, dzh, q, dq, z, qd, dqd, ddqd,
-                        v, tau, ddq, dz, Dw, ws)
+                        v, tau, ddq, dz, Dw, ws, ytmp, rec0)
         acc += dy[m]
     return acc
+
+
+@njit(cache=True)
+def _rhs_loop(n, y, dy, m, rp, ap, refp, ckind, cp, vh, dzh, q, dq, z, qd, dqd, ddqd, v, tau, ddq, dz, Dw, ws,
+              ytmp, rec0) -> float:
+    """:func:`_rhs_loop_literal` with the controller kind made a literal (as ``run_closed_loop`` does)."""
+    return _rhs_loop_literal(n, y, dy, m, rp, ap, refp, literally(ckind), cp, vh, dzh, q, dq, z, qd, dqd, ddqd, v,
+                             tau, ddq, dz, Dw, ws, ytmp, rec0)
 
 
 def main() -> None:
@@ -102,7 +114,7 @@ def main() -> None:
     warm = time.perf_counter() - t0
 
     # -- RHS evaluations per second -------------------------------------------------------------------
-    rp = np.ascontiguousarray(robot.packed)
+    rp = np.array(robot.packed)  # writable, as simulate() passes it (a read-only array is another type)
     ap = act.pack(m)
     refp = ref.pack(m)
     cp = np.ascontiguousarray(pd.pack(m), dtype=np.float64)
@@ -111,13 +123,14 @@ def main() -> None:
     scratch = [np.zeros(m) for _ in range(10)]  # vh, dzh, q, dq, z, qd, dqd, ddqd, v, tau
     ddq, dz = np.zeros(m), np.zeros(1)
     Dw, ws = np.zeros((m, m)), np.zeros(WORKSPACE_SIZE)
-    loop_args = (y0, dy, m, rp, ap, refp, ckind, cp, *scratch, ddq, dz, Dw, ws)
+    ytmp, rec0 = np.zeros(y0.shape[0]), np.zeros(5 * m)
+    loop_args = (y0, dy, m, rp, ap, refp, ckind, cp, *scratch, ddq, dz, Dw, ws, ytmp, rec0)
     _rhs_loop(10, *loop_args)  # compile / load
     n_loop = 2_000_000
     t_loop, _ = best_of(lambda: _rhs_loop(n_loop, *loop_args), 3)
     ours_eval = n_loop / t_loop
     # check the compiled RHS against the baseline's at the same state
-    closed_loop_rhs(0.3, y0, dy, m, rp, ap, refp, ckind, cp, False, *scratch, ddq, dz, Dw, ws)
+    closed_loop_rhs(0.3, y0, dy, m, rp, ap, refp, ckind, cp, False, *scratch, ddq, dz, Dw, ws, ytmp, rec0)
     rhs_diff = float(np.max(np.abs(dy - base.rhs(0.3, y0))))
 
     n_base = 20_000
@@ -128,14 +141,17 @@ def main() -> None:
 
     t_run, res = best_of(lambda: ours(1e-3), 7)
     ours_eval_run = res.stats["n_rhs"] / t_run
+    # judged on evaluations inside a real run (they include the stepping, checks and recording around them);
+    # a bare compiled loop of the public closed_loop_rhs is slower, because each call crosses a function
+    # boundary with ~26 array arguments, which the driver's single stage loop avoids
     ratio = ours_eval_run / base_eval
     print("Right-hand-side evaluations per second (reference -> PD -> dead zone -> forward dynamics)")
     print(f"  baseline, NumPy rhs() in a Python loop ({n_base} calls):   {base_eval:12.3g} /s")
     print(f"  ours, inside a 30 s RK4 run (stats n_rhs / wall time):   {ours_eval_run:12.3g} /s"
           f"   -> {ratio:6.0f}x  (target >= {TARGETS['per_eval']:.0f}x: {verdict(ratio >= TARGETS['per_eval'])};"
-          " includes stepping and 1 ms recording)")
+          " includes stepping, checks and 1 ms recording)")
     print(f"  ours, compiled loop of closed_loop_rhs ({n_loop} calls): {ours_eval:12.3g} /s"
-          f"   -> {ours_eval / base_eval:6.0f}x  (the public wrapper, which allocates its stage arrays per call)")
+          f"   -> {ours_eval / base_eval:6.0f}x  (one function call per evaluation, ~26 array arguments)")
     print(f"  same state, max |dy ours - dy baseline| = {rhs_diff:.1e}")
     print()
 

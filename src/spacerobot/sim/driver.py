@@ -48,23 +48,20 @@ CAUSE_TEXT = {
 _R_OK, _R_FUNNEL, _R_NONFINITE_CMD, _R_SINGULAR, _R_UNKNOWN = 0, 1, 2, 3, 4
 
 
+_ONE_STAGE_A = np.zeros((1, 1))
+_ONE_STAGE_C = np.zeros(1)
+
+
 @njit(cache=True)
 def closed_loop_rhs(t, y, dy, m, rp, ap, refp, ckind, cp, hold, vh, dzh, q, dq, z, qd, dqd, ddqd, v, tau, ddq,
-                    dz, Dw, ws) -> int:
-    """dy = f(t, y) of the closed loop (for callers outside the driver, e.g. benchmarks and tests).
+                    dz, Dw, ws, ytmp, rec0) -> int:
+    """dy = f(t, y) of the closed loop, for callers outside the driver (benchmarks, tests); allocates nothing.
 
-    Returns a code: 0 ok, 1 outside the funnel, 2 non-finite command, 3 singular mass matrix, 4 unknown law.
+    The scratch arrays are those of :func:`_rk_stages` (``ytmp`` of length ny, ``rec0`` of length 5m). Returns a
+    code: 0 ok, 1 outside the funnel, 2 non-finite command, 3 singular mass matrix, 4 unknown law.
     """
-    ny = y.shape[0]
-    K = np.empty((1, ny))
-    A = np.zeros((1, 1))
-    c = np.zeros(1)
-    ytmp = np.empty(ny)
-    code = _rk_stages(t, 0.0, y, K, ytmp, A, c, 0, 1, m, rp, ap, refp, ckind, cp, hold, vh, dzh, q, dq, z, qd,
-                      dqd, ddqd, v, tau, ddq, dz, Dw, ws, np.empty(5 * m))
-    for i in range(ny):
-        dy[i] = K[0, i]
-    return code
+    return _rk_stages(t, 0.0, y, dy.reshape((1, y.shape[0])), ytmp, _ONE_STAGE_A, _ONE_STAGE_C, 0, 1, m, rp, ap,
+                      refp, ckind, cp, hold, vh, dzh, q, dq, z, qd, dqd, ddqd, v, tau, ddq, dz, Dw, ws, rec0)
 
 
 @njit(cache=True)
