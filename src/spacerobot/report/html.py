@@ -22,8 +22,8 @@ from ..scenarios import Scenario
 from . import claims as claims_mod
 from .claims import NOT_EVALUABLE, NOT_REPRODUCED, PARTLY, REPRODUCED, ClaimResult
 
-PAPER = ("Ai, Jiang, Zhu, Fu: Neural-network-based fixed-time funnel control of a free-floating space "
-         "manipulator with input dead zone, Aerospace 2025, 12, 593")
+PAPER = ("Ai, Jiang, Zhu, Fu: Adaptive Neural Network-Based Fixed-Time Trajectory Tracking Control of Space "
+         "Robot with Uncertainties and Input Nonlinearities, Aerospace 2025, 12, 593")
 VERDICT_CLASS = {REPRODUCED: "ok", PARTLY: "partly", NOT_REPRODUCED: "no", NOT_EVALUABLE: "na"}
 
 
