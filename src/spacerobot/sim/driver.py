@@ -48,6 +48,30 @@ CAUSE_TEXT = {
 _R_OK, _R_FUNNEL, _R_NONFINITE_CMD, _R_SINGULAR, _R_UNKNOWN = 0, 1, 2, 3, 4
 
 
+@njit(cache=True, inline="always")
+def _split_state(y, m, q, dq, z) -> None:
+    """Copy y = [q, dq, z] into its parts (copies, not views: see _rk_stages)."""
+    for i in range(m):
+        q[i] = y[i]
+        dq[i] = y[m + i]
+    for i in range(y.shape[0] - 2 * m):
+        z[i] = y[2 * m + i]
+
+
+@njit(cache=True, inline="always")
+def _checked_law(ckind, t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws) -> int:
+    """The controller law, its status mapped to an rhs code, and its command checked for finiteness."""
+    st = controller_law(ckind, t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws)
+    if st == 1:
+        return _R_FUNNEL
+    if st != 0:
+        return _R_UNKNOWN
+    for i in range(v.shape[0]):
+        if not np.isfinite(v[i]):
+            return _R_NONFINITE_CMD
+    return _R_OK
+
+
 _ONE_STAGE_A = np.zeros((1, 1))
 _ONE_STAGE_C = np.zeros(1)
 
@@ -86,11 +110,7 @@ def _rk_stages(t, h, y, K, ytmp, A, c, s_first, ns, m, rp, ap, refp, ckind, cp, 
                 acc += h * A[s, j] * K[j, i]
             ytmp[i] = acc
         ts = t + c[s] * h
-        for i in range(m):
-            q[i] = ytmp[i]
-            dq[i] = ytmp[m + i]
-        for i in range(nz):
-            z[i] = ytmp[2 * m + i]
+        _split_state(ytmp, m, q, dq, z)
         reference_into(refp, ts, qd, dqd, ddqd)
         if hold:
             for i in range(m):
@@ -98,14 +118,9 @@ def _rk_stages(t, h, y, K, ytmp, A, c, s_first, ns, m, rp, ap, refp, ckind, cp, 
             for i in range(nz):
                 dz[i] = dzh[i]
         else:
-            st = controller_law(ckind, ts, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws)
-            if st == 1:
-                return _R_FUNNEL
-            if st != 0:
-                return _R_UNKNOWN
-        for i in range(m):
-            if not np.isfinite(v[i]):
-                return _R_NONFINITE_CMD
+            code = _checked_law(ckind, ts, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws)
+            if code != _R_OK:
+                return code
         actuate_into(ap, v, tau)
         if s == 0:
             for i in range(m):
@@ -143,15 +158,10 @@ def _record(k, t, y, m, ap, refp, ckind, cp, hold, vh, T, Y, V, TAU, REF, q, dq,
             ws) -> int:
     """Store record k: the state, the reference, and the command/torque recomputed from the state."""
     ny = y.shape[0]
-    nz = ny - 2 * m
     T[k] = t
     for i in range(ny):
         Y[k, i] = y[i]
-    for i in range(m):
-        q[i] = y[i]
-        dq[i] = y[m + i]
-    for i in range(nz):
-        z[i] = y[2 * m + i]
+    _split_state(y, m, q, dq, z)
     reference_into(refp, t, qd, dqd, ddqd)
     st = 0
     if hold:
@@ -172,22 +182,9 @@ def _record(k, t, y, m, ap, refp, ckind, cp, hold, vh, T, Y, V, TAU, REF, q, dq,
 @njit(cache=True)
 def _zoh_sample(t, y, m, refp, ckind, cp, vh, dzh, q, dq, z, qd, dqd, ddqd, ws) -> int:
     """Sample the controller at t and hold its command (and state derivative) until the next sample."""
-    ny = y.shape[0]
-    for i in range(m):
-        q[i] = y[i]
-        dq[i] = y[m + i]
-    for i in range(ny - 2 * m):
-        z[i] = y[2 * m + i]
+    _split_state(y, m, q, dq, z)
     reference_into(refp, t, qd, dqd, ddqd)
-    st = controller_law(ckind, t, q, dq, z, qd, dqd, ddqd, cp, vh, dzh, ws)
-    if st == 1:
-        return _R_FUNNEL
-    if st != 0:
-        return _R_UNKNOWN
-    for i in range(m):
-        if not np.isfinite(vh[i]):
-            return _R_NONFINITE_CMD
-    return 0
+    return _checked_law(ckind, t, q, dq, z, qd, dqd, ddqd, cp, vh, dzh, ws)
 
 
 @njit(cache=True)
