@@ -188,6 +188,22 @@ def funnel_point(p, b, t, e, de):
     return g, eta, rho, drift
 
 
+def pack_funnel_law(m: int, funnel: Funnel, K1, K2, K3, K4, c_eta: float, c_e2: float) -> np.ndarray:
+    """Parameter prefix shared by the funnel laws (MBFT, NNFT): ``[m, funnel (10 m), K1..K4 (4 m), c_eta, c_e2]``.
+
+    :func:`funnel_law_offsets` gives the offsets at which the compiled laws read it.
+    """
+    return np.concatenate([[float(m)], funnel.pack(m), K1, K2, K3, K4, [c_eta, c_e2]])
+
+
+@njit(cache=True, inline="always")
+def funnel_law_offsets(m):
+    """Offsets of (funnel, K1, K2, K3, K4, c_eta) in :func:`pack_funnel_law`'s layout; c_e2 follows c_eta."""
+    o_f = 1
+    o_k = o_f + FUNNEL_STRIDE * m
+    return o_f, o_k, o_k + m, o_k + 2 * m, o_k + 3 * m, o_k + 4 * m
+
+
 @njit(cache=True, inline="always")
 def virtual_control(cp, o_f, o_k1, o_k2, c_eta, t, q, dq, qd, dqd, ddqd, ws, o) -> int:
     """alpha (eq. 17, corrected) and its exact time derivative for every joint; returns 1 if any g <= 0.

@@ -33,9 +33,10 @@ from . import gains, kinds
 from .base import Controller, per_joint
 from .bounds import FixedTimeBound, mbft_bound
 from .funnel import (
-    FUNNEL_STRIDE,
     Funnel,
+    funnel_law_offsets,
     funnel_signals,
+    pack_funnel_law,
     validate_gain,
     validate_regularisation,
     virtual_control,
@@ -198,9 +199,8 @@ class MBFT(Controller):
         K1, K2, K3, K4 = self.gains(m)
         dz = self.dead_zone if self.dead_zone is not None else DeadZone.none()
         ap = Actuator(dead_zone=dz).pack(m)
-        return np.concatenate([[float(m)], self.funnel.pack(m), K1, K2, K3, K4,
-                               [self.c_eta, self.c_e2, 0.0 if self.dead_zone is None else 1.0],
-                               self.nominal.packed, ap]).astype(np.float64)
+        return np.concatenate([pack_funnel_law(m, self.funnel, K1, K2, K3, K4, self.c_eta, self.c_e2),
+                               [0.0 if self.dead_zone is None else 1.0], self.nominal.packed, ap]).astype(np.float64)
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -263,17 +263,13 @@ def mbft_law(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws) -> int:
     u 9, inertial-product scratch 10-14.
     """
     m = q.shape[0]
-    o_f = 1
-    o_k = o_f + FUNNEL_STRIDE * m
-    o_k3 = o_k + 2 * m
-    o_k4 = o_k + 3 * m
-    o_c = o_k + 4 * m
+    o_f, o_k1, o_k2, o_k3, o_k4, o_c = funnel_law_offsets(m)
     c_eta = cp[o_c]
     c_e2 = cp[o_c + 1]
     has_dz = cp[o_c + 2] > 0.5
     o_rp = o_c + 3
     o_ap = o_rp + 1 + m * m + m
-    if virtual_control(cp, o_f, o_k, o_k + m, c_eta, t, q, dq, qd, dqd, ddqd, ws, 0) != 0:
+    if virtual_control(cp, o_f, o_k1, o_k2, c_eta, t, q, dq, qd, dqd, ddqd, ws, 0) != 0:
         return 1
     oa, oad, oe, orh, oe2, ou = 0, m, 2 * m, 3 * m, 8 * m, 9 * m
     s2 = 0.0

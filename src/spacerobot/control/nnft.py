@@ -32,7 +32,15 @@ from ..model import Robot
 from . import gains, kinds
 from .base import Controller, NetworkWeights, per_joint
 from .bounds import FixedTimeBound, nnft_bound
-from .funnel import FUNNEL_STRIDE, Funnel, funnel_signals, validate_gain, validate_regularisation, virtual_control
+from .funnel import (
+    Funnel,
+    funnel_law_offsets,
+    funnel_signals,
+    pack_funnel_law,
+    validate_gain,
+    validate_regularisation,
+    virtual_control,
+)
 from .mbft import WS_LIMIT, _with_lyapunov
 from .rbf import RBFNetwork, features_along, rbf_features
 
@@ -123,7 +131,7 @@ class NNFT(NetworkWeights, Controller):
     def pack(self, m: int) -> np.ndarray:
         self.check_compatible(m)
         K1, K2, K3, K4, G, sg = self.gains(m)
-        return np.concatenate([[float(m)], self.funnel.pack(m), K1, K2, K3, K4, [self.c_eta, self.c_e2], G, sg,
+        return np.concatenate([pack_funnel_law(m, self.funnel, K1, K2, K3, K4, self.c_eta, self.c_e2), G, sg,
                                self.network.pack(m)]).astype(np.float64)
 
     def to_dict(self) -> dict[str, Any]:
@@ -187,17 +195,13 @@ def nnft_law(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws) -> int:
     then Z (n_inputs) and S (N).
     """
     m = q.shape[0]
-    o_f = 1
-    o_k = o_f + FUNNEL_STRIDE * m
-    o_k3 = o_k + 2 * m
-    o_k4 = o_k + 3 * m
-    o_c = o_k + 4 * m
+    o_f, o_k1, o_k2, o_k3, o_k4, o_c = funnel_law_offsets(m)
     c_eta = cp[o_c]
     c_e2 = cp[o_c + 1]
     o_g = o_c + 2
     o_sg = o_g + m
     o_n = o_sg + m
-    if virtual_control(cp, o_f, o_k, o_k + m, c_eta, t, q, dq, qd, dqd, ddqd, ws, 0) != 0:
+    if virtual_control(cp, o_f, o_k1, o_k2, c_eta, t, q, dq, qd, dqd, ddqd, ws, 0) != 0:
         return 1
     oa, oe, orh, oe2 = 0, 2 * m, 3 * m, 8 * m
     N = int(cp[o_n])
