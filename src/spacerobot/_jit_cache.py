@@ -37,7 +37,7 @@ def sources_digest(root: Path = _ROOT) -> str:
     h = hashlib.sha256()
     for path in sorted(root.rglob("*.py")):
         data = path.read_bytes()
-        if b"numba" not in data:
+        if b"numba" not in data and b"import kernel" not in data:  # compiled code comes through _jit.kernel
             continue
         h.update(str(path.relative_to(root)).encode())
         h.update(data)

@@ -17,8 +17,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
+from ._jit import kernel
 from ._validate import ArrayLike, positive, vector
 from .errors import ConfigError
 
@@ -181,7 +181,7 @@ class Actuator:
         return np.concatenate([[float(m)], br, bl, hr, hl, [has], lo, up]).astype(np.float64)
 
 
-@njit(cache=True)
+@kernel
 def actuate_into(ap: np.ndarray, v: np.ndarray, tau: np.ndarray) -> None:
     """tau = Saturation(DeadZone(v)) [N m] for packed actuator parameters ``ap``."""
     m = int(ap[0])
@@ -206,7 +206,7 @@ def actuate_into(ap: np.ndarray, v: np.ndarray, tau: np.ndarray) -> None:
         tau[i] = y
 
 
-@njit(cache=True)
+@kernel
 def dead_zone_inverse_into(ap: np.ndarray, u: np.ndarray, v: np.ndarray) -> None:
     """v = DZinv(u): the command whose dead-zone output is exactly u [N m] (ignores the saturation).
 

@@ -18,8 +18,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
+from ._jit import kernel
 from ._validate import ArrayLike, frozen, nonnegative, vector
 from .errors import ConfigError
 
@@ -219,7 +219,7 @@ class Sampled(Reference):
                 "bc_type": self.bc_type}
 
 
-@njit(cache=True)
+@kernel
 def reference_into(rp: np.ndarray, t: float, qd: np.ndarray, dqd: np.ndarray, ddqd: np.ndarray) -> None:
     """Evaluate a packed reference at time t [s] into (q_d, dq_d, ddq_d)."""
     kind = int(rp[0])
@@ -298,7 +298,7 @@ def reference_into(rp: np.ndarray, t: float, qd: np.ndarray, dqd: np.ndarray, dd
             ddqd[i] = 6.0 * c3 * x + 2.0 * c2
 
 
-@njit(cache=True)
+@kernel
 def _evaluate_many(rp: np.ndarray, ts: np.ndarray, out: np.ndarray) -> None:
     for k in range(ts.shape[0]):
         reference_into(rp, ts[k], out[0, k], out[1, k], out[2, k])

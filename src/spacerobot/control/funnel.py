@@ -31,8 +31,8 @@ from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 import numpy as np
-from numba import njit
 
+from .._jit import kernel
 from .._validate import ArrayLike, frozen, gain, vector
 from ..errors import ConfigError
 
@@ -48,7 +48,7 @@ _LOG2 = math.log(2.0)
 # -- compiled scalar kernels (float64 or complex128) -----------------------------------------------------
 
 
-@njit(cache=True)
+@kernel
 def switching(t, Ts, sigma, order):
     """(xi, xi_dot) of eq. (11) at time ``t`` [s] (float or complex); ``order`` = n (integer-valued float).
 
@@ -81,7 +81,7 @@ def switching(t, Ts, sigma, order):
     return xi, xi_dot
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def switching_jet(t, Ts, order, t_cut, kcoef):
     """(xi, xi_dot, xi_ddot) at real t [s, 1/s, 1/s^2]: the fast path used by the compiled laws.
 
@@ -112,7 +112,7 @@ def switching_jet(t, Ts, order, t_cut, kcoef):
     return xi, xi * dL, xi * (dL * dL + ddL)
 
 
-@njit(cache=True)
+@kernel
 def bounds_at(fp, i, t):
     """(Y_l, Y_u, Y_l_dot, Y_u_dot) of joint i at time ``t`` (float or complex) [rad, rad/s]."""
     b = FUNNEL_STRIDE * i
@@ -122,14 +122,14 @@ def bounds_at(fp, i, t):
     return (fp[b + 3] + fp[b + 4] * s, fp[b + 5] + fp[b + 6] * s, fp[b + 4] * w * c, fp[b + 6] * w * c)
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _recip(z):
     """1/z for complex z, written out (exact reciprocal, cheaper than Numba's scaled complex division)."""
     d = z.real * z.real + z.imag * z.imag
     return complex(z.real / d, -z.imag / d)
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _sqrt_cs(z):
     """sqrt(z) for z = x + i y with |y| << x (a complex-step argument): sqrt(x) + i y/(2 sqrt(x)).
 
@@ -139,7 +139,7 @@ def _sqrt_cs(z):
     return complex(r, 0.5 * z.imag / r)
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def barrier(e, xi, Yl, Yu):
     """Barrier eq. (12), reading A, and its exact partials: (g, eta, rho, phi, eps, vs) (complex arguments).
 
@@ -161,7 +161,7 @@ def barrier(e, xi, Yl, Yu):
     return g, eta, rho, phi, eps, vs
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def funnel_point(p, b, t, e, de):
     """One joint (its 10 packed numbers at ``p[b:b+10]``) at real time t, error e and error rate de,
     complex-stepped along (1, de): returns complex (g, eta, rho, drift) evaluated at (t + i h, e + i h de).
@@ -196,7 +196,7 @@ def pack_funnel_law(m: int, funnel: Funnel, K1, K2, K3, K4, c_eta: float, c_e2: 
     return np.concatenate([[float(m)], funnel.pack(m), K1, K2, K3, K4, [c_eta, c_e2]])
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def funnel_law_offsets(m):
     """Offsets of (funnel, K1, K2, K3, K4, c_eta) in :func:`pack_funnel_law`'s layout; c_e2 follows c_eta."""
     o_f = 1
@@ -204,7 +204,7 @@ def funnel_law_offsets(m):
     return o_f, o_k, o_k + m, o_k + 2 * m, o_k + 3 * m, o_k + 4 * m
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def virtual_control(cp, o_f, o_k1, o_k2, c_eta, t, q, dq, qd, dqd, ddqd, ws, o) -> int:
     """alpha (eq. 17, corrected) and its exact time derivative for every joint; returns 1 if any g <= 0.
 
@@ -244,7 +244,7 @@ def virtual_control(cp, o_f, o_k1, o_k2, c_eta, t, q, dq, qd, dqd, ddqd, ws, o) 
     return 0
 
 
-@njit(cache=True)
+@kernel
 def _switching_many(fp, ts, out_xi, out_dxi) -> None:
     m = out_xi.shape[1]
     for k in range(ts.shape[0]):
@@ -255,7 +255,7 @@ def _switching_many(fp, ts, out_xi, out_dxi) -> None:
             out_dxi[k, i] = dxi
 
 
-@njit(cache=True)
+@kernel
 def _barrier_many(fp, ts, E, out) -> None:
     """out[:, :, 0..9] = g, eta, rho, phi, eps, vs, xi, xi_dot, Yl, Yu for each (t_k, e_k)."""
     m = E.shape[1]
@@ -495,7 +495,7 @@ def validate_regularisation(name: str, value: float) -> float:
     return c
 
 
-@njit(cache=True)
+@kernel
 def virtual_control_many(cp, c_eta, ts, Q, dQ, Qd, dQd, ddQd, out) -> None:
     """Along a record: out[k, i, 0..5] = alpha, alpha_dot, eta, rho, g, xi (NaN where some g <= 0).
 

@@ -24,8 +24,8 @@ from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
-from numba import njit
 
+from .._jit import kernel
 from ..actuators import Actuator, DeadZone
 from ..errors import ConfigError
 from ..model import Robot
@@ -51,7 +51,7 @@ def mbft_workspace(m: int) -> int:
     return 15 * m
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def inertial_product(rp, o_rp, q, dq, ws, o_a, o_b, o_out, o_tmp) -> None:
     """ws[o_out:o_out+m] = D(q) b + C(q, dq) a [N m] with a = ws[o_a:], b = ws[o_b:], without forming D or C.
 
@@ -95,7 +95,7 @@ def inertial_product(rp, o_rp, q, dq, ws, o_a, o_b, o_out, o_tmp) -> None:
         ws[o_out + j] = acc
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def dead_zone_inverse_scalar(ap, o_ap, i, u) -> float:
     """v with DZ(v) = u for joint i of a packed actuator at ``ap[o_ap:]`` (same rule as
     actuators.dead_zone_inverse_into, inlined without array views; equality tested in tests/test_mbft.py)."""
@@ -107,7 +107,7 @@ def dead_zone_inverse_scalar(ap, o_ap, i, u) -> float:
     return 0.0
 
 
-@njit(cache=True)
+@kernel
 def _inertial_product_py(rp, q, dq, a, b, out) -> None:
     m = q.shape[0]
     ws = np.zeros(8 * m)
@@ -255,7 +255,7 @@ def _with_lyapunov(sig: dict[str, np.ndarray], res: Any, robot: Robot) -> dict[s
     return sig
 
 
-@njit(cache=True)
+@kernel
 def mbft_law(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws) -> int:
     """The compiled MBFT law (signature of control/base.py); returns 1 if a barrier is outside its set.
 

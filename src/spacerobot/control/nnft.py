@@ -24,8 +24,8 @@ from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
-from numba import njit
 
+from .._jit import kernel
 from .._validate import ArrayLike, positive
 from ..errors import ConfigError
 from ..model import Robot
@@ -187,7 +187,7 @@ class NNFT(NetworkWeights, Controller):
         return sig
 
 
-@njit(cache=True)
+@kernel
 def nnft_law(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws) -> int:
     """The compiled NNFT law (signature of control/base.py); returns 1 if a barrier is outside its set.
 

@@ -6,8 +6,8 @@ from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
-from numba import njit
 
+from .._jit import kernel
 from .._validate import ArrayLike
 from ..reference import SumOfSines, reference_into
 from . import kinds
@@ -42,7 +42,7 @@ class OpenLoop(Controller):
         return d
 
 
-@njit(cache=True)
+@kernel
 def open_loop_law(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws) -> int:
     m = q.shape[0]
     reference_into(cp, t, v, ws[:m], ws[m : 2 * m])

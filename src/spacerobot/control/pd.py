@@ -6,8 +6,8 @@ from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
-from numba import njit
 
+from .._jit import kernel
 from .._validate import ArrayLike, gain
 from ..model import Robot
 from . import kinds
@@ -51,7 +51,7 @@ class PD(Controller):
         return {"type": "pd", "kp": self.kp.tolist(), "kd": self.kd.tolist()}
 
 
-@njit(cache=True)
+@kernel
 def pd_law(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws) -> int:
     m = q.shape[0]
     for i in range(m):

@@ -21,8 +21,8 @@ from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
-from numba import njit
 
+from .._jit import kernel
 from .._validate import ArrayLike, positive
 from ..errors import ConfigError
 from ..model import Robot
@@ -118,7 +118,7 @@ class PNN(NetworkWeights, Controller):
         return {"s": res.de + lam * res.e, "S": S, "W": W, "nn_output": np.einsum("kjm,kj->km", W, S)}
 
 
-@njit(cache=True)
+@kernel
 def pnn_law(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws) -> int:
     """The compiled PNN law (signature of control/base.py). Scratch: Z then S."""
     m = q.shape[0]

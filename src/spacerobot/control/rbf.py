@@ -28,8 +28,8 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numba import njit
 
+from .._jit import kernel
 from .._validate import ArrayLike, frozen, positive
 from ..errors import ConfigError
 
@@ -161,7 +161,7 @@ class RBFNetwork:
         return "RBFNetwork(" + ", ".join(f"{k}={v}" for k, v in self.to_dict().items()) + ")"
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def rbf_features(p, o, q, dq, qd, dqd, ddqd, ws, o_z, o_s) -> None:
     """Assemble Z (into ``ws[o_z:]``) from the loop's signals and write S_j = exp(-|Z - c_j|^2 / b_j^2) into
     ``ws[o_s:o_s+N]``; the packed network starts at ``p[o]``. Offsets, not views, so no refcount traffic.
@@ -199,7 +199,7 @@ def rbf_features(p, o, q, dq, qd, dqd, ddqd, ws, o_z, o_s) -> None:
         ws[o_s + j] = np.exp(-acc / (b * b))
 
 
-@njit(cache=True)
+@kernel
 def _features_many(p, Q, dQ, Qd, dQd, ddQd, out) -> None:
     m = Q.shape[1]
     N = int(p[0])

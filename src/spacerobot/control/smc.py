@@ -22,8 +22,8 @@ from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
-from numba import njit
 
+from .._jit import kernel
 from .._validate import ArrayLike, positive
 from ..errors import ConfigError
 from ..model import Robot
@@ -105,7 +105,7 @@ class SMC(Controller):
         return cls(**kw)
 
 
-@njit(cache=True)
+@kernel
 def smc_law(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws) -> int:
     """The compiled SMC law (signature of control/base.py). Scratch: qr_dot 0, qr_ddot m, out 2m, tmp 3m-8m."""
     m = q.shape[0]

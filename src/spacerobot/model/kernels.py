@@ -15,28 +15,29 @@ absolute angles ``phi = A q`` (``A`` lower-triangular ones) the kinetic energy i
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+from .._jit import kernel
 
 # Layout helpers -------------------------------------------------------------------------------------------
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def nbodies(rp: np.ndarray) -> int:
     """Number of bodies m = n + 1 stored in a packed robot."""
     return int(rp[0])
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _p(rp: np.ndarray, m: int, j: int, k: int) -> float:
     return rp[1 + j * m + k]
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _J(rp: np.ndarray, m: int, j: int) -> float:
     return rp[1 + m * m + j]
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def suffix_sum_2d(X: np.ndarray, out: np.ndarray) -> None:
     """out = A' X A for A lower-triangular ones: out_ij = sum_{a>=i, b>=j} X_ab (X may alias out)."""
     m = X.shape[0]
@@ -52,7 +53,7 @@ def suffix_sum_2d(X: np.ndarray, out: np.ndarray) -> None:
             out[i, j] = acc
 
 
-@njit(cache=True)
+@kernel
 def absolute_angles(q: np.ndarray, dq: np.ndarray, phi: np.ndarray, dphi: np.ndarray) -> None:
     """phi = A q and dphi = A dq (cumulative sums) [rad, rad/s]."""
     a = 0.0
@@ -64,7 +65,7 @@ def absolute_angles(q: np.ndarray, dq: np.ndarray, phi: np.ndarray, dphi: np.nda
         dphi[i] = b
 
 
-@njit(cache=True)
+@kernel
 def mass_matrix_into(rp: np.ndarray, q: np.ndarray, D: np.ndarray) -> None:
     """Write the generalised mass matrix D(q) [kg m^2] into ``D`` (m x m)."""
     m = nbodies(rp)
@@ -83,7 +84,7 @@ def mass_matrix_into(rp: np.ndarray, q: np.ndarray, D: np.ndarray) -> None:
     suffix_sum_2d(D, D)
 
 
-@njit(cache=True)
+@kernel
 def coriolis_matrix_into(rp: np.ndarray, q: np.ndarray, dq: np.ndarray, C: np.ndarray) -> None:
     """Write the Christoffel Coriolis/centrifugal matrix C(q, dq) [kg m^2 / s] into ``C`` (m x m)."""
     m = nbodies(rp)
@@ -102,7 +103,7 @@ def coriolis_matrix_into(rp: np.ndarray, q: np.ndarray, dq: np.ndarray, C: np.nd
     suffix_sum_2d(C, C)
 
 
-@njit(cache=True)
+@kernel
 def bias_into(rp: np.ndarray, q: np.ndarray, dq: np.ndarray, h: np.ndarray) -> None:
     """Write h = C(q, dq) dq [N m] into ``h`` without forming C (suffix sum of the centripetal terms)."""
     m = nbodies(rp)
@@ -124,7 +125,7 @@ def bias_into(rp: np.ndarray, q: np.ndarray, dq: np.ndarray, h: np.ndarray) -> N
         h[j] = s
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def cholesky_solve_inplace(D: np.ndarray, b: np.ndarray) -> bool:
     """Solve D x = b for symmetric positive-definite D, overwriting D with its Cholesky factor and b with x.
 
@@ -157,7 +158,7 @@ def cholesky_solve_inplace(D: np.ndarray, b: np.ndarray) -> bool:
     return True
 
 
-@njit(cache=True)
+@kernel
 def forward_dynamics_into(
     rp: np.ndarray, q: np.ndarray, dq: np.ndarray, tau: np.ndarray, ddq: np.ndarray, Dwork: np.ndarray
 ) -> bool:
@@ -195,7 +196,7 @@ def forward_dynamics_into(
     return cholesky_solve_inplace(Dwork, ddq)
 
 
-@njit(cache=True)
+@kernel
 def kinetic_energy(rp: np.ndarray, q: np.ndarray, dq: np.ndarray, Dwork: np.ndarray) -> float:
     """T = 1/2 dq' D(q) dq [J]."""
     mass_matrix_into(rp, q, Dwork)

@@ -6,8 +6,7 @@ Adding a controller means: a kind code in ``control/kinds.py``, a law with the s
 
 from __future__ import annotations
 
-from numba import njit
-
+from .._jit import kernel
 from ..control import kinds
 from ..control.mbft import mbft_law
 from ..control.nnft import nnft_law
@@ -19,7 +18,7 @@ from ..control.smc import smc_law
 WORKSPACE_SIZE = 1024  #: float64 scratch handed to every law
 
 
-@njit(cache=True)
+@kernel
 def controller_law(kind, t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws) -> int:
     """Evaluate the law of controller ``kind``: writes v and dz, returns a status (0 = ok)."""
     if kind == kinds.PD:

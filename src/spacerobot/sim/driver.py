@@ -13,8 +13,9 @@ Every output array is preallocated by the caller (so a batch can write straight 
 from __future__ import annotations
 
 import numpy as np
-from numba import literally, njit, prange
+from numba import literally, prange
 
+from .._jit import kernel
 from ..actuators import actuate_into
 from ..model.kernels import forward_dynamics_into
 from ..reference import reference_into
@@ -48,7 +49,7 @@ CAUSE_TEXT = {
 _R_OK, _R_FUNNEL, _R_NONFINITE_CMD, _R_SINGULAR, _R_UNKNOWN = 0, 1, 2, 3, 4
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _split_state(y, m, q, dq, z) -> None:
     """Copy y = [q, dq, z] into its parts (copies, not views: see _rk_stages)."""
     for i in range(m):
@@ -58,7 +59,7 @@ def _split_state(y, m, q, dq, z) -> None:
         z[i] = y[2 * m + i]
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _checked_law(ckind, t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws) -> int:
     """The controller law, its status mapped to an rhs code, and its command checked for finiteness."""
     st = controller_law(ckind, t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws)
@@ -76,7 +77,7 @@ _ONE_STAGE_A = np.zeros((1, 1))
 _ONE_STAGE_C = np.zeros(1)
 
 
-@njit(cache=True)
+@kernel
 def closed_loop_rhs(t, y, dy, m, rp, ap, refp, ckind, cp, hold, vh, dzh, q, dq, z, qd, dqd, ddqd, v, tau, ddq,
                     dz, Dw, ws, ytmp, rec0) -> int:
     """dy = f(t, y) of the closed loop, for callers outside the driver (benchmarks, tests); allocates nothing.
@@ -88,7 +89,7 @@ def closed_loop_rhs(t, y, dy, m, rp, ap, refp, ckind, cp, hold, vh, dzh, q, dq, 
                       refp, ckind, cp, hold, vh, dzh, q, dq, z, qd, dqd, ddqd, v, tau, ddq, dz, Dw, ws, rec0)
 
 
-@njit(cache=True)
+@kernel
 def _rk_stages(t, h, y, K, ytmp, A, c, s_first, ns, m, rp, ap, refp, ckind, cp, hold, vh, dzh, q, dq, z, qd, dqd, ddqd,
                v, tau, ddq, dz, Dw, ws, rec0) -> int:
     """Evaluate stages ``s_first..ns-1`` of an explicit Runge-Kutta step (tableau A, c) into the rows of K.
@@ -139,7 +140,7 @@ def _rk_stages(t, h, y, K, ytmp, A, c, s_first, ns, m, rp, ap, refp, ckind, cp, 
     return _R_OK
 
 
-@njit(cache=True)
+@kernel
 def _state_check(y, state_limit) -> int:
     worst = 0.0
     for i in range(y.shape[0]):
@@ -153,7 +154,7 @@ def _state_check(y, state_limit) -> int:
     return CAUSE_NONE
 
 
-@njit(cache=True)
+@kernel
 def _record(k, t, y, m, ap, refp, ckind, cp, hold, vh, T, Y, V, TAU, REF, q, dq, z, qd, dqd, ddqd, v, tau, dz,
             ws) -> int:
     """Store record k: the state, the reference, and the command/torque recomputed from the state."""
@@ -179,7 +180,7 @@ def _record(k, t, y, m, ap, refp, ckind, cp, hold, vh, T, Y, V, TAU, REF, q, dq,
     return st
 
 
-@njit(cache=True)
+@kernel
 def _zoh_sample(t, y, m, refp, ckind, cp, vh, dzh, q, dq, z, qd, dqd, ddqd, ws) -> int:
     """Sample the controller at t and hold its command (and state derivative) until the next sample."""
     _split_state(y, m, q, dq, z)
@@ -187,7 +188,7 @@ def _zoh_sample(t, y, m, refp, ckind, cp, vh, dzh, q, dq, z, qd, dqd, ddqd, ws) 
     return _checked_law(ckind, t, q, dq, z, qd, dqd, ddqd, cp, vh, dzh, ws)
 
 
-@njit(cache=True)
+@kernel
 def _rhs_cause(code) -> int:
     if code == _R_FUNNEL:
         return CAUSE_BARRIER
@@ -198,7 +199,7 @@ def _rhs_cause(code) -> int:
     return CAUSE_UNKNOWN_CONTROLLER
 
 
-@njit(cache=True)
+@kernel
 def _fail_from_rhs(code):
     if code == _R_FUNNEL:
         return ST_LEFT_FUNNEL, CAUSE_BARRIER
@@ -207,7 +208,7 @@ def _fail_from_rhs(code):
     return ST_DIVERGED, _rhs_cause(code)
 
 
-@njit(cache=True)
+@kernel
 def run_closed_loop(y0, m, t_final, dt, method, rtol, atol, rec_every, rec_dt, zoh_every, dt_min, state_limit,
                     max_steps, rp, ap, refp, ckind, cp, T, Y, V, TAU, REF, info) -> None:
     """Integrate the closed loop (see :func:`_run_closed_loop`).
@@ -238,7 +239,7 @@ _DP_E = np.array([71.0 / 57600.0, 0.0, -71.0 / 16695.0, 71.0 / 1920.0, -17253.0 
                   -1.0 / 40.0])
 
 
-@njit(cache=True)
+@kernel
 def _run_closed_loop(y0, m, t_final, dt, method, rtol, atol, rec_every, rec_dt, zoh_every, dt_min, state_limit,
                      max_steps, rp, ap, refp, ckind, cp, T, Y, V, TAU, REF, info) -> None:
     """Integrate the closed loop from t = 0 to t_final, writing the records and ``info`` (see module doc).
@@ -453,7 +454,7 @@ def _run_closed_loop(y0, m, t_final, dt, method, rtol, atol, rec_every, rec_dt, 
     info[6] = n_rhs
 
 
-@njit(cache=True)
+@kernel
 def run_batch(Y0, m, t_final, dt, method, RTOL, ATOL, rec_every, rec_dt, zoh_every, DT_MIN, STATE_LIMIT,
               MAX_STEPS, RP, AP, REFP, ckind, CP, T, Y, V, TAU, REF, INFO) -> None:
     """Run many closed loops in parallel; row r of every input/output array belongs to run r.
@@ -465,7 +466,7 @@ def run_batch(Y0, m, t_final, dt, method, RTOL, ATOL, rec_every, rec_dt, zoh_eve
                MAX_STEPS, RP, AP, REFP, literally(ckind), CP, T, Y, V, TAU, REF, INFO)
 
 
-@njit(cache=True, parallel=True)
+@kernel(parallel=True)
 def _run_batch(Y0, m, t_final, dt, method, RTOL, ATOL, rec_every, rec_dt, zoh_every, DT_MIN, STATE_LIMIT,
                MAX_STEPS, RP, AP, REFP, ckind, CP, T, Y, V, TAU, REF, INFO) -> None:
     for r in prange(Y0.shape[0]):
