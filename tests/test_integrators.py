@@ -160,3 +160,33 @@ def test_zero_order_hold_converges_to_the_continuous_loop_as_the_period_shrinks(
         errs.append(np.max(np.abs(res.q - cont.q)))
     ratios = np.array(errs[:-1]) / np.array(errs[1:])
     assert np.all((ratios > 5.0) & (ratios < 20.0)), errs
+
+
+def test_dopri5_steps_are_not_capped_by_the_record_grid_and_dense_records_are_accurate() -> None:
+    # 1 ms records (3001) from far fewer steps; the records between steps come from the 4th-order continuous
+    # extension. Measured against RK4 at dt = 1.25e-4 on the same 1 ms grid: 8.6e-9 from 519 steps at
+    # rtol = 1e-8; tolerance 10 rtol on states up to ~10.
+    fine = simulate(ROBOT, PD_GAINS, REFERENCE, q0=Q0, t_final=T_FINAL, record_dt=1e-3, dt=1.25e-4)
+    res = simulate(ROBOT, PD_GAINS, REFERENCE, q0=Q0, t_final=T_FINAL, record_dt=1e-3, dt=1e-3,
+                   method="dopri5", rtol=1e-8, atol=1e-10)
+    assert res.ok and res.t.size == 3001
+    assert res.stats["n_steps"] < res.t.size / 3
+    err = np.max(np.abs(_state(res) - _state(fine)))
+    assert err <= 10 * 1e-8, err
+
+
+def test_dense_output_is_better_than_linear_interpolation_between_steps() -> None:
+    # negative control for the continuous extension: linear interpolation over the average step length (what a
+    # naive recorder would do between steps) misses by far more than the dense output does (measured 1.3e-2
+    # against 8.6e-9).
+    fine = _state(simulate(ROBOT, PD_GAINS, REFERENCE, q0=Q0, t_final=T_FINAL, record_dt=1e-3, dt=1.25e-4))
+    coarse = simulate(ROBOT, PD_GAINS, REFERENCE, q0=Q0, t_final=T_FINAL, record_dt=1e-3, dt=1e-3,
+                      method="dopri5", rtol=1e-8, atol=1e-10)
+    every = max(1, round(coarse.t.size / coarse.stats["n_steps"]))  # about one record per step
+    idx = np.append(np.arange(0, coarse.t.size - 1, every), coarse.t.size - 1)
+    linear = np.empty_like(fine)
+    for j in range(fine.shape[1]):
+        linear[:, j] = np.interp(coarse.t, coarse.t[idx], _state(coarse)[idx, j])
+    dense_err = np.max(np.abs(_state(coarse) - fine))
+    linear_err = np.max(np.abs(linear - fine))
+    assert linear_err > 100 * dense_err, (linear_err, dense_err)

@@ -237,6 +237,24 @@ _DP_A = np.array([
 _DP_C = np.array([0.0, 0.2, 0.3, 0.8, 8.0 / 9.0, 1.0, 1.0])
 _DP_E = np.array([71.0 / 57600.0, 0.0, -71.0 / 16695.0, 71.0 / 1920.0, -17253.0 / 339200.0, 22.0 / 525.0,
                   -1.0 / 40.0])
+# Dormand-Prince's continuous extension (Hairer, Norsett, Wanner, dopri5): 4th order inside a step
+_DP_D = np.array([-12715105075.0 / 11282082432.0, 0.0, 87487479700.0 / 32700410799.0,
+                  -10690763975.0 / 1880347072.0, 701980252875.0 / 199316789632.0, -1453857185.0 / 822651844.0,
+                  69997945.0 / 29380423.0])
+
+
+@kernel
+def _dopri_dense(theta, h, y0, y1, K, out) -> None:
+    """out = y(t + theta h) from an accepted Dormand-Prince step (y0 -> y1, stages K, K[6] = f(t + h, y1))."""
+    for i in range(y0.shape[0]):
+        r2 = y1[i] - y0[i]
+        r3 = h * K[0, i] - r2
+        r4 = r2 - h * K[6, i] - r3
+        r5 = 0.0
+        for j in range(7):
+            r5 += _DP_D[j] * K[j, i]
+        r5 *= h
+        out[i] = y0[i] + theta * (r2 + (1.0 - theta) * (r3 + theta * (r4 + (1.0 - theta) * r5)))
 
 
 @kernel
@@ -245,7 +263,8 @@ def _run_closed_loop(y0, m, t_final, dt, method, rtol, atol, rec_every, rec_dt, 
     """Integrate the closed loop from t = 0 to t_final, writing the records and ``info`` (see module doc).
 
     method 0 = RK4 with fixed step ``dt`` (records every ``rec_every`` steps; ZOH every ``zoh_every`` steps
-    if > 0); method 1 = Dormand-Prince 5(4) with initial step ``dt`` and records every ``rec_dt`` seconds.
+    if > 0); method 1 = Dormand-Prince 5(4) with initial step ``dt``, steps set by error control alone, and
+    records every ``rec_dt`` seconds from its continuous extension.
     """
     ny = y0.shape[0]
     nz = ny - 2 * m
@@ -365,7 +384,8 @@ def _run_closed_loop(y0, m, t_final, dt, method, rtol, atol, rec_every, rec_dt, 
                 status, cause = _fail_from_rhs(_R_FUNNEL if st == 1 else _R_UNKNOWN)
                 t_stop = T[pending]
     elif status == ST_OK:
-        # Dormand-Prince 5(4), stepping onto every record time; FSAL: stage 7 of a step is stage 1 of the next
+        # Dormand-Prince 5(4) with FSAL (stage 7 of a step is stage 1 of the next). Steps are chosen by error
+        # control alone; records inside a step come from the method's 4th-order continuous extension.
         h = dt
         code = _rk_stages(t, 0.0, y, K, ytmp, _DP_A, _DP_C, 0, 1, m, rp, ap, refp, ckind, cp, False, vh, dzh, q,
                           dq, z, qd, dqd, ddqd, v, tau, ddq, dz, Dw, ws, rec0)
@@ -374,13 +394,12 @@ def _run_closed_loop(y0, m, t_final, dt, method, rtol, atol, rec_every, rec_dt, 
             status, cause = _fail_from_rhs(code)
             t_stop = 0.0
         while status == ST_OK and k < nrec:
-            t_target = min(k * rec_dt, t_final)
             if n_steps >= max_steps:
                 status = ST_MAX_STEPS
                 t_stop = t
                 break
-            if h > t_target - t:
-                h = t_target - t
+            if h > t_final - t:
+                h = t_final - t
             # stages 2..7 (stage 1 is K[0], from the last stage of the previous step: FSAL)
             code = _rk_stages(t, h, y, K, ytmp, _DP_A, _DP_C, 1, 7, m, rp, ap, refp, ckind, cp, False, vh, dzh,
                               q, dq, z, qd, dqd, ddqd, v, tau, ddq, dz, Dw, ws, rec0)
@@ -412,32 +431,7 @@ def _run_closed_loop(y0, m, t_final, dt, method, rtol, atol, rec_every, rec_dt, 
             err = np.sqrt(err / ny)
             if not np.isfinite(err):
                 err = 1e10
-            if err <= 1.0:
-                for i in range(ny):
-                    y[i] = ynew[i]
-                    K[0, i] = K[6, i]
-                if t_target - (t + h) <= 1e-12 * max(1.0, t_target):
-                    t = t_target
-                else:
-                    t = t + h
-                c = _state_check(y, state_limit)
-                if c != CAUSE_NONE:
-                    status = ST_DIVERGED
-                    cause = c
-                    t_stop = t
-                    break
-                fac = 5.0 if err == 0.0 else min(5.0, max(0.2, 0.9 * err ** -0.2))
-                h_next = h * fac
-                if t == t_target:
-                    st = _record(k, t, y, m, ap, refp, ckind, cp, False, vh, T, Y, V, TAU, REF, q, dq, z, qd,
-                                 dqd, ddqd, v, tau, dz, ws)
-                    k += 1
-                    if st != 0:
-                        status, cause = _fail_from_rhs(_R_FUNNEL if st == 1 else _R_UNKNOWN)
-                        t_stop = t
-                        break
-                h = h_next
-            else:
+            if err > 1.0:
                 n_rej += 1
                 h = h * max(0.2, 0.9 * err ** -0.2)
                 if h < dt_min:
@@ -445,6 +439,39 @@ def _run_closed_loop(y0, m, t_final, dt, method, rtol, atol, rec_every, rec_dt, 
                     cause = CAUSE_ERROR_CONTROL
                     t_stop = t
                     break
+                continue
+            t_new = t + h
+            if t_final - t_new <= 1e-12 * max(1.0, t_final):
+                t_new = t_final
+            c = _state_check(ynew, state_limit)
+            if c != CAUSE_NONE:
+                status = ST_DIVERGED
+                cause = c
+                t_stop = t_new
+                break
+            # records at the grid times in (t, t_new]: dense output between y (theta = 0) and ynew (theta = 1)
+            while k < nrec:
+                t_rec = min(k * rec_dt, t_final)
+                if t_rec > t_new * (1.0 + 1e-12) + 1e-300:
+                    break
+                theta = (t_rec - t) / h
+                if theta >= 1.0 - 1e-12:
+                    for i in range(ny):
+                        ytmp[i] = ynew[i]
+                else:
+                    _dopri_dense(theta, h, y, ynew, K, ytmp)
+                st = _record(k, t_rec, ytmp, m, ap, refp, ckind, cp, False, vh, T, Y, V, TAU, REF, q, dq, z, qd,
+                             dqd, ddqd, v, tau, dz, ws)
+                k += 1
+                if st != 0:
+                    status, cause = _fail_from_rhs(_R_FUNNEL if st == 1 else _R_UNKNOWN)
+                    t_stop = t_rec
+                    break
+            for i in range(ny):
+                y[i] = ynew[i]
+                K[0, i] = K[6, i]
+            t = t_new
+            h *= 5.0 if err == 0.0 else min(5.0, max(0.2, 0.9 * err ** -0.2))
     info[0] = status
     info[1] = t_stop
     info[2] = cause

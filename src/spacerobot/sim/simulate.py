@@ -211,8 +211,8 @@ def simulate(
         q0, dq0: initial state [rad, rad/s] (dq0 defaults to rest); z0: controller state (default its own).
         t_final: duration [s]; dt: step (rk4) or first step (dopri5) [s].
         actuator: dead zone and limits (default ideal: tau = v).
-        method: "rk4" (fixed step, default) or "dopri5" (error-controlled, ``rtol``/``atol``). dopri5 steps
-            onto every record time (it does not interpolate), so ``record_dt`` also caps its step.
+        method: "rk4" (fixed step, default) or "dopri5" (error-controlled, ``rtol``/``atol``; records between
+            its steps come from its 4th-order continuous extension, so ``record_dt`` does not cap the step).
         record_dt: output interval [s] (default 1 ms, a multiple of dt for rk4).
         sample_period: zero-order-hold period of a digital controller [s] (rk4 only; None = continuous).
         dt_min: smallest step when the funnel guard halves a step (default dt/1024) [s].
