@@ -274,7 +274,8 @@ def _choices_section(rep: Any) -> str:
          "the printed K3 < dead zone cannot track; x20 does (spec section 6)"),
         ("integrator and step", f"{_e(sc['mbft'].solver.method)}, dt = {_num(sc['mbft'].solver.dt)} s, stage guard "
                                 f"down to {_num(sc['mbft'].solver.dt_min)} s",
-         "the barrier is stiff: RK4 at dt = 1e-3 s steps across it with the paper's NNFT gains"),
+         "the barrier is stiff: with the paper's NNFT gains, RK4 stages at dt = 1e-3 s land outside the funnel "
+         "and the guard must halve the step (step-size study below)"),
         ("actuator limit (report parameter)", f"{rep.params.actuator_limit:g} N·m on every coordinate",
          "the paper says PD/PNN torques exceed 'the limit' without a number; not enforced in the simulation"),
     ]
