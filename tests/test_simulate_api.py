@@ -290,6 +290,20 @@ def test_simulate_batch_reports_a_diverged_member_without_spoiling_the_others() 
     np.testing.assert_array_equal(batch.q[0], simulate(q0=Q0, dt=1e-2, **common).q)
 
 
+def test_batch_table_holds_only_recorded_rows_and_works_without_per_run_results() -> None:
+    common = {"robot": ROBOT, "controller": PD_PAPER, "t_final": 0.5, "record_dt": 1e-2, "dt": 1e-2}
+    variants = [{"q0": Q0}, {"q0": Q0, "controller": PD(1e8, 1e4)}]
+    batch = simulate_batch(variants, keep_results=False, **common)
+    assert len(batch) == 2
+    df = batch.to_dataframe()
+    assert len(df) == int(batch.n_recorded.sum())
+    assert set(df["status"]) == {"ok", "diverged"}
+    first = df[df["run"] == 0]
+    np.testing.assert_array_equal(first["e_joint2"].to_numpy(), batch.e[0, :, 2])
+    with pytest.raises(ConfigError, match="keep_results=False"):
+        batch[0]
+
+
 @pytest.mark.parametrize(
     ("variants", "pattern"),
     [

@@ -8,7 +8,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -18,8 +18,11 @@ from ..control.base import Controller
 from ..errors import ConfigError, SimulationError
 from ..model import Robot
 from ..reference import Reference, SumOfSines
-from ..result import SimulationResult
+from ..result import SimulationResult, coordinate_names
 from . import driver
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas as pd
 
 METHODS = {"rk4": 0, "dopri5": 1}
 
@@ -261,14 +264,34 @@ class BatchResult:
     results: tuple[SimulationResult, ...]
 
     def __len__(self) -> int:
-        return len(self.results)
+        return self.q.shape[0]
 
     def __getitem__(self, i: int) -> SimulationResult:
+        """Run i as a full :class:`SimulationResult` (needs ``keep_results=True``)."""
+        if not self.results:
+            raise ConfigError("this batch was run with keep_results=False; use its stacked arrays or to_dataframe()")
         return self.results[i]
 
     @property
     def e(self) -> np.ndarray:
+        """Tracking errors q - q_d [rad], (R, N, m)."""
         return self.q - self.qd
+
+    def to_dataframe(self) -> pd.DataFrame:
+        """A long table: one row per (run, record) that was really recorded, columns ``run``, ``t``, ``status``
+        and ``q_*``, ``e_*``, ``v_*``, ``tau_*`` per coordinate (base, joint1, ...)."""
+        import pandas as pd
+
+        names = coordinate_names(self.q.shape[2])
+        frames = []
+        for r in range(len(self)):
+            k = int(self.n_recorded[r])
+            cols: dict[str, Any] = {"run": np.full(k, r), "t": self.t[:k], "status": [self.status[r]] * k}
+            for key, arr in (("q", self.q), ("e", self.e), ("v", self.v), ("tau", self.tau)):
+                for j, name in enumerate(names):
+                    cols[f"{key}_{name}"] = arr[r, :k, j]
+            frames.append(pd.DataFrame(cols))
+        return pd.concat(frames, ignore_index=True)
 
 
 def simulate_batch(variants: Sequence[Mapping[str, Any]], *, keep_results: bool = True,
