@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from ._files import current_umask
 from .errors import ConfigError
 from .metrics import RunMetrics, compute_metrics, write_metrics
 from .report.claims import ClaimResult, ReportParameters, evaluate
@@ -322,17 +323,11 @@ def _git_commit() -> str:
     return "unknown"
 
 
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
 def tmp_sibling(out: Path) -> Path:
     """A new empty folder next to ``out`` (same file system, so the final rename is atomic), mode 0777 & ~umask."""
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
-    tmp.chmod(0o777 & ~_umask())
+    tmp.chmod(0o777 & ~current_umask())
     return tmp
 
 
