@@ -97,7 +97,7 @@ def test_every_controller_rebuilds_from_its_json_description(ctl) -> None:
     back = controller_from_dict(d)
     assert type(back) is type(ctl) and back.to_dict() == ctl.to_dict()
     assert np.array_equal(back.pack(3), ctl.pack(3))
-    assert back.kind == ctl.kind and back.state_size(3) == ctl.state_size(3)
+    assert back.law is ctl.law and back.state_size(3) == ctl.state_size(3)
 
 
 # -- singular points of the printed formulas --------------------------------------------------------------------

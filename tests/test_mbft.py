@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 import spacerobot as sr
-from spacerobot.control.mbft import _inertial_product_py, dead_zone_inverse_scalar, inertial_product_py
+from spacerobot.actuators import dead_zone_inverse_scalar
+from spacerobot.model.kernels import inertial_product_py
 
 NOMINAL = sr.Robot.paper()
 PLANT = NOMINAL.replace(masses=[44, 4.8, 3.6], inertias=[18.337, 1.8, 1.8], com_offsets=[0.5, 0.55, 0.55])
@@ -28,7 +29,6 @@ def test_matrix_free_inertial_product_equals_D_b_plus_C_a() -> None:
             got = inertial_product_py(robot, q, dq, a, b)
             worst = max(worst, float(np.max(np.abs(got - ref)) / np.max(np.abs(ref))))
     assert worst < 1e-13  # measured floor ~1e-15
-    assert _inertial_product_py is not None
 
 
 def test_dead_zone_inverse_used_by_the_law_matches_the_actuator_model() -> None:

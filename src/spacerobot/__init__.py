@@ -11,16 +11,28 @@ Quick start::
 
 from . import _jit_cache as _jit_cache  # first: clears a stale Numba cache before any kernel is imported
 from .actuators import Actuator, DeadZone, Saturation
-from .control import MBFT, NNFT, PNN, SMC, Funnel, RBFNetwork
-from .control.open_loop import OpenLoop
-from .control.pd import PD
+from .control import (
+    LAW_SIGNATURE,
+    MBFT,
+    NNFT,
+    PD,
+    PNN,
+    SMC,
+    Controller,
+    Funnel,
+    Layout,
+    OpenLoop,
+    RBFNetwork,
+    controller_from_dict,
+)
 from .errors import ConfigError, SimulationError
 from .model import Robot
-from .reference import Quintic, Sampled, Sinusoid, SumOfSines
+from .reference import Quintic, Reference, Sampled, Sinusoid, SumOfSines
 from .result import SimulationResult
-from .sim import BatchResult, simulate, simulate_batch
+from .sim import BatchResult, SolverOptions, Status, simulate, simulate_batch
 
 __all__ = [
+    "LAW_SIGNATURE",
     "MBFT",
     "NNFT",
     "PD",
@@ -29,18 +41,24 @@ __all__ = [
     "Actuator",
     "BatchResult",
     "ConfigError",
+    "Controller",
     "DeadZone",
     "Funnel",
+    "Layout",
     "OpenLoop",
     "Quintic",
     "RBFNetwork",
+    "Reference",
     "Robot",
     "Sampled",
     "Saturation",
     "SimulationError",
     "SimulationResult",
     "Sinusoid",
+    "SolverOptions",
+    "Status",
     "SumOfSines",
+    "controller_from_dict",
     "simulate",
     "simulate_batch",
 ]

@@ -12,8 +12,32 @@ Use ``@kernel`` or ``@kernel(inline="always")`` / ``@kernel(parallel=True)``.
 
 from __future__ import annotations
 
+import types
 from functools import partial
+from typing import Any
 
 from numba import njit
+from numba.core.dispatcher import Dispatcher
 
 kernel = partial(njit, cache=True, error_model="numpy")
+
+
+def python_twin(fn: Any) -> Any:
+    """The interpreted twin of a compiled kernel: the same source run by Python, every compiled function it calls
+    replaced by its own twin (recursively), so that it can call plain Python/NumPy functions (e.g. a prototype
+    control law passed as an argument). Same arithmetic as the compiled code, up to rounding of libm; about
+    10^3 times slower. Memoised."""
+    if not isinstance(fn, Dispatcher):
+        return fn
+    if fn in _TWINS:
+        return _TWINS[fn]
+    py = fn.py_func
+    glb: dict[str, Any] = {}
+    twin = types.FunctionType(py.__code__, glb, py.__name__, py.__defaults__, py.__closure__)
+    _TWINS[fn] = twin
+    for name, value in py.__globals__.items():
+        glb[name] = python_twin(value) if isinstance(value, Dispatcher) else value
+    return twin
+
+
+_TWINS: dict[Any, Any] = {}

@@ -1,80 +1,154 @@
-"""Keep Numba's on-disk cache consistent with the package's sources.
+"""Keep Numba's on-disk cache consistent with the package's sources, file by file.
 
-Numba invalidates a cached function only when *its own* source file changes. The driver (sim/driver.py) compiles
-the controller laws, the dynamics kernels, the actuator and the references into itself, so after an edit to, say,
-control/mbft.py a stale cache would keep running the old law. Before any kernel is imported, this module hashes
-every source file of the package that holds compiled code and, when the hash differs from the one recorded
-beside the cache, deletes the package's cached kernels (``*.nbi``, ``*.nbc``) so that they are compiled again
-from the sources.
+Numba invalidates a cached function only when *its own* source file changes. A compiled function also contains
+the kernels it calls from other files (e.g. the driver contains ``forward_dynamics_into`` from model/kernels.py),
+so after an edit to such a dependency a stale cache would keep running the old code. Before any kernel is
+imported, this module computes for every source file that holds compiled code a digest of its own text *and of
+every package file it imports, transitively* (relative imports, read with ``ast``). A file whose digest differs
+from the one recorded beside the cache has its cached kernels (``<stem>.*.nbi``, ``*.nbc``) deleted, and only
+those: editing control/mbft.py recompiles MBFT's law, not the driver or the other laws, because the driver
+receives laws as first-class functions and imports none of them.
 
 The cache is the package's ``__pycache__`` folders, or, when ``NUMBA_CACHE_DIR`` is set, the package's folders
-inside it (Numba names each after its source folder and a hash of that folder's path). It costs about a
-millisecond at import.
+inside it (Numba names each after its source folder and a hash of that folder's path). It costs a few
+milliseconds at import.
 
 Numba's cache index is not safe against two processes *writing* new specialisations of one function at the same
-time (both may pick the same data file). Parallel users should therefore either compile first and fork (as
-``spacerobot reproduce`` does) or give each process its own ``NUMBA_CACHE_DIR`` (as the test suite does).
+time (both may pick the same data file). Parallel users should therefore either compile first and then start
+workers (as ``spacerobot reproduce`` and ``simulate_batch`` do) or give each process its own ``NUMBA_CACHE_DIR``
+(as the test suite does).
+
+A user's law in a user's module is cached by Numba next to that module; it is invalidated when its own file
+changes (Numba's rule). If it calls spacerobot kernels and spacerobot itself is upgraded, clear that cache.
 """
 
 from __future__ import annotations
 
+import ast
 import contextlib
 import hashlib
+import json
 import os
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
 _ROOT = Path(__file__).resolve().parent
-_STAMP_NAME = "numba-sources.sha256"
+_STAMP_NAME = "numba-sources.json"
+
+
+def _compiled(data: bytes) -> bool:
+    return b"numba" in data or b"import kernel" in data  # compiled code comes through _jit.kernel
+
+
+def _module_of(root: Path, path: Path) -> tuple[str, ...]:
+    rel = path.relative_to(root).with_suffix("")
+    parts = rel.parts
+    return parts[:-1] if parts[-1] == "__init__" else parts
+
+
+def _imports(root: Path, path: Path, tree: ast.AST) -> set[Path]:
+    """Package files that ``path`` imports (relative imports, and absolute ``spacerobot.`` ones)."""
+    pkg = _module_of(root, path) if path.name == "__init__.py" else _module_of(root, path)[:-1]
+    out: set[Path] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = pkg[: len(pkg) - node.level + 1] if node.level > 1 else pkg
+                mod = (*base, *(node.module.split(".") if node.module else ()))
+            elif node.module and node.module.split(".")[0] == root.name:
+                mod = tuple(node.module.split(".")[1:])
+            else:
+                continue
+            names = [(*mod, a.name) for a in node.names] + [mod]
+        elif isinstance(node, ast.Import):
+            names = [tuple(a.name.split(".")[1:]) for a in node.names if a.name.split(".")[0] == root.name]
+        else:
+            continue
+        for parts in names:  # package __init__ files only re-export: following them would link every module
+            cand = root.joinpath(*parts).with_suffix(".py") if parts else None
+            if cand is not None and cand.is_file():
+                out.add(cand)
+    return out
+
+
+def source_digests(root: Path = _ROOT) -> dict[str, str]:
+    """{relative path: digest} for every source file with compiled code; a digest covers the file and every
+    package file it imports, transitively."""
+    texts: dict[Path, bytes] = {}
+    deps: dict[Path, set[Path]] = {}
+    for path in sorted(root.rglob("*.py")):
+        data = path.read_bytes()
+        texts[path] = data
+        try:
+            deps[path] = _imports(root, path, ast.parse(data))
+        except SyntaxError:
+            deps[path] = set()
+    out: dict[str, str] = {}
+    for path, data in texts.items():
+        if not _compiled(data):
+            continue
+        closure, todo = {path}, [path]
+        while todo:
+            for d in deps.get(todo.pop(), ()):
+                if d not in closure and d in texts:
+                    closure.add(d)
+                    todo.append(d)
+        h = hashlib.sha256()
+        for p in sorted(closure):
+            if _compiled(texts[p]) or p == path:  # files without compiled code cannot change compiled code
+                h.update(str(p.relative_to(root)).encode())
+                h.update(texts[p])
+        out[str(path.relative_to(root))] = h.hexdigest()
+    return out
 
 
 def sources_digest(root: Path = _ROOT) -> str:
-    """SHA-256 over the relative paths and contents of every source file that defines compiled code.
-
-    Files without Numba (report, CLI, scenarios) are left out, so editing them never forces a recompile.
-    """
-    h = hashlib.sha256()
-    for path in sorted(root.rglob("*.py")):
-        data = path.read_bytes()
-        if b"numba" not in data and b"import kernel" not in data:  # compiled code comes through _jit.kernel
-            continue
-        h.update(str(path.relative_to(root)).encode())
-        h.update(data)
-    return h.hexdigest()
+    """One digest over every compiled source (for reports and bug reports)."""
+    return hashlib.sha256(json.dumps(source_digests(root), sort_keys=True).encode()).hexdigest()
 
 
-def _cache_files(root: Path, cache_dir: str | None) -> Iterator[Path]:
+def _cache_folder(root: Path, folder: Path, cache_dir: str | None) -> Path:
     if cache_dir:
         # Numba names a source folder's cache "<folder name>_<sha1 of its absolute path>" inside NUMBA_CACHE_DIR
-        for folder in {p.parent for p in root.rglob("*.py")}:
-            path = os.path.abspath(folder)
-            sub = Path(cache_dir) / f"{os.path.basename(path)}_{hashlib.sha1(path.encode()).hexdigest()}"
-            yield from (f for pattern in ("*.nbi", "*.nbc") for f in sub.glob(pattern))
-    else:
-        yield from (f for pattern in ("*.nbi", "*.nbc") for f in root.rglob(f"__pycache__/{pattern}"))
+        path = os.path.abspath(folder)
+        return Path(cache_dir) / f"{os.path.basename(path)}_{hashlib.sha1(path.encode()).hexdigest()}"
+    return folder / "__pycache__"
 
 
-def ensure_fresh_cache(root: Path = _ROOT, cache_dir: str | None = None) -> bool:
-    """Delete the package's Numba cache if the sources changed since it was written; True if it was cleared."""
+def _cache_files(root: Path, rel: str, cache_dir: str | None) -> Iterator[Path]:
+    src = root / rel
+    folder = _cache_folder(root, src.parent, cache_dir)
+    for pattern in (f"{src.stem}.*.nbi", f"{src.stem}.*.nbc"):
+        yield from folder.glob(pattern)
+
+
+def ensure_fresh_cache(root: Path = _ROOT, cache_dir: str | None = None) -> list[str]:
+    """Delete the cached kernels of every source file whose digest changed since the cache was written; returns
+    the relative paths whose cache was cleared (empty when everything is fresh)."""
     cache_dir = os.environ.get("NUMBA_CACHE_DIR") if cache_dir is None else cache_dir
     stamp = (Path(cache_dir) if cache_dir else root / "__pycache__") / _STAMP_NAME
-    digest = sources_digest(root)
+    digests = source_digests(root)
     try:
-        if stamp.read_text().strip() == digest:
-            return False
-    except OSError:
-        pass
-    for f in list(_cache_files(root, cache_dir)):
-        with contextlib.suppress(OSError):
-            f.unlink()
+        old = json.loads(stamp.read_text())
+        if not isinstance(old, dict):
+            old = {}
+    except (OSError, ValueError):
+        old = {}
+    stale = sorted(rel for rel, d in digests.items() if old.get(rel) != d)
+    if not stale:
+        return []
+    for rel in stale:
+        for f in list(_cache_files(root, rel, cache_dir)):
+            with contextlib.suppress(OSError):
+                f.unlink()
     with contextlib.suppress(OSError):  # a read-only install: Numba then caches elsewhere by itself
         stamp.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=stamp.parent, prefix=".stamp-")
         with os.fdopen(fd, "w") as fh:
-            fh.write(digest + "\n")
+            json.dump(digests, fh, indent=0, sort_keys=True)
         os.replace(tmp, stamp)
-    return True
+    return stale
 
 
 ensure_fresh_cache()  # on import, i.e. before any kernel of the package is imported (see spacerobot/__init__.py)

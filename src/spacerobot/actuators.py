@@ -221,3 +221,15 @@ def dead_zone_inverse_into(ap: np.ndarray, u: np.ndarray, v: np.ndarray) -> None
             v[i] = x / ap[1 + 3 * m + i] + ap[1 + m + i]
         else:
             v[i] = min(max(0.0, ap[1 + m + i]), ap[1 + i])
+
+
+@kernel(inline="always")
+def dead_zone_inverse_scalar(ap, o_ap, i, u) -> float:
+    """v with DZ(v) = u for joint i of a packed actuator at ``ap[o_ap:]`` (same rule as
+    dead_zone_inverse_into, inlined without array views; equality tested in tests/test_mbft.py)."""
+    m = int(ap[o_ap])
+    if u > 0.0:
+        return u / ap[o_ap + 1 + 2 * m + i] + ap[o_ap + 1 + i]
+    if u < 0.0:
+        return u / ap[o_ap + 1 + 3 * m + i] + ap[o_ap + 1 + m + i]
+    return 0.0

@@ -13,3 +13,7 @@ class ConfigError(ValueError):
 
 class SimulationError(RuntimeError):
     """A simulation could not be carried out (raised only when the caller asks for errors over statuses)."""
+
+
+class UnknownKeywordError(ConfigError, TypeError):
+    """An unknown keyword argument (a TypeError too, as Python raises for any function's unknown keyword)."""

@@ -16,8 +16,10 @@ Units: rad, rad/s, rad/s^2 and s.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any, ClassVar
 
 import numpy as np
+from numba import types
 
 from ._jit import kernel
 from ._validate import ArrayLike, frozen, nonnegative, vector
@@ -27,7 +29,13 @@ KIND_SINES, KIND_QUINTIC, KIND_SAMPLED = 0, 1, 2
 
 
 class Reference:
-    """Base class: a reference knows its size (or broadcasts) and packs itself for the kernel."""
+    """Base class: a reference knows its size (or broadcasts) and packs itself for its compiled kernel.
+
+    A subclass sets ``kernel``, a compiled function with :data:`REFERENCE_SIGNATURE` that evaluates the packed
+    array ``pack(m)`` at a time t; the simulator's driver receives it as a first-class function.
+    """
+
+    kernel: ClassVar[Any]
 
     def pack(self, m: int) -> np.ndarray:  # pragma: no cover - abstract
         raise NotImplementedError
@@ -219,86 +227,122 @@ class Sampled(Reference):
                 "bc_type": self.bc_type}
 
 
+#: The compiled signature of a reference kernel: ``ref(rp, t, qd, dqd, ddqd) -> 0`` (rp: the packed reference)
+REFERENCE_SIGNATURE = types.int64(types.float64[::1], types.float64, types.float64[::1], types.float64[::1],
+                                  types.float64[::1])
+#: its Numba type as the driver receives it (a first-class function)
+REFERENCE_TYPE = types.FunctionType(REFERENCE_SIGNATURE)
+
+
+@kernel
+def sines_into(rp: np.ndarray, t: float, qd: np.ndarray, dqd: np.ndarray, ddqd: np.ndarray) -> int:
+    """A packed :class:`SumOfSines` at time t [s] into (q_d, dq_d, ddq_d)."""
+    m = int(rp[1])
+    K = int(rp[2])
+    a0 = 3 + m
+    w0 = a0 + m * K
+    p0 = w0 + m * K
+    # coordinates often share a term (the paper: sin t on all three): reuse sin/cos of an argument that
+    # equals the previous coordinate's, which removes two thirds of the trigonometric calls there
+    last_arg = np.nan
+    s = 0.0
+    c = 1.0
+    for i in range(m):
+        x = rp[3 + i]
+        dx = 0.0
+        ddx = 0.0
+        for k in range(K):
+            A = rp[a0 + i * K + k]
+            w = rp[w0 + i * K + k]
+            arg = w * t + rp[p0 + i * K + k]
+            if arg != last_arg:
+                s = np.sin(arg)
+                c = np.cos(arg)
+                last_arg = arg
+            x += A * s
+            dx += A * w * c
+            ddx -= A * w * w * s
+        qd[i] = x
+        dqd[i] = dx
+        ddqd[i] = ddx
+    return 0
+
+
+@kernel
+def quintic_into(rp: np.ndarray, t: float, qd: np.ndarray, dqd: np.ndarray, ddqd: np.ndarray) -> int:
+    """A packed :class:`Quintic` at time t [s] into (q_d, dq_d, ddq_d)."""
+    m = int(rp[1])
+    t0 = rp[2]
+    t1 = rp[3]
+    T = t1 - t0
+    s = (t - t0) / T
+    if s <= 0.0:
+        p, dp, ddp = 0.0, 0.0, 0.0
+    elif s >= 1.0:
+        p, dp, ddp = 1.0, 0.0, 0.0
+    else:
+        p = s * s * s * (10.0 - 15.0 * s + 6.0 * s * s)
+        dp = 30.0 * s * s * (1.0 - s) * (1.0 - s) / T
+        ddp = 60.0 * s * (1.0 - s) * (1.0 - 2.0 * s) / (T * T)
+    for i in range(m):
+        d = rp[4 + m + i] - rp[4 + i]
+        qd[i] = rp[4 + i] + d * p
+        dqd[i] = d * dp
+        ddqd[i] = d * ddp
+    return 0
+
+
+@kernel
+def sampled_into(rp: np.ndarray, t: float, qd: np.ndarray, dqd: np.ndarray, ddqd: np.ndarray) -> int:
+    """A packed :class:`Sampled` table at time t [s] into (q_d, dq_d, ddq_d)."""
+    m = int(rp[1])
+    nk = int(rp[2])
+    tk = rp[3 : 3 + nk]
+    c0 = 3 + nk
+    nseg = nk - 1
+    # locate the segment (binary search), clamping to the table
+    lo = 0
+    hi = nseg - 1
+    if t >= tk[nk - 1]:
+        lo = nseg - 1
+    elif t > tk[0]:
+        while lo < hi:
+            mid = (lo + hi + 1) // 2
+            if tk[mid] <= t:
+                lo = mid
+            else:
+                hi = mid - 1
+    x = t - tk[lo]
+    for i in range(m):
+        c3 = rp[c0 + (0 * nseg + lo) * m + i]
+        c2 = rp[c0 + (1 * nseg + lo) * m + i]
+        c1 = rp[c0 + (2 * nseg + lo) * m + i]
+        cc = rp[c0 + (3 * nseg + lo) * m + i]
+        qd[i] = ((c3 * x + c2) * x + c1) * x + cc
+        dqd[i] = (3.0 * c3 * x + 2.0 * c2) * x + c1
+        ddqd[i] = 6.0 * c3 * x + 2.0 * c2
+    return 0
+
+
 @kernel
 def reference_into(rp: np.ndarray, t: float, qd: np.ndarray, dqd: np.ndarray, ddqd: np.ndarray) -> None:
-    """Evaluate a packed reference at time t [s] into (q_d, dq_d, ddq_d)."""
+    """Evaluate any built-in packed reference (dispatching on its kind code), for analysis outside the driver."""
     kind = int(rp[0])
-    m = int(rp[1])
     if kind == KIND_SINES:
-        K = int(rp[2])
-        a0 = 3 + m
-        w0 = a0 + m * K
-        p0 = w0 + m * K
-        # coordinates often share a term (the paper: sin t on all three): reuse sin/cos of an argument that
-        # equals the previous coordinate's, which removes two thirds of the trigonometric calls there
-        last_arg = np.nan
-        s = 0.0
-        c = 1.0
-        for i in range(m):
-            x = rp[3 + i]
-            dx = 0.0
-            ddx = 0.0
-            for k in range(K):
-                A = rp[a0 + i * K + k]
-                w = rp[w0 + i * K + k]
-                arg = w * t + rp[p0 + i * K + k]
-                if arg != last_arg:
-                    s = np.sin(arg)
-                    c = np.cos(arg)
-                    last_arg = arg
-                x += A * s
-                dx += A * w * c
-                ddx -= A * w * w * s
-            qd[i] = x
-            dqd[i] = dx
-            ddqd[i] = ddx
+        sines_into(rp, t, qd, dqd, ddqd)
     elif kind == KIND_QUINTIC:
-        t0 = rp[2]
-        t1 = rp[3]
-        T = t1 - t0
-        s = (t - t0) / T
-        if s <= 0.0:
-            p, dp, ddp = 0.0, 0.0, 0.0
-        elif s >= 1.0:
-            p, dp, ddp = 1.0, 0.0, 0.0
-        else:
-            p = s * s * s * (10.0 - 15.0 * s + 6.0 * s * s)
-            dp = 30.0 * s * s * (1.0 - s) * (1.0 - s) / T
-            ddp = 60.0 * s * (1.0 - s) * (1.0 - 2.0 * s) / (T * T)
-        for i in range(m):
-            d = rp[4 + m + i] - rp[4 + i]
-            qd[i] = rp[4 + i] + d * p
-            dqd[i] = d * dp
-            ddqd[i] = d * ddp
+        quintic_into(rp, t, qd, dqd, ddqd)
     else:
-        nk = int(rp[2])
-        tk = rp[3 : 3 + nk]
-        c0 = 3 + nk
-        nseg = nk - 1
-        # locate the segment (binary search), clamping to the table
-        lo = 0
-        hi = nseg - 1
-        if t >= tk[nk - 1]:
-            lo = nseg - 1
-        elif t > tk[0]:
-            while lo < hi:
-                mid = (lo + hi + 1) // 2
-                if tk[mid] <= t:
-                    lo = mid
-                else:
-                    hi = mid - 1
-        x = t - tk[lo]
-        for i in range(m):
-            c3 = rp[c0 + (0 * nseg + lo) * m + i]
-            c2 = rp[c0 + (1 * nseg + lo) * m + i]
-            c1 = rp[c0 + (2 * nseg + lo) * m + i]
-            cc = rp[c0 + (3 * nseg + lo) * m + i]
-            qd[i] = ((c3 * x + c2) * x + c1) * x + cc
-            dqd[i] = (3.0 * c3 * x + 2.0 * c2) * x + c1
-            ddqd[i] = 6.0 * c3 * x + 2.0 * c2
+        sampled_into(rp, t, qd, dqd, ddqd)
 
 
 @kernel
 def _evaluate_many(rp: np.ndarray, ts: np.ndarray, out: np.ndarray) -> None:
     for k in range(ts.shape[0]):
         reference_into(rp, ts[k], out[0, k], out[1, k], out[2, k])
+
+
+# each reference class names its compiled kernel (REFERENCE_SIGNATURE); the driver receives it as a function
+SumOfSines.kernel = staticmethod(sines_into)
+Quintic.kernel = staticmethod(quintic_into)
+Sampled.kernel = staticmethod(sampled_into)

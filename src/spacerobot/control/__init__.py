@@ -1,20 +1,28 @@
 """Controllers: immutable, validated configurations, each with a compiled law the simulator's driver runs.
 
+* the public interface every controller uses, built in or a user's: :class:`Controller`, :class:`Layout`,
+  :data:`LAW_SIGNATURE` (control/base.py; docs/custom-controllers.md);
 * :class:`PD` (control/pd.py), :class:`OpenLoop` (control/open_loop.py);
 * the paper's funnel controllers :class:`MBFT` (eq. 24) and :class:`NNFT` (eq. 29-30), with the error
   :class:`Funnel` (eq. 11-12) and the :class:`RBFNetwork`;
 * baselines :class:`SMC` and :class:`PNN` (gains in control/gains.py);
 * fixed-time bounds (Theorems 1-2, corrected) in control/bounds.py.
 
-:func:`controller_from_dict` rebuilds any of them from its ``to_dict()``.
+:func:`controller_from_dict` rebuilds any of them (or a user's, by import path) from its ``to_dict()``.
 """
 
 from __future__ import annotations
 
-from typing import Any
-
-from ..errors import ConfigError
-from .base import Controller
+from .base import (
+    _REGISTRY,
+    LAW_SIGNATURE,
+    LAW_TYPE,
+    OUTSIDE_FUNNEL,
+    Controller,
+    Layout,
+    controller_class,
+    controller_from_dict,
+)
 from .bounds import FixedTimeBound, max_inertia_eigenvalue
 from .funnel import BarrierValues, Funnel
 from .mbft import MBFT
@@ -26,22 +34,18 @@ from .rbf import RBFNetwork
 from .smc import SMC
 
 
-def controller_from_dict(d: dict[str, Any]) -> Controller:
-    """Rebuild a controller from ``controller.to_dict()`` (dispatching on its "type")."""
-    t = d.get("type") if isinstance(d, dict) else None
-    if t == "pd":
-        return PD(kp=d["kp"], kd=d["kd"])
-    if t == "open_loop":
-        return OpenLoop(**{k: v for k, v in d.items() if k != "type"})
-    table = {"mbft": MBFT, "nnft": NNFT, "smc": SMC, "pnn": PNN}
-    if t not in table:
-        raise ConfigError(f"unknown controller type {t!r}; expected one of {['pd', 'open_loop', *table]}")
-    return table[t].from_dict(d)
+def builtin_names() -> list[str]:
+    """The scenario ``type`` names of the controllers this package ships (no list is kept: every Controller
+    subclass defined in a spacerobot module registers itself by its ``type_name`` when it is imported)."""
+    return sorted(n for n, c in _REGISTRY.items() if c.__module__.startswith("spacerobot."))
 
 
 __all__ = [
+    "LAW_SIGNATURE",
+    "LAW_TYPE",
     "MBFT",
     "NNFT",
+    "OUTSIDE_FUNNEL",
     "PD",
     "PNN",
     "SMC",
@@ -49,8 +53,11 @@ __all__ = [
     "Controller",
     "FixedTimeBound",
     "Funnel",
+    "Layout",
     "OpenLoop",
     "RBFNetwork",
+    "builtin_names",
+    "controller_class",
     "controller_from_dict",
     "max_inertia_eigenvalue",
 ]

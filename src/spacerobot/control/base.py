@@ -1,36 +1,119 @@
-"""The controller interface (pyro-style dynamic controllers: internal state, its derivative, an output).
+"""The public controller interface: how any controller, built in or a user's, plugs into the simulator.
 
-A controller configuration is immutable and validated. It declares up front
+A controller is pyro-style dynamic: an internal state ``z`` (e.g. NN weights) with its initial value, its
+derivative, and an output. Its *configuration* is an immutable, validated object (a frozen dataclass subclass of
+:class:`Controller`) that declares up front
 
-* the size and initial value of its internal state ``z`` (e.g. NN weights), integrated by the simulator
-  together with the plant, never updated inside a right-hand side;
-* how its gains pack into one float64 array for its compiled law.
+* its parameters, validated in ``__init__`` (raise :class:`~spacerobot.errors.ConfigError` naming the parameter);
+* its internal state: :meth:`Controller.state_size`, :meth:`Controller.initial_state`,
+  :meth:`Controller.state_labels` (default: none), integrated by the simulator with the plant, never updated
+  inside a right-hand side;
+* how its parameters pack into one float64 array (:meth:`Controller.pack`, usually through a :class:`Layout`);
+* the float64 scratch its law needs (:meth:`Controller.workspace_size`, default 0);
+* its law, the class attribute ``law``: a compiled function with :data:`LAW_SIGNATURE`::
 
-Its law is a compiled function with the fixed signature::
+      law(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws) -> status
 
-    law(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws) -> status
+  that writes the command ``v`` [N m] (length m) and the state derivative ``dz`` (length max(nz, 1)) and
+  returns 0, or :data:`OUTSIDE_FUNNEL` when a barrier is evaluated outside its feasible set (any other value
+  stops the run with status "internal error"). ``cp`` is :meth:`Controller.pack`'s array, ``ws`` scratch.
+  ``law`` may instead be a plain Python/NumPy function with the same meaning: :func:`~spacerobot.simulate` then
+  runs the same driver source interpreted (slow, for prototyping; docs/custom-controllers.md).
 
-that writes the command ``v`` [N m] and the state derivative ``dz`` and returns 0, or
-:data:`~spacerobot.control.kinds.OUTSIDE_FUNNEL` when a barrier is evaluated outside its feasible set.
-``ws`` is float64 scratch. The simulator's driver dispatches on :attr:`Controller.kind`.
+There is no list of controllers anywhere: the simulator calls ``type(controller).law`` through one compiled
+driver (sim/driver.py), and scenario files find a class by its ``type_name`` (built-ins: "pd", "mbft", ...) or by
+an import path ``"package.module:Class"`` (:func:`controller_class`).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import importlib
+import typing
 from typing import Any, ClassVar, Self
 
 import numpy as np
+from numba import types
 
 from ..errors import ConfigError
 
+_F8A = types.float64[::1]
+#: The compiled signature every law has: ``law(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws) -> status``
+LAW_SIGNATURE = types.int64(types.float64, _F8A, _F8A, _F8A, _F8A, _F8A, _F8A, _F8A, _F8A, _F8A, _F8A)
+#: The Numba type of a law as the driver receives it (a first-class function: one compiled driver serves all)
+LAW_TYPE = types.FunctionType(LAW_SIGNATURE)
+#: law status: evaluated normally
+OK = 0
+#: law status: the barrier's feasible set was left (g <= 0) at this stage (the RK4 guard then halves the step)
+OUTSIDE_FUNNEL = 1
+
+_REGISTRY: dict[str, type[Controller]] = {}
+
+
+class Layout:
+    """Named sections of a packed parameter array, declared once and read by name in the compiled law.
+
+    ``Layout("kp", "kd").pack(kp=..., kd=...)`` returns ``[o_kp, o_kd, kp..., kd...]``: a header with the offset
+    of every section, then the sections in order (scalars, vectors or arrays, flattened row-major). The law reads
+    section ``name`` at ``int(cp[layout.slot(name)])``; keep the slots as module constants so that Numba freezes
+    them (``KP = LAYOUT.slot("kp")`` at module level, then ``o = int(cp[KP])`` in the law). A layout that extends
+    another (``Layout(*BASE.names, "extra")``) keeps the base's slots, so laws can share code on a common prefix.
+    """
+
+    def __init__(self, *names: str) -> None:
+        if len(set(names)) != len(names) or not all(isinstance(n, str) and n for n in names):
+            raise ConfigError(f"layout names must be distinct non-empty strings, got {names}")
+        self.names: tuple[str, ...] = tuple(names)
+
+    def slot(self, name: str) -> int:
+        """Index of ``name``'s offset in the header."""
+        try:
+            return self.names.index(name)
+        except ValueError:
+            raise ConfigError(f"layout has no section {name!r}; it has {list(self.names)}") from None
+
+    def pack(self, **parts: Any) -> np.ndarray:
+        """The packed float64 array: header of offsets, then every section (all must be given, none more)."""
+        if set(parts) != set(self.names):
+            missing = [n for n in self.names if n not in parts]
+            extra = sorted(set(parts) - set(self.names))
+            raise ConfigError(f"layout sections missing {missing} / unknown {extra}")
+        flat = [np.asarray(parts[n], dtype=np.float64).ravel() for n in self.names]
+        offsets = np.cumsum([len(self.names)] + [f.shape[0] for f in flat[:-1]])
+        return np.concatenate([offsets.astype(np.float64), *flat])
+
+    def section(self, cp: np.ndarray, name: str) -> np.ndarray:
+        """Section ``name`` of a packed array (a view), for tests and analysis."""
+        i = self.slot(name)
+        start = int(cp[i])
+        stop = int(cp[i + 1]) if i + 1 < len(self.names) else cp.shape[0]
+        return cp[start:stop]
+
+    def __repr__(self) -> str:
+        return f"Layout{self.names}"
+
 
 class Controller:
-    """Base of every controller configuration."""
+    """Base of every controller configuration (see the module docstring for the interface).
 
-    kind: ClassVar[int]
-    label: ClassVar[str]
+    Subclasses are frozen dataclasses whose fields are exactly their constructor's parameters, set ``label``
+    (for tables and plots), ``law`` (``staticmethod(compiled_law)``) and optionally ``type_name`` (the name in
+    scenario files; default ``"module:Class"``).
+    """
 
+    label: ClassVar[str] = "controller"
+    type_name: ClassVar[str] = ""
+    law: ClassVar[Any] = None
+    #: True if the law drives every coordinate, base included (refuses a free-floating, unactuated base)
+    needs_base_actuation: ClassVar[bool] = False
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        if "type_name" not in cls.__dict__ or not cls.__dict__["type_name"]:
+            cls.type_name = f"{cls.__module__}:{cls.__qualname__}"
+        _REGISTRY[cls.type_name] = cls
+
+    # -- internal state and scratch ---------------------------------------------------------------------
     def state_size(self, m: int) -> int:
         """Length of the internal state for a robot with m generalised coordinates."""
         return 0
@@ -43,28 +126,121 @@ class Controller:
         """Names of the internal-state entries (for tables)."""
         return [f"z{i}" for i in range(self.state_size(m))]
 
+    def workspace_size(self, m: int) -> int:
+        """float64 scratch entries (``ws``) the law uses for m coordinates."""
+        return 0
+
+    # -- parameters -------------------------------------------------------------------------------------
     def pack(self, m: int) -> np.ndarray:  # pragma: no cover - abstract
-        """Gains packed into one float64 array for the compiled law."""
-        raise NotImplementedError
+        """Parameters packed into one float64 array for the compiled law."""
+        raise NotImplementedError(f"{type(self).__name__} must define pack(m)")
 
     def check_compatible(self, m: int) -> None:
         """Raise ConfigError if this controller cannot drive a robot with m coordinates."""
 
-    def to_dict(self) -> dict[str, Any]:  # pragma: no cover - abstract
-        raise NotImplementedError
+    def to_dict(self) -> dict[str, Any]:
+        """Every parameter as plain data (numbers, lists, nested dicts), with ``"type"``: the scenario form.
+
+        The default writes every dataclass field (arrays as lists, objects with ``to_dict`` as dicts).
+        """
+        out: dict[str, Any] = {"type": self.type_name}
+        for f in dataclasses.fields(self):  # type: ignore[arg-type]
+            out[f.name] = _plain(getattr(self, f.name))
+        return out
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Self:
+        """Rebuild from :meth:`to_dict`: the entries as keyword arguments, with a table (dict) given for a field
+        annotated as a configuration class (Robot, Funnel, DeadZone, RBFNetwork, ...) turned into that object by
+        its ``from_dict`` (or its constructor). An unknown key is a ConfigError naming the valid ones."""
+        if d.get("type", cls.type_name) != cls.type_name:
+            raise ConfigError(f"not a {cls.__name__} description: type = {d.get('type')!r}")
+        kw = {k: v for k, v in d.items() if k != "type"}
+        names = [f.name for f in dataclasses.fields(cls)]  # type: ignore[arg-type]
+        unknown = sorted(set(kw) - set(names))
+        if unknown:
+            raise ConfigError(f"unknown {cls.__name__} parameter(s) {unknown}; expected some of {names}")
+        try:
+            hints = typing.get_type_hints(cls)
+        except Exception:  # unresolvable annotations: take the values as they are
+            hints = {}
+        for k, v in kw.items():
+            if isinstance(v, dict):
+                kw[k] = _config_from_table(k, hints.get(k), v)
+        return cls(**kw)
 
     def replace(self, **changes: Any) -> Self:
         """A copy with some parameters changed (validated again); an unknown name raises ConfigError.
 
-        Every controller is a frozen dataclass whose fields are exactly its constructor's parameters.
+        A gain that was derived from the nominal robot (e.g. SMC's ``ks``, left at None) is derived again when
+        ``nominal`` changes; one that was given stays as given.
         """
         kw = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}  # type: ignore[arg-type]
         unknown = set(changes) - set(kw)
         if unknown:
             raise ConfigError(f"unknown {type(self).__name__} parameter(s) {sorted(unknown)}; "
                               f"expected some of {sorted(kw)}")
+        if "nominal" in changes:  # gains derived from the old nominal robot are derived again from the new one
+            for name in getattr(self, "_derived", ()):
+                if name not in changes:
+                    kw[name] = None
         kw.update(changes)
         return type(self)(**kw)
+
+
+def _config_from_table(name: str, hint: Any, table: dict[str, Any]) -> Any:
+    """A configuration object of the class that ``hint`` names (``X`` or ``X | None``) from its table."""
+    for c in (hint, *typing.get_args(hint)):
+        if isinstance(c, type) and c is not type(None) and c is not dict:
+            maker = getattr(c, "from_dict", None)
+            try:
+                return maker(table) if maker is not None else c(**table)
+            except TypeError as exc:
+                raise ConfigError(f"{name}: {exc}") from None
+    return table
+
+
+def _plain(x: Any) -> Any:
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, np.generic):
+        return x.item()
+    if hasattr(x, "to_dict"):
+        return x.to_dict()
+    return x
+
+
+def controller_class(name: str) -> type[Controller]:
+    """The Controller class a scenario names: a built-in ``type_name`` ("pd", "mbft", ...) or an import path
+    ``"package.module:Class"``. Raises ConfigError (one line) if it cannot be found or is no Controller."""
+    from . import builtin_names  # the built-in modules register themselves on import
+
+    if name in _REGISTRY:
+        return _REGISTRY[name]
+    if ":" not in name:
+        raise ConfigError(f"unknown controller type {name!r}; expected one of {builtin_names()} or an import "
+                          "path 'package.module:Class'")
+    module, _, attr = name.partition(":")
+    try:
+        mod = importlib.import_module(module)
+    except Exception as exc:  # ImportError, or any error raised while importing the user's module
+        raise ConfigError(f"controller type {name!r}: cannot import module {module!r} "
+                          f"({type(exc).__name__}: {exc})") from None
+    obj: Any = mod
+    for part in attr.split("."):
+        obj = getattr(obj, part, None)
+        if obj is None:
+            raise ConfigError(f"controller type {name!r}: module {module!r} has no {attr!r}")
+    if not (isinstance(obj, type) and issubclass(obj, Controller)):
+        raise ConfigError(f"controller type {name!r} is not a spacerobot Controller subclass")
+    return obj
+
+
+def controller_from_dict(d: dict[str, Any]) -> Controller:
+    """Rebuild any controller from its ``to_dict()`` (dispatching on ``"type"``, see :func:`controller_class`)."""
+    if not isinstance(d, dict) or not isinstance(d.get("type"), str):
+        raise ConfigError(f"a controller description needs a 'type' string, got {d!r}"[:200])
+    return controller_class(d["type"]).from_dict(d)
 
 
 class NetworkWeights:

@@ -35,6 +35,7 @@ import numpy as np
 from .._jit import kernel
 from .._validate import ArrayLike, frozen, gain, vector
 from ..errors import ConfigError
+from .base import Layout
 
 FUNNEL_STRIDE = 10  #: packed numbers per joint
 #: complex-step size [-]; Im f(x + i h)/h = f'(x) + O(h^2), exact to rounding for any h this small
@@ -188,20 +189,22 @@ def funnel_point(p, b, t, e, de):
     return g, eta, rho, drift
 
 
-def pack_funnel_law(m: int, funnel: Funnel, K1, K2, K3, K4, c_eta: float, c_e2: float) -> np.ndarray:
-    """Parameter prefix shared by the funnel laws (MBFT, NNFT): ``[m, funnel (10 m), K1..K4 (4 m), c_eta, c_e2]``.
+#: The parameter prefix shared by the funnel laws (MBFT, NNFT): the funnel (10 m), K1..K4 (m each) and
+#: c = [c_eta, c_e2]. A funnel law's layout extends it (``Layout(*FUNNEL_LAW.names, ...)``), so the slots below
+#: are the same in every funnel law.
+FUNNEL_LAW = Layout("funnel", "K1", "K2", "K3", "K4", "c")
+_S_F, _S_K1, _S_K2, _S_K3, _S_K4, _S_C = (FUNNEL_LAW.slot(n) for n in FUNNEL_LAW.names)
 
-    :func:`funnel_law_offsets` gives the offsets at which the compiled laws read it.
-    """
-    return np.concatenate([[float(m)], funnel.pack(m), K1, K2, K3, K4, [c_eta, c_e2]])
+
+def funnel_law_parts(m: int, funnel: Funnel, K1, K2, K3, K4, c_eta: float, c_e2: float) -> dict[str, Any]:
+    """The FUNNEL_LAW sections of a funnel law, for ``layout.pack(**parts, ...)``."""
+    return {"funnel": funnel.pack(m), "K1": K1, "K2": K2, "K3": K3, "K4": K4, "c": [c_eta, c_e2]}
 
 
 @kernel(inline="always")
-def funnel_law_offsets(m):
-    """Offsets of (funnel, K1, K2, K3, K4, c_eta) in :func:`pack_funnel_law`'s layout; c_e2 follows c_eta."""
-    o_f = 1
-    o_k = o_f + FUNNEL_STRIDE * m
-    return o_f, o_k, o_k + m, o_k + 2 * m, o_k + 3 * m, o_k + 4 * m
+def funnel_law_offsets(cp):
+    """Offsets of (funnel, K1, K2, K3, K4, c) in a packed funnel law (c_e2 follows c_eta)."""
+    return int(cp[_S_F]), int(cp[_S_K1]), int(cp[_S_K2]), int(cp[_S_K3]), int(cp[_S_K4]), int(cp[_S_C])
 
 
 @kernel(inline="always")

@@ -26,103 +26,34 @@ from typing import Any, ClassVar
 import numpy as np
 
 from .._jit import kernel
-from ..actuators import Actuator, DeadZone
+from ..actuators import Actuator, DeadZone, dead_zone_inverse_scalar
 from ..errors import ConfigError
 from ..model import Robot
-from . import gains, kinds
-from .base import Controller, per_joint
+from ..model.kernels import inertial_product
+from . import gains
+from .base import Controller, Layout, per_joint
 from .bounds import FixedTimeBound, mbft_bound
 from .funnel import (
+    FUNNEL_LAW,
     Funnel,
     funnel_law_offsets,
+    funnel_law_parts,
     funnel_signals,
-    pack_funnel_law,
     validate_gain,
     validate_regularisation,
     virtual_control,
 )
 
 PAPER_DEAD_ZONE = DeadZone.paper()  #: default dead zone the MBFT inverts (immutable, shared)
-WS_LIMIT = 1024  #: the driver's float64 scratch (sim/dispatch.py WORKSPACE_SIZE)
+#: packed parameters: the funnel-law prefix, then has_dz (1 or 0), the nominal robot (its ``packed`` array) and
+#: the inverted dead zone (a packed Actuator)
+LAYOUT = Layout(*FUNNEL_LAW.names, "has_dz", "nominal", "dead_zone")
+_S_HAS_DZ, _S_NOMINAL, _S_DZ = LAYOUT.slot("has_dz"), LAYOUT.slot("nominal"), LAYOUT.slot("dead_zone")
 
 
 def mbft_workspace(m: int) -> int:
     """float64 scratch used by :func:`mbft_law` for m coordinates."""
     return 15 * m
-
-
-@kernel(inline="always")
-def inertial_product(rp, o_rp, q, dq, ws, o_a, o_b, o_out, o_tmp) -> None:
-    """ws[o_out:o_out+m] = D(q) b + C(q, dq) a [N m] with a = ws[o_a:], b = ws[o_b:], without forming D or C.
-
-    ``rp[o_rp:]`` is a packed robot (model/kernels.py: ``[m, P (m*m), J (m)]``); ``ws[o_tmp:]`` gives 5 m
-    scratch. With absolute angles phi = A q, ``D = A' G A`` and ``C = A' Cphi A``, so
-    ``D b + C a = A' (G (A b) + Cphi (A a))`` with ``G_jk = P_jk cos(phi_j - phi_k) + J_j delta_jk`` and
-    ``Cphi_jk = P_jk sin(phi_j - phi_k) dphi_k``; cos/sin of the differences come from one sin/cos per body.
-    Checked against Robot.mass_matrix / coriolis_matrix in tests/test_mbft.py.
-    """
-    m = int(rp[o_rp])
-    oc, osn, odp, oAa, oAb = o_tmp, o_tmp + m, o_tmp + 2 * m, o_tmp + 3 * m, o_tmp + 4 * m
-    phi = 0.0
-    w = 0.0
-    sa = 0.0
-    sb = 0.0
-    for j in range(m):
-        phi += q[j]
-        w += dq[j]
-        sa += ws[o_a + j]
-        sb += ws[o_b + j]
-        ws[oc + j] = np.cos(phi)
-        ws[osn + j] = np.sin(phi)
-        ws[odp + j] = w
-        ws[oAa + j] = sa
-        ws[oAb + j] = sb
-    oP = o_rp + 1
-    oJ = o_rp + 1 + m * m
-    for j in range(m):
-        cj = ws[oc + j]
-        sj = ws[osn + j]
-        y = rp[oJ + j] * ws[oAb + j]
-        for k in range(m):
-            ck = ws[oc + k]
-            sk = ws[osn + k]
-            y += rp[oP + j * m + k] * ((cj * ck + sj * sk) * ws[oAb + k] + (sj * ck - cj * sk) * ws[odp + k]
-                                       * ws[oAa + k])
-        ws[o_out + j] = y
-    acc = 0.0
-    for j in range(m - 1, -1, -1):
-        acc += ws[o_out + j]
-        ws[o_out + j] = acc
-
-
-@kernel(inline="always")
-def dead_zone_inverse_scalar(ap, o_ap, i, u) -> float:
-    """v with DZ(v) = u for joint i of a packed actuator at ``ap[o_ap:]`` (same rule as
-    actuators.dead_zone_inverse_into, inlined without array views; equality tested in tests/test_mbft.py)."""
-    m = int(ap[o_ap])
-    if u > 0.0:
-        return u / ap[o_ap + 1 + 2 * m + i] + ap[o_ap + 1 + i]
-    if u < 0.0:
-        return u / ap[o_ap + 1 + 3 * m + i] + ap[o_ap + 1 + m + i]
-    return 0.0
-
-
-@kernel
-def _inertial_product_py(rp, q, dq, a, b, out) -> None:
-    m = q.shape[0]
-    ws = np.zeros(8 * m)
-    ws[0:m] = a
-    ws[m : 2 * m] = b
-    inertial_product(rp, 0, q, dq, ws, 0, m, 2 * m, 3 * m)
-    out[:] = ws[2 * m : 3 * m]
-
-
-def inertial_product_py(robot: Robot, q: Any, dq: Any, a: Any, b: Any) -> np.ndarray:
-    """D(q) b + C(q, dq) a via the compiled matrix-free kernel (for tests and analysis)."""
-    out = np.empty(robot.n_dof)
-    f = [np.ascontiguousarray(x, dtype=np.float64) for x in (q, dq, a, b)]
-    _inertial_product_py(np.array(robot.packed), *f, out)
-    return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -140,7 +71,7 @@ class MBFT(Controller):
         dead_zone: the dead zone the controller inverts exactly (``None``: no compensation, v = u).
     """
 
-    kind: ClassVar[int] = kinds.MBFT
+    type_name: ClassVar[str] = "mbft"
     label: ClassVar[str] = "MBFT"
     nominal: Robot
     funnel: Funnel
@@ -186,9 +117,6 @@ class MBFT(Controller):
             per_joint(name, getattr(self, name), m)
         if self.dead_zone is not None:
             self.dead_zone._per_joint(m)
-        if mbft_workspace(m) > WS_LIMIT:
-            raise ConfigError(f"MBFT needs {mbft_workspace(m)} scratch entries for {m} coordinates; the driver "
-                              f"provides {WS_LIMIT}")
 
     def gains(self, m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(K1, K2, K3, K4) as per-joint vectors of length m."""
@@ -199,8 +127,11 @@ class MBFT(Controller):
         K1, K2, K3, K4 = self.gains(m)
         dz = self.dead_zone if self.dead_zone is not None else DeadZone.none()
         ap = Actuator(dead_zone=dz).pack(m)
-        return np.concatenate([pack_funnel_law(m, self.funnel, K1, K2, K3, K4, self.c_eta, self.c_e2),
-                               [0.0 if self.dead_zone is None else 1.0], self.nominal.packed, ap]).astype(np.float64)
+        return LAYOUT.pack(**funnel_law_parts(m, self.funnel, K1, K2, K3, K4, self.c_eta, self.c_e2),
+                           has_dz=0.0 if self.dead_zone is None else 1.0, nominal=self.nominal.packed, dead_zone=ap)
+
+    def workspace_size(self, m: int) -> int:
+        return mbft_workspace(m)
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -263,12 +194,12 @@ def mbft_law(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws) -> int:
     u 9, inertial-product scratch 10-14.
     """
     m = q.shape[0]
-    o_f, o_k1, o_k2, o_k3, o_k4, o_c = funnel_law_offsets(m)
+    o_f, o_k1, o_k2, o_k3, o_k4, o_c = funnel_law_offsets(cp)
     c_eta = cp[o_c]
     c_e2 = cp[o_c + 1]
-    has_dz = cp[o_c + 2] > 0.5
-    o_rp = o_c + 3
-    o_ap = o_rp + 1 + m * m + m
+    has_dz = cp[int(cp[_S_HAS_DZ])] > 0.5
+    o_rp = int(cp[_S_NOMINAL])
+    o_ap = int(cp[_S_DZ])
     if virtual_control(cp, o_f, o_k1, o_k2, c_eta, t, q, dq, qd, dqd, ddqd, ws, 0) != 0:
         return 1
     oa, oad, oe, orh, oe2, ou = 0, m, 2 * m, 3 * m, 8 * m, 9 * m
@@ -284,3 +215,6 @@ def mbft_law(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws) -> int:
         u = ws[ou + i] - ws[orh + i] * ws[oe + i] - cp[o_k3 + i] * x * inv - cp[o_k4 + i] * x * s2
         v[i] = dead_zone_inverse_scalar(cp, o_ap, i, u) if has_dz else u
     return 0
+
+
+MBFT.law = staticmethod(mbft_law)

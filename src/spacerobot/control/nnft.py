@@ -29,20 +29,25 @@ from .._jit import kernel
 from .._validate import ArrayLike, positive
 from ..errors import ConfigError
 from ..model import Robot
-from . import gains, kinds
-from .base import Controller, NetworkWeights, per_joint
+from . import gains
+from .base import Controller, Layout, NetworkWeights, per_joint
 from .bounds import FixedTimeBound, nnft_bound
 from .funnel import (
+    FUNNEL_LAW,
     Funnel,
     funnel_law_offsets,
+    funnel_law_parts,
     funnel_signals,
-    pack_funnel_law,
     validate_gain,
     validate_regularisation,
     virtual_control,
 )
-from .mbft import WS_LIMIT, _with_lyapunov
+from .mbft import _with_lyapunov
 from .rbf import RBFNetwork, features_along, rbf_features
+
+#: packed parameters: the funnel-law prefix, then Gamma (m), sigma_w (m) and the RBF network (control/rbf.py)
+LAYOUT = Layout(*FUNNEL_LAW.names, "gamma", "sigma_w", "network")
+_S_GAMMA, _S_SIGMA, _S_NET = LAYOUT.slot("gamma"), LAYOUT.slot("sigma_w"), LAYOUT.slot("network")
 
 
 def nnft_workspace(m: int, net: RBFNetwork) -> int:
@@ -64,7 +69,7 @@ class NNFT(NetworkWeights, Controller):
         c_eta, c_e2: regularisation constants of the unit vectors, > 0.
     """
 
-    kind: ClassVar[int] = kinds.NNFT
+    type_name: ClassVar[str] = "nnft"
     label: ClassVar[str] = "NNFT"
     funnel: Funnel
     K1: np.ndarray
@@ -120,9 +125,6 @@ class NNFT(NetworkWeights, Controller):
         for name in ("K1", "K2", "K3", "K4", "gamma", "sigma_w"):
             per_joint(name, getattr(self, name), m)
         self.network.check_compatible(m)
-        if nnft_workspace(m, self.network) > WS_LIMIT:
-            raise ConfigError(f"NNFT needs {nnft_workspace(m, self.network)} scratch entries; the driver "
-                              f"provides {WS_LIMIT}")
 
     def gains(self, m: int) -> tuple[np.ndarray, ...]:
         """(K1, K2, K3, K4, gamma, sigma_w) as per-joint vectors of length m."""
@@ -131,8 +133,11 @@ class NNFT(NetworkWeights, Controller):
     def pack(self, m: int) -> np.ndarray:
         self.check_compatible(m)
         K1, K2, K3, K4, G, sg = self.gains(m)
-        return np.concatenate([pack_funnel_law(m, self.funnel, K1, K2, K3, K4, self.c_eta, self.c_e2), G, sg,
-                               self.network.pack(m)]).astype(np.float64)
+        return LAYOUT.pack(**funnel_law_parts(m, self.funnel, K1, K2, K3, K4, self.c_eta, self.c_e2), gamma=G,
+                           sigma_w=sg, network=self.network.pack(m))
+
+    def workspace_size(self, m: int) -> int:
+        return nnft_workspace(m, self.network)
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -195,12 +200,12 @@ def nnft_law(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws) -> int:
     then Z (n_inputs) and S (N).
     """
     m = q.shape[0]
-    o_f, o_k1, o_k2, o_k3, o_k4, o_c = funnel_law_offsets(m)
+    o_f, o_k1, o_k2, o_k3, o_k4, o_c = funnel_law_offsets(cp)
     c_eta = cp[o_c]
     c_e2 = cp[o_c + 1]
-    o_g = o_c + 2
-    o_sg = o_g + m
-    o_n = o_sg + m
+    o_g = int(cp[_S_GAMMA])
+    o_sg = int(cp[_S_SIGMA])
+    o_n = int(cp[_S_NET])
     if virtual_control(cp, o_f, o_k1, o_k2, c_eta, t, q, dq, qd, dqd, ddqd, ws, 0) != 0:
         return 1
     oa, oe, orh, oe2 = 0, 2 * m, 3 * m, 8 * m
@@ -229,3 +234,6 @@ def nnft_law(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws) -> int:
             w = z[j * m + i]
             dz[j * m + i] = -G * (ws[os_ + j] * x + ww * w + sg * w)
     return 0
+
+
+NNFT.law = staticmethod(nnft_law)

@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import ClassVar
 
 import numpy as np
 
 from .._jit import kernel
 from .._validate import ArrayLike
-from ..reference import SumOfSines, reference_into
-from . import kinds
+from ..reference import SumOfSines, sines_into
 from .base import Controller
 
 
@@ -18,32 +17,45 @@ from .base import Controller
 class OpenLoop(Controller):
     """``v_i(t) = offset_i + sum_k A_ik sin(w_ik t + p_ik)`` [N m], independent of the state.
 
-    ``OpenLoop.zero()`` applies no torque at all.
+    The parameters are those of :class:`~spacerobot.reference.SumOfSines` (amplitude [N m], frequency [rad/s],
+    phase [rad], offset [N m]); ``OpenLoop.zero()`` applies no torque at all.
     """
 
-    kind: ClassVar[int] = kinds.OPEN_LOOP
+    type_name: ClassVar[str] = "open_loop"
     label: ClassVar[str] = "open loop"
-    profile: SumOfSines
+    amplitude: np.ndarray
+    frequency: np.ndarray
+    phase: np.ndarray
+    offset: np.ndarray
 
     def __init__(self, amplitude: ArrayLike = 0.0, frequency: ArrayLike = 0.0, phase: ArrayLike = 0.0,
                  offset: ArrayLike = 0.0) -> None:
-        object.__setattr__(self, "profile", SumOfSines(amplitude, frequency, phase, offset))
+        p = SumOfSines(amplitude, frequency, phase, offset)  # validates
+        for name in ("amplitude", "frequency", "phase", "offset"):
+            object.__setattr__(self, name, getattr(p, name))
+
+    @property
+    def profile(self) -> SumOfSines:
+        """The torque profile as a sum of sines."""
+        return SumOfSines(self.amplitude, self.frequency, self.phase, self.offset)
 
     @classmethod
     def zero(cls) -> OpenLoop:
         return cls()
 
+    def workspace_size(self, m: int) -> int:
+        return 2 * m
+
     def pack(self, m: int) -> np.ndarray:
         return self.profile.pack(m)
-
-    def to_dict(self) -> dict[str, Any]:
-        d = self.profile.to_dict()
-        d["type"] = "open_loop"
-        return d
 
 
 @kernel
 def open_loop_law(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws) -> int:
+    """The compiled open-loop law: v from the packed sum of sines (its rates go to scratch)."""
     m = q.shape[0]
-    reference_into(cp, t, v, ws[:m], ws[m : 2 * m])
+    sines_into(cp, t, v, ws[:m], ws[m : 2 * m])
     return 0
+
+
+OpenLoop.law = staticmethod(open_loop_law)

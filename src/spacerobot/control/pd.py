@@ -10,8 +10,8 @@ import numpy as np
 from .._jit import kernel
 from .._validate import ArrayLike, gain
 from ..model import Robot
-from . import kinds
-from .base import Controller, per_joint
+from . import gains
+from .base import Controller, Layout, per_joint
 
 
 @dataclass(frozen=True, eq=False)
@@ -23,7 +23,7 @@ class PD(Controller):
         kd: derivative gains [N m s/rad], > 0.
     """
 
-    kind: ClassVar[int] = kinds.PD
+    type_name: ClassVar[str] = "pd"
     label: ClassVar[str] = "PD"
     kp: np.ndarray
     kd: np.ndarray
@@ -35,25 +35,37 @@ class PD(Controller):
         object.__setattr__(self, "kd", gain("kd", kd_a, kd_a.shape[0]))
 
     @classmethod
-    def from_inertia(cls, robot: Robot, wn: float = 5.0, zeta: float = 1.0) -> PD:
-        """Gains from the diagonal of D(0): ``Kp = wn^2 diag D(0)``, ``Kd = 2 zeta wn diag D(0)`` (wn [rad/s])."""
-        dd = np.diag(robot.mass_matrix(np.zeros(robot.n_dof)))
-        return cls(kp=wn * wn * dd, kd=2.0 * zeta * wn * dd)
+    def default(cls, robot: Robot, wn: float = gains.PD_WN, zeta: float = gains.PD_ZETA) -> PD:
+        """Gains from the diagonal of D(0) (control/gains.py): ``Kp = wn^2 diag D(0)``, ``Kd = 2 zeta wn diag D(0)``
+        with wn [rad/s] (default 5) and zeta [-] (default 1): every coordinate gets the same bandwidth."""
+        kp, kd = gains.pd_gains(robot, wn, zeta)
+        return cls(kp=kp, kd=kd)
+
+    from_inertia = default  #: the former name of :meth:`default`, kept as an alias
 
     def check_compatible(self, m: int) -> None:
         per_joint("kp", self.kp, m)
         per_joint("kd", self.kd, m)
 
     def pack(self, m: int) -> np.ndarray:
-        return np.concatenate([[float(m)], per_joint("kp", self.kp, m), per_joint("kd", self.kd, m)])
+        return LAYOUT.pack(kp=per_joint("kp", self.kp, m), kd=per_joint("kd", self.kd, m))
 
     def to_dict(self) -> dict[str, Any]:
         return {"type": "pd", "kp": self.kp.tolist(), "kd": self.kd.tolist()}
 
 
+LAYOUT = Layout("kp", "kd")  #: packed parameters: Kp (m), Kd (m)
+_KP, _KD = LAYOUT.slot("kp"), LAYOUT.slot("kd")
+
+
 @kernel
 def pd_law(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws) -> int:
-    m = q.shape[0]
-    for i in range(m):
-        v[i] = -cp[1 + i] * (q[i] - qd[i]) - cp[1 + m + i] * (dq[i] - dqd[i])
+    """The compiled PD law (signature of control/base.py)."""
+    okp = int(cp[_KP])
+    okd = int(cp[_KD])
+    for i in range(q.shape[0]):
+        v[i] = -cp[okp + i] * (q[i] - qd[i]) - cp[okd + i] * (dq[i] - dqd[i])
     return 0
+
+
+PD.law = staticmethod(pd_law)

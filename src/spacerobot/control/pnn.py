@@ -12,7 +12,7 @@ Lyapunov function ``V = s' D s/2 + tr(W~' Gamma^-1 W~)/2`` with ``F = D qr_ddot 
 extra damping ``1/(2 gamma^2)``. The nominal robot only scales the default Kd (``5 diag D^(0)``). The weights
 (N x m, ``z[j m + i] = W[j, i]``) start at 0 and are integrated by the simulator.
 
-Packed layout: ``cp = [m, Lam (m), Kd + 1/(2 gamma^2) (m), Gamma (m), network]``.
+Packed layout: :data:`LAYOUT` (Lam, Kd + 1/(2 gamma^2), Gamma (m each), the network).
 """
 
 from __future__ import annotations
@@ -26,11 +26,13 @@ from .._jit import kernel
 from .._validate import ArrayLike, positive
 from ..errors import ConfigError
 from ..model import Robot
-from . import gains, kinds
-from .base import Controller, NetworkWeights, per_joint
+from . import gains
+from .base import Controller, Layout, NetworkWeights, per_joint
 from .funnel import validate_gain
-from .mbft import WS_LIMIT
 from .rbf import RBFNetwork, features_along, rbf_features
+
+LAYOUT = Layout("lam", "kd", "Gamma", "network")  #: packed parameters (kd holds Kd + 1/(2 gamma^2))
+_S_LAM, _S_KD, _S_G, _S_NET = (LAYOUT.slot(n) for n in LAYOUT.names)
 
 
 @dataclass(frozen=True, eq=False)
@@ -46,7 +48,7 @@ class PNN(NetworkWeights, Controller):
         Gamma: gradient update gain per joint column [-], > 0.
     """
 
-    kind: ClassVar[int] = kinds.PNN
+    type_name: ClassVar[str] = "pnn"
     label: ClassVar[str] = "PNN"
     nominal: Robot
     network: RBFNetwork
@@ -66,6 +68,7 @@ class PNN(NetworkWeights, Controller):
         object.__setattr__(self, "nominal", nominal)
         object.__setattr__(self, "network", network)
         object.__setattr__(self, "kd", validate_gain("kd", gains.pnn_kd(nominal) if kd is None else kd))
+        object.__setattr__(self, "_derived", frozenset({"kd"}) if kd is None else frozenset())
         object.__setattr__(self, "lam", positive("lam", lam))
         gh = positive("gamma_h", gamma_h)
         if gh.shape[0] != 1:
@@ -85,14 +88,15 @@ class PNN(NetworkWeights, Controller):
         for name in ("kd", "lam", "Gamma"):
             per_joint(name, getattr(self, name), m)
         self.network.check_compatible(m)
-        if self.network.n_inputs(m) + self.network.n_nodes > WS_LIMIT:
-            raise ConfigError("PNN network too large for the driver's scratch")
 
     def pack(self, m: int) -> np.ndarray:
         self.check_compatible(m)
         kd_eff = per_joint("kd", self.kd, m) + 1.0 / (2.0 * self.gamma_h**2)
-        return np.concatenate([[float(m)], per_joint("lam", self.lam, m), kd_eff, per_joint("Gamma", self.Gamma, m),
-                               self.network.pack(m)]).astype(np.float64)
+        return LAYOUT.pack(lam=per_joint("lam", self.lam, m), kd=kd_eff, Gamma=per_joint("Gamma", self.Gamma, m),
+                           network=self.network.pack(m))
+
+    def workspace_size(self, m: int) -> int:
+        return self.network.n_inputs(m) + self.network.n_nodes
 
     def to_dict(self) -> dict[str, Any]:
         return {"type": "pnn", "nominal": self.nominal.to_dict(), "network": self.network.to_dict(),
@@ -122,8 +126,8 @@ class PNN(NetworkWeights, Controller):
 def pnn_law(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws) -> int:
     """The compiled PNN law (signature of control/base.py). Scratch: Z then S."""
     m = q.shape[0]
-    o_l, o_kd, o_g = 1, 1 + m, 1 + 2 * m
-    o_n = 1 + 3 * m
+    o_l, o_kd, o_g = int(cp[_S_LAM]), int(cp[_S_KD]), int(cp[_S_G])
+    o_n = int(cp[_S_NET])
     N = int(cp[o_n])
     oz = 0
     os_ = int(cp[o_n + 1]) * m
@@ -138,3 +142,6 @@ def pnn_law(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws) -> int:
         for j in range(N):
             dz[j * m + i] = -G * ws[os_ + j] * s
     return 0
+
+
+PNN.law = staticmethod(pnn_law)

@@ -13,7 +13,7 @@ with the controller's nominal robot (D^, C^) and the switching function ``sw`` c
 
 No dead-zone compensation: ``k_sw = 10 N m`` exceeds the dead zone's |Delta_u| <= 5 N m.
 
-Packed layout: ``cp = [m, Lam (m), Ks (m), k_sw (m), mode, boundary (m), nominal rp (1 + m^2 + m)]``.
+Packed layout: :data:`LAYOUT` (Lam, Ks, k_sw (m each), the switching mode, boundary (m), the nominal robot).
 """
 
 from __future__ import annotations
@@ -27,12 +27,14 @@ from .._jit import kernel
 from .._validate import ArrayLike, positive
 from ..errors import ConfigError
 from ..model import Robot
-from . import gains, kinds
-from .base import Controller, per_joint
+from ..model.kernels import inertial_product
+from . import gains
+from .base import Controller, Layout, per_joint
 from .funnel import validate_gain
-from .mbft import inertial_product
 
 SWITCHING = {"sign": 0, "saturation": 1, "tanh": 2}
+LAYOUT = Layout("lam", "ks", "k_sw", "mode", "boundary", "nominal")  #: packed parameters
+_S_LAM, _S_KS, _S_KSW, _S_MODE, _S_B, _S_NOM = (LAYOUT.slot(n) for n in LAYOUT.names)
 
 
 @dataclass(frozen=True, eq=False)
@@ -48,7 +50,7 @@ class SMC(Controller):
         boundary: boundary-layer width phi [rad/s], > 0 (used by "saturation" and "tanh").
     """
 
-    kind: ClassVar[int] = kinds.SMC
+    type_name: ClassVar[str] = "smc"
     label: ClassVar[str] = "SMC"
     nominal: Robot
     lam: np.ndarray
@@ -69,6 +71,7 @@ class SMC(Controller):
         object.__setattr__(self, "lam", lam_a)
         ks_v = gains.smc_ks(nominal, per_joint("lam", lam_a, nominal.n_dof)) if ks is None else ks
         object.__setattr__(self, "ks", validate_gain("ks", ks_v))
+        object.__setattr__(self, "_derived", frozenset({"ks"}) if ks is None else frozenset())
         object.__setattr__(self, "k_sw", positive("k_sw", k_sw))
         object.__setattr__(self, "switching", switching)
         object.__setattr__(self, "boundary", positive("boundary", boundary))
@@ -87,9 +90,12 @@ class SMC(Controller):
 
     def pack(self, m: int) -> np.ndarray:
         self.check_compatible(m)
-        parts = [per_joint(n, getattr(self, n), m) for n in ("lam", "ks", "k_sw")]
-        return np.concatenate([[float(m)], *parts, [float(SWITCHING[self.switching])],
-                               per_joint("boundary", self.boundary, m), self.nominal.packed]).astype(np.float64)
+        lam, ks, k_sw = (per_joint(n, getattr(self, n), m) for n in ("lam", "ks", "k_sw"))
+        return LAYOUT.pack(lam=lam, ks=ks, k_sw=k_sw, mode=SWITCHING[self.switching],
+                           boundary=per_joint("boundary", self.boundary, m), nominal=self.nominal.packed)
+
+    def workspace_size(self, m: int) -> int:
+        return 8 * m
 
     def to_dict(self) -> dict[str, Any]:
         return {"type": "smc", "nominal": self.nominal.to_dict(), "lam": self.lam.tolist(),
@@ -109,10 +115,10 @@ class SMC(Controller):
 def smc_law(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws) -> int:
     """The compiled SMC law (signature of control/base.py). Scratch: qr_dot 0, qr_ddot m, out 2m, tmp 3m-8m."""
     m = q.shape[0]
-    o_l, o_ks, o_sw = 1, 1 + m, 1 + 2 * m
-    mode = int(cp[1 + 3 * m])
-    o_b = 2 + 3 * m
-    o_rp = 2 + 4 * m
+    o_l, o_ks, o_sw = int(cp[_S_LAM]), int(cp[_S_KS]), int(cp[_S_KSW])
+    mode = int(cp[int(cp[_S_MODE])])
+    o_b = int(cp[_S_B])
+    o_rp = int(cp[_S_NOM])
     for i in range(m):
         lam = cp[o_l + i]
         ws[i] = dqd[i] - lam * (q[i] - qd[i])
@@ -129,3 +135,6 @@ def smc_law(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws) -> int:
             sw = np.tanh(s / cp[o_b + i])
         v[i] = ws[2 * m + i] - cp[o_ks + i] * s - cp[o_sw + i] * sw
     return 0
+
+
+SMC.law = staticmethod(smc_law)

@@ -14,6 +14,8 @@ absolute angles ``phi = A q`` (``A`` lower-triangular ones) the kinetic energy i
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from .._jit import kernel
@@ -210,3 +212,66 @@ def kinetic_energy(rp: np.ndarray, q: np.ndarray, dq: np.ndarray, Dwork: np.ndar
         for j in range(m):
             acc += dq[i] * Dwork[i, j] * dq[j]
     return 0.5 * acc
+
+
+@kernel(inline="always")
+def inertial_product(rp, o_rp, q, dq, ws, o_a, o_b, o_out, o_tmp) -> None:
+    """ws[o_out:o_out+m] = D(q) b + C(q, dq) a [N m] with a = ws[o_a:], b = ws[o_b:], without forming D or C.
+
+    ``rp[o_rp:]`` is a packed robot (model/kernels.py: ``[m, P (m*m), J (m)]``); ``ws[o_tmp:]`` gives 5 m
+    scratch. With absolute angles phi = A q, ``D = A' G A`` and ``C = A' Cphi A``, so
+    ``D b + C a = A' (G (A b) + Cphi (A a))`` with ``G_jk = P_jk cos(phi_j - phi_k) + J_j delta_jk`` and
+    ``Cphi_jk = P_jk sin(phi_j - phi_k) dphi_k``; cos/sin of the differences come from one sin/cos per body.
+    Checked against Robot.mass_matrix / coriolis_matrix in tests/test_mbft.py. Laws use it for their nominal
+    robot: a computed-torque law needs only this kernel.
+    """
+    m = int(rp[o_rp])
+    oc, osn, odp, oAa, oAb = o_tmp, o_tmp + m, o_tmp + 2 * m, o_tmp + 3 * m, o_tmp + 4 * m
+    phi = 0.0
+    w = 0.0
+    sa = 0.0
+    sb = 0.0
+    for j in range(m):
+        phi += q[j]
+        w += dq[j]
+        sa += ws[o_a + j]
+        sb += ws[o_b + j]
+        ws[oc + j] = np.cos(phi)
+        ws[osn + j] = np.sin(phi)
+        ws[odp + j] = w
+        ws[oAa + j] = sa
+        ws[oAb + j] = sb
+    oP = o_rp + 1
+    oJ = o_rp + 1 + m * m
+    for j in range(m):
+        cj = ws[oc + j]
+        sj = ws[osn + j]
+        y = rp[oJ + j] * ws[oAb + j]
+        for k in range(m):
+            ck = ws[oc + k]
+            sk = ws[osn + k]
+            y += rp[oP + j * m + k] * ((cj * ck + sj * sk) * ws[oAb + k] + (sj * ck - cj * sk) * ws[odp + k]
+                                       * ws[oAa + k])
+        ws[o_out + j] = y
+    acc = 0.0
+    for j in range(m - 1, -1, -1):
+        acc += ws[o_out + j]
+        ws[o_out + j] = acc
+
+
+@kernel
+def _inertial_product_py(rp, q, dq, a, b, out) -> None:
+    m = q.shape[0]
+    ws = np.zeros(8 * m)
+    ws[0:m] = a
+    ws[m : 2 * m] = b
+    inertial_product(rp, 0, q, dq, ws, 0, m, 2 * m, 3 * m)
+    out[:] = ws[2 * m : 3 * m]
+
+
+def inertial_product_py(robot: Any, q: Any, dq: Any, a: Any, b: Any) -> np.ndarray:
+    """D(q) b + C(q, dq) a via the compiled matrix-free kernel (for tests and analysis)."""
+    out = np.empty(robot.n_dof)
+    f = [np.ascontiguousarray(x, dtype=np.float64) for x in (q, dq, a, b)]
+    _inertial_product_py(np.array(robot.packed), *f, out)
+    return out

@@ -1,0 +1,151 @@
+"""Solver options in one validated, immutable object: :class:`SolverOptions`.
+
+``simulate(..., t_final=30, dt=1e-4, method="dopri5")`` and ``SolverOptions(t_final=30, dt=1e-4,
+method="dopri5")`` take the same keywords; an unknown keyword is a :class:`~spacerobot.errors.ConfigError` that
+lists the valid ones.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .._validate import positive_scalar
+from ..errors import ConfigError, UnknownKeywordError
+
+METHODS = ("rk4", "dopri5")
+
+
+@dataclass(frozen=True)
+class SolverOptions:
+    """How to integrate a closed loop.
+
+    Args:
+        t_final: duration [s], > 0.
+        dt: step [s] for rk4 (t_final and record_dt must be whole multiples of it); the first step for dopri5.
+        method: "rk4" (fixed step, with the funnel stage guard) or "dopri5" (Dormand-Prince 5(4), steps set by
+            error control alone; records between steps come from its 4th-order continuous extension).
+        rtol, atol: dopri5's relative and absolute tolerances [-, state units].
+        record_dt: output interval [s]; default 1 ms (rounded to a whole multiple of dt for rk4), capped at
+            t_final. It never limits dopri5's step.
+        sample_period: zero-order-hold period of a digital controller [s] (rk4 only, a whole multiple of dt;
+            None = continuous-time control).
+        dt_min: smallest step [s]. rk4: the funnel guard halves a step whose stage leaves a barrier's feasible
+            set, down to dt_min (default dt/1024), then stops with "left the funnel". dopri5: the same halving
+            on a barrier violation, and error control asking for a step below dt_min stops the run with "step
+            size too small"; default 1e-12 max(1, t_final) (a step that small no longer advances t reliably).
+        state_limit: |state| above which the run counts as diverged [state units], > 0 (default 1e6).
+        max_steps: dopri5 only: the most steps (accepted and rejected) before the run stops with "too many
+            steps" (default 10^7, ~20 s of compute for the paper's robot); rk4's step count is t_final/dt.
+    """
+
+    t_final: float
+    dt: float = 1e-3
+    method: str = "rk4"
+    rtol: float = 1e-8
+    atol: float = 1e-10
+    record_dt: float | None = None
+    sample_period: float | None = None
+    dt_min: float | None = None
+    state_limit: float = 1e6
+    max_steps: int = 10_000_000
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        t_final = positive_scalar("t_final", self.t_final)
+        dt = positive_scalar("dt", self.dt)
+        if dt > t_final:
+            raise ConfigError(f"dt = {dt} must not exceed t_final = {t_final}")
+        if self.method not in METHODS:
+            raise ConfigError(f"method must be one of {sorted(METHODS)}, got {self.method!r}")
+        set_(self, "t_final", t_final)
+        set_(self, "dt", dt)
+        set_(self, "rtol", positive_scalar("rtol", self.rtol))
+        set_(self, "atol", positive_scalar("atol", self.atol))
+        set_(self, "state_limit", positive_scalar("state_limit", self.state_limit))
+        ms = self.max_steps
+        if isinstance(ms, bool) or not isinstance(ms, int | np.integer) or ms < 1:
+            raise ConfigError(f"max_steps must be a positive integer, got {ms!r}")
+        set_(self, "max_steps", int(ms))
+        record_dt = self.record_dt
+        if record_dt is None:
+            record_dt = dt * max(1, round(1e-3 / dt)) if self.method == "rk4" else 1e-3
+            record_dt = min(record_dt, t_final)
+        record_dt = positive_scalar("record_dt", record_dt)
+        if record_dt > t_final:
+            raise ConfigError(f"record_dt = {record_dt} must not exceed t_final = {t_final}")
+        set_(self, "record_dt", record_dt)
+        if self.method == "rk4":
+            rec_every = round(record_dt / dt)
+            if rec_every < 1 or abs(rec_every * dt - record_dt) > 1e-9 * record_dt:
+                raise ConfigError(f"record_dt = {record_dt} must be a whole multiple of dt = {dt} with rk4")
+            n = t_final / dt
+            if abs(n - round(n)) > 1e-6 * max(1.0, n):
+                raise ConfigError(f"t_final = {t_final} must be a whole multiple of dt = {dt} with rk4")
+        if self.sample_period is not None:
+            sp = positive_scalar("sample_period", self.sample_period)
+            if self.method != "rk4":
+                raise ConfigError("sample_period (zero-order hold) needs method='rk4'")
+            k = round(sp / dt)
+            if k < 1 or abs(k * dt - sp) > 1e-9 * sp:
+                raise ConfigError(f"sample_period = {sp} must be a whole multiple of dt = {dt}")
+            set_(self, "sample_period", sp)
+        dt_min = self.dt_min
+        if dt_min is None:
+            dt_min = dt / 1024.0 if self.method == "rk4" else 1e-12 * max(1.0, t_final)
+        set_(self, "dt_min", positive_scalar("dt_min", dt_min))
+
+    @classmethod
+    def names(cls) -> tuple[str, ...]:
+        """The keyword names (the same in simulate())."""
+        return tuple(f.name for f in dataclasses.fields(cls))
+
+    @classmethod
+    def from_keywords(cls, **kw: Any) -> SolverOptions:
+        """Like the constructor, but an unknown keyword is a ConfigError naming the valid ones."""
+        unknown = sorted(set(kw) - set(cls.names()))
+        if unknown:
+            raise UnknownKeywordError(f"unknown keyword(s) {unknown}; the solver options are {list(cls.names())}")
+        if "t_final" not in kw:
+            raise ConfigError("t_final is required")
+        return cls(**kw)
+
+    def replace(self, **changes: Any) -> SolverOptions:
+        """A copy with some options changed (validated again); defaults that depend on others are re-derived
+        unless given (record_dt, dt_min)."""
+        kw = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        for derived in ("record_dt", "dt_min"):
+            if derived not in changes and ({"dt", "method", "t_final"} & set(changes)):
+                kw[derived] = None
+        kw.update(changes)
+        return SolverOptions.from_keywords(**kw)
+
+    # -- derived grid quantities ----------------------------------------------------------------------------
+    @property
+    def rec_every(self) -> int:
+        """rk4: steps between records."""
+        return round(self.record_dt / self.dt) if self.method == "rk4" else 1  # type: ignore[operator]
+
+    @property
+    def zoh_every(self) -> int:
+        """Steps between zero-order-hold samples (0: continuous)."""
+        return 0 if self.sample_period is None else round(self.sample_period / self.dt)
+
+    @property
+    def n_records(self) -> int:
+        """Number of records: one at t = 0, every record_dt, and one at t_final if record_dt does not divide it."""
+        rec = float(self.record_dt)  # type: ignore[arg-type]
+        if self.method == "rk4":
+            n_steps = round(self.t_final / self.dt)
+            return n_steps // self.rec_every + 1 + (1 if n_steps % self.rec_every else 0)
+        nrec = math.floor(self.t_final / rec * (1 + 1e-12)) + 1
+        if (nrec - 1) * rec < self.t_final * (1 - 1e-12):
+            nrec += 1  # a last record exactly at t_final
+        return nrec
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)

@@ -1,0 +1,162 @@
+"""A user's controller, defined outside src/ (tests/user_controllers), runs through the public mechanism exactly
+like a built-in one; every built-in controller goes through the same mechanism."""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import pkgutil
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import spacerobot as sr
+from spacerobot.control import builtin_names, controller_class
+from spacerobot.control.base import Controller
+
+sys.path.insert(0, str(Path(__file__).parent / "user_controllers"))
+from computed_torque import ComputedTorque, ComputedTorqueNumPy
+
+ROBOT = sr.Robot.paper()
+Q0 = [0.2, -0.1, 0.1]
+
+
+def test_computed_torque_tracks_sin_t_on_the_exact_nominal_plant() -> None:
+    res = sr.simulate(ROBOT, ComputedTorque(ROBOT), q0=Q0, t_final=10.0, dt=1e-3)
+    assert res.ok
+    after = res.t >= 5.0
+    rmse = float(np.sqrt(np.mean(res.e[after] ** 2)))
+    assert rmse <= 1e-6, rmse
+    # negative control: a 20 % wrong nominal mass leaves a visible tracking error
+    wrong = ComputedTorque(ROBOT.replace(masses=[48.0, 4.8, 3.6]), kp=4.0, kd=2.0)
+    res_w = sr.simulate(ROBOT, wrong, q0=Q0, t_final=10.0, dt=1e-3)
+    assert float(np.sqrt(np.mean(res_w.e[res_w.t >= 5.0] ** 2))) > 1e-4
+
+
+def test_numpy_twin_gives_the_same_trajectory_to_rounding() -> None:
+    kw = {"q0": Q0, "t_final": 2.0, "dt": 1e-3, "actuator": sr.Actuator.paper()}
+    fast = sr.simulate(ROBOT, ComputedTorque(ROBOT), **kw)
+    slow = sr.simulate(ROBOT, ComputedTorqueNumPy(ROBOT), **kw)
+    assert fast.ok and slow.ok and fast.t.shape == slow.t.shape
+    assert np.max(np.abs(fast.q - slow.q)) <= 1e-12
+    assert np.max(np.abs(fast.tau - slow.tau)) <= 1e-9 * max(1.0, np.max(np.abs(fast.tau)))
+    # negative control: another gain moves the trajectory far beyond that tolerance
+    other = sr.simulate(ROBOT, ComputedTorqueNumPy(ROBOT, kp=26.0), **kw)
+    assert np.max(np.abs(other.q - fast.q)) > 1e-6
+
+
+@pytest.mark.parametrize("method", ["rk4", "dopri5"])
+def test_user_controller_works_with_every_simulator_feature(method: str, tmp_path: Path) -> None:
+    ctl = ComputedTorque(ROBOT)
+    kw = {"q0": Q0, "t_final": 1.0, "dt": 1e-3, "method": method}
+    if method == "rk4":
+        kw["sample_period"] = 5e-3  # zero-order hold
+    res = sr.simulate(ROBOT, ctl, **kw)
+    assert res.ok and res.meta["controller"]["type"] == "computed_torque:ComputedTorque"
+    path = res.save(tmp_path / "ct.npz")
+    back = sr.SimulationResult.load(path)
+    np.testing.assert_array_equal(back.q, res.q)
+    assert len(res.to_dataframe()) == res.t.shape[0]
+    batch = sr.simulate_batch([{"q0": Q0}, {"q0": [0.0, 0.0, 0.0]}], robot=ROBOT, controller=ctl, t_final=1.0,
+                              dt=1e-3, method=method)
+    np.testing.assert_array_equal(batch.q[0], sr.simulate(ROBOT, ctl, q0=Q0, t_final=1.0, dt=1e-3,
+                                                          method=method).q)
+    # divergence detection: an absurd gain blows up and is reported, not returned as a good run
+    bad = sr.simulate(ROBOT, ComputedTorque(ROBOT, kp=1e9, kd=1.0), q0=Q0, t_final=1.0, dt=1e-2)
+    assert bad.status == "diverged" and bad.status_time < 1.0
+
+
+def test_a_law_with_the_wrong_signature_is_a_one_line_error() -> None:
+    from numba import njit
+
+    @njit
+    def bad_law(t, q, dq):  # three arguments instead of eleven
+        return 0
+
+    @dataclasses.dataclass(frozen=True, eq=False)
+    class Bad(Controller):
+        law = staticmethod(bad_law)
+
+        def pack(self, m: int) -> np.ndarray:
+            return np.zeros(1)
+
+    with pytest.raises(sr.ConfigError, match="does not compile for the law signature") as info:
+        sr.simulate(ROBOT, Bad(), q0=Q0, t_final=0.1)
+    assert "\n" not in str(info.value)
+
+    @dataclasses.dataclass(frozen=True, eq=False)
+    class NoLaw(Controller):
+        def pack(self, m: int) -> np.ndarray:
+            return np.zeros(1)
+
+    with pytest.raises(sr.ConfigError, match="has no law"):
+        sr.simulate(ROBOT, NoLaw(), q0=Q0, t_final=0.1)
+
+
+def test_controller_class_resolves_import_paths_and_reports_failures_in_one_line() -> None:
+    assert controller_class("computed_torque:ComputedTorque") is ComputedTorque
+    for name, pattern in [("no_such_module_xyz:Foo", "cannot import module"),
+                          ("computed_torque:Missing", "has no 'Missing'"),
+                          ("computed_torque:LAYOUT", "not a spacerobot Controller"),
+                          ("fancy", "unknown controller type 'fancy'")]:
+        with pytest.raises(sr.ConfigError, match=pattern) as info:
+            controller_class(name)
+        assert "\n" not in str(info.value)
+    d = ComputedTorque(ROBOT, kp=[20.0, 25.0, 30.0]).to_dict()
+    back = sr.controller_from_dict(d)
+    assert isinstance(back, ComputedTorque) and back.nominal == ROBOT
+    np.testing.assert_array_equal(back.pack(3), ComputedTorque(ROBOT, kp=[20.0, 25.0, 30.0]).pack(3))
+
+
+def _builtin_controller_classes() -> list[type[Controller]]:
+    """Every Controller subclass defined in a module of spacerobot.control (found by walking the package, not
+    from any list the package keeps)."""
+    import spacerobot.control as pkg
+
+    found = []
+    for info in pkgutil.iter_modules(pkg.__path__):
+        mod = importlib.import_module(f"spacerobot.control.{info.name}")
+        for obj in vars(mod).values():
+            if isinstance(obj, type) and issubclass(obj, Controller) and obj is not Controller \
+                    and obj.__module__ == mod.__name__:
+                found.append(obj)
+    return found
+
+
+def _example(cls: type[Controller]) -> Controller:
+    for name in ("paper", "default"):
+        maker = getattr(cls, name, None)
+        if maker is not None:
+            try:
+                return maker(ROBOT)
+            except TypeError:
+                return maker()
+    return cls()
+
+
+def test_every_builtin_controller_is_reachable_through_the_public_mechanism() -> None:
+    classes = _builtin_controller_classes()
+    assert {c.__name__ for c in classes} >= {"PD", "OpenLoop", "MBFT", "NNFT", "SMC", "PNN"}
+    assert sorted(c.type_name for c in classes) == builtin_names()
+    for cls in classes:
+        assert controller_class(cls.type_name) is cls  # the scenario name finds it
+        ctl = _example(cls)
+        back = sr.controller_from_dict(ctl.to_dict())  # and its description rebuilds it
+        assert type(back) is cls
+        res = sr.simulate(ROBOT, back, q0=[1.5, 1.0, 1.0], t_final=0.05, dt=1e-3, actuator=sr.Actuator.paper())
+        assert res.status in ("ok", "left the funnel"), (cls.__name__, res.message)
+        assert res.t.shape[0] > 1
+
+
+def test_builtin_check_can_fail() -> None:
+    """Negative control: a Controller subclass with no law is found by the walk but cannot run."""
+
+    @dataclasses.dataclass(frozen=True, eq=False)
+    class Orphan(Controller):
+        def pack(self, m: int) -> np.ndarray:
+            return np.zeros(1)
+
+    with pytest.raises(sr.ConfigError, match="has no law"):
+        sr.simulate(ROBOT, Orphan(), q0=[1.5, 1.0, 1.0], t_final=0.05)
