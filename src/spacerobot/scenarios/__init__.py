@@ -13,6 +13,7 @@ from importlib import resources
 from pathlib import Path
 
 from ..errors import ConfigError
+from .paths import get_path, parse_override, set_path
 from .schema import Scenario, SolverSettings, dumps_toml, from_dict, load, loads
 
 __all__ = [
@@ -20,9 +21,12 @@ __all__ = [
     "SolverSettings",
     "dumps_toml",
     "from_dict",
+    "get_path",
     "load",
     "load_shipped",
     "loads",
+    "parse_override",
+    "set_path",
     "shipped_names",
     "shipped_path",
     "shipped_text",
