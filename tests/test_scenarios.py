@@ -243,3 +243,62 @@ def test_a_saturation_table_is_optional_and_validated():
     assert sc.actuator.saturation.upper.tolist() == [100.0] * 3
     with pytest.raises(ConfigError, match=r"actuator\.saturation"):
         scenarios.from_dict(_set(d, "actuator.saturation.lower", [200.0] * 3))
+
+
+def test_funnel_order_is_an_integer_or_a_list_of_integers():
+    sc = scenarios.from_dict(_set(raw("mbft"), "controller.funnel.order", [2, 3, 3]))
+    assert sc.funnel.order.tolist() == [2, 3, 3] and sc.funnel.order.dtype.kind == "i"
+    assert isinstance(scenarios.load_shipped("mbft").funnel.order, int)
+    for bad, shown in ((3.0, "3.0 (a number)"), (1.5, "1.5 (a number)"), (True, "True (a boolean)")):
+        with pytest.raises(ConfigError, match=r"^controller\.funnel\.order: must be an integer or a list of "
+                                              rf"integers, got {shown.replace('(', '[(]').replace(')', '[)]')}$"):
+            scenarios.from_dict(_set(raw("mbft"), "controller.funnel.order", bad), source="")
+    with pytest.raises(ConfigError, match=r"controller\.funnel\.order: entry 1 must be an integer, got 3\.0"):
+        scenarios.from_dict(_set(raw("mbft"), "controller.funnel.order", [3, 3.0, 3]))
+    with pytest.raises(ConfigError, match=r"controller\.funnel\.order: must be an integer >= 1, got \[0"):
+        scenarios.from_dict(_set(raw("mbft"), "controller.funnel.order", 0))
+
+
+def test_problems_in_several_sections_are_listed_in_file_order():
+    d = _set(_set(_set(raw("mbft"), "actuator.dead_zone.b_left", "x"), "controller.K1", "y"), "solver.dt", "z")
+    with pytest.raises(ConfigError) as info:
+        scenarios.from_dict(_set(d, "controller.frob", 1), source="f.toml")
+    assert str(info.value) == ("f.toml: actuator.dead_zone.b_left: must be a list of numbers, got 'x' (a string); "
+                               "controller.K1: must be a list of numbers, got 'y' (a string); controller.frob: "
+                               "unknown key (allowed here: type, nominal, funnel, dead_zone, K1, K2, K3, K4, c_eta, "
+                               "c_e2) (and 1 more)")
+
+
+def test_the_controller_section_is_reached_through_three_functions():
+    from spacerobot.scenarios.controllers import build_controller, check_controller, controller_spec_errors
+
+    table = {"type": "pd", "kp": [1.0, 2.0, 3.0], "kd": [0.5, 0.5, 0.5]}
+    assert controller_spec_errors(table) == []
+    assert controller_spec_errors({"type": "pd", "kp": [1.0]}) == ["controller.kd: missing (required)"]
+    assert controller_spec_errors({"type": "lqr"}, path="ctrl") == [
+        "ctrl.type: 'lqr' is not one of pd, smc, mbft, nnft, pnn"]
+    check_controller(table, 3)
+    with pytest.raises(ConfigError, match=r"^controller\.kp: must have 4 entries"):
+        check_controller(table, 4)
+    pd = build_controller(table, 3)
+    assert pd.kp.tolist() == [1.0, 2.0, 3.0]
+    with pytest.raises(ConfigError, match=r"^controller\.kd"):
+        build_controller({**table, "kd": [-1.0, 0.5, 0.5]}, 3)
+
+
+def test_the_scenario_modules_import_downward_only():
+    import ast
+    import pathlib
+
+    import spacerobot.scenarios as pkg
+
+    folder = pathlib.Path(pkg.__file__).parent
+    order = ["types", "errors", "specs", "toml", "paths", "build", "controllers", "load", "schema", "__init__"]
+    assert sorted(order) == sorted(p.stem for p in folder.glob("*.py"))
+    for mod in order:
+        tree = ast.parse((folder / f"{mod}.py").read_text())
+        deps = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.level == 1 and n.module}
+        deps |= {a.name for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.level == 1
+                 and n.module is None for a in n.names}
+        for dep in deps:
+            assert order.index(dep.split(".")[0]) < order.index(mod), (mod, dep)

@@ -13,8 +13,10 @@ from importlib import resources
 from pathlib import Path
 
 from ..errors import ConfigError
+from .build import SolverSettings
+from .load import Scenario, from_dict, load, loads
 from .paths import get_path, parse_override, set_path
-from .schema import Scenario, SolverSettings, dumps_toml, from_dict, load, loads
+from .toml import dumps_toml
 
 __all__ = [
     "Scenario",

@@ -1,0 +1,204 @@
+"""Loading scenarios: text or dict in, a validated, immutable :class:`Scenario` out.
+
+:func:`from_dict` runs the three stages in file order: keys and types (:mod:`.specs`, with the controller
+table checked by :mod:`.controllers`), lengths and ranges (:mod:`.build`, :func:`.controllers.check_controller`),
+then the objects. Every problem becomes one :class:`~spacerobot.errors.ConfigError` naming the source and
+the key path.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from pydantic import ValidationError
+
+from ..control.base import Controller
+from ..errors import ConfigError
+from ..model import Robot
+from ..reference import Reference
+from ..result import SimulationResult
+from . import build
+from .build import SolverSettings
+from .controllers import build_controller, check_controller, controller_spec_errors
+from .errors import format_errors, join_messages
+from .specs import ScenarioSpec
+from .toml import dumps_toml
+
+__all__ = ["Scenario", "from_dict", "load", "loads"]
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """One validated simulation run (immutable).
+
+    Attributes:
+        name, title, description: identification (``name`` is also the file stem of a shipped scenario).
+        robot: the plant; controller: the controller (its nominal robot, if any, is ``controller.nominal``).
+        actuator, reference: as passed to :func:`spacerobot.simulate`.
+        q0, dq0: initial state [rad, rad/s]; solver: :class:`SolverSettings`.
+        raw: the parsed TOML (a plain dict), from which :meth:`override` and :meth:`to_toml` work.
+        source: where it was read from (a path or "<string>").
+    """
+
+    name: str
+    title: str
+    description: str
+    robot: Robot
+    controller: Controller
+    actuator: Any
+    reference: Reference
+    q0: np.ndarray
+    dq0: np.ndarray
+    solver: SolverSettings
+    raw: Mapping[str, Any]
+    source: str = "<string>"
+
+    @property
+    def controller_type(self) -> str:
+        return str(self.raw["controller"]["type"])
+
+    @property
+    def nominal(self) -> Robot | None:
+        """The controller's nominal robot (None for controllers without a model)."""
+        return getattr(self.controller, "nominal", None)
+
+    @property
+    def funnel(self) -> Any:
+        """The controller's funnel (None for controllers without one)."""
+        return getattr(self.controller, "funnel", None)
+
+    def simulate(self, **overrides: Any) -> SimulationResult:
+        """Run the scenario (keyword overrides go to :func:`spacerobot.simulate`)."""
+        from ..sim import simulate
+
+        kw = {"q0": self.q0, "dq0": self.dq0, "actuator": self.actuator, **self.solver.simulate_kwargs()}
+        kw.update(overrides)
+        res = simulate(self.robot, self.controller, self.reference, **kw)
+        res.meta["scenario"] = {"name": self.name, "title": self.title, "source": self.source}
+        return res
+
+    def override(self, changes: Mapping[str, Any]) -> Scenario:
+        """A new, re-validated scenario with dotted keys changed, e.g. ``{"solver.t_final": 3.0}``.
+
+        A key whose table is absent from this scenario (e.g. ``controller.funnel.Ts`` for a PD scenario) is an
+        error; use :meth:`has` to test first.
+        """
+        raw = _deep_copy(self.raw)
+        for key, value in changes.items():
+            parts = key.split(".")
+            node = raw
+            for p in parts[:-1]:
+                if not isinstance(node.get(p), dict):
+                    raise ConfigError(f"{self.name}: cannot override {key}: no table {p!r}")
+                node = node[p]
+            if parts[-1] not in node:
+                raise ConfigError(f"{self.name}: cannot override {key}: no such key")
+            node[parts[-1]] = value
+        return from_dict(raw, source=self.source)
+
+    def has(self, key: str) -> bool:
+        """True if the dotted key exists in this scenario."""
+        node: Any = self.raw
+        for p in key.split("."):
+            if not isinstance(node, dict) or p not in node:
+                return False
+            node = node[p]
+        return True
+
+    def to_toml(self) -> str:
+        """The scenario as TOML text (the same data as the file, comments not kept); loads back identically."""
+        return dumps_toml(self.raw)
+
+
+def _deep_copy(x: Any) -> Any:
+    if isinstance(x, Mapping):
+        return {k: _deep_copy(v) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_deep_copy(v) for v in x]
+    return x
+
+
+def _spec_errors(raw: Mapping[str, Any]) -> tuple[ScenarioSpec | None, list[str]]:
+    """Stage 1: the spec, or the messages of every key/type problem in file order (controller ones included)."""
+    data = dict(raw)
+    try:
+        spec = ScenarioSpec.model_validate(data)
+        errors: list[Any] = []
+    except ValidationError as exc:
+        spec, errors = None, exc.errors()
+    msgs = format_errors(errors, ScenarioSpec, data)
+    table = data.get("controller")
+    ctrl = controller_spec_errors(table) if isinstance(table, dict) else []
+    if ctrl:  # pydantic lists problems field by field: the controller's go where [controller] is
+        fields = list(ScenarioSpec.model_fields)
+        before = set(fields[:fields.index("controller")])
+        k = 0
+        while k < len(errors) and errors[k]["loc"] and errors[k]["loc"][0] in before:
+            k += 1
+        msgs[k:k] = ctrl
+    return (None if msgs else spec), msgs
+
+
+def from_dict(raw: Mapping[str, Any], *, source: str = "<string>") -> Scenario:
+    """Validate a parsed scenario (a dict as read from TOML) and build the :class:`Scenario`."""
+    prefix = f"{source}: " if source else ""
+    if not isinstance(raw, Mapping) or not raw:
+        raise ConfigError(f"{prefix}the scenario is empty (expected the tables robot, actuator, controller, "
+                          "reference, initial_state and solver)")
+    spec, msgs = _spec_errors(raw)
+    if spec is None:
+        raise ConfigError(join_messages(msgs, prefix))
+    try:
+        m = build.check_plant(spec)
+        check_controller(spec.controller, m)
+        build.check_run(spec, m)
+        robot = build.robot(spec.robot, "robot")
+        actuator = build.actuator(spec)
+        controller = build_controller(spec.controller, m)
+        reference = build.reference(spec)
+        solver = build.solver_settings(spec)
+        build.check_reference_covers(reference, m, solver)
+    except ConfigError as exc:
+        raise ConfigError(prefix + str(exc)) from None
+    q0 = np.array(spec.initial_state.q0)
+    dq0 = np.array(spec.initial_state.dq0)
+    q0.setflags(write=False)
+    dq0.setflags(write=False)
+    return Scenario(name=spec.name, title=spec.title, description=spec.description, robot=robot,
+                    controller=controller, actuator=actuator, reference=reference, q0=q0, dq0=dq0,
+                    solver=solver, raw=_deep_copy(dict(raw)), source=source)
+
+
+def loads(text: str, *, source: str = "<string>") -> Scenario:
+    """Parse and validate scenario TOML text."""
+    prefix = f"{source}: " if source else ""
+    if not text.strip():
+        raise ConfigError(f"{prefix}the file is empty (expected a scenario in TOML)")
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{prefix}not valid TOML: {exc}") from None
+    return from_dict(raw, source=source)
+
+
+def load(path: str | Path) -> Scenario:
+    """Read and validate a scenario file; every problem is one ConfigError naming the file and the key."""
+    p = Path(path)
+    if not p.exists():
+        raise ConfigError(f"{p}: no such file")
+    if not p.is_file():
+        raise ConfigError(f"{p}: not a file")
+    try:
+        data = p.read_bytes()
+    except OSError as exc:
+        raise ConfigError(f"{p}: cannot read ({exc.strerror})") from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ConfigError(f"{p}: not valid TOML: the file is not UTF-8 text") from None
+    return loads(text, source=p.name)
