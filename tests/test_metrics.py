@@ -100,15 +100,35 @@ def test_a_single_excursion_after_ts_fails_the_funnel_check_on_that_joint_only()
     assert rm.values("in_funnel_after_ts").tolist() == [1.0, 0.0, 1.0]
 
 
-def test_the_funnel_bounds_are_asymmetric_and_time_varying_as_in_the_paper():
-    # with the paper's funnel, e = -0.09 is inside when Yl(t) = 0.1 + 0.025 sin t > 0.09 but e = +0.09 is
-    # outside where Yu(t) = 0.1 + 0.02 sin t < 0.09, i.e. sin t < -0.5
-    F = Funnel.paper()
+def _inside_after_ts(funnel, e: float) -> bool:
+    """in_funnel_after_ts of a constant error e on every joint over a 30 s run."""
     t = np.arange(0.0, 30.0 + DT / 2, DT)
-    rm_lo = compute_metrics(make_result(np.full(t.size, -0.07), t_end=30.0), run="lo", funnel=F)
-    rm_hi = compute_metrics(make_result(np.full(t.size, 0.09), t_end=30.0), run="hi", funnel=F)
-    assert rm_lo.values("in_funnel_after_ts").all()
-    assert not rm_hi.values("in_funnel_after_ts").any()
+    rm = compute_metrics(make_result(np.full(t.size, e), t_end=30.0), run="c", funnel=funnel)
+    vals = rm.values("in_funnel_after_ts")
+    assert len(set(vals.tolist())) == 1  # the same on every joint
+    return bool(vals[0])
+
+
+def test_the_funnel_bounds_are_asymmetric_and_time_varying_as_in_the_paper():
+    # The paper's funnel after Ts: -Yl(t) < e < Yu(t), Yl = 0.1 + 0.025 sin t (min 0.075), Yu = 0.1 + 0.02 sin t
+    # (min 0.08); sin t reaches -1 after Ts = 15 s (t = 17.3 s). So |e| = 0.078 is inside above zero (0.078 <
+    # 0.08) but outside below (0.078 > 0.075): the same size of error, two answers, only if the lower and upper
+    # bounds are each used on their own side.
+    paper = Funnel.paper()
+    assert (_inside_after_ts(paper, +0.078), _inside_after_ts(paper, -0.078)) == (True, False)
+    # time-varying: 0.085 is inside the offsets alone (0.1) but outside where sin t = -1 (0.08)
+    assert not _inside_after_ts(paper, 0.085)
+    assert _inside_after_ts(paper, 0.07) and _inside_after_ts(paper, -0.07)
+    # negative controls: funnels that a wrong reading of the bounds would produce fail the first check
+    kw = dict(lower_offset=0.1, upper_offset=0.1, frequency=1.0)
+    wrong = {
+        "symmetric, lower amplitude on both sides": Funnel(lower_amplitude=0.025, upper_amplitude=0.025, **kw),
+        "symmetric, upper amplitude on both sides": Funnel(lower_amplitude=0.02, upper_amplitude=0.02, **kw),
+        "lower and upper swapped": Funnel(lower_amplitude=0.02, upper_amplitude=0.025, **kw),
+        "constant (no sinusoid)": Funnel(lower_amplitude=0.0, upper_amplitude=0.0, **kw),
+    }
+    for label, f in wrong.items():
+        assert (_inside_after_ts(f, +0.078), _inside_after_ts(f, -0.078)) != (True, False), label
 
 
 def test_a_run_that_stopped_early_never_settles_and_is_not_in_the_funnel():
@@ -220,3 +240,56 @@ def test_bad_metric_requests_are_config_errors(tmp_path):
     (tmp_path / "x.json").write_text("{}")
     with pytest.raises(ConfigError, match="not a spacerobot metrics file"):
         read_metrics_json(tmp_path / "x.json")
+
+
+def test_after_ts_metrics_are_not_applicable_when_the_run_ends_before_ts(tmp_path):
+    # Ts = 40 s, t_final = 10 s: "in the funnel after Ts" has no meaning; it must read n/a, not False
+    res = make_result(lambda t: np.zeros(t.size))
+    rm = compute_metrics(res, run="short", funnel=flat_funnel(Ts=40.0))
+    assert [jm.in_funnel_after_ts for jm in rm.joints.values()] == [None, None, None]
+    assert np.isnan(rm.values("in_funnel_after_ts")).all()
+    assert np.isnan(rm.values("rmse_after_ts")).all() and np.isnan(rm.values("max_abs_error_after_ts")).all()
+    assert len(rm.notes) == 1 and "Ts = 40 s >= t_final = 10 s (every joint)" in rm.notes[0]
+    assert "n/a" in rm.notes[0]
+    # Ts == t_final is n/a too (a single sample is no "after Ts" window); a per-joint Ts names the joints
+    per_joint = compute_metrics(res, run="pj", funnel=Funnel(Ts=[5.0, 10.0, 12.0], lower_offset=0.1,
+                                                              lower_amplitude=0.0, upper_offset=0.1,
+                                                              upper_amplitude=0.0))
+    assert [jm.in_funnel_after_ts for jm in per_joint.joints.values()] == [True, None, None]
+    assert "(joint1, joint2)" in per_joint.notes[0] and "Ts = (10, 12) s" in per_joint.notes[0]
+    # n/a and the note survive the JSON file
+    write_metrics([rm], tmp_path)
+    payload = json.loads((tmp_path / "metrics.json").read_text())
+    assert payload["runs"]["short"]["joints"]["base"]["in_funnel_after_ts"] is None
+    back = read_metrics_json(tmp_path / "metrics.json")[0]
+    assert back.notes == rm.notes and back.joints["base"].in_funnel_after_ts is None
+    # negative controls: with Ts < t_final the same records are in the funnel, and there is no note
+    ok = compute_metrics(res, run="ok", funnel=flat_funnel(Ts=5.0))
+    assert ok.values("in_funnel_after_ts").tolist() == [1.0] * 3 and ok.notes == ()
+    assert "notes" not in ok.to_dict()  # files of ordinary runs are unchanged
+    # a run that stopped before Ts (planned t_final > Ts) did fail: False, not n/a
+    stopped = make_result(lambda t: np.zeros(t.size), t_end=4.0, status="diverged", status_time=4.0)
+    rs = compute_metrics(stopped, run="s", funnel=flat_funnel(Ts=5.0), t_final=30.0)
+    assert rs.values("in_funnel_after_ts").tolist() == [0.0] * 3 and rs.notes == ()
+
+
+def test_claims_do_not_count_an_n_a_funnel_check_as_holding():
+    from spacerobot.report.claims import CLAIMS, NOT_EVALUABLE, ReportParameters
+
+    claims = {c.id: c for c in CLAIMS}
+    res = make_result(lambda t: np.zeros(t.size))
+    na = compute_metrics(res, run="na", funnel=flat_funnel(Ts=40.0))  # every after-Ts metric n/a
+    ok = compute_metrics(res, run="ok", funnel=flat_funnel(Ts=5.0))
+    per_joint = compute_metrics(res, run="pj", funnel=Funnel(Ts=[5.0, 12.0, 5.0], lower_offset=0.1,
+                                                              lower_amplitude=0.0, upper_offset=0.1,
+                                                              upper_amplitude=0.0))
+    p = ReportParameters()
+    three = claims["nnft_three_initial_conditions"]
+    checks = dict(three.evaluate({"case1": na, "case2": ok, "case3": ok}, p).checks)
+    assert checks["case1: run completed and every joint in the funnel after Ts"] is False
+    assert checks["case2: run completed and every joint in the funnel after Ts"] is True  # negative control
+    fixed = claims["mbft_fixed_time"].evaluate({"mbft": na}, p)
+    assert fixed.verdict == NOT_EVALUABLE and ("MBFT in funnel after Ts", "(n/a, n/a, n/a)") in fixed.numbers
+    checks = dict(claims["mbft_fixed_time"].evaluate({"mbft": per_joint}, p).checks)
+    assert checks["joint1: stays in the funnel after Ts"] is False
+    assert checks["base: stays in the funnel after Ts"] is True

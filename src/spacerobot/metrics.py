@@ -7,7 +7,10 @@ tracking error ``e = q - q_d`` [rad]:
 ``rmse``
     ``sqrt(mean(e^2))`` over every recorded sample of the run [rad].
 ``rmse_after_ts``
-    the same over the samples with ``t >= Ts`` (NaN if the run recorded none) [rad].
+    the same over the samples with ``t >= Ts`` (NaN if the run recorded none) [rad]. "After Ts" does not apply
+    when ``Ts >= t_final`` (the planned run ends before the funnel's fixed time): then this metric,
+    ``max_abs_error_after_ts`` and ``in_funnel_after_ts`` are n/a (NaN, None) and :attr:`RunMetrics.notes` says
+    why.
 ``variance``
     the (population) variance of the error over the whole run, ``mean((e - mean(e))^2)`` [rad^2]. This is our
     reading of the paper's Fig. 18 ("variance comparison"), which does not define it; note
@@ -21,7 +24,7 @@ tracking error ``e = q - q_d`` [rad]:
     of their own are checked against a reference funnel (the paper's).
 ``in_funnel_after_ts``
     true iff the run reached its planned end and every sample with ``t >= Ts`` is strictly inside the funnel
-    (false when there is no sample after ``Ts``).
+    (false when a run that stopped early recorded no sample after ``Ts``; None, n/a, when ``Ts >= t_final``).
 ``peak_command``, ``peak_torque``
     ``max |v|`` (controller command) and ``max |tau|`` (applied torque, after the dead zone) [N m].
 ``peak_torque_initial``
@@ -32,7 +35,8 @@ tracking error ``e = q - q_d`` [rad]:
     ``sum_k |v_{k+1} - v_k|`` of the command on the record grid [N m], a chattering index. Peaks and total
     variation are sampled on the record grid: a finer grid can only raise them.
 
-Run-level fields: ``status`` (the simulator's), ``status_time``, ``t_end`` (last recorded time) and, for
+Run-level fields: ``status`` (the simulator's), ``status_time``, ``t_end`` (last recorded time), ``notes``
+(caveats such as an n/a metric, with the reason) and, for
 controllers whose internal state holds neural-network weights, per joint column ``i`` the norm ``|W_i|(t)``
 summaries ``weight_norm_max`` (over the run), ``weight_growth`` (max over the last third of the run divided by
 the max over the middle third; > 1 means still growing) and ``weight_period_change``
@@ -109,7 +113,7 @@ class JointMetrics:
     variance: float
     max_abs_error_after_ts: float
     settling_time: float
-    in_funnel_after_ts: bool
+    in_funnel_after_ts: bool | None  #: None: n/a (Ts >= t_final)
     peak_command: float
     peak_torque: float
     peak_torque_initial: float
@@ -132,6 +136,7 @@ class RunMetrics:
     t_final: float
     Ts: float
     joints: dict[str, JointMetrics] = field(default_factory=dict)
+    notes: tuple[str, ...] = ()  #: caveats, e.g. why a metric is n/a
 
     @property
     def completed(self) -> bool:
@@ -143,10 +148,11 @@ class RunMetrics:
         return list(self.joints)
 
     def values(self, metric: str) -> np.ndarray:
-        """One metric over the coordinates, as a float array (booleans as 0/1)."""
+        """One metric over the coordinates, as a float array (booleans as 0/1, n/a as NaN)."""
         if metric not in JointMetrics.__dataclass_fields__:
             raise ConfigError(f"unknown metric {metric!r}; expected one of {list(JointMetrics.__dataclass_fields__)}")
-        return np.array([float(getattr(jm, metric)) for jm in self.joints.values()])
+        return np.array([math.nan if (v := getattr(jm, metric)) is None else float(v)
+                         for jm in self.joints.values()])
 
     def replace_metric(self, metric: str, values: Sequence[Any]) -> RunMetrics:
         """A copy with one per-joint metric replaced (used to test that verdicts follow the metrics)."""
@@ -162,17 +168,18 @@ class RunMetrics:
             joints[name] = JointMetrics(**d)
         return RunMetrics(run=self.run, controller=self.controller, status=self.status,
                           status_time=self.status_time, t_end=self.t_end, t_final=self.t_final, Ts=self.Ts,
-                          joints=joints)
+                          joints=joints, notes=self.notes)
 
     def with_status(self, status: str, status_time: float | None = None) -> RunMetrics:
         """A copy with another status (for tests of the verdict rules)."""
         return RunMetrics(run=self.run, controller=self.controller, status=status,
                           status_time=self.status_time if status_time is None else status_time,
-                          t_end=self.t_end, t_final=self.t_final, Ts=self.Ts, joints=dict(self.joints))
+                          t_end=self.t_end, t_final=self.t_final, Ts=self.Ts, joints=dict(self.joints),
+                          notes=self.notes)
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-able dict (NaN as None)."""
-        return {
+        """JSON-able dict (NaN and n/a as None; ``notes`` only when there are any)."""
+        d: dict[str, Any] = {
             "run": self.run,
             "controller": self.controller,
             "status": self.status,
@@ -183,6 +190,9 @@ class RunMetrics:
             "joints": {name: {k: (_json_float(v) if isinstance(v, float) else v) for k, v in asdict(jm).items()}
                        for name, jm in self.joints.items()},
         }
+        if self.notes:
+            d["notes"] = list(self.notes)
+        return d
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> RunMetrics:
@@ -192,10 +202,11 @@ class RunMetrics:
 
         joints = {}
         for name, jd in d["joints"].items():
-            kw = {k: (bool(v) if k == "in_funnel_after_ts" else f(v)) for k, v in jd.items()}
+            kw = {k: ((None if v is None else bool(v)) if k == "in_funnel_after_ts" else f(v)) for k, v in jd.items()}
             joints[name] = JointMetrics(**kw)
         return cls(run=d["run"], controller=d["controller"], status=d["status"], status_time=f(d["status_time"]),
-                   t_end=f(d["t_end"]), t_final=f(d["t_final"]), Ts=f(d["Ts"]), joints=joints)
+                   t_end=f(d["t_end"]), t_final=f(d["t_final"]), Ts=f(d["Ts"]), joints=joints,
+                   notes=tuple(d.get("notes", ())))
 
 
 def _json_float(x: float) -> float | None:
@@ -270,12 +281,17 @@ def compute_metrics(
     W = weight_columns(res)
     wnorm = None if W is None else np.sqrt(np.sum(W * W, axis=1))  # (N, m)
     joints: dict[str, JointMetrics] = {}
+    not_applicable = Ts_j >= t_final  # the planned run ends before the fixed time: "after Ts" does not apply
     for j, name in enumerate(res.names):
         ej = e[:, j]
         after = t >= Ts_j[j]
         rmse = float(np.sqrt(np.mean(ej * ej)))
         var = float(np.var(ej))
-        if after.any():
+        in_f: bool | None
+        if not_applicable[j]:
+            rmse_a = maxa = math.nan
+            in_f = None
+        elif after.any():
             ea = ej[after]
             rmse_a = float(np.sqrt(np.mean(ea * ea)))
             maxa = float(np.max(np.abs(ea)))
@@ -320,9 +336,21 @@ def compute_metrics(
             **wkw,
         )
     assert len(joints) == m
+    notes: tuple[str, ...] = ()
+    if not_applicable.any():
+        which = "every joint" if not_applicable.all() else ", ".join(
+            n for n, na in zip(res.names, not_applicable, strict=True) if na)
+        notes = (f"Ts = {_seconds(Ts_j[not_applicable])} >= t_final = {t_final:g} s ({which}): the run ends "
+                 "before the funnel's fixed time, so rmse_after_ts, max_abs_error_after_ts and "
+                 "in_funnel_after_ts do not apply (n/a)",)
     return RunMetrics(run=run, controller=str(res.meta.get("controller", {}).get("type", "?")),
                       status=res.status, status_time=float(res.status_time), t_end=float(t[-1]),
-                      t_final=float(t_final), Ts=float(Ts_j.max()), joints=joints)
+                      t_final=float(t_final), Ts=float(Ts_j.max()), joints=joints, notes=notes)
+
+
+def _seconds(x: np.ndarray) -> str:
+    vals = sorted({float(v) for v in x})
+    return (f"{vals[0]:g}" if len(vals) == 1 else "(" + ", ".join(f"{v:g}" for v in vals) + ")") + " s"
 
 
 def _period_change(t: np.ndarray, w: np.ndarray, period: float) -> float:

@@ -116,7 +116,7 @@ def _fmt(x: float, unit: str = "") -> str:
 def _vec(rm: RunMetrics, metric: str, unit: str = "") -> str:
     vals = rm.values(metric)
     if metric == "in_funnel_after_ts":
-        return "(" + ", ".join("yes" if v else "no" for v in vals) + ")"
+        return "(" + ", ".join("n/a" if math.isnan(v) else "yes" if v else "no" for v in vals) + ")"
     if metric == "settling_time":
         return "(" + ", ".join("never" if math.isnan(v) else _fmt(v) for v in vals) + f") {unit}".rstrip()
     return "(" + ", ".join(_fmt(float(v)) for v in vals) + f") {unit}".rstrip()
@@ -174,7 +174,7 @@ def _mbft_fixed_time(ms: Mapping[str, RunMetrics], p: ReportParameters) -> Verdi
     for j, name in enumerate(_joint_names(mb)):
         st = mb.values("settling_time")[j]
         checks.append((f"{name}: settles by Ts", _late(st) <= mb.Ts))
-        checks.append((f"{name}: stays in the funnel after Ts", bool(mb.values("in_funnel_after_ts")[j])))
+        checks.append((f"{name}: stays in the funnel after Ts", bool(mb.values("in_funnel_after_ts")[j] == 1)))
         checks.append((f"{name}: RMSE after Ts <= small error", mb.values("rmse_after_ts")[j] <= p.small_error))
     return _from_checks(checks, numbers, "settling by Ts, staying inside the funnel, small error after Ts")
 
@@ -253,7 +253,7 @@ def _three_initial_conditions(ms: Mapping[str, RunMetrics], p: ReportParameters)
         inside = rm.values("in_funnel_after_ts")
         settle = np.array([_late(x) for x in rm.values("settling_time")])
         checks.append((f"{role}: run completed and every joint in the funnel after Ts",
-                       bool(rm.completed and inside.all())))
+                       bool(rm.completed and np.all(inside == 1))))
         checks.append((f"{role}: every joint settles by Ts", bool(rm.completed and np.all(settle <= rm.Ts))))
         checks.append((f"{role}: small error (RMSE after Ts <= {p.small_error:.3g} rad) on every joint",
                        bool(rm.completed and np.all(rm.values("rmse_after_ts") <= p.small_error))))
