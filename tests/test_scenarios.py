@@ -293,7 +293,8 @@ def test_the_scenario_modules_import_downward_only():
     import spacerobot.scenarios as pkg
 
     folder = pathlib.Path(pkg.__file__).parent
-    order = ["types", "errors", "specs", "toml", "paths", "build", "controllers", "load", "schema", "__init__"]
+    order = ["types", "errors", "specs", "toml", "paths", "build", "controllers", "notes", "load", "schema",
+             "__init__"]
     assert sorted(order) == sorted(p.stem for p in folder.glob("*.py"))
     for mod in order:
         tree = ast.parse((folder / f"{mod}.py").read_text())
@@ -302,3 +303,131 @@ def test_the_scenario_modules_import_downward_only():
                  and n.module is None for a in n.names}
         for dep in deps:
             assert order.index(dep.split(".")[0]) < order.index(mod), (mod, dep)
+
+
+OPTIONAL = ("description", "solver.record_dt", "solver.dt_min", "solver.state_limit")
+
+
+def _without_optional(d: dict) -> dict:
+    for key in OPTIONAL:
+        d = _set(d, key, _DELETE)
+    return d
+
+
+@pytest.mark.parametrize(("method", "dt", "t_final", "expected"), [
+    ("rk4", 1e-4, 30.0, {"record_dt": 1e-3, "dt_min": 1e-4 / 1024}),
+    ("rk4", 3e-4, 3.0, {"record_dt": 9e-4, "dt_min": 3e-4 / 1024}),  # 1 ms rounded to a multiple of dt
+    ("rk4", 2e-3, 4.0, {"record_dt": 2e-3, "dt_min": 2e-3 / 1024}),  # never below dt
+    ("rk4", 1e-4, 5e-4, {"record_dt": 5e-4, "dt_min": 1e-4 / 1024}),  # never beyond t_final
+    ("dopri5", 1e-3, 30.0, {"record_dt": 1e-3, "dt_min": 30e-12}),
+    ("dopri5", 1e-3, 0.5, {"record_dt": 1e-3, "dt_min": 1e-12}),
+])
+def test_left_out_keys_get_documented_defaults(method, dt, t_final, expected):
+    d = _without_optional(raw("pd"))
+    d = _set(_set(_set(d, "solver.method", method), "solver.dt", dt), "solver.t_final", t_final)
+    if method == "dopri5":
+        d = _set(_set(d, "solver.rtol", 1e-6), "solver.atol", 1e-8)
+    sc = scenarios.from_dict(d)
+    assert sc.description == ""
+    assert sc.solver.record_dt == pytest.approx(expected["record_dt"], rel=1e-12)
+    assert sc.solver.dt_min == pytest.approx(expected["dt_min"], rel=1e-12)
+    assert sc.solver.state_limit == 1e6
+    assert "record_dt" not in sc.raw["solver"] and sc.to_toml() == scenarios.dumps_toml(d)  # the file as written
+
+
+def test_the_defaults_are_the_ones_the_simulator_uses():
+    from spacerobot import simulate
+
+    for method, dt in (("rk4", 3e-4), ("dopri5", 1e-3)):
+        d = _set(_set(_set(_without_optional(raw("pd")), "solver.method", method), "solver.dt", dt),
+                 "solver.t_final", 0.03)
+        if method == "dopri5":
+            d = _set(_set(d, "solver.rtol", 1e-6), "solver.atol", 1e-8)
+        sc = scenarios.from_dict(d)
+        mine = sc.simulate().meta["settings"]
+        kw = {"rtol": 1e-6, "atol": 1e-8} if method == "dopri5" else {}
+        theirs = simulate(sc.robot, sc.controller, sc.reference, q0=sc.q0, t_final=0.03, dt=dt, method=method,
+                          actuator=sc.actuator, **kw).meta["settings"]  # record_dt, dt_min, state_limit not given
+        for key in ("record_dt", "dt_min", "state_limit"):
+            assert mine[key] == theirs[key], (method, key)
+
+
+def test_every_shipped_file_still_states_every_value():
+    # `spacerobot show` prints the shipped text: the keys that now have defaults are still written out
+    for name in SHIPPED:
+        d = raw(name)
+        assert d["description"].strip() and {"record_dt", "dt_min", "state_limit"} <= set(d["solver"]), name
+
+
+def test_the_controllers_dead_zone_defaults_to_the_plants():
+    d = _set(raw("mbft"), "controller.dead_zone", _DELETE)
+    sc = scenarios.from_dict(d)
+    assert sc.controller.dead_zone == sc.actuator.dead_zone
+    assert scenarios.scenario_notes(sc) == []
+    wider = scenarios.from_dict(d, overrides=["actuator.dead_zone.b_right=[7.0, 7.0, 7.0]"])
+    assert wider.controller.dead_zone.b_right.tolist() == [7.0] * 3  # follows the plant
+    assert scenarios.scenario_notes(wider) == []
+
+
+def test_a_deliberate_dead_zone_mismatch_is_allowed_and_stated():
+    sc = scenarios.load_shipped("mbft", overrides=["dead_zone.b_right=[7.0, 5.0, 5.0]"])  # the plant only
+    assert sc.controller.dead_zone.b_right.tolist() == [5.0] * 3
+    (note,) = scenarios.scenario_notes(sc)
+    assert "inverts a dead zone other than the plant's" in note and "b_right [5, 5, 5] vs [7, 5, 5]" in note
+    assert scenarios.scenario_notes(scenarios.load_shipped("mbft")) == []  # negative control: matched
+    # controllers that invert no dead zone have nothing to mismatch
+    assert scenarios.scenario_notes(scenarios.load_shipped("pd", overrides=["dead_zone.b_right=[7.0, 5.0, 5.0]"])) \
+        == []
+
+
+def test_a_funnel_time_not_inside_the_run_is_stated():
+    for ts, t_final in ((40.0, 30.0), (3.0, 3.0)):
+        sc = scenarios.load_shipped("mbft", overrides=[f"controller.funnel.Ts={ts}", f"solver.t_final={t_final}"])
+        (note,) = scenarios.scenario_notes(sc)
+        assert f"controller.funnel.Ts = {ts:g} s is not before solver.t_final = {t_final:g} s" in note
+        assert "n/a" in note
+    assert scenarios.scenario_notes(scenarios.load_shipped("mbft", overrides=["solver.t_final=15.5"])) == []
+    # a controller without a funnel: the funnel its metrics use is passed in
+    pd = scenarios.load_shipped("pd", overrides=["solver.t_final=10"])
+    assert scenarios.scenario_notes(pd) == []
+    (note,) = scenarios.scenario_notes(pd, funnel=control_class("Funnel").paper())
+    assert note.startswith("the reference funnel's Ts = 15 s is not before solver.t_final = 10 s")
+
+
+def test_overrides_change_values_without_editing_the_file():
+    sc = scenarios.load_shipped("pd", overrides=["solver.t_final=10", "plant.masses[1]=5"])
+    assert sc.solver.t_final == 10.0 and sc.robot.masses.tolist() == [44.0, 5.0, 3.6]
+    assert sc.raw["solver"]["t_final"] == 10 and sc.source == "pd.toml"
+    assert scenarios.load_shipped("pd").solver.t_final == 30.0
+    sc = scenarios.load_shipped("pd", overrides=['solver.method="dopri5"', "solver.rtol=1e-6", "solver.atol=1e-8"])
+    assert sc.solver.method == "dopri5" and sc.solver.rtol == 1e-6  # a key the file leaves out is added
+
+
+@pytest.mark.parametrize(("overrides", "message"), [
+    (["plant.masses[1]=-5"], "--set plant.masses[1]=-5: plant.masses: must be > 0"),
+    (["robot.masses[1]=-5"], "--set robot.masses[1]=-5: robot.masses: must be > 0"),
+    (["solver.t_final=10", "plant.mass=5"], "--set plant.mass=5: plant.mass: unknown key (allowed here: masses, "
+                                             "inertias, lengths, com_offsets)"),
+    (["plant.mass[1]=5"], "--set plant.mass[1]=5: plant.mass[1]: no key 'mass' in robot; keys there: masses, "),
+    (["plant.masses[3]=5"], "--set plant.masses[3]=5: plant.masses[3]: index [3] is out of range"),
+    (["solver.method=dopri5"], "--set solver.method=dopri5: 'dopri5' is not a TOML value (quote a string"),
+    (["solver.t_final"], "--set solver.t_final: an override must be PATH=VALUE"),
+    (["controller.frob=1"], "--set controller.frob=1: controller.frob: unknown key (allowed here: type, kp, kd)"),
+    (["initial.q0=[1.0]"], "--set initial.q0=[1.0]: initial.q0: must have 3 entries"),
+    (["solver.t_final=1", "solver.dt=0.5"], "--set solver.t_final=1 --set solver.dt=0.5: solver.record_dt: "),
+    (['solver.method="dopri5"'], "--set solver.method=\"dopri5\": solver.rtol: missing (required for method"),
+])
+def test_a_bad_override_is_named_in_the_one_line_error(overrides, message):
+    with pytest.raises(ConfigError) as info:
+        scenarios.load_shipped("pd", overrides=overrides)
+    assert str(info.value).startswith(message), str(info.value)
+    assert "\n" not in str(info.value)
+
+
+def test_a_problem_of_the_file_itself_is_the_files_even_with_overrides(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(scenarios.shipped_text("pd").replace("dt = 0.0001", "dt = -1.0"))
+    with pytest.raises(ConfigError, match=r"^bad\.toml: solver\.dt: must be a finite number > 0"):
+        scenarios.load(bad, overrides=["solver.t_final=10"])
+    # negative control: an override that repairs the file makes it valid
+    assert scenarios.load(bad, overrides=["solver.dt=1e-4"]).solver.dt == 1e-4

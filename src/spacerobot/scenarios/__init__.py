@@ -9,12 +9,14 @@ See :mod:`spacerobot.scenarios.schema` for the file format.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from importlib import resources
 from pathlib import Path
 
 from ..errors import ConfigError
 from .build import SolverSettings
 from .load import Scenario, from_dict, load, loads
+from .notes import scenario_notes
 from .paths import get_path, parse_override, set_path
 from .toml import dumps_toml
 
@@ -28,6 +30,7 @@ __all__ = [
     "load_shipped",
     "loads",
     "parse_override",
+    "scenario_notes",
     "set_path",
     "shipped_names",
     "shipped_path",
@@ -57,6 +60,6 @@ def shipped_text(name: str) -> str:
     return shipped_path(name).read_text(encoding="utf-8")
 
 
-def load_shipped(name: str) -> Scenario:
-    """Load and validate a shipped scenario by name."""
-    return load(shipped_path(name))
+def load_shipped(name: str, *, overrides: Sequence[str] = ()) -> Scenario:
+    """Load and validate a shipped scenario by name (``overrides``: ``PATH=VALUE`` strings, see :func:`load`)."""
+    return load(shipped_path(name), overrides=overrides)

@@ -23,6 +23,7 @@ from .errors import at
 from .specs import NAME_PATTERN, SCHEMA_VERSION, DeadZoneSpec, RobotSpec, SaturationSpec, ScenarioSpec, SumOfSinesSpec
 
 __all__ = [
+    "STATE_LIMIT",
     "SolverSettings",
     "actuator",
     "check_plant",
@@ -33,6 +34,7 @@ __all__ = [
     "per_coordinate",
     "reference",
     "robot",
+    "solver_defaults",
     "solver_settings",
 ]
 
@@ -88,26 +90,47 @@ def check_run(spec: ScenarioSpec, m: int) -> None:
         need_length("reference.goal", r.goal, m)
     need_length("initial_state.q0", spec.initial_state.q0, m)
     need_length("initial_state.dq0", spec.initial_state.dq0, m)
-    _check_solver(spec)
+    _solver_values(spec)
 
 
-def _check_solver(spec: ScenarioSpec) -> None:
+#: Default of ``solver.state_limit``: |state| beyond it counts as diverged (as :func:`spacerobot.simulate`).
+STATE_LIMIT = 1e6
+
+
+def solver_defaults(method: str, t_final: float, dt: float) -> dict[str, float]:
+    """The values :func:`spacerobot.simulate` uses for ``record_dt``, ``dt_min`` and ``state_limit`` when not given.
+
+    ``record_dt``: 1 ms, rounded to a whole multiple of ``dt`` for rk4 (at least ``dt``), at most ``t_final``;
+    ``dt_min``: ``dt / 1024`` for rk4 (ten halvings of the step), ``1e-12 * max(1, t_final)`` for dopri5;
+    ``state_limit``: 1e6. Units: s.
+    """
+    record_dt = dt * max(1, round(1e-3 / dt)) if method == "rk4" else 1e-3
+    dt_min = dt / 1024.0 if method == "rk4" else 1e-12 * max(1.0, t_final)
+    return {"record_dt": min(record_dt, t_final), "dt_min": dt_min, "state_limit": STATE_LIMIT}
+
+
+def _solver_values(spec: ScenarioSpec) -> dict[str, Any]:
+    """The checked ``[solver]`` values, defaults filled in."""
     s = spec.solver
     for key in ("t_final", "dt", "record_dt", "dt_min", "state_limit", "rtol", "atol", "sample_period"):
         x = getattr(s, key)
         if x is not None and (not math.isfinite(x) or x <= 0):
             raise ConfigError(f"solver.{key}: must be a finite number > 0, got {x!r}")
+    v = {key: getattr(s, key) for key in type(s).model_fields}
+    for key, default in solver_defaults(s.method, s.t_final, s.dt).items():
+        if v[key] is None:
+            v[key] = default
     if s.dt > s.t_final:
         raise ConfigError(f"solver.dt: {s.dt} s must not exceed solver.t_final = {s.t_final} s")
-    if s.record_dt > s.t_final:
-        raise ConfigError(f"solver.record_dt: {s.record_dt} s must not exceed solver.t_final = {s.t_final} s")
-    if s.dt_min > s.dt:
-        raise ConfigError(f"solver.dt_min: {s.dt_min} s must not exceed solver.dt = {s.dt} s")
+    if v["record_dt"] > s.t_final:
+        raise ConfigError(f"solver.record_dt: {v['record_dt']} s must not exceed solver.t_final = {s.t_final} s")
+    if v["dt_min"] > s.dt:
+        raise ConfigError(f"solver.dt_min: {v['dt_min']} s must not exceed solver.dt = {s.dt} s")
     if s.method == "rk4":
         for key in ("rtol", "atol"):
             if getattr(s, key) is not None:
                 raise ConfigError(f"solver.{key}: only used by method = \"dopri5\"; remove it for rk4")
-        for key, val in (("t_final", s.t_final), ("record_dt", s.record_dt)) + (
+        for key, val in (("t_final", s.t_final), ("record_dt", v["record_dt"])) + (
                 (("sample_period", s.sample_period),) if s.sample_period is not None else ()):
             k = val / s.dt
             if abs(k - round(k)) > 1e-6 * max(1.0, k):
@@ -119,6 +142,7 @@ def _check_solver(spec: ScenarioSpec) -> None:
                 raise ConfigError(f"solver.{key}: missing (required for method = \"dopri5\")")
         if s.sample_period is not None:
             raise ConfigError("solver.sample_period: the zero-order hold needs method = \"rk4\"")
+    return v
 
 
 # -- stage 3: frozen objects ------------------------------------------------------------------------------------
@@ -181,10 +205,8 @@ class SolverSettings:
 
 
 def solver_settings(spec: ScenarioSpec) -> SolverSettings:
-    """The :class:`SolverSettings` of ``[solver]``."""
-    s = spec.solver
-    return SolverSettings(method=s.method, t_final=s.t_final, dt=s.dt, record_dt=s.record_dt, dt_min=s.dt_min,
-                          state_limit=s.state_limit, rtol=s.rtol, atol=s.atol, sample_period=s.sample_period)
+    """The :class:`SolverSettings` of ``[solver]``, with :func:`solver_defaults` for the keys left out."""
+    return SolverSettings(**_solver_values(spec))
 
 
 def check_reference_covers(ref: Reference, m: int, solver: SolverSettings) -> None:

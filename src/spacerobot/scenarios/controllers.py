@@ -16,6 +16,7 @@ The types: ``pd`` (:class:`~spacerobot.control.PD`: ``kp``, ``kd``), ``smc`` (``
 ``[controller.dead_zone]``, ``K1``-``K4``, ``c_eta``, ``c_e2``), ``nnft`` (``[controller.funnel]``,
 ``[controller.network]``, ``K1``-``K4``, ``gamma``, ``sigma_w``, ``c_eta``, ``c_e2``) and ``pnn``
 (``[controller.nominal]``, ``[controller.network]``, ``kd``, ``lam``, ``gamma_h``, ``Gamma``).
+``[controller.dead_zone]`` is the dead zone MBFT inverts; left out, it is the plant's ``[actuator.dead_zone]``.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import Field, ValidationError
 
+from ..actuators import DeadZone
 from ..control.base import Controller
 from ..errors import ConfigError
 from .build import dead_zone, need_length, per_coordinate, robot
@@ -79,7 +81,7 @@ class MBFTSpec(Spec):
     type: Literal["mbft"]
     nominal: RobotSpec
     funnel: FunnelSpec
-    dead_zone: DeadZoneSpec
+    dead_zone: DeadZoneSpec | None = None  #: the dead zone MBFT inverts; default: the plant's
     K1: Vec
     K2: Vec
     K3: Vec
@@ -151,7 +153,7 @@ def check_controller(table: Mapping[str, Any], m: int, path: str = "controller")
     for key in _GAINS:
         if key in type(c).model_fields:
             need_length(f"{path}.{key}", getattr(c, key), m)
-    if isinstance(c, MBFTSpec):
+    if isinstance(c, MBFTSpec) and c.dead_zone is not None:
         for key in DeadZoneSpec.model_fields:
             need_length(f"{path}.dead_zone.{key}", getattr(c.dead_zone, key), m)
     if isinstance(c, MBFTSpec | NNFTSpec):
@@ -199,8 +201,13 @@ def _network(spec: NetworkSpec, path: str) -> Any:
                                            inputs=tuple(spec.inputs))
 
 
-def build_controller(table: Mapping[str, Any], m: int, path: str = "controller") -> Controller:
-    """The controller of a valid, length-checked ``[controller]`` table, for a robot with ``m`` coordinates."""
+def build_controller(table: Mapping[str, Any], m: int, path: str = "controller", *,
+                     plant_dead_zone: DeadZone | None = None) -> Controller:
+    """The controller of a valid, length-checked ``[controller]`` table, for a robot with ``m`` coordinates.
+
+    ``plant_dead_zone`` (the plant's ``[actuator.dead_zone]``) is the default of a controller that inverts a dead
+    zone (MBFT's ``[controller.dead_zone]``).
+    """
     spec = _parse(table)
     keys = [k for k in type(spec).model_fields if k != "type"]
     if isinstance(spec, PDSpec):
@@ -214,7 +221,7 @@ def build_controller(table: Mapping[str, Any], m: int, path: str = "controller")
     elif isinstance(spec, MBFTSpec):
         nominal = robot(spec.nominal, f"{path}.nominal")
         funnel = _funnel(spec.funnel, f"{path}.funnel")
-        dz = dead_zone(spec.dead_zone, f"{path}.dead_zone")
+        dz = plant_dead_zone if spec.dead_zone is None else dead_zone(spec.dead_zone, f"{path}.dead_zone")
         with at(path, keys):
             ctrl = control_class("MBFT")(nominal=nominal, funnel=funnel, K1=spec.K1, K2=spec.K2, K3=spec.K3,
                                          K4=spec.K4, c_eta=spec.c_eta, c_e2=spec.c_e2, dead_zone=dz)

@@ -8,8 +8,9 @@ the key path.
 
 from __future__ import annotations
 
+import re
 import tomllib
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -26,6 +27,8 @@ from . import build
 from .build import SolverSettings
 from .controllers import build_controller, check_controller, controller_spec_errors
 from .errors import format_errors, join_messages
+from .notes import scenario_notes
+from .paths import ALIASES, canonical, parse_override, set_path
 from .specs import ScenarioSpec
 from .toml import dumps_toml
 
@@ -79,7 +82,8 @@ class Scenario:
         kw = {"q0": self.q0, "dq0": self.dq0, "actuator": self.actuator, **self.solver.simulate_kwargs()}
         kw.update(overrides)
         res = simulate(self.robot, self.controller, self.reference, **kw)
-        res.meta["scenario"] = {"name": self.name, "title": self.title, "source": self.source}
+        res.meta["scenario"] = {"name": self.name, "title": self.title, "source": self.source,
+                                "notes": scenario_notes(self)}
         return res
 
     def override(self, changes: Mapping[str, Any]) -> Scenario:
@@ -144,8 +148,19 @@ def _spec_errors(raw: Mapping[str, Any]) -> tuple[ScenarioSpec | None, list[str]
     return (None if msgs else spec), msgs
 
 
-def from_dict(raw: Mapping[str, Any], *, source: str = "<string>") -> Scenario:
-    """Validate a parsed scenario (a dict as read from TOML) and build the :class:`Scenario`."""
+def from_dict(raw: Mapping[str, Any], *, source: str = "<string>", overrides: Sequence[str] = ()) -> Scenario:
+    """Validate a parsed scenario (a dict as read from TOML) and build the :class:`Scenario`.
+
+    ``overrides`` are ``PATH=VALUE`` strings (:func:`.paths.parse_override`, e.g. ``"solver.t_final=10"`` or
+    ``"plant.masses[1]=5"``) applied to ``raw`` first, as ``spacerobot run --set`` does; the result is validated
+    like a file, and an error caused by an override names it: ``--set plant.masses[1]=-5: plant.masses: ...``.
+    """
+    if overrides:
+        return _with_overrides(raw, overrides, source)
+    return _from_dict(raw, source)
+
+
+def _from_dict(raw: Mapping[str, Any], source: str) -> Scenario:
     prefix = f"{source}: " if source else ""
     if not isinstance(raw, Mapping) or not raw:
         raise ConfigError(f"{prefix}the scenario is empty (expected the tables robot, actuator, controller, "
@@ -159,7 +174,7 @@ def from_dict(raw: Mapping[str, Any], *, source: str = "<string>") -> Scenario:
         build.check_run(spec, m)
         robot = build.robot(spec.robot, "robot")
         actuator = build.actuator(spec)
-        controller = build_controller(spec.controller, m)
+        controller = build_controller(spec.controller, m, plant_dead_zone=actuator.dead_zone)
         reference = build.reference(spec)
         solver = build.solver_settings(spec)
         build.check_reference_covers(reference, m, solver)
@@ -174,8 +189,54 @@ def from_dict(raw: Mapping[str, Any], *, source: str = "<string>") -> Scenario:
                     solver=solver, raw=_deep_copy(dict(raw)), source=source)
 
 
-def loads(text: str, *, source: str = "<string>") -> Scenario:
-    """Parse and validate scenario TOML text."""
+def _with_overrides(raw: Mapping[str, Any], overrides: Sequence[str], source: str) -> Scenario:
+    new: Mapping[str, Any] = raw
+    paths: list[tuple[str, str]] = []  # (override as written, its path)
+    for text in overrides:
+        try:
+            path, value = parse_override(text)
+        except ConfigError as exc:
+            raise ConfigError(f"--set {exc}") from None
+        try:
+            new = set_path(new, path, value, create=True)
+        except ConfigError as exc:
+            raise ConfigError(f"--set {text}: {exc}") from None
+        paths.append((text, path))
+    try:
+        return _from_dict(new, source)
+    except ConfigError as exc:
+        msg = str(exc).removeprefix(f"{source}: " if source else "")
+        err_key = _leading_key(msg)
+        culprits = [(t, p) for t, p in paths if _related(_leading_key(canonical(p)), err_key)]
+        if not culprits:
+            _from_dict(raw, source)  # the file's own problem? then it says so, as without overrides
+            culprits = paths
+        if len(culprits) == 1:
+            msg = _in_users_words(msg, culprits[0][1])
+        raise ConfigError(" ".join(f"--set {t}" for t, _ in culprits) + ": " + msg) from None
+
+
+def _leading_key(text: str) -> str:
+    """The dotted key a message or path starts with, indices dropped: ``robot.masses[1] = ...`` -> robot.masses."""
+    m = re.match(r"[A-Za-z_][A-Za-z0-9_]*(?:\.[A-Za-z_][A-Za-z0-9_]*)*", text)
+    return m.group(0) if m else ""
+
+
+def _related(a: str, b: str) -> bool:
+    return bool(a and b) and (a == b or a.startswith(b + ".") or b.startswith(a + "."))
+
+
+def _in_users_words(msg: str, path: str) -> str:
+    """Write the message's leading key with the alias the override used (robot.masses -> plant.masses)."""
+    alias = path.split(".", 1)[0].split("[", 1)[0]
+    if alias not in ALIASES:
+        return msg
+    table = ".".join(ALIASES[alias])
+    return alias + msg[len(table):] if msg.startswith(table + ".") or msg.startswith(table + ":") else msg
+
+
+def loads(text: str, *, source: str = "<string>", overrides: Sequence[str] = ()) -> Scenario:
+    """Parse and validate scenario TOML text (``overrides``: as for :func:`from_dict`)."""
     prefix = f"{source}: " if source else ""
     if not text.strip():
         raise ConfigError(f"{prefix}the file is empty (expected a scenario in TOML)")
@@ -183,11 +244,14 @@ def loads(text: str, *, source: str = "<string>") -> Scenario:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{prefix}not valid TOML: {exc}") from None
-    return from_dict(raw, source=source)
+    return from_dict(raw, source=source, overrides=overrides)
 
 
-def load(path: str | Path) -> Scenario:
-    """Read and validate a scenario file; every problem is one ConfigError naming the file and the key."""
+def load(path: str | Path, *, overrides: Sequence[str] = ()) -> Scenario:
+    """Read and validate a scenario file; every problem is one ConfigError naming the file and the key.
+
+    ``overrides``: ``PATH=VALUE`` strings applied before validation, as for :func:`from_dict`.
+    """
     p = Path(path)
     if not p.exists():
         raise ConfigError(f"{p}: no such file")
@@ -201,4 +265,4 @@ def load(path: str | Path) -> Scenario:
         text = data.decode("utf-8")
     except UnicodeDecodeError:
         raise ConfigError(f"{p}: not valid TOML: the file is not UTF-8 text") from None
-    return loads(text, source=p.name)
+    return loads(text, source=p.name, overrides=overrides)

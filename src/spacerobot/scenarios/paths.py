@@ -204,7 +204,10 @@ def parse_override(text: str) -> tuple[str, Any]:
         raise ConfigError(f"{text}: an override must be PATH=VALUE, e.g. solver.t_final=10")
     path, _, value_text = text.partition("=")
     path = path.strip()
-    parse_path(path)
+    try:
+        parse_path(path)
+    except ConfigError as exc:
+        raise ConfigError(f"{text}: {str(exc).removeprefix(path + ': ')}") from None
     value_text = value_text.strip()
     if not value_text:
         raise ConfigError(f"{text}: no value after '='")

@@ -78,14 +78,14 @@ class InitialStateSpec(Spec):
 
 
 class SolverSpec(Spec):
-    """``[solver]`` [s]; the keys with a default (None here) are filled in by :func:`.build.solver_settings`."""
+    """``[solver]`` [s]. Keys left out get the simulator's defaults (:func:`.build.solver_defaults`)."""
 
     method: Literal["rk4", "dopri5"]
     t_final: Num
     dt: Num
-    record_dt: Num
-    dt_min: Num
-    state_limit: Num
+    record_dt: OptNum = None
+    dt_min: OptNum = None
+    state_limit: OptNum = None
     rtol: OptNum = None
     atol: OptNum = None
     sample_period: OptNum = None
@@ -97,7 +97,7 @@ class ScenarioSpec(Spec):
     schema_version: Int
     name: Text
     title: Text
-    description: Text
+    description: Text = ""
     robot: RobotSpec
     actuator: ActuatorSpec
     controller: Table

@@ -1,0 +1,80 @@
+"""Caveats of a valid scenario that a run summary or report should state (not errors: the run is allowed).
+
+* The controller inverts a dead zone other than the plant's (``[controller.dead_zone]`` differs from
+  ``[actuator.dead_zone]``): allowed, it is a kind of model uncertainty, but it must not go unnoticed.
+* The funnel's fixed time is not inside the run (``Ts >= t_final``): the "after Ts" metrics do not apply.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Protocol
+
+import numpy as np
+
+from ..model import Robot
+from .build import SolverSettings
+
+__all__ = ["scenario_notes"]
+
+_DEAD_ZONE_FIELDS = ("b_right", "b_left", "h_right", "h_left")
+
+
+class _ScenarioLike(Protocol):
+    """What the notes read of a :class:`~spacerobot.scenarios.Scenario`."""
+
+    robot: Robot
+    controller: Any
+    actuator: Any
+    solver: SolverSettings
+
+
+def _numbers(x: Any) -> str:
+    a = np.atleast_1d(np.asarray(x, dtype=float))
+    return f"{a[0]:g}" if a.size == 1 else "[" + ", ".join(f"{v:g}" for v in a) + "]"
+
+
+def _dead_zone_note(sc: _ScenarioLike) -> str | None:
+    inverted = getattr(sc.controller, "dead_zone", None)
+    plant = sc.actuator.dead_zone
+    if inverted is None or plant is None:
+        return None
+    m = sc.robot.n_dof
+    diffs = []
+    for key in _DEAD_ZONE_FIELDS:
+        a = np.broadcast_to(np.asarray(getattr(inverted, key), dtype=float), (m,))
+        b = np.broadcast_to(np.asarray(getattr(plant, key), dtype=float), (m,))
+        if not np.array_equal(a, b):
+            diffs.append(f"{key} {_numbers(a)} vs {_numbers(b)}")
+    if not diffs:
+        return None
+    return ("the controller inverts a dead zone other than the plant's ([controller.dead_zone] vs "
+            f"[actuator.dead_zone]: {'; '.join(diffs)}): a deliberate mismatch is model uncertainty")
+
+
+def _ts_note(sc: _ScenarioLike, funnel: Any, whose: str) -> str | None:
+    if funnel is None:
+        return None
+    Ts = np.atleast_1d(np.asarray(funnel.Ts, dtype=float))
+    t_final = sc.solver.t_final
+    if not (Ts >= t_final).any():
+        return None
+    return (f"{whose}Ts = {_numbers(Ts)} s is not before solver.t_final = {t_final:g} s: the run ends before "
+            "the funnel's fixed time, so the metrics after Ts (RMSE, max |e|, in the funnel) are n/a")
+
+
+def scenario_notes(scenario: _ScenarioLike, funnel: Any = None) -> list[str]:
+    """The caveats of ``scenario`` as sentences ([] if none).
+
+    Args:
+        scenario: a loaded scenario.
+        funnel: the funnel its metrics are checked against, when not the controller's own (e.g. the paper's
+            funnel for a controller without one); default the controller's funnel, if it has one.
+    """
+    notes = []
+    own = getattr(scenario.controller, "funnel", None)
+    for note in (_dead_zone_note(scenario),
+                 _ts_note(scenario, own if funnel is None else funnel,
+                          "controller.funnel." if funnel is None or funnel is own else "the reference funnel's ")):
+        if note:
+            notes.append(note)
+    return notes
