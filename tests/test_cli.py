@@ -4,6 +4,7 @@ reproduce --quick, exit statuses, one-line errors without tracebacks, and whole-
 from __future__ import annotations
 
 import json
+import math
 import os
 import subprocess
 import sys
@@ -150,6 +151,64 @@ def test_run_that_diverges_exits_1_with_one_line_and_still_writes_its_results(tm
     assert json.loads((out / "run.json").read_text())["status"] == "diverged"
 
 
+def test_run_with_overrides_changes_values_without_editing_the_file(tmp_path):
+    out = tmp_path / "res"
+    p = cli("run", "pd", "--set", "solver.t_final=0.5", "--set", "plant.masses[1]=5", "--out", str(out))
+    assert p.returncode == 0, p.stderr
+    sc = scenarios.load(out / "scenario.toml")  # the scenario as run
+    assert sc.solver.t_final == 0.5 and sc.robot.masses.tolist() == [44.0, 5.0, 3.6]
+    run_json = json.loads((out / "run.json").read_text())
+    assert run_json["overrides"] == ["solver.t_final=0.5", "plant.masses[1]=5"]
+    meta = json.loads((out / "metrics.json").read_text())["runs"]["pd"]
+    assert meta["t_final"] == 0.5
+
+
+@pytest.mark.parametrize(("args", "fragment"), [
+    (["--set", "plant.masses[1]=-5"], "--set plant.masses[1]=-5: plant.masses: must be > 0"),
+    (["--set", "plant.mass=5"], "--set plant.mass=5: plant.mass: unknown key (allowed here: masses"),
+    (["--set", "solver.method=rk5"], "--set solver.method=rk5: 'rk5' is not a TOML value"),
+    (["--set", "solver.t_final"], "--set solver.t_final: an override must be PATH=VALUE"),
+])
+def test_run_with_a_bad_override_exits_2_naming_it(args, fragment, tmp_path):
+    out = tmp_path / "res"
+    p = cli("run", "pd", *args, "--out", str(out))
+    assert p.returncode == 2
+    line = one_error_line(p)
+    assert line == f"spacerobot: error: {fragment}" or line.startswith(f"spacerobot: error: {fragment}"), line
+    assert not out.exists()
+
+
+def test_run_shorter_than_ts_warns_and_reports_n_a_not_false(tmp_path):
+    # PD has no funnel: it is checked against the paper's (Ts = 15 s); a 0.5 s run ends long before Ts
+    out = tmp_path / "res"
+    p = cli("run", str(short_scenario(tmp_path)), "--out", str(out))
+    assert p.returncode == 0, p.stderr
+    assert "warning: the reference funnel's Ts = 15 s is not before solver.t_final = 0.5 s" in p.stdout
+    assert not p.stderr
+    row = next(line for line in p.stdout.splitlines() if line.strip("│ ").startswith("in_funnel_after_ts"))
+    assert row.count("n/a") == 3 and "False" not in row, row
+    assert "n/a: Ts = 15 s >= t_final = 0.5 s (every joint)" in p.stdout
+    joints = json.loads((out / "metrics.json").read_text())["runs"]["pd"]["joints"]
+    assert [j["in_funnel_after_ts"] for j in joints.values()] == [None] * 3
+    assert json.loads((out / "run.json").read_text())["notes"]
+    # negative control: a run past Ts gets a real verdict and no warning
+    out2 = tmp_path / "res2"
+    p = cli("run", "pd", "--set", "solver.t_final=15.5", "--out", str(out2))
+    assert p.returncode == 0 and "warning" not in p.stdout + p.stderr, p.stdout
+    joints = json.loads((out2 / "metrics.json").read_text())["runs"]["pd"]["joints"]
+    assert all(isinstance(j["in_funnel_after_ts"], bool) for j in joints.values())
+
+
+def test_run_reports_compile_load_and_simulation_time_separately(tmp_path):
+    out = tmp_path / "res"
+    p = cli("run", str(short_scenario(tmp_path)), "--out", str(out))
+    assert p.returncode == 0, p.stderr
+    assert "s of simulation," in p.stdout and "s to compile/load the compiled code" in p.stdout
+    run_json = json.loads((out / "run.json").read_text())
+    assert run_json["compile_load_s"] >= 0.0 and run_json["wall_s"] > 0.0
+    assert run_json["stats"]["n_steps"] == 5000  # the full run (0.5 s / 1e-4 s), not the one-step warm-up
+
+
 def test_run_replaces_an_existing_output_folder_whole_or_leaves_it_untouched(tmp_path):
     out = tmp_path / "res"
     out.mkdir()  # a previous run's folder
@@ -179,9 +238,10 @@ def test_reproduce_quick_end_to_end(tmp_path):
     assert len((out / "metrics.csv").read_text().strip().splitlines()) == 1 + 3 * len(metrics)
     assert sorted(p.stem for p in (out / "scenarios").glob("*.toml")) == sorted(metrics)
     assert scenarios.load(out / "scenarios" / "mbft.toml").solver.t_final == 3.0  # the quick inputs, as run
-    claims = json.loads((out / "claims.json").read_text())["claims"]
+    claims_file = json.loads((out / "claims.json").read_text())
+    claims = claims_file["claims"]
     assert {c["setting"] for c in claims} == {"paper", "strong"}
-    assert all(c["verdict"] in ("reproduced", "partly", "not reproduced", "not evaluable") for c in claims)
+    _check_verdicts_follow_from_the_metrics(out, claims_file)
     pngs = sorted((out / "figures").glob("*.png"))
     svgs = sorted((out / "figures").glob("*.svg"))
     assert len(pngs) == len(svgs) == 30
@@ -199,6 +259,39 @@ def test_reproduce_quick_end_to_end(tmp_path):
                     assert (out / "figures" / f"{spec.stem(setting)}.png").is_file(), spec.stem(setting)
                     assert (out / "figures" / f"{spec.stem(setting)}.svg").is_file(), spec.stem(setting)
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
+
+
+def _check_verdicts_follow_from_the_metrics(out: Path, claims_file: dict) -> None:
+    """The verdicts written are the ones the rules give on the metrics written (not merely allowed words)."""
+    from spacerobot.metrics import read_metrics_json
+    from spacerobot.report.claims import ReportParameters, evaluate
+
+    claims = claims_file["claims"]
+    params = ReportParameters(**claims_file["parameters"])
+    by_run = {rm.run: rm for rm in read_metrics_json(out / "metrics.json")}
+
+    def recompute(metrics) -> list[dict]:
+        return [c.to_dict() for s in SETTINGS
+                for c in evaluate({role: metrics[name] for role, name in roles(s).items()}, params, setting=s)]
+
+    assert recompute(by_run) == claims
+    # negative control: the comparison sees a changed metric (a diverged NNFT run supports none of its claims)
+    nn = roles("paper")["nnft"]
+    assert recompute({**by_run, nn: by_run[nn].with_status("diverged", 0.1)}) != claims
+    # one rule re-derived by hand from its text (Example 1): per joint, settles by Ts, in the funnel after Ts,
+    # RMSE after Ts <= small error; all hold -> reproduced, some -> partly, none -> not reproduced
+    runs = json.loads((out / "metrics.json").read_text())["runs"]
+    for setting in SETTINGS:
+        mb = runs[roles(setting)["mbft"]]
+        holds = []
+        for jm in mb["joints"].values():
+            settle = math.inf if jm["settling_time"] is None else jm["settling_time"]
+            holds += [settle <= mb["Ts"], jm["in_funnel_after_ts"] is True,
+                      jm["rmse_after_ts"] is not None and jm["rmse_after_ts"] <= params.small_error]
+        expected = ("not reproduced" if mb["status"] != "ok" else "reproduced" if all(holds) else
+                    "partly" if any(holds) else "not reproduced")
+        (written,) = [c for c in claims if c["id"] == "mbft_fixed_time" and c["setting"] == setting]
+        assert written["verdict"] == expected, (setting, holds, written)
 
 
 def test_reproduce_leaves_an_existing_folder_untouched_when_it_fails(tmp_path, monkeypatch):

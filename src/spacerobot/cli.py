@@ -88,33 +88,67 @@ def reproduce(
 
 
 # -- run ---------------------------------------------------------------------------------------------------------
+AFTER_TS_METRICS = ("rmse_after_ts", "max_abs_error_after_ts", "in_funnel_after_ts")
+
+
+def _cell(metric: str, v: float) -> str:
+    """A table cell: n/a for an after-Ts metric that does not apply (NaN), yes/no for the funnel check."""
+    if metric in AFTER_TS_METRICS and v != v:
+        return "n/a"
+    if metric == "in_funnel_after_ts":
+        return str(bool(v))
+    return f"{v:.4g}"
+
+
+def _timed_run(sc: Any) -> tuple[Any, float, float]:
+    """Simulate ``sc``; returns (result, compile/load time, simulation time) [s].
+
+    Numba compiles the closed-loop driver for a controller type on the first call in a process (or loads it from
+    its cache), and that call would count the compilation as simulation. So one step of the same configuration
+    (same controller, actuator, method; t_final = record_dt = dt) runs first: its wall time is reported as
+    compile/load, and the full run's wall time, with the code already loaded, as simulation.
+    """
+    dt = sc.solver.dt
+    t0 = time.perf_counter()
+    sc.simulate(t_final=dt, record_dt=dt)
+    t1 = time.perf_counter()
+    res = sc.simulate()
+    return res, t1 - t0, time.perf_counter() - t1
+
+
 @app.command()
 def run(
     scenario: Annotated[str, typer.Argument(help="a scenario TOML file (or the name of a shipped scenario)")],
     out: Annotated[Path | None, typer.Option("--out", "-o", help="output folder (default: results-<name>)")] = None,
+    set_: Annotated[list[str] | None, typer.Option(
+        "--set", metavar="PATH=VALUE",
+        help="change one value of the scenario, e.g. --set solver.t_final=10 --set plant.masses[1]=5 (VALUE in "
+             "TOML: quote strings, --set 'solver.method=\"dopri5\"'); repeatable")] = None,
 ) -> None:
     """Simulate one scenario; write its result, metrics (CSV, JSON) and figures into OUT."""
     from .experiments import check_funnel, check_replaceable, commit_folder, tmp_sibling
     from .metrics import UNITS, compute_metrics, write_metrics
     from .report.figures import Curve, error_figure, save_figure, torque_figure, tracking_figure, weights_figure
-    from .scenarios import load, load_shipped, shipped_names
+    from .scenarios import load, load_shipped, scenario_notes, shipped_names
 
+    overrides = list(set_ or [])
     p = Path(scenario)
     if p.suffix == "" and not p.exists() and scenario in shipped_names():
-        sc = load_shipped(scenario)
+        sc = load_shipped(scenario, overrides=overrides)
     else:
-        sc = load(p)
+        sc = load(p, overrides=overrides)
     dest = Path(out) if out is not None else Path(f"results-{sc.name}")
     dest = dest.resolve()
     check_replaceable(dest)
+    funnel = check_funnel(sc)
+    notes = scenario_notes(sc, funnel=funnel)
+    for note in notes:  # on stdout, with the summary: stderr carries only the one-line error, if any
+        print(f"warning: {note}", flush=True)
     tmp = tmp_sibling(dest)
     try:
-        t0 = time.perf_counter()
-        res = sc.simulate()
-        wall = time.perf_counter() - t0
+        res, compile_s, wall = _timed_run(sc)
         res.save(tmp / "result.npz")
         (tmp / "scenario.toml").write_text(sc.to_toml(), encoding="utf-8")
-        funnel = check_funnel(sc)
         rm = compute_metrics(res, run=sc.name, funnel=funnel, t_final=sc.solver.t_final)
         write_metrics([rm], tmp)
         figs = tmp / "figures"
@@ -124,9 +158,10 @@ def run(
         save_figure(torque_figure(curve, f"{sc.name}: control input", None), figs, "torque")
         if res.z.shape[1]:
             save_figure(weights_figure(curve, f"{sc.name}: controller state"), figs, "weights")
-        (tmp / "run.json").write_text(json.dumps({"scenario": sc.name, "source": sc.source, "status": res.status,
-                                                  "message": res.message, "stats": res.stats, "wall_s": wall},
-                                                 indent=1), encoding="utf-8")
+        (tmp / "run.json").write_text(json.dumps({
+            "scenario": sc.name, "source": sc.source, "overrides": overrides, "status": res.status,
+            "message": res.message, "stats": res.stats, "wall_s": wall, "compile_load_s": compile_s,
+            "notes": notes + [n for n in rm.notes if n not in notes]}, indent=1), encoding="utf-8")
         commit_folder(tmp, dest)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
@@ -141,10 +176,12 @@ def run(
     for metric in ("rmse", "rmse_after_ts", "variance", "max_abs_error_after_ts", "settling_time",
                    "in_funnel_after_ts", "peak_command", "peak_torque", "effort", "total_variation"):
         unit = f" [{UNITS[metric]}]" if UNITS[metric] else ""
-        table.add_row(metric + unit, *[f"{v:.4g}" if metric != "in_funnel_after_ts" else str(bool(v))
-                                       for v in rm.values(metric)])
+        table.add_row(metric + unit, *[_cell(metric, v) for v in rm.values(metric)])
     Console().print(table)
-    print(f"wrote {dest} in {wall:.2f} s of simulation")
+    for note in rm.notes:
+        print(f"n/a: {note}")
+    print(f"wrote {dest}: {wall:.2f} s of simulation, {compile_s:.2f} s to compile/load the compiled code "
+          "(a one-step warm-up run)")
     if not res.ok:
         raise RunFailedError(f"{sc.name}: {res.message} (results written to {dest})")
 
