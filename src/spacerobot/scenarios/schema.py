@@ -1,4 +1,4 @@
-"""Scenario files: one TOML file describes one simulation run, every value explicit, validated on load.
+"""Scenario files: one TOML file describes one simulation run, validated on load.
 
 A scenario holds the plant (``[robot]``), the actuator (``[actuator.dead_zone]``, optional
 ``[actuator.saturation]``), the controller with every gain (``[controller]``, with its own nominal robot
@@ -6,6 +6,23 @@ A scenario holds the plant (``[robot]``), the actuator (``[actuator.dead_zone]``
 reference (``[reference]``), the initial state (``[initial_state]``) and the integrator (``[solver]``).
 Model uncertainty is the difference between ``[robot]`` (the plant simulated) and ``[controller.nominal]``
 (what the controller believes).
+
+Keys that may be left out, and their defaults (the same values :func:`spacerobot.simulate` uses):
+
+* ``description``: ``""``;
+* ``solver.record_dt``: 1 ms, rounded to a whole multiple of ``dt`` for rk4 (at least ``dt``, at most
+  ``t_final``);
+* ``solver.dt_min``: ``dt / 1024`` for rk4, ``1e-12 * max(1, t_final)`` s for dopri5;
+* ``solver.state_limit``: 1e6;
+* ``[controller.dead_zone]`` (MBFT: the dead zone the controller inverts): the plant's ``[actuator.dead_zone]``.
+  A different one is allowed (it is model uncertainty) and :func:`~spacerobot.scenarios.scenario_notes` states it;
+* ``solver.rtol``/``atol`` (dopri5 only, then required), ``solver.sample_period`` and ``[actuator.saturation]``:
+  not used.
+
+Values can be changed without editing the file: ``load(path, overrides=["solver.t_final=10",
+"plant.masses[1]=5"])``, or ``spacerobot run FILE --set solver.t_final=10``; see :mod:`.paths` for the paths
+(``plant.``, ``dead_zone.`` and ``initial.`` are aliases of ``robot.``, ``actuator.dead_zone.`` and
+``initial_state.``).
 
 Loading is staged:
 
@@ -21,8 +38,8 @@ path, e.g. ``mbft.toml: controller.K3: must have 3 entries (one per coordinate: 
 The code is split by responsibility: :mod:`.types` (value types), :mod:`.specs` (the sections),
 :mod:`.controllers` (everything controller-specific), :mod:`.errors` (messages), :mod:`.build` (checks and
 objects), :mod:`.load` (:class:`Scenario`, :func:`from_dict`, :func:`loads`, :func:`load`), :mod:`.toml` (the
-writer) and :mod:`.paths` (values by path, ``--set`` overrides). This module documents the format and keeps the
-names it used to define importable from here.
+writer), :mod:`.paths` (values by path, ``--set`` overrides) and :mod:`.notes` (caveats of a valid scenario).
+This module documents the format and keeps the names it used to define importable from here.
 """
 
 from __future__ import annotations
