@@ -431,3 +431,14 @@ def test_a_problem_of_the_file_itself_is_the_files_even_with_overrides(tmp_path)
         scenarios.load(bad, overrides=["solver.t_final=10"])
     # negative control: an override that repairs the file makes it valid
     assert scenarios.load(bad, overrides=["solver.dt=1e-4"]).solver.dt == 1e-4
+
+
+def test_the_toml_writer_escapes_every_control_character():
+    text = 'quote " backslash \\ newline \n return \r tab \t nul \x00 escape \x1b del \x7f unicode é €'
+    d = _set(raw("pd"), "description", text)
+    out = scenarios.dumps_toml(d)
+    assert tomllib.loads(out)["description"] == text
+    assert scenarios.loads(out).description == text
+    # negative control: written raw, the carriage return alone is not valid TOML
+    with pytest.raises(tomllib.TOMLDecodeError):
+        tomllib.loads('d = "a\rb"')

@@ -14,6 +14,9 @@ from ..errors import ConfigError
 
 __all__ = ["dumps_toml"]
 
+#: characters a TOML basic string must escape (other control characters are written as \uXXXX)
+_ESCAPES = {"\\": "\\\\", '"': '\\"', "\n": "\\n", "\r": "\\r", "\b": "\\b", "\f": "\\f"}
+
 
 def _toml_value(v: Any) -> str:
     if isinstance(v, bool):
@@ -25,7 +28,8 @@ def _toml_value(v: Any) -> str:
             raise ConfigError(f"cannot write the non-finite number {v} to TOML")
         return repr(v)
     if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
+        return '"' + "".join(_ESCAPES.get(c, c if c == "\t" or (c >= " " and c != "\x7f") else f"\\u{ord(c):04x}")
+                             for c in v) + '"'
     if isinstance(v, list | tuple):
         return "[" + ", ".join(_toml_value(x) for x in v) + "]"
     raise ConfigError(f"cannot write {type(v).__name__} to TOML")
