@@ -112,3 +112,5 @@ def test_parse_override_reads_toml_values() -> None:
         parse_override("solver.method=dopri5")
     with pytest.raises(ConfigError, match="not a value path"):
         parse_override("solver t_final=3")
+    with pytest.raises(ConfigError, match="is not a TOML value"):
+        parse_override("solver.t_final=3\nname = 'x'")

@@ -212,7 +212,10 @@ def parse_override(text: str) -> tuple[str, Any]:
     if not value_text:
         raise ConfigError(f"{text}: no value after '='")
     try:
-        value = tomllib.loads(f"v = {value_text}")["v"]
+        doc = tomllib.loads(f"v = {value_text}")
+        if list(doc) != ["v"]:  # e.g. a newline followed by another key: not one value
+            raise tomllib.TOMLDecodeError("more than one value")
+        value = doc["v"]
     except tomllib.TOMLDecodeError:
         hint = f" (quote a string: {path}=\"{value_text}\")" if re.fullmatch(r"[\w.:-]+", value_text) else ""
         raise ConfigError(f"{text}: {value_text!r} is not a TOML value{hint}") from None
