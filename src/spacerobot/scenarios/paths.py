@@ -212,14 +212,13 @@ def parse_override(text: str) -> tuple[str, Any]:
     if not value_text:
         raise ConfigError(f"{text}: no value after '='")
     try:
-        doc = tomllib.loads(f"v = {value_text}")
-        if list(doc) != ["v"]:  # e.g. a newline followed by another key: not one value
-            raise tomllib.TOMLDecodeError("more than one value")
-        value = doc["v"]
+        doc: dict[str, Any] | None = tomllib.loads(f"v = {value_text}")
     except tomllib.TOMLDecodeError:
+        doc = None
+    if doc is None or list(doc) != ["v"]:  # not TOML, or a newline followed by another key: not one value
         hint = f" (quote a string: {path}=\"{value_text}\")" if re.fullmatch(r"[\w.:-]+", value_text) else ""
-        raise ConfigError(f"{text}: {value_text!r} is not a TOML value{hint}") from None
-    return path, value
+        raise ConfigError(f"{text}: {value_text!r} is not a TOML value{hint}")
+    return path, doc["v"]
 
 
 def _deep_copy(x: Any) -> Any:
