@@ -22,14 +22,13 @@ import time
 from pathlib import Path
 
 import numpy as np
-from numba import literally, njit
+from numba import njit
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from numpy_baseline import NumpyClosedLoop
 
 import spacerobot as sr
-from spacerobot.sim.dispatch import WORKSPACE_SIZE
 from spacerobot.sim.driver import closed_loop_rhs
 
 T_FINAL = 30.0
@@ -61,28 +60,20 @@ def best_of(fn, repeat: int) -> tuple[float, object]:
     return best, out
 
 
-@njit(cache=True)
-def _rhs_loop_literal(n, y, dy, m, rp, ap, refp, ckind, cp, vh, dzh, q, dq, z, qd, dqd, ddqd, v, tau, ddq, dz, Dw,
-              ws, ytmp, rec0) -> float:
+@njit
+def _rhs_loop(n, y, dy, m, rp, ap, ref, refp, law, cp, vh, dzh, q, dq, z, qd, dqd, ddqd, v, tau, ddq, dz, Dw, ws,
+              ytmp, rec0) -> float:
     """Call the driver's closed_loop_rhs n times (t varies so nothing is hoisted); returns a checksum.
 
-    The controller kind must reach closed_loop_rhs as a compile-time literal, as in the driver (see
-    :func:`_rhs_loop`), so that its dispatch is resolved at compile time.
+    The law and the reference reach it as first-class functions, as in the driver.
     """
     acc = 0.0
+    hold = m < 0
     for k in range(n):
-        closed_loop_rhs(1e-6 * k, y, dy, m, rp, ap, refp, ckind, cp, False, vh, dzh, q, dq, z, qd, dqd, ddqd,
+        closed_loop_rhs(1e-6 * k, y, dy, m, rp, ap, ref, refp, law, cp, hold, vh, dzh, q, dq, z, qd, dqd, ddqd,
                         v, tau, ddq, dz, Dw, ws, ytmp, rec0)
         acc += dy[m]
     return acc
-
-
-@njit(cache=True)
-def _rhs_loop(n, y, dy, m, rp, ap, refp, ckind, cp, vh, dzh, q, dq, z, qd, dqd, ddqd, v, tau, ddq, dz, Dw, ws,
-              ytmp, rec0) -> float:
-    """:func:`_rhs_loop_literal` with the controller kind made a literal (as ``run_closed_loop`` does)."""
-    return _rhs_loop_literal(n, y, dy, m, rp, ap, refp, literally(ckind), cp, vh, dzh, q, dq, z, qd, dqd, ddqd, v,
-                             tau, ddq, dz, Dw, ws, ytmp, rec0)
 
 
 def main() -> None:
@@ -118,19 +109,19 @@ def main() -> None:
     ap = act.pack(m)
     refp = ref.pack(m)
     cp = np.ascontiguousarray(pd.pack(m), dtype=np.float64)
-    ckind = int(pd.kind)
+    law, refk = type(pd).law, type(ref).kernel
     dy = np.empty(2 * m)
     scratch = [np.zeros(m) for _ in range(10)]  # vh, dzh, q, dq, z, qd, dqd, ddqd, v, tau
     ddq, dz = np.zeros(m), np.zeros(1)
-    Dw, ws = np.zeros((m, m)), np.zeros(WORKSPACE_SIZE)
+    Dw, ws = np.zeros((m, m)), np.zeros(max(pd.workspace_size(m), 1))
     ytmp, rec0 = np.zeros(y0.shape[0]), np.zeros(5 * m)
-    loop_args = (y0, dy, m, rp, ap, refp, ckind, cp, *scratch, ddq, dz, Dw, ws, ytmp, rec0)
+    loop_args = (y0, dy, m, rp, ap, refk, refp, law, cp, *scratch, ddq, dz, Dw, ws, ytmp, rec0)
     _rhs_loop(10, *loop_args)  # compile / load
     n_loop = 2_000_000
     t_loop, _ = best_of(lambda: _rhs_loop(n_loop, *loop_args), 3)
     ours_eval = n_loop / t_loop
     # check the compiled RHS against the baseline's at the same state
-    closed_loop_rhs(0.3, y0, dy, m, rp, ap, refp, ckind, cp, False, *scratch, ddq, dz, Dw, ws, ytmp, rec0)
+    closed_loop_rhs(0.3, y0, dy, m, rp, ap, refk, refp, law, cp, m < 0, *scratch, ddq, dz, Dw, ws, ytmp, rec0)
     rhs_diff = float(np.max(np.abs(dy - base.rhs(0.3, y0))))
 
     n_base = 20_000
@@ -219,8 +210,8 @@ def main() -> None:
     batch = sr.simulate_batch(variants, t_final=T_FINAL, **common)
     t_batch = time.perf_counter() - t0
     n_ok = sum(s == "ok" for s in batch.status)
-    print(f"Batch: {n_runs} runs x 30 s, RK4 dt=1e-3, record 0.1 s, q0 varied (simulate_batch, prange over "
-          f"{os.cpu_count()} cores)")
+    print(f"Batch: {n_runs} runs x 30 s, RK4 dt=1e-3, record 0.1 s, q0 varied (simulate_batch, a thread per core "
+          f"over {os.cpu_count()} cores, the driver releases the GIL)")
     print(f"  wall time {t_batch:.2f} s ({t_batch / n_runs * 1e3:.1f} ms per run, {n_ok}/{n_runs} ok)   "
           f"target <= 20 s: {verdict(t_batch <= TARGETS['batch'])}")
     print()

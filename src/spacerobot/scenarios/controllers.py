@@ -8,8 +8,13 @@ functions, called in this order while a file is loaded:
 3. :func:`build_controller` (the frozen :class:`~spacerobot.control.base.Controller`; its own validation rejects
    impossible values).
 
-Each takes the raw table as read from TOML. To support another controller, or to replace the fixed list below
-with controllers that validate their own parameters, only this module changes.
+Each takes the raw table as read from TOML. Two kinds of ``type``:
+
+* the built-in names below have strict pydantic specs here (exact types, every key named in errors);
+* any other ``type`` names a :class:`~spacerobot.control.base.Controller` class by its import path
+  (``"package.module:Class"``) or by the ``type_name`` it registered: the table goes to that class's
+  ``from_dict``, so the class validates its own parameters, and its errors are reported under ``controller.``
+  with the key they name. An import that fails is a one-line error. No edit here is needed for a new controller.
 
 The types: ``pd`` (:class:`~spacerobot.control.PD`: ``kp``, ``kd``), ``smc`` (``[controller.nominal]``, ``lam``,
 ``ks``, ``k_sw``, ``switching``, ``boundary``), ``mbft`` (``[controller.nominal]``, ``[controller.funnel]``,
@@ -28,6 +33,7 @@ from pydantic import Field, ValidationError
 
 from ..actuators import DeadZone
 from ..control.base import Controller
+from ..control.base import controller_class as controller_class_by_name
 from ..errors import ConfigError
 from .build import dead_zone, need_length, per_coordinate, robot
 from .errors import at, format_errors
@@ -134,8 +140,26 @@ def _rename(msg: str, path: str) -> str:
     return path + msg[len("controller"):] if path != "controller" and msg.startswith("controller") else msg
 
 
+def _plugin(table: Mapping[str, Any]) -> bool:
+    """True for a ``[controller]`` whose type is not one of the built-in specs (a class found by import path)."""
+    return isinstance(table.get("type"), str) and table["type"] not in CONTROLLER_TYPES
+
+
+def _plugin_class(table: Mapping[str, Any], path: str) -> type[Controller]:
+    try:
+        return controller_class_by_name(table["type"])
+    except ConfigError as exc:
+        raise ConfigError(f"{path}.type: {exc}") from None
+
+
 def controller_spec_errors(table: Mapping[str, Any], path: str = "controller") -> list[str]:
     """The key and type problems of a ``[controller]`` table, one ``path.key: ...`` message each ([] if none)."""
+    if _plugin(table):
+        try:
+            _plugin_class(table, path)
+        except ConfigError as exc:
+            return [str(exc)]
+        return []
     try:
         _parse(table)
     except ValidationError as exc:
@@ -145,6 +169,8 @@ def controller_spec_errors(table: Mapping[str, Any], path: str = "controller") -
 
 def check_controller(table: Mapping[str, Any], m: int, path: str = "controller") -> None:
     """Check the lengths of a valid ``[controller]`` table against a robot with ``m`` coordinates."""
+    if _plugin(table):  # the class checks its own lengths (check_compatible) when it is built
+        return
     c = _parse(table)
     if isinstance(c, SMCSpec | MBFTSpec | PNNSpec):
         for key in RobotSpec.model_fields:
@@ -208,6 +234,8 @@ def build_controller(table: Mapping[str, Any], m: int, path: str = "controller",
     ``plant_dead_zone`` (the plant's ``[actuator.dead_zone]``) is the default of a controller that inverts a dead
     zone (MBFT's ``[controller.dead_zone]``).
     """
+    if _plugin(table):
+        return _build_plugin(table, m, path)
     spec = _parse(table)
     keys = [k for k in type(spec).model_fields if k != "type"]
     if isinstance(spec, PDSpec):
@@ -242,4 +270,29 @@ def build_controller(table: Mapping[str, Any], m: int, path: str = "controller",
         raise ConfigError(f"{path}.type: unknown {spec!r}")
     with at(path, keys):
         ctrl.check_compatible(m)
+    return ctrl
+
+
+def _build_plugin(table: Mapping[str, Any], m: int, path: str) -> Controller:
+    """A controller class found by import path, built by its own ``from_dict`` (its own validation)."""
+    import dataclasses
+
+    cls = _plugin_class(table, path)
+    fields = [f.name for f in dataclasses.fields(cls)] if dataclasses.is_dataclass(cls) else []
+
+    def located(exc: ConfigError) -> ConfigError:
+        msg = str(exc)
+        head = msg.replace(":", " ").split(" ", 1)[0]
+        if head in fields:  # the message names a parameter: report it as that key
+            rest = msg[len(head):].lstrip(" :")
+            return ConfigError(f"{path}.{head}: {rest}")
+        return ConfigError(f"{path}: {msg}")
+
+    try:
+        ctrl = cls.from_dict(dict(table))
+        ctrl.check_compatible(m)
+    except ConfigError as exc:
+        raise located(exc) from None
+    except (TypeError, ValueError) as exc:  # a constructor that raises something else: still one line
+        raise ConfigError(f"{path}: {cls.__name__}: {exc}") from None
     return ctrl
