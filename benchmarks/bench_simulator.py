@@ -61,7 +61,7 @@ def best_of(fn, repeat: int) -> tuple[float, object]:
 
 
 @njit
-def _rhs_loop(n, y, dy, m, rp, ap, ref, refp, law, cp, vh, dzh, q, dq, z, qd, dqd, ddqd, v, tau, ddq, dz, Dw, ws,
+def _rhs_loop(n, y, dy, m, rp, ap, ref, refp, law, cp, dist, vh, dzh, q, dq, z, qd, dqd, ddqd, v, tau, ddq, dz, Dw, ws,
               ytmp, rec0) -> float:
     """Call the driver's closed_loop_rhs n times (t varies so nothing is hoisted); returns a checksum.
 
@@ -70,7 +70,7 @@ def _rhs_loop(n, y, dy, m, rp, ap, ref, refp, law, cp, vh, dzh, q, dq, z, qd, dq
     acc = 0.0
     hold = m < 0
     for k in range(n):
-        closed_loop_rhs(1e-6 * k, y, dy, m, rp, ap, ref, refp, law, cp, hold, vh, dzh, q, dq, z, qd, dqd, ddqd,
+        closed_loop_rhs(1e-6 * k, y, dy, m, rp, ap, ref, refp, law, cp, dist, hold, vh, dzh, q, dq, z, qd, dqd, ddqd,
                         v, tau, ddq, dz, Dw, ws, ytmp, rec0)
         acc += dy[m]
     return acc
@@ -115,13 +115,14 @@ def main() -> None:
     ddq, dz = np.zeros(m), np.zeros(1)
     Dw, ws = np.zeros((m, m)), np.zeros(max(pd.workspace_size(m), 1))
     ytmp, rec0 = np.zeros(y0.shape[0]), np.zeros(5 * m)
-    loop_args = (y0, dy, m, rp, ap, refk, refp, law, cp, *scratch, ddq, dz, Dw, ws, ytmp, rec0)
+    loop_args = (y0, dy, m, rp, ap, refk, refp, law, cp, np.zeros(0), *scratch, ddq, dz, Dw, ws, ytmp, rec0)
     _rhs_loop(10, *loop_args)  # compile / load
     n_loop = 2_000_000
     t_loop, _ = best_of(lambda: _rhs_loop(n_loop, *loop_args), 3)
     ours_eval = n_loop / t_loop
     # check the compiled RHS against the baseline's at the same state
-    closed_loop_rhs(0.3, y0, dy, m, rp, ap, refk, refp, law, cp, m < 0, *scratch, ddq, dz, Dw, ws, ytmp, rec0)
+    closed_loop_rhs(0.3, y0, dy, m, rp, ap, refk, refp, law, cp, np.zeros(0), m < 0, *scratch, ddq, dz, Dw, ws, ytmp,
+                    rec0)
     rhs_diff = float(np.max(np.abs(dy - base.rhs(0.3, y0))))
 
     n_base = 20_000

@@ -25,6 +25,7 @@ from .control import (
     RBFNetwork,
     controller_from_dict,
 )
+from .environment import Disturbance, Environment, MeasurementNoise
 from .errors import ConfigError, SimulationError
 from .model import Robot
 from .reference import Quintic, Reference, Sampled, Sinusoid, SumOfSines
@@ -43,8 +44,11 @@ __all__ = [
     "ConfigError",
     "Controller",
     "DeadZone",
+    "Disturbance",
+    "Environment",
     "Funnel",
     "Layout",
+    "MeasurementNoise",
     "OpenLoop",
     "Quintic",
     "RBFNetwork",

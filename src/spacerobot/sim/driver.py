@@ -28,6 +28,7 @@ from numba import types
 from .._jit import kernel
 from ..actuators import actuate_into
 from ..control.base import LAW_TYPE
+from ..environment import add_disturbance
 from ..model.kernels import forward_dynamics_into
 from ..reference import REFERENCE_TYPE
 
@@ -88,12 +89,13 @@ def _command(t, y, m, ref, refp, law, cp, hold, vh, dzh, q, dq, z, qd, dqd, ddqd
 
 
 @kernel
-def _rk_stages(t, h, y, K, ytmp, A, c, s_first, ns, m, rp, ap, ref, refp, law, cp, hold, vh, dzh, q, dq, z, qd,
-               dqd, ddqd, v, tau, ddq, dz, Dw, ws, rec0) -> int:
+def _rk_stages(t, h, y, K, ytmp, A, c, s_first, ns, m, rp, ap, ref, refp, law, cp, dist, hold, vh, dzh, q, dq, z,
+               qd, dqd, ddqd, v, tau, ddq, dz, Dw, ws, rec0) -> int:
     """Evaluate stages ``s_first..ns-1`` of an explicit Runge-Kutta step (tableau A, c) into the rows of K.
 
     The closed-loop right-hand side is written here once: reference -> controller law (or the held command) ->
-    actuator -> forward dynamics. Nothing is sliced: every scratch array is an argument, because array views and
+    actuator (+ the external disturbance ``dist``, if any) -> forward dynamics. Nothing is sliced: every
+    scratch array is an argument, because array views and
     rebindings cost reference-counting traffic at every stage. Returns 0, or the code of the first failing stage
     (1 outside the funnel, 2 non-finite command, 3 singular D, 4 unknown law status).
 
@@ -108,8 +110,8 @@ def _rk_stages(t, h, y, K, ytmp, A, c, s_first, ns, m, rp, ap, ref, refp, law, c
             for j in range(s):
                 acc += h * A[s, j] * K[j, i]
             ytmp[i] = acc
-        code = _command(t + c[s] * h, ytmp, m, ref, refp, law, cp, hold, vh, dzh, q, dq, z, qd, dqd, ddqd, v, dz,
-                        ws)
+        ts = t + c[s] * h
+        code = _command(ts, ytmp, m, ref, refp, law, cp, hold, vh, dzh, q, dq, z, qd, dqd, ddqd, v, dz, ws)
         if code != _R_OK:
             return code
         actuate_into(ap, v, tau)
@@ -120,6 +122,8 @@ def _rk_stages(t, h, y, K, ytmp, A, c, s_first, ns, m, rp, ap, ref, refp, law, c
                 rec0[2 * m + i] = ddqd[i]
                 rec0[3 * m + i] = v[i]
                 rec0[4 * m + i] = tau[i]
+        if dist.shape[0] > 0:  # the recorded tau stays the actuator's
+            add_disturbance(dist, ts, tau)
         if not forward_dynamics_into(rp, q, dq, tau, ddq, Dw):
             return _R_SINGULAR
         for i in range(m):
@@ -175,6 +179,33 @@ def _record(k, t, y, m, ap, ref, refp, law, cp, hold, vh, dzh, T, Y, V, TAU, REF
         rec0[4 * m + i] = tau[i]
     _store(k, t, y, m, rec0, T, Y, V, TAU, REF)
     return _R_OK if code == _R_NONFINITE_CMD else code
+
+
+@kernel
+def _sample(j, t, y, ymeas, noise, quanta, delay, vbuf, m, ref, refp, law, cp, vh, dzh, q, dq, z, qd, dqd, ddqd,
+            vnew, ws) -> int:
+    """Zero-order-hold sample j at time t: the law sees the measured state (y + noise row j, q quantised to
+    ``quanta``), and its command acts ``delay`` samples later (0 before the first one arrives). With no noise,
+    no quantisation and no delay this is exactly the law at (t, y), held."""
+    for i in range(y.shape[0]):
+        ymeas[i] = y[i]
+    if noise.shape[0] > 0:
+        for i in range(2 * m):
+            ymeas[i] += noise[j, i]
+    if quanta.shape[0] > 0:
+        for i in range(m):
+            if quanta[i] > 0.0:
+                ymeas[i] = quanta[i] * np.rint(ymeas[i] / quanta[i])
+    live = np.bool_(False)
+    if delay == 0:
+        return _command(t, ymeas, m, ref, refp, law, cp, live, vh, dzh, q, dq, z, qd, dqd, ddqd, vh, dzh, ws)
+    code = _command(t, ymeas, m, ref, refp, law, cp, live, vh, dzh, q, dq, z, qd, dqd, ddqd, vnew, dzh, ws)
+    slot = j % (delay + 1)
+    for i in range(m):
+        vbuf[slot, i] = vnew[i]
+    for i in range(m):
+        vh[i] = vbuf[(j - delay) % (delay + 1), i] if j >= delay else 0.0
+    return code
 
 
 @kernel
@@ -249,14 +280,14 @@ def _dopri_dense(theta, h, y0, y1, K, out) -> None:
 
 @kernel(nogil=True)
 def run_rk4(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min, state_limit, max_steps, rp, ap, ref,
-            refp, law, cp, y, ynew, ytmp, K, q, dq, z, qd, dqd, ddqd, v, tau, ddq, dz, Dw, ws, vh, dzh, rec0, T, Y, V,
-            TAU, REF, info) -> None:
+            refp, law, cp, dist, noise, quanta, vbuf, delay, y, ynew, ytmp, K, q, dq, z, qd, dqd, ddqd, v, tau, ddq,
+            dz, Dw, ws, vh, dzh, rec0, T, Y, V, TAU, REF, info) -> None:
     """Integrate the closed loop from t = 0 to t_final with classical RK4 at fixed step ``dt``.
 
     Records every ``rec_every`` steps (and at t_final); zero-order hold of the command every ``zoh_every``
-    steps if > 0. A step whose stage leaves a barrier's feasible set is halved (down to ``dt_min``) and
-    regrown: the funnel stage guard. ``rtol``, ``atol``, ``rec_dt`` and ``max_steps`` are unused (one signature
-    for both entries).
+    steps if > 0, each sample through :func:`_sample` (measurement noise, quantisation, input delay). A step whose
+    stage leaves a barrier's feasible set is halved (down to ``dt_min``) and regrown: the funnel stage guard.
+    ``rtol``, ``atol``, ``rec_dt`` and ``max_steps`` are unused (one signature for both entries).
     """
     ny = y.shape[0]
     n_rej = 0
@@ -265,7 +296,6 @@ def run_rk4(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min, st
     cause = CAUSE_NONE
     t_stop = t_final
     hold = zoh_every > 0
-    sample = np.bool_(False)  # "do not hold" when taking a zero-order-hold sample (a non-literal boolean)
     # Non-literal integers and local copies of the tableau: every helper is then compiled for one signature only
     # (Numba specialises a callee on each integer constant and on global, read-only arrays passed to it).
     i0 = np.int64(0)
@@ -278,7 +308,8 @@ def run_rk4(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min, st
         cause = c0
         t_stop = 0.0
     if hold and status == ST_OK:
-        st = _command(0.0, y, m, ref, refp, law, cp, sample, vh, dzh, q, dq, z, qd, dqd, ddqd, vh, dzh, ws)
+        st = _sample(i0, 0.0, y, ynew, noise, quanta, delay, vbuf, m, ref, refp, law, cp, vh, dzh, q, dq, z, qd,
+                     dqd, ddqd, v, ws)
         if st != _R_OK:
             status, cause = _fail_from_rhs(st)
             t_stop = 0.0
@@ -303,7 +334,7 @@ def run_rk4(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min, st
         while dt - done > 1e-12 * dt:
             if h > dt - done:
                 h = dt - done
-            code = _rk_stages(t + done, h, y, K, ytmp, A4, C4, i0, n4, m, rp, ap, ref, refp, law, cp, hold, vh,
+            code = _rk_stages(t + done, h, y, K, ytmp, A4, C4, i0, n4, m, rp, ap, ref, refp, law, cp, dist, hold, vh,
                               dzh, q, dq, z, qd, dqd, ddqd, v, tau, ddq, dz, Dw, ws, rec0)
             n_rhs += 4
             if code == 0:
@@ -334,8 +365,8 @@ def run_rk4(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min, st
             t_stop = (step + 1) * dt
             break
         if hold and (step + 1) % zoh_every == 0:
-            st = _command((step + 1) * dt, y, m, ref, refp, law, cp, sample, vh, dzh, q, dq, z, qd, dqd, ddqd, vh,
-                          dzh, ws)
+            st = _sample(np.int64((step + 1) // zoh_every), (step + 1) * dt, y, ynew, noise, quanta, delay, vbuf, m,
+                         ref, refp, law, cp, vh, dzh, q, dq, z, qd, dqd, ddqd, v, ws)
             if st != _R_OK:
                 status, cause = _fail_from_rhs(st)
                 t_stop = (step + 1) * dt
@@ -358,14 +389,15 @@ def run_rk4(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min, st
 
 @kernel(nogil=True)
 def run_dopri5(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min, state_limit, max_steps, rp, ap,
-               ref, refp, law, cp, y, ynew, ytmp, K, q, dq, z, qd, dqd, ddqd, v, tau, ddq, dz, Dw, ws, vh, dzh, rec0, T,
-               Y, V, TAU, REF, info) -> None:
+               ref, refp, law, cp, dist, noise, quanta, vbuf, delay, y, ynew, ytmp, K, q, dq, z, qd, dqd, ddqd, v, tau,
+               ddq, dz, Dw, ws, vh, dzh, rec0, T, Y, V, TAU, REF, info) -> None:
     """Integrate the closed loop from t = 0 to t_final with Dormand-Prince 5(4) (FSAL, error control).
 
     ``dt`` is the first step; steps are chosen by error control alone (``rtol``, ``atol``), and records every
     ``rec_dt`` seconds come from the method's 4th-order continuous extension. A stage that leaves a barrier's
-    feasible set halves the step (down to ``dt_min``). ``rec_every`` and ``zoh_every`` are unused (one signature
-    for both entries; simulate() refuses a zero-order hold with dopri5).
+    feasible set halves the step (down to ``dt_min``). ``rec_every``, ``zoh_every``, ``noise``, ``quanta``,
+    ``vbuf`` and ``delay`` are unused (one signature for both entries; simulate() refuses a sampled controller
+    with dopri5). The disturbance ``dist`` applies.
     """
     ny = y.shape[0]
     nrec = T.shape[0]
@@ -395,7 +427,7 @@ def run_dopri5(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min,
         t_stop = 0.0
     h = dt
     if status == ST_OK:
-        code = _rk_stages(t, 0.0, y, K, ytmp, Adp, Cdp, i0, i1, m, rp, ap, ref, refp, law, cp, hold, vh, dzh, q,
+        code = _rk_stages(t, 0.0, y, K, ytmp, Adp, Cdp, i0, i1, m, rp, ap, ref, refp, law, cp, dist, hold, vh, dzh, q,
                           dq, z, qd, dqd, ddqd, v, tau, ddq, dz, Dw, ws, rec0)
         n_rhs += 1
         if code != 0:
@@ -409,7 +441,7 @@ def run_dopri5(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min,
         if h > t_final - t:
             h = t_final - t
         # stages 2..7 (stage 1 is K[0], from the last stage of the previous step: FSAL)
-        code = _rk_stages(t, h, y, K, ytmp, Adp, Cdp, i1, n7, m, rp, ap, ref, refp, law, cp, hold, vh, dzh, q, dq,
+        code = _rk_stages(t, h, y, K, ytmp, Adp, Cdp, i1, n7, m, rp, ap, ref, refp, law, cp, dist, hold, vh, dzh, q, dq,
                           z, qd, dqd, ddqd, v, tau, ddq, dz, Dw, ws, rec0)
         n_rhs += 6
         n_steps += 1
@@ -484,7 +516,7 @@ def run_dopri5(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min,
 
 
 @kernel
-def closed_loop_rhs(t, y, dy, m, rp, ap, ref, refp, law, cp, hold, vh, dzh, q, dq, z, qd, dqd, ddqd, v, tau, ddq,
+def closed_loop_rhs(t, y, dy, m, rp, ap, ref, refp, law, cp, dist, hold, vh, dzh, q, dq, z, qd, dqd, ddqd, v, tau, ddq,
                     dz, Dw, ws, ytmp, rec0) -> int:
     """dy = f(t, y) of the closed loop, for callers outside the driver (benchmarks, tests); allocates nothing.
 
@@ -495,7 +527,7 @@ def closed_loop_rhs(t, y, dy, m, rp, ap, ref, refp, law, cp, hold, vh, dzh, q, d
     c = np.zeros(1)
     i0 = np.int64(0)
     return _rk_stages(t, 0.0, y, dy.reshape((1, y.shape[0])), ytmp, A, c, i0, i0 + 1, m, rp, ap, ref, refp, law,
-                      cp, hold, vh, dzh, q, dq, z, qd, dqd, ddqd, v, tau, ddq, dz, Dw, ws, rec0)
+                      cp, dist, hold, vh, dzh, q, dq, z, qd, dqd, ddqd, v, tau, ddq, dz, Dw, ws, rec0)
 
 
 _A1 = types.float64[::1]
@@ -504,8 +536,8 @@ _I8 = types.int64
 _F8 = types.float64
 #: the one signature both entries are compiled for: the law and the reference are first-class function arguments
 RUN_SIGNATURE = types.void(_I8, _F8, _F8, _F8, _F8, _I8, _F8, _I8, _F8, _F8, _I8, _A1, _A1, REFERENCE_TYPE, _A1,
-                           LAW_TYPE, _A1, *([_A1] * 3), _A2, *([_A1] * 10), _A2, *([_A1] * 4), _A1, _A2, _A2, _A2,
-                           _A2, _A1)
+                           LAW_TYPE, _A1, _A1, _A2, _A1, _A2, _I8, *([_A1] * 3), _A2, *([_A1] * 10), _A2,
+                           *([_A1] * 4), _A1, _A2, _A2, _A2, _A2, _A1)
 ENTRIES = {"rk4": run_rk4, "dopri5": run_dopri5}
 
 

@@ -19,6 +19,7 @@ from .._jit import python_twin
 from .._validate import vector
 from ..actuators import Actuator
 from ..control.base import LAW_SIGNATURE, Controller
+from ..environment import NO_ENVIRONMENT, Environment
 from ..errors import ConfigError, SimulationError
 from ..model import Robot
 from ..reference import Reference, SumOfSines
@@ -43,6 +44,7 @@ class _Plan:
     ref: Any
     law: Any
     cp: np.ndarray
+    env: tuple[Any, ...]
     nws: int
     nz: int
     shape_key: tuple[Any, ...]
@@ -76,6 +78,7 @@ def _plan(
     dq0: Any = None,
     z0: Any = None,
     actuator: Actuator | None = None,
+    environment: Environment | None = None,
     meta: Mapping[str, Any] | None = None,
     **solver: Any,
 ) -> _Plan:
@@ -90,6 +93,12 @@ def _plan(
     if not isinstance(actuator, Actuator):
         raise ConfigError(f"actuator must be a spacerobot.Actuator, got {type(actuator).__name__}")
     opts = SolverOptions.from_keywords(**solver)
+    environment = NO_ENVIRONMENT if environment is None else environment
+    if not isinstance(environment, Environment):
+        raise ConfigError(f"environment must be a spacerobot.Environment, got {type(environment).__name__}")
+    if environment.needs_sampling and opts.sample_period is None:
+        raise ConfigError("measurement noise and input delay act on a sampled controller: set sample_period "
+                          "(rk4)")
     m = robot.n_dof
     if opts.t_final > reference.duration_limit() * (1 + 1e-12):
         raise ConfigError(f"t_final = {opts.t_final} s runs past the end of the sampled reference "
@@ -113,12 +122,16 @@ def _plan(
                      "dt_min": opts.dt_min, "state_limit": opts.state_limit, "q0": q0a.tolist(),
                      "dq0": dq0a.tolist()},
     }
+    if environment is not NO_ENVIRONMENT:
+        info["environment"] = environment.to_dict()
     if meta:
         info.update(meta)
+    n_samples = 0 if opts.sample_period is None else round(opts.t_final / opts.sample_period) + 1
     return _Plan(
         y0=y0, m=m, options=opts, rp=np.array(robot.packed), ap=actuator.pack(m), refp=reference.pack(m),
         ref=type(reference).kernel, law=_law(controller),
-        cp=np.ascontiguousarray(controller.pack(m), dtype=np.float64), nws=int(controller.workspace_size(m)),
+        cp=np.ascontiguousarray(controller.pack(m), dtype=np.float64), env=environment.pack(m, n_samples),
+        nws=int(controller.workspace_size(m)),
         nz=nz, shape_key=(m, type(controller), nz, opts.n_records, opts.t_final, opts.dt, opts.method,
                           opts.record_dt, opts.sample_period),
         meta=info, state_labels=tuple(controller.state_labels(m)),
@@ -132,7 +145,7 @@ def _run(plan: _Plan, T: np.ndarray, Y: np.ndarray, V: np.ndarray, TAU: np.ndarr
     entry = driver.compiled_driver(o.method) if isinstance(plan.law, Dispatcher) else \
         python_twin(driver.ENTRIES[o.method])
     entry(plan.m, o.t_final, o.dt, o.rtol, o.atol, o.rec_every, o.record_dt, o.zoh_every, o.dt_min,
-          o.state_limit, o.max_steps, plan.rp, plan.ap, plan.ref, plan.refp, plan.law, plan.cp,
+          o.state_limit, o.max_steps, plan.rp, plan.ap, plan.ref, plan.refp, plan.law, plan.cp, *plan.env,
           *driver.workspace(plan.y0, plan.m, plan.nws), T, Y, V, TAU, REF, info)
 
 
@@ -173,6 +186,7 @@ def simulate(
     dq0: Any = None,
     z0: Any = None,
     actuator: Actuator | None = None,
+    environment: Environment | None = None,
     raise_on_failure: bool = False,
     meta: Mapping[str, Any] | None = None,
     **solver: Any,
@@ -187,6 +201,8 @@ def simulate(
         reference: q_d(t); default the paper's ``q_d = sin t``.
         q0, dq0: initial state [rad, rad/s] (dq0 defaults to rest); z0: controller state (default its own).
         actuator: dead zone and limits (default ideal: tau = v).
+        environment: external disturbance torques, measurement noise and the controller's input delay
+            (:class:`~spacerobot.environment.Environment`; default none). Noise and delay need ``sample_period``.
         raise_on_failure: raise SimulationError instead of returning a non-"ok" status.
         meta: extra entries for the result's ``meta`` (e.g. the scenario it came from).
         **solver: the :class:`~spacerobot.sim.options.SolverOptions` keywords: ``t_final`` [s] (required),
@@ -199,7 +215,8 @@ def simulate(
         and says when and why in ``status`` (a :class:`~spacerobot.sim.status.Status`), ``status_time`` and
         ``message``.
     """
-    plan = _plan(robot, controller, reference, q0=q0, dq0=dq0, z0=z0, actuator=actuator, meta=meta, **solver)
+    plan = _plan(robot, controller, reference, q0=q0, dq0=dq0, z0=z0, actuator=actuator, environment=environment,
+                 meta=meta, **solver)
     out = _outputs(plan)
     _run(plan, *out)
     return _result(plan, *out, raise_on_failure)
@@ -271,7 +288,8 @@ def simulate_batch(variants: Sequence[Mapping[str, Any]], *, keep_results: bool 
     """
     if isinstance(variants, Mapping) or not isinstance(variants, Sequence) or len(variants) == 0:
         raise ConfigError("variants must be a non-empty list of dicts of simulate() arguments")
-    allowed = {"robot", "controller", "reference", "q0", "dq0", "z0", "actuator", "meta", *SolverOptions.names()}
+    allowed = {"robot", "controller", "reference", "q0", "dq0", "z0", "actuator", "environment", "meta",
+               *SolverOptions.names()}
     unknown = set(common) - allowed
     if unknown:
         raise ConfigError(f"unknown simulate_batch argument(s) {sorted(unknown)}")

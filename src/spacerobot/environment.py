@@ -1,0 +1,233 @@
+"""The operating environment of a run: external disturbance torques, measurement noise and controller delay.
+
+Each part is an immutable, validated configuration, off by default, and applied in the compiled loop
+(sim/driver.py). With every part off a run is bit for bit what it was without this module.
+
+* :class:`Disturbance`: external torques added to the actuator's output on every coordinate [N m],
+  ``d_i(t) = offset_i + sum_k A_ik sin(w_ik t + p_ik)``. :meth:`Disturbance.constant`,
+  :meth:`Disturbance.sinusoid` and :meth:`Disturbance.band_limited` (a random process with a seed: a sum of
+  ``n_terms`` sinusoids at random frequencies below the bandwidth with random phases, scaled to the requested RMS;
+  smooth, so it suits both integrators) are the three kinds. The recorded torque ``tau`` stays the actuator's.
+* :class:`MeasurementNoise`: what the controller sees at each sample is ``q + n_q``, ``dq + n_dq`` with Gaussian
+  ``n`` (a seed; one independent draw per sample and coordinate), then ``q`` is quantised to an encoder
+  resolution (round to nearest, error within +-resolution/2). Needs a sampled controller.
+* :class:`Environment` bundles them with the controller's input delay ``delay_samples`` (whole samples of the
+  zero-order-hold period ``sample_period``): the command computed at sample j is applied from sample j + k; before
+  the first delayed command arrives the actuators receive 0.
+
+Random parts are reproducible from their seed, also in batches (each variant carries its own environment).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ._jit import kernel
+from ._validate import ArrayLike, nonnegative, vector
+from .errors import ConfigError
+from .reference import SumOfSines
+
+
+@dataclass(frozen=True, eq=False)
+class Disturbance:
+    """External torque ``d_i(t) = offset_i + sum_k amplitude[i,k] sin(frequency[i,k] t + phase[i,k])`` [N m].
+
+    Arrays are (m, K) or (K,) (the same terms on every coordinate); ``offset`` is (m,) or a scalar. Frequencies
+    in rad/s. ``description`` records how it was made (for tables and files).
+    """
+
+    amplitude: np.ndarray
+    frequency: np.ndarray
+    phase: np.ndarray
+    offset: np.ndarray
+    description: dict[str, Any] = field(default_factory=dict)
+
+    def __init__(self, amplitude: ArrayLike = 0.0, frequency: ArrayLike = 0.0, phase: ArrayLike = 0.0,
+                 offset: ArrayLike = 0.0, description: dict[str, Any] | None = None) -> None:
+        p = SumOfSines(amplitude, frequency, phase, offset)
+        for name in ("amplitude", "frequency", "phase", "offset"):
+            object.__setattr__(self, name, getattr(p, name))
+        object.__setattr__(self, "description", dict(description or {"kind": "sum_of_sines"}))
+
+    @classmethod
+    def constant(cls, torque: ArrayLike) -> Disturbance:
+        """A constant torque [N m] (a scalar for every coordinate, or one per coordinate)."""
+        t = vector("torque", torque)
+        return cls(offset=t, description={"kind": "constant", "torque": t.tolist()})
+
+    @classmethod
+    def sinusoid(cls, amplitude: ArrayLike, frequency: ArrayLike, phase: ArrayLike = 0.0) -> Disturbance:
+        """``amplitude_i sin(frequency_i t + phase_i)`` [N m, rad/s, rad] per coordinate."""
+        a, w, p = (vector(n, x) for n, x in (("amplitude", amplitude), ("frequency", frequency), ("phase", phase)))
+        size = max(a.shape[0], w.shape[0], p.shape[0])
+        col = [np.broadcast_to(x, size)[:, None] for x in (a, w, p)]
+        return cls(col[0], col[1], col[2], description={"kind": "sinusoid", "amplitude": a.tolist(),
+                                                         "frequency": w.tolist(), "phase": p.tolist()})
+
+    @classmethod
+    def band_limited(cls, rms: ArrayLike, bandwidth: float, seed: int, n_terms: int = 64) -> Disturbance:
+        """A random torque with the given RMS [N m] per coordinate and no content above ``bandwidth`` [Hz].
+
+        ``n_terms`` sinusoids per coordinate at frequencies drawn uniformly in (0, bandwidth] with uniform random
+        phases, each of amplitude ``rms sqrt(2 / n_terms)`` (so the long-run RMS is ``rms``); reproducible from
+        ``seed``; independent between coordinates.
+        """
+        r = nonnegative("rms", rms)
+        if not (isinstance(bandwidth, int | float) and bandwidth > 0 and np.isfinite(bandwidth)):
+            raise ConfigError(f"bandwidth must be a positive number of Hz, got {bandwidth!r}")
+        if isinstance(n_terms, bool) or not isinstance(n_terms, int) or n_terms < 1:
+            raise ConfigError(f"n_terms must be a positive integer, got {n_terms!r}")
+        if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
+            raise ConfigError(f"seed must be an integer, got {seed!r}")
+        rng = np.random.default_rng(int(seed))
+        size = r.shape[0]
+        w = 2.0 * np.pi * bandwidth * (1.0 - rng.random((size, n_terms)))  # in (0, 2 pi bandwidth]
+        ph = rng.uniform(0.0, 2.0 * np.pi, (size, n_terms))
+        a = r[:, None] * np.sqrt(2.0 / n_terms) * np.ones((size, n_terms))
+        return cls(a, w, ph, description={"kind": "band_limited", "rms": r.tolist(), "bandwidth": float(bandwidth),
+                                          "seed": int(seed), "n_terms": n_terms})
+
+    def pack(self, m: int) -> np.ndarray:
+        """``[K, offset (m), A (m K), w (m K), p (m K)]`` for :func:`add_disturbance`."""
+        sp = SumOfSines(self.amplitude, self.frequency, self.phase, self.offset).pack(m)
+        return sp[2:].copy()  # drop the reference's [kind, m] header
+
+    def evaluate(self, t: ArrayLike, m: int) -> np.ndarray:
+        """d(t) [N m], shape (len(t), m) (for tests and plots)."""
+        ts = np.atleast_1d(np.asarray(t, dtype=np.float64))
+        out = np.zeros((ts.shape[0], m))
+        dp = self.pack(m)
+        for k in range(ts.shape[0]):
+            add_disturbance(dp, float(ts[k]), out[k])
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        d = dict(self.description)
+        if d.get("kind") == "sum_of_sines":
+            d.update(amplitude=self.amplitude.tolist(), frequency=self.frequency.tolist(),
+                     phase=self.phase.tolist(), offset=self.offset.tolist())
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Disturbance:
+        kw = {k: v for k, v in d.items() if k != "kind"}
+        kind = d.get("kind", "sum_of_sines")
+        makers = {"constant": cls.constant, "sinusoid": cls.sinusoid, "band_limited": cls.band_limited,
+                  "sum_of_sines": cls}
+        if kind not in makers:
+            raise ConfigError(f"disturbance kind must be one of {sorted(makers)}, got {kind!r}")
+        try:
+            return makers[kind](**kw)
+        except TypeError as exc:
+            raise ConfigError(f"disturbance ({kind}): {exc}") from None
+
+
+@dataclass(frozen=True, eq=False)
+class MeasurementNoise:
+    """Gaussian noise on the measured q [rad] and dq [rad/s], and an encoder resolution on q [rad].
+
+    Args:
+        sigma_q, sigma_dq: standard deviations (scalar or per coordinate), >= 0.
+        resolution: encoder quantum of q per coordinate [rad], >= 0 (0: none).
+        seed: integer seed of the noise sequence.
+    """
+
+    sigma_q: np.ndarray
+    sigma_dq: np.ndarray
+    resolution: np.ndarray
+    seed: int
+
+    def __init__(self, sigma_q: ArrayLike = 0.0, sigma_dq: ArrayLike = 0.0, resolution: ArrayLike = 0.0,
+                 seed: int = 0) -> None:
+        if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
+            raise ConfigError(f"seed must be an integer, got {seed!r}")
+        object.__setattr__(self, "sigma_q", nonnegative("sigma_q", sigma_q))
+        object.__setattr__(self, "sigma_dq", nonnegative("sigma_dq", sigma_dq))
+        object.__setattr__(self, "resolution", nonnegative("resolution", resolution))
+        object.__setattr__(self, "seed", int(seed))
+
+    def table(self, n_samples: int, m: int) -> np.ndarray:
+        """(n_samples, 2m) noise added at each sample: columns q then dq."""
+        sq = np.broadcast_to(self.sigma_q, m) if self.sigma_q.shape[0] in (1, m) else None
+        sdq = np.broadcast_to(self.sigma_dq, m) if self.sigma_dq.shape[0] in (1, m) else None
+        if sq is None or sdq is None:
+            raise ConfigError(f"noise sigmas must have 1 or {m} entries")
+        z = np.random.default_rng(self.seed).standard_normal((n_samples, 2 * m))
+        return np.ascontiguousarray(z * np.concatenate([sq, sdq]))
+
+    def quanta(self, m: int) -> np.ndarray:
+        if self.resolution.shape[0] not in (1, m):
+            raise ConfigError(f"resolution has {self.resolution.shape[0]} entries, the robot has {m} coordinates")
+        return np.ascontiguousarray(np.broadcast_to(self.resolution, m), dtype=np.float64)
+
+    @property
+    def has_noise(self) -> bool:
+        return bool(np.any(self.sigma_q > 0) or np.any(self.sigma_dq > 0))
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"sigma_q": self.sigma_q.tolist(), "sigma_dq": self.sigma_dq.tolist(),
+                "resolution": self.resolution.tolist(), "seed": self.seed}
+
+
+@dataclass(frozen=True, eq=False)
+class Environment:
+    """Disturbance, measurement noise and input delay of a run (each None / 0 = off).
+
+    ``delay_samples`` is the controller's input delay in whole samples of ``sample_period`` (a solver option):
+    the command computed at sample j acts from sample j + delay_samples. Noise and delay need a sampled
+    controller (``sample_period`` set, rk4).
+    """
+
+    disturbance: Disturbance | None = None
+    noise: MeasurementNoise | None = None
+    delay_samples: int = 0
+
+    def __post_init__(self) -> None:
+        if self.disturbance is not None and not isinstance(self.disturbance, Disturbance):
+            raise ConfigError(f"disturbance must be a Disturbance, got {type(self.disturbance).__name__}")
+        if self.noise is not None and not isinstance(self.noise, MeasurementNoise):
+            raise ConfigError(f"noise must be a MeasurementNoise, got {type(self.noise).__name__}")
+        k = self.delay_samples
+        if isinstance(k, bool) or not isinstance(k, int | np.integer) or k < 0:
+            raise ConfigError(f"delay_samples must be an integer >= 0, got {k!r}")
+
+    @property
+    def needs_sampling(self) -> bool:
+        return self.noise is not None or self.delay_samples > 0
+
+    def pack(self, m: int, n_samples: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
+        """(disturbance, noise table, quanta, delay buffer, delay) for the driver; empty arrays for parts off."""
+        dist = np.zeros(0) if self.disturbance is None else self.disturbance.pack(m)
+        if self.noise is not None and self.noise.has_noise:
+            noise = self.noise.table(n_samples, m)
+        else:
+            noise = np.zeros((0, 2 * m))
+        quanta = np.zeros(0) if self.noise is None or not np.any(self.noise.resolution > 0) \
+            else self.noise.quanta(m)
+        k = int(self.delay_samples)
+        return dist, noise, quanta, np.zeros((k + 1, m)), k
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"disturbance": None if self.disturbance is None else self.disturbance.to_dict(),
+                "noise": None if self.noise is None else self.noise.to_dict(), "delay_samples": int(self.delay_samples)}
+
+
+NO_ENVIRONMENT = Environment()
+
+
+@kernel
+def add_disturbance(dp: np.ndarray, t: float, tau: np.ndarray) -> None:
+    """tau += d(t) for a packed :class:`Disturbance` ``dp = [K, offset (m), A, w, p]`` [N m]."""
+    m = tau.shape[0]
+    K = int(dp[0])
+    a0 = 1 + m
+    w0 = a0 + m * K
+    p0 = w0 + m * K
+    for i in range(m):
+        x = dp[1 + i]
+        for k in range(K):
+            x += dp[a0 + i * K + k] * np.sin(dp[w0 + i * K + k] * t + dp[p0 + i * K + k])
+        tau[i] += x

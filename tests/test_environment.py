@@ -1,0 +1,165 @@
+"""The operating environment: disturbance torques, measurement noise and quantisation, a sampled controller with
+input delay. Each part off leaves runs bit for bit unchanged, and each has a test of its own effect against an
+independent computation, with a negative control."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.linalg import expm
+
+import spacerobot as sr
+from spacerobot.environment import Disturbance, Environment, MeasurementNoise
+
+ROBOT = sr.Robot.paper()
+PD = sr.PD.default(ROBOT)
+HOLD = sr.SumOfSines(0.0, 0.0, offset=[0.3, 0.2, -0.1])  # a constant q_d [rad]
+Q0 = [0.35, 0.15, -0.05]
+
+
+def _run(env=None, **kw):
+    base = {"q0": Q0, "t_final": 6.0, "dt": 1e-3, "record_dt": 1e-2}
+    base.update(kw)
+    return sr.simulate(ROBOT, PD, HOLD, environment=env, **base)
+
+
+def test_every_part_off_is_bit_for_bit_the_plain_run() -> None:
+    plain = sr.simulate(ROBOT, PD, q0=[1.5, 1.0, 1.0], t_final=1.0, dt=1e-3, actuator=sr.Actuator.paper())
+    off = sr.simulate(ROBOT, PD, q0=[1.5, 1.0, 1.0], t_final=1.0, dt=1e-3, actuator=sr.Actuator.paper(),
+                      environment=Environment())
+    np.testing.assert_array_equal(plain.q, off.q)
+    zoh = sr.simulate(ROBOT, PD, q0=[1.5, 1.0, 1.0], t_final=1.0, dt=1e-3, sample_period=5e-3)
+    zoh0 = sr.simulate(ROBOT, PD, q0=[1.5, 1.0, 1.0], t_final=1.0, dt=1e-3, sample_period=5e-3,
+                       environment=Environment(noise=MeasurementNoise(), delay_samples=0))
+    np.testing.assert_array_equal(zoh.q, zoh0.q)
+    np.testing.assert_array_equal(zoh.tau, zoh0.tau)
+
+
+def test_disturbance_kernel_equals_its_formula_and_band_limited_has_the_rms_and_band() -> None:
+    d = Disturbance([[1.0, 0.5], [2.0, 0.0], [0.0, 0.1]], [[1.0, 3.0], [0.5, 0.0], [2.0, 7.0]],
+                    [[0.1, 0.2], [0.3, 0.0], [0.0, 1.0]], offset=[0.5, -1.0, 0.0])
+    t = np.linspace(0.0, 5.0, 101)
+    want = d.offset[None, :] + np.einsum("ik,tik->ti", d.amplitude, np.sin(d.frequency[None] * t[:, None, None]
+                                                                           + d.phase[None]))
+    np.testing.assert_allclose(d.evaluate(t, 3), want, rtol=0, atol=1e-12)
+    bl = Disturbance.band_limited(rms=[2.0, 1.0, 0.5], bandwidth=2.0, seed=7)
+    ts = np.arange(0.0, 2000.0, 0.05)
+    x = bl.evaluate(ts, 3)
+    np.testing.assert_allclose(np.sqrt(np.mean(x**2, axis=0)), [2.0, 1.0, 0.5], rtol=0.05)
+    spec = np.abs(np.fft.rfft(x[:, 0])) ** 2
+    f = np.fft.rfftfreq(ts.size, 0.05)
+    assert spec[f > 2.1].sum() < 1e-3 * spec.sum()  # no content above the band
+    wide = Disturbance.band_limited(rms=2.0, bandwidth=6.0, seed=7).evaluate(ts, 1)[:, 0]  # negative control
+    spec_w = np.abs(np.fft.rfft(wide)) ** 2
+    assert spec_w[f > 2.1].sum() > 0.3 * spec_w.sum()
+    np.testing.assert_array_equal(bl.evaluate(ts[:50], 3),
+                                  Disturbance.band_limited(rms=[2.0, 1.0, 0.5], bandwidth=2.0, seed=7).evaluate(
+                                      ts[:50], 3))
+
+
+@pytest.mark.parametrize("method", ["rk4", "dopri5"])
+def test_constant_disturbance_gives_pd_the_steady_state_error_kp_inverse_d(method: str) -> None:
+    d = np.array([20.0, -8.0, 3.0])  # N m
+    res = _run(Environment(disturbance=Disturbance.constant(d)), method=method, t_final=8.0)
+    assert res.ok
+    np.testing.assert_allclose(res.e[-1], d / PD.kp, rtol=1e-6)
+    assert np.max(np.abs(res.tau[-1] + d)) < 1e-6 * np.max(np.abs(d))  # the actuators cancel d; tau is theirs
+    np.testing.assert_allclose(_run(method=method, t_final=8.0).e[-1], 0.0, atol=1e-7)  # negative control
+
+
+def test_measurement_noise_spread_scales_with_sigma_and_is_reproducible_from_the_seed() -> None:
+    def spread(sigma: float, seed: int = 3) -> tuple[np.ndarray, sr.SimulationResult]:
+        env = Environment(noise=MeasurementNoise(sigma_q=sigma, sigma_dq=10 * sigma, seed=seed))
+        res = _run(env, sample_period=1e-3, q0=[0.3, 0.2, -0.1])  # at rest on q_d: every error is the noise's
+        return np.std(res.e[res.t > 1.0], axis=0), res
+
+    s1, r1 = spread(1e-4)
+    s2, _ = spread(2e-4)
+    assert np.all(s1 > 1e-6)
+    np.testing.assert_allclose(s2 / s1, 2.0, rtol=0.02)
+    np.testing.assert_array_equal(spread(1e-4)[1].q, r1.q)  # same seed: the same run
+    assert np.max(np.abs(spread(1e-4, seed=4)[1].q - r1.q)) > 1e-7  # another seed: another run
+    s0, _ = spread(0.0)
+    assert np.all(s0 < 1e-3 * s1)  # negative control: no noise, no spread
+
+
+def test_encoder_quantisation_stops_pd_within_half_a_quantum() -> None:
+    r = 0.01
+    res = _run(Environment(noise=MeasurementNoise(resolution=r)), sample_period=1e-3, q0=[0.3437, 0.2261, -0.0688],
+               t_final=8.0)
+    e = res.e[-1]
+    assert np.all(np.abs(e) <= r / 2 + 1e-9)
+    assert np.max(np.abs(e)) > 1e-4  # it really stops somewhere in the band, not at e = 0
+    plain = _run(sample_period=1e-3, q0=[0.3437, 0.2261, -0.0688], t_final=8.0)  # negative control
+    assert np.max(np.abs(plain.e[-1])) < 1e-6
+
+
+def _critical_delay(T: float) -> tuple[int, list[float]]:
+    """Largest input delay k (whole samples of T) for which PD on the linearised robot (D(0) qdd = u, ZOH) stays
+    stable, from the spectral radius of the sampled closed loop with its delay line; and the radii."""
+    m = ROBOT.n_dof
+    D0 = ROBOT.mass_matrix(np.zeros(m))
+    A = np.zeros((2 * m, 2 * m))
+    A[:m, m:] = np.eye(m)
+    B = np.vstack([np.zeros((m, m)), np.linalg.inv(D0)])
+    M = expm(np.block([[A, B], [np.zeros((m, 2 * m)), np.zeros((m, m))]]) * T)
+    Phi, Gam = M[: 2 * m, : 2 * m], M[: 2 * m, 2 * m :]
+    K = np.hstack([np.diag(PD.kp), np.diag(PD.kd)])
+    radii = []
+    for k in range(0, 40):
+        n = 2 * m + k * m
+        F = np.zeros((n, n))
+        if k == 0:
+            F[:, :] = Phi - Gam @ K
+        else:  # state [x_j, u_{j-1}, ..., u_{j-k}]
+            F[: 2 * m, : 2 * m] = Phi
+            F[: 2 * m, n - m :] = Gam
+            F[2 * m : 3 * m, : 2 * m] = -K
+            for i in range(1, k):
+                F[2 * m + i * m : 3 * m + i * m, 2 * m + (i - 1) * m : 3 * m + (i - 1) * m] = np.eye(m)
+        radii.append(float(np.max(np.abs(np.linalg.eigvals(F)))))
+    k_crit = max(k for k, rho in enumerate(radii) if rho < 1.0)
+    assert radii[k_crit + 1] > 1.0
+    return k_crit, radii
+
+
+def test_input_delay_destabilises_pd_beyond_the_delay_the_sampled_linear_model_predicts() -> None:
+    T = 0.01
+    k_crit, radii = _critical_delay(T)
+    assert 1 <= k_crit <= 30, (k_crit, radii[:k_crit + 2])
+    e0 = 1e-3
+
+    def final_error(k: int, t_final: float) -> float:
+        res = sr.simulate(ROBOT, PD, sr.SumOfSines(0.0, 0.0), q0=[e0, -e0, e0], t_final=t_final, dt=1e-3,
+                          record_dt=1e-2, sample_period=T, environment=Environment(delay_samples=k))
+        return np.inf if not res.ok else float(np.max(np.abs(res.e[-1])))
+
+    # run long enough that the linear model's growth/decay per sample is a factor >= 20 over the run
+    n = int(np.ceil(np.log(20.0) / min(abs(np.log(radii[k_crit])), abs(np.log(radii[k_crit + 1])))))
+    t_final = round(max(5.0, n * T) / T) * T
+    assert final_error(k_crit, t_final) < 0.2 * e0
+    assert final_error(k_crit + 1, t_final) > 5 * e0
+    assert final_error(0, 5.0) < 1e-6  # no delay: converges
+
+
+def test_noise_or_delay_without_a_sampled_controller_is_a_clear_error() -> None:
+    with pytest.raises(sr.ConfigError, match="sample_period"):
+        _run(Environment(delay_samples=2))
+    with pytest.raises(sr.ConfigError, match="delay_samples"):
+        Environment(delay_samples=-1)
+    with pytest.raises(sr.ConfigError, match="sigma_q"):
+        MeasurementNoise(sigma_q=-1.0)
+    with pytest.raises(sr.ConfigError, match="bandwidth"):
+        Disturbance.band_limited(rms=1.0, bandwidth=0.0, seed=1)
+
+
+def test_random_parts_are_reproducible_in_batches() -> None:
+    envs = [Environment(disturbance=Disturbance.band_limited(rms=5.0, bandwidth=1.0, seed=s),
+                        noise=MeasurementNoise(sigma_q=1e-4, seed=s)) for s in (1, 2)]
+    batch = sr.simulate_batch([{"environment": e} for e in envs], robot=ROBOT, controller=PD, reference=HOLD,
+                              q0=Q0, t_final=2.0, dt=1e-3, record_dt=1e-2, sample_period=2e-3)
+    for i, e in enumerate(envs):
+        single = sr.simulate(ROBOT, PD, HOLD, q0=Q0, t_final=2.0, dt=1e-3, record_dt=1e-2, sample_period=2e-3,
+                             environment=e)
+        np.testing.assert_array_equal(batch.q[i], single.q)
+    assert np.max(np.abs(batch.q[0] - batch.q[1])) > 1e-6
