@@ -1,36 +1,38 @@
-"""The paper's Figures 5-22: every function draws from results (synthetic here, fast), labels its axes with units,
-shows the funnel on error plots, marks runs that stopped early, and writes PNG and SVG."""
+"""The paper's Figures 5-22 are drawn from the catalogue's figure specs (synthetic runs here, fast): each draws
+its roles' data, labels its axes with units, shows the funnel on error plots, marks runs that stopped early, and
+writes PNG and SVG; the figure follows its spec (change the spec, the figure changes)."""
 
 from __future__ import annotations
 
-import inspect
+import dataclasses
 
 import numpy as np
 import pytest
 
-from spacerobot.experiments import FIGURES
+from spacerobot.control.funnel import Funnel
+from spacerobot.errors import ConfigError
 from spacerobot.metrics import compute_metrics
-from spacerobot.report import figures as figs
+from spacerobot.paper import FIGURE_SPECS, FIGURES, NNFT_ROLES, SETTINGS, FigureSpec, figure_jobs, roles
+from spacerobot.plotting import FUNNEL_COLOR, envelope, save_figure
+from spacerobot.report.figures import FigureOptions, draw_figure
 from spacerobot.result import SimulationResult
-from spacerobot.scenarios.schema import control_class
 
-Funnel = control_class("Funnel")
 T_END = 20.0
 DT = 0.01
 
 
-def fake(e0: float, rate: float, *, status="ok", t_stop=None, weights=False, torque=50.0) -> SimulationResult:
+def fake(e0: float, rate: float, *, status="ok", t_stop=None, weights=False, torque=50.0, m=3) -> SimulationResult:
     """A run whose error decays like e0 exp(-rate t) from q0 = qd(0) + e0; optional weights W[node,joint]."""
     t_end = T_END if t_stop is None else t_stop
     t = np.arange(0.0, t_end + DT / 2, DT)
-    qd = np.sin(t)[:, None] * np.ones(3)
-    e = e0 * np.exp(-rate * t)[:, None] * np.array([1.0, 0.7, 0.5])
-    v = torque * np.cos(t)[:, None] * np.ones(3) + torque * 10 * np.exp(-5 * t)[:, None]
+    qd = np.sin(t)[:, None] * np.ones(m)
+    e = e0 * np.exp(-rate * t)[:, None] * np.linspace(1.0, 0.5, m)
+    v = torque * np.cos(t)[:, None] * np.ones(m) + torque * 10 * np.exp(-5 * t)[:, None]
     z = np.zeros((t.size, 0))
     labels: tuple[str, ...] = ()
     if weights:
-        z = np.stack([(1 - np.exp(-t)) * (a + 1) * 0.1 * (b + 1) for a in range(5) for b in range(3)], axis=1)
-        labels = tuple(f"W[{a},{b}]" for a in range(5) for b in range(3))
+        z = np.stack([(1 - np.exp(-t)) * (a + 1) * 0.1 * (b + 1) for a in range(5) for b in range(m)], axis=1)
+        labels = tuple(f"W[{a},{b}]" for a in range(5) for b in range(m))
     zeros = np.zeros_like(qd)
     return SimulationResult(t=t, q=qd + e, dq=zeros, z=z, qd=qd, dqd=zeros, ddqd=zeros, v=v, tau=0.9 * v,
                             status=status, status_time=t_end,
@@ -50,21 +52,40 @@ RUNS = {
     "pnn": fake(1.5, 0.5, torque=150.0),
 }
 METRICS = {k: compute_metrics(r, run=k, funnel=FUNNEL, t_final=T_END) for k, r in RUNS.items()}
-OPTS = figs.FigureOptions(funnel=FUNNEL, actuator_limit=100.0, setting="NNFT paper gains")
+OPTS = FigureOptions(funnel=FUNNEL, actuator_limit=100.0, setting="paper")
 
 
-def draw(spec):
-    func = figs.FIGURE_FUNCTIONS[spec.number]
-    source = METRICS if spec.uses_metrics else RUNS
-    return func(*[source[r] for r in spec.roles], opts=OPTS)
+def draw(spec: FigureSpec, opts: FigureOptions = OPTS, runs=None):
+    source = METRICS if spec.uses_metrics else (runs or RUNS)
+    return draw_figure(spec, {r: source[r] for r in spec.roles}, opts)
 
 
-def test_there_is_one_function_per_paper_figure_5_to_22_with_the_roles_the_experiments_give_it():
-    assert sorted(figs.FIGURE_FUNCTIONS) == list(range(5, 23))
+def _legend_texts(fig) -> list[str]:
+    return [t.get_text() for ax in fig.axes if ax.get_legend() for t in ax.get_legend().get_texts()]
+
+
+def test_the_catalogue_has_one_spec_per_paper_figure_5_to_22_whose_roles_are_runs_of_the_reproduction():
+    assert sorted(FIGURE_SPECS) == list(range(5, 23)) == [f.number for f in FIGURES]
     for spec in FIGURES:
-        params = [p for p in inspect.signature(figs.FIGURE_FUNCTIONS[spec.number]).parameters.values()
-                  if p.kind is p.POSITIONAL_OR_KEYWORD]
-        assert [p.name for p in params] == list(spec.roles), spec.number
+        for setting in SETTINGS:
+            assert set(spec.roles) <= set(roles(setting)), spec.number
+        assert spec.uses_nnft == any(r in NNFT_ROLES for r in spec.roles)
+    jobs = figure_jobs()
+    assert len(jobs) == len(FIGURES) + sum(f.uses_nnft for f in FIGURES) == 30
+    assert len({spec.stem(s) for spec, s in jobs}) == 30  # every job writes its own files
+
+
+def test_a_spec_that_cannot_be_drawn_is_refused():
+    with pytest.raises(ConfigError, match="view must be one of"):
+        FigureSpec(99, "x", "x", ("mbft",), "pie", "x")  # type: ignore[arg-type]
+    with pytest.raises(ConfigError, match="metric"):
+        FigureSpec(99, "x", "x", ("mbft",), "bars", "x")
+    with pytest.raises(ConfigError, match="draws one run"):
+        FigureSpec(99, "x", "x", ("mbft", "pd"), "commands", "x")
+    with pytest.raises(ConfigError, match="missing"):
+        draw_figure(FIGURE_SPECS[9], {"nnft": RUNS["nnft"]}, OPTS)
+    with pytest.raises(ConfigError, match="setting"):
+        FigureOptions(setting="weak")
 
 
 @pytest.mark.parametrize("spec", FIGURES, ids=[f"fig{f.number}" for f in FIGURES])
@@ -79,59 +100,100 @@ def test_each_figure_draws_labels_its_axes_with_units_and_writes_png_and_svg(spe
     if not spec.uses_metrics:
         assert "time [s]" in xlabels
     assert any(ax.get_legend() is not None for ax in axes)
-    assert f"Fig. {spec.number}" in fig._suptitle.get_text()
-    paths = figs.save_figure(fig, tmp_path, spec.stem("paper"))
+    title = fig._suptitle.get_text()
+    assert title == spec.full_title("paper") and title.startswith(f"Fig. {spec.number}: ")
+    assert ("NNFT paper gains" in title) == spec.uses_nnft
+    paths = save_figure(fig, tmp_path, spec.stem("paper"))
     png, svg = paths["png"].read_bytes(), paths["svg"].read_text()
     assert png.startswith(b"\x89PNG") and len(png) > 10_000
     assert svg.lstrip().startswith("<?xml") and "</svg>" in svg
 
 
-def _legend_texts(fig) -> list[str]:
-    return [t.get_text() for ax in fig.axes if ax.get_legend() for t in ax.get_legend().get_texts()]
+@pytest.mark.parametrize("spec", [f for f in FIGURES if f.view in ("tracking", "errors")],
+                         ids=lambda f: f"fig{f.number}")
+def test_line_figures_draw_the_data_of_their_roles_in_spec_order(spec):
+    """The legend lists the roles' runs in the spec's drawing order, and the first panel's curves are their q
+    or e1 (the envelope of it), so a figure cannot silently draw another run."""
+    fig = draw(spec)
+    ax = fig.axes[0]
+    legend = _legend_texts(fig)
+    labels = [OPTS.label(r) if not r.startswith("case") else f"Case {r[-1]}" for r in spec.roles]
+    pos = [next(i for i, s in enumerate(legend) if s.startswith(lab)) for lab in labels]
+    assert pos == sorted(pos), (legend, labels)
+    for lab, role in zip(labels, spec.roles, strict=True):
+        (ln,) = [ln for ln in ax.get_lines() if ln.get_label().startswith(lab)]
+        r = RUNS[role]
+        y = r.q[:, 0] if spec.view == "tracking" else r.e[:, 0]
+        tt, yy = envelope(r.t, y)
+        np.testing.assert_array_equal(ln.get_xdata(), tt)
+        np.testing.assert_array_equal(ln.get_ydata(), yy)
+
+
+def test_changing_a_spec_changes_the_figure():
+    spec = FIGURE_SPECS[6]  # MBFT errors
+    errors = draw(spec)
+    tracking = draw(dataclasses.replace(spec, view="tracking", title="retitled"))
+    assert "error" in errors.axes[0].get_ylabel() and "angle" in tracking.axes[0].get_ylabel()
+    assert tracking._suptitle.get_text() == "Fig. 6: retitled"
+    swapped = draw(dataclasses.replace(FIGURE_SPECS[9], roles=("nnft", "mbft")))
+    assert _legend_texts(swapped)[0].startswith("NNFT") and _legend_texts(draw(FIGURE_SPECS[9]))[0] == "MBFT"
+
+
+def test_nnft_figures_name_their_setting_and_shared_figures_do_not():
+    strong = dataclasses.replace(OPTS, setting="strong")
+    assert draw(FIGURE_SPECS[8], strong)._suptitle.get_text() == "Fig. 8: NNFT tracking errors (NNFT strong gains)"
+    assert draw(FIGURE_SPECS[5], strong)._suptitle.get_text() == "Fig. 5: MBFT tracking"
 
 
 def test_error_figures_show_the_funnel_bounds_after_ts_and_the_effective_bounds_before():
-    fig = figs.fig09_nnft_vs_mbft_errors(RUNS["nnft"], RUNS["mbft"], opts=OPTS)
+    fig = draw(FIGURE_SPECS[9])
     texts = " ".join(_legend_texts(fig))
     assert "funnel" in texts and "effective bounds" in texts
     ax = fig.axes[0]
     # the upper bound line after Ts is the funnel's Y_u: compare the drawn curve with Funnel.bounds
-    lines = [ln for ln in ax.get_lines() if ln.get_color() == "tab:green"]
+    lines = [ln for ln in ax.get_lines() if ln.get_color() == FUNNEL_COLOR]
     assert len(lines) == 2
     x, y = lines[1].get_data()
     assert x.min() >= FUNNEL.Ts
     np.testing.assert_allclose(y, FUNNEL.bounds(x, 3)[1][:, 0], rtol=1e-12)
     # negative control: without a funnel nothing of the kind is drawn
-    fig2 = figs.error_figure([figs.Curve(RUNS["mbft"], "MBFT")], None, "no funnel")
-    assert "funnel" not in " ".join(_legend_texts(fig2))
+    fig2 = draw(FIGURE_SPECS[9], dataclasses.replace(OPTS, funnel=None))
+    assert not [s for s in _legend_texts(fig2) if s.startswith("funnel") or "effective bounds" in s]
+    assert not [ln for ln in fig2.axes[0].get_lines() if ln.get_color() == FUNNEL_COLOR]
 
 
 def test_a_run_that_stopped_early_says_so_in_the_legend_and_ends_with_a_cross():
-    fig = figs.fig08_nnft_errors(RUNS["nnft"], opts=OPTS)
+    fig = draw(FIGURE_SPECS[8])
     assert any("left the funnel at t = 12.3 s" in s for s in _legend_texts(fig))
     crosses = [ln for ln in fig.axes[0].get_lines() if ln.get_marker() == "x"]
-    assert crosses and np.isclose(crosses[0].get_xdata()[0], 12.34)
-    fig_ok = figs.fig06_mbft_errors(RUNS["mbft"], opts=OPTS)  # negative control
-    assert not any("at t =" in s for s in _legend_texts(fig_ok))
+    assert len(crosses) == 1
+    assert crosses[0].get_xdata()[0] == pytest.approx(RUNS["nnft"].t[-1])
+    # negative control: a completed run has no cross and no status in its legend
+    fig_ok = draw(FIGURE_SPECS[6])
     assert not [ln for ln in fig_ok.axes[0].get_lines() if ln.get_marker() == "x"]
+    assert _legend_texts(fig_ok)[0] == "MBFT"
 
 
 def test_torque_figures_show_the_actuator_limit_and_the_peak():
-    fig = figs.fig15_pd_input(RUNS["pd"], opts=OPTS)
+    fig = draw(FIGURE_SPECS[15])
     assert any("actuator limit ±100 N·m" in s for s in _legend_texts(fig))
-    peaks = [t.get_text() for t in fig.axes[0].texts]
-    expected = float(np.max(np.abs(RUNS["pd"].tau[:, 0])))
-    assert any(f"{expected:.4g}" in s for s in peaks)
+    for j, ax in enumerate(fig.axes):
+        expected = float(np.max(np.abs(RUNS["pd"].tau[:, j])))
+        assert any(f"{expected:.4g}" in t.get_text() for t in ax.texts), j
+    assert not any("actuator limit" in s for s in _legend_texts(draw(FIGURE_SPECS[15],
+                                                                     dataclasses.replace(OPTS, actuator_limit=None))))
 
 
 def test_bar_figures_show_one_bar_per_run_and_joint_with_the_metric_values():
-    fig = figs.fig19_rmse_pd_smc_nnft(METRICS["nnft"], METRICS["pd"], METRICS["smc"], opts=OPTS)
-    ax = fig.axes[0]
-    heights = [p.get_height() for p in ax.patches]
-    assert len(heights) == 9
-    np.testing.assert_allclose(heights[:3], METRICS["nnft"].values("rmse"))
-    np.testing.assert_allclose(heights[3:6], METRICS["pd"].values("rmse"))
-    assert any("left the funnel" in s for s in _legend_texts(fig))  # the stopped NNFT run is flagged
+    for number, metric in ((18, "variance"), (19, "rmse")):
+        fig = draw(FIGURE_SPECS[number])
+        ax = fig.axes[0]
+        heights = [p.get_height() for p in ax.patches]
+        assert len(heights) == 9
+        for i, role in enumerate(FIGURE_SPECS[number].roles):
+            np.testing.assert_allclose(heights[3 * i: 3 * i + 3], METRICS[role].values(metric))
+        assert any("left the funnel" in s for s in _legend_texts(fig))  # the stopped NNFT run is flagged
+        assert [p.get_hatch() for p in ax.patches[:3]] == ["//"] * 3 and ax.patches[3].get_hatch() is None
 
 
 def test_the_envelope_thinning_keeps_every_peak():
@@ -139,14 +201,14 @@ def test_the_envelope_thinning_keeps_every_peak():
     y = np.sin(t)
     y[12345] = 1e4  # a one-sample spike
     y[20000] = -5e3
-    tt, yy = figs.envelope(t, y, max_points=1000)
+    tt, yy = envelope(t, y, max_points=1000)
     assert len(tt) <= 1000
     assert yy.max() == 1e4 and yy.min() == -5e3
     assert np.all(np.diff(tt) >= 0)
 
 
 def test_the_weights_figure_draws_every_weight_and_the_column_norms():
-    fig = figs.fig10_nnft_weights(RUNS["case1"], opts=OPTS)
+    fig = draw(FIGURE_SPECS[10], runs={"nnft": RUNS["case1"]})
     norms_ax, weights_ax = fig.axes[0], fig.axes[1]
     assert len(norms_ax.get_lines()) == 3
     assert len(weights_ax.get_lines()) == 15
@@ -156,6 +218,24 @@ def test_the_weights_figure_draws_every_weight_and_the_column_norms():
 
 def test_a_run_shorter_than_ts_draws_its_errors_without_the_zoom_column():
     short = fake(1.5, 3.0, t_stop=2.0)
-    fig = figs.fig06_mbft_errors(short, opts=OPTS)
+    fig = draw(FIGURE_SPECS[6], runs={"mbft": short})
     assert len(fig.axes) == 3  # one column: nothing to zoom on before Ts - 3 s
-    assert len(figs.fig06_mbft_errors(RUNS["mbft"], opts=OPTS).axes) == 6
+    assert len(draw(FIGURE_SPECS[6]).axes) == 6
+
+
+@pytest.mark.parametrize("m", [2, 4, 6])
+def test_the_paper_figures_adapt_to_the_number_of_coordinates(m):
+    runs = {k: fake(1.5, 2.0, weights=k in NNFT_ROLES, m=m) for k in RUNS}
+    metrics = {k: compute_metrics(r, run=k, funnel=FUNNEL, t_final=T_END) for k, r in runs.items()}
+    names = ["base"] + [f"joint{i}" for i in range(1, m)]
+    for spec in FIGURES:
+        source = metrics if spec.uses_metrics else runs
+        fig = draw_figure(spec, {r: source[r] for r in spec.roles}, OPTS)
+        if spec.view in ("tracking", "errors", "commands"):
+            first_column = [ax for ax in fig.axes if "zoom" not in ax.get_ylabel()]
+            assert [ax.get_ylabel().split()[0] for ax in first_column] == names, spec.number
+        elif spec.view == "bars":
+            assert [t.get_text() for t in fig.axes[0].get_xticklabels()] == names
+            assert len(fig.axes[0].patches) == 3 * m
+        else:
+            assert len(fig.axes[0].get_lines()) == m

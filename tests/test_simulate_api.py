@@ -3,6 +3,7 @@ reporting, simulate_batch, and the geometry of Robot.body_positions."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import matplotlib
@@ -175,7 +176,9 @@ def test_round_trip_check_detects_a_changed_value(tmp_path) -> None:
     # negative control of the equality helper
     res = _run()
     loaded = SimulationResult.load(res.save(tmp_path / "run.npz"))
-    loaded.q[3, 1] = np.nextafter(loaded.q[3, 1], np.inf)
+    q = np.array(loaded.q)  # a result's arrays are read-only: change a copy
+    q[3, 1] = np.nextafter(q[3, 1], np.inf)
+    loaded = dataclasses.replace(loaded, q=q)
     with pytest.raises(AssertionError):
         _assert_same_result(res, loaded)
 

@@ -1,12 +1,23 @@
-"""Writing files so that nothing a user saved is ever half-written: write beside, then rename into place."""
+"""Writing files and folders so that nothing a user saved is ever half-written: write beside, then rename into place.
+
+* :func:`atomic_write`: one file;
+* :func:`tmp_sibling`, :func:`commit_folder`, :func:`check_replaceable`: a whole output folder, replaced at the
+  very end or not at all; temporary folders left by killed runs are removed by the next run
+  (:func:`remove_stale_tmp`).
+"""
 
 from __future__ import annotations
 
 import os
+import re
+import shutil
+import socket
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import BinaryIO
+
+from .errors import ConfigError
 
 
 def current_umask() -> int:
@@ -32,3 +43,98 @@ def atomic_write(path: Path, write: Callable[[BinaryIO], None]) -> None:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+# -- output folders: whole or nothing ------------------------------------------------------------------------------
+OUTPUT_MARKERS = ("manifest.json", "run.json")  #: files that identify a folder this package wrote
+
+
+def _host_tag() -> str:
+    """This machine's name, letters and digits only (part of a temporary folder's name)."""
+    return "".join(ch for ch in socket.gethostname() if ch.isalnum())[:32] or "host"
+
+
+def _tmp_pattern(out: Path) -> re.Pattern[str]:
+    return re.compile(rf"^\.{re.escape(out.name)}\.tmp-(\d+)-([A-Za-z0-9]*)-")
+
+
+def _process_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process: alive
+        return True
+    except OverflowError:
+        return False
+    return True
+
+
+def remove_stale_tmp(out: Path) -> list[Path]:
+    """Remove the temporary siblings of ``out`` (``.NAME.tmp-PID-HOST-*``) left by runs that were killed.
+
+    A folder is stale when it was made on this machine by a process that no longer exists (its pid and host are
+    in its name). Folders of live processes (a run writing into the same destination right now) and folders
+    made on other machines (a shared file system) are left alone. Returns the removed folders.
+    """
+    pat, host, removed = _tmp_pattern(out), _host_tag(), []
+    try:
+        entries = list(out.parent.iterdir())
+    except OSError:
+        return removed
+    for p in entries:
+        mt = pat.match(p.name)
+        if mt is None or not p.is_dir() or p.is_symlink() or mt.group(2) != host:
+            continue
+        if int(mt.group(1)) == os.getpid() or _process_alive(int(mt.group(1))):
+            continue
+        shutil.rmtree(p, ignore_errors=True)
+        removed.append(p)
+    return removed
+
+
+def tmp_sibling(out: Path) -> Path:
+    """A new empty folder next to ``out`` (same file system, so the final rename is atomic), mode 0777 & ~umask.
+
+    Its name ``.NAME.tmp-PID-HOST-XXXX`` says which process made it, so the next run into the same destination
+    removes it if that process was killed before it could clean up (:func:`remove_stale_tmp`).
+    """
+    out.parent.mkdir(parents=True, exist_ok=True)
+    remove_stale_tmp(out)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-{os.getpid()}-{_host_tag()}-", dir=out.parent))
+    tmp.chmod(0o777 & ~current_umask())
+    return tmp
+
+
+def check_replaceable(out: Path) -> None:
+    """Refuse to replace anything but a missing or empty folder, or one that spacerobot wrote.
+
+    Replacing ``--out .`` or a home directory whole would destroy unrelated files, so a non-empty folder must
+    hold one of :data:`OUTPUT_MARKERS`.
+    """
+    if not out.exists():
+        return
+    if not out.is_dir():
+        raise ConfigError(f"{out} exists and is not a folder")
+    if any(out.iterdir()) and not any((out / m).is_file() for m in OUTPUT_MARKERS):
+        raise ConfigError(f"refusing to replace {out}: it is not empty and not a spacerobot output folder (it has "
+                          f"no {' or '.join(OUTPUT_MARKERS)}); choose another --out or remove it yourself")
+
+
+def commit_folder(tmp: Path, out: Path) -> None:
+    """Move the finished ``tmp`` folder to ``out``, replacing an existing ``out`` whole (see
+    :func:`check_replaceable`)."""
+    check_replaceable(out)
+    old = None
+    if out.exists():
+        old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=out.parent))
+        old.rmdir()
+        os.replace(out, old)
+    try:
+        os.replace(tmp, out)
+    except BaseException:
+        if old is not None:
+            os.replace(old, out)
+        raise
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)

@@ -2,7 +2,11 @@
 
 Exit status: 0 on success; 1 when a ``run`` did not complete (diverged, left the funnel, ...: its results are
 still written); 2 for invalid input (a missing, unreadable or invalid scenario file, an unknown name, a bad
-option); 3 for an unexpected internal error. Every error is one line on stderr, never a traceback.
+option); 3 for an unexpected internal error; 130 when interrupted (Ctrl-C, SIGINT: the output folder is left as
+it was). Every error is one line on stderr, never a traceback.
+
+The CLI only writes files, so it selects Matplotlib's non-interactive Agg backend before anything imports
+Matplotlib; the library itself never chooses a backend.
 """
 
 from __future__ import annotations
@@ -10,7 +14,9 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import signal
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Annotated, Any
@@ -20,6 +26,7 @@ import typer
 from .errors import ConfigError, SimulationError
 
 EXIT_OK, EXIT_RUN_FAILED, EXIT_INVALID, EXIT_INTERNAL = 0, 1, 2, 3
+EXIT_INTERRUPTED = 130  #: 128 + SIGINT, the shell's convention
 
 app = typer.Typer(
     name="spacerobot",
@@ -96,7 +103,7 @@ def run(
     """Simulate one scenario; write its result, metrics (CSV, JSON) and figures into OUT."""
     from .experiments import check_funnel, check_replaceable, commit_folder, tmp_sibling
     from .metrics import UNITS, compute_metrics, write_metrics
-    from .report.figures import Curve, error_figure, save_figure, torque_figure, tracking_figure, weights_figure
+    from .plotting import Curve, error_figure, save_figure, torque_figure, tracking_figure, weights_figure
     from .scenarios import load, load_shipped, shipped_names
 
     p = Path(scenario)
@@ -177,16 +184,77 @@ def show(name: Annotated[str, typer.Argument(help="a shipped scenario name (see 
 
 
 # -- entry point ---------------------------------------------------------------------------------------------------
+class _Interrupt:
+    """Remembers a SIGINT, so that an interruption is reported as one even when a library turns the
+    KeyboardInterrupt into another exception (Numba, interrupted while compiling, raises a RuntimeError later)."""
+
+    received = False
+
+    @classmethod
+    def handler(cls, signum: int, frame: Any) -> None:
+        cls.received = True
+        raise KeyboardInterrupt
+
+    @classmethod
+    def install(cls) -> Any:
+        """Install the handler (main thread only); returns the previous handler, or None."""
+        cls.received = False
+        if threading.current_thread() is not threading.main_thread():
+            return None
+        return signal.signal(signal.SIGINT, cls.handler)
+
+    @classmethod
+    def caused(cls, exc: BaseException) -> bool:
+        """True if a SIGINT arrived or ``exc`` was raised while handling (or because of) a KeyboardInterrupt."""
+        seen: set[int] = set()
+        e: BaseException | None = exc
+        while e is not None and id(e) not in seen:
+            if isinstance(e, KeyboardInterrupt):
+                return True
+            seen.add(id(e))
+            e = e.__cause__ or e.__context__
+        return cls.received
+
+
+def _use_agg_backend() -> None:
+    """Select Matplotlib's Agg backend for this process (and its workers) before anything imports Matplotlib."""
+    if "matplotlib" in sys.modules:  # main() called from Python: switch, as the CLI would have chosen at start
+        import matplotlib
+
+        matplotlib.use("Agg")
+    else:
+        os.environ["MPLBACKEND"] = "Agg"
+
+
+def _interrupted() -> None:
+    _err("interrupted; the output folder was left as it was")
+    sys.exit(EXIT_INTERRUPTED)
+
+
 def main(argv: list[str] | None = None) -> None:
     """Console entry point: run the app and turn every error into one line on stderr and an exit status."""
     args = sys.argv[1:] if argv is None else argv
+    _use_agg_backend()
+    previous = _Interrupt.install()
+    try:
+        _main(args)
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
+
+
+def _main(args: list[str]) -> None:
     try:
         rv = app(args=args, prog_name="spacerobot", standalone_mode=False)
     except typer.Exit as exc:
         sys.exit(exc.exit_code)
-    except typer.Abort:
+    except typer.Abort as exc:  # click turns a KeyboardInterrupt (or EOF at a prompt) into Abort
+        if _Interrupt.caused(exc):
+            _interrupted()
         _err("aborted")
-        sys.exit(130)
+        sys.exit(EXIT_INTERRUPTED)
+    except KeyboardInterrupt:
+        _interrupted()
     except typer.TyperException as exc:  # click's usage errors (typer vendors click)
         ctx = getattr(exc, "ctx", None)
         if type(exc).__name__ == "NoArgsIsHelpError" and ctx is not None:
@@ -197,18 +265,23 @@ def main(argv: list[str] | None = None) -> None:
         _err(exc.format_message() + where)
         sys.exit(EXIT_INVALID)
     except ConfigError as exc:
+        if _Interrupt.caused(exc):
+            _interrupted()
         _err(str(exc))
         sys.exit(EXIT_INVALID)
     except (RunFailedError, SimulationError) as exc:
+        if _Interrupt.caused(exc):
+            _interrupted()
         _err(str(exc))
         sys.exit(EXIT_RUN_FAILED)
-    except KeyboardInterrupt:
-        _err("interrupted")
-        sys.exit(130)
     except OSError as exc:
+        if _Interrupt.caused(exc):
+            _interrupted()
         _err(f"{exc.strerror or exc}{': ' + str(exc.filename) if exc.filename else ''}")
         sys.exit(EXIT_INTERNAL)
     except Exception as exc:
+        if _Interrupt.caused(exc):
+            _interrupted()
         _err(f"internal error ({type(exc).__name__}): {exc}")
         if os.environ.get("SPACEROBOT_DEBUG"):
             raise

@@ -1,79 +1,449 @@
-"""Matplotlib views of a :class:`~spacerobot.result.SimulationResult` (kept apart from the computation)."""
+"""Matplotlib views of simulation results: the one plotting stack behind ``SimulationResult.plot`` and the report.
+
+Views (each returns a :class:`matplotlib.figure.Figure`):
+
+* :func:`tracking_figure`: q(t) against q_d(t) [rad];
+* :func:`error_figure`: e1 = q - q_d [rad] with the funnel: the constraint ``-Y_l(t) < e < Y_u(t)`` for
+  ``t >= Ts`` (shaded), and before ``Ts`` the effective bounds ``-Y_l/xi(t) < e < Y_u/xi(t)`` that the barrier
+  imposes while xi(t) rises; a per-joint ``Ts`` is drawn per joint; optionally a second column that zooms on
+  ``t >= Ts - zoom_before_ts``;
+* :func:`torque_figure`: command v and applied torque tau [N m], the peak, optionally an actuator limit;
+* :func:`weights_figure`: NN weight column norms and every weight [N m];
+* :func:`states_figure`: any controller internal state;
+* :func:`overlay`: several runs in one tracking or error view (the report's comparison figures use it).
+
+Each per-coordinate view draws one panel per coordinate (base, joint1, ..., jointn: any number), or into axes
+you pass: one Axes (every selected coordinate in that one panel) or a sequence with one Axes per coordinate.
+
+The figures are plain :class:`~matplotlib.figure.Figure` objects, not registered with pyplot: nothing here
+imports pyplot or changes Matplotlib's backend, so drawing works under any backend (Jupyter inline included), and
+figures are freed like any Python object (no "more than 20 figures" warning). Show one in Jupyter by leaving it
+as a cell's value; save it with :func:`save_figure` or ``fig.savefig``. Long records are thinned for drawing by a
+min/max envelope per pixel-sized bucket, which keeps every peak.
+
+>>> fig = res.plot("errors")                                     # doctest: +SKIP
+>>> fig = overlay([res_a, res_b], "errors", labels=["A", "B"])  # doctest: +SKIP
+
+Layer: this module imports nothing of spacerobot but its errors; it reads results by their attributes, so
+:mod:`spacerobot.result` can offer ``plot`` without an import cycle.
+"""
 
 from __future__ import annotations
 
+import itertools
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
 
 from .errors import ConfigError
 
 if TYPE_CHECKING:  # pragma: no cover
-    from matplotlib.figure import Figure
-
     from .result import SimulationResult
 
-KINDS = ("tracking", "errors", "command", "states")
+KINDS = ("tracking", "errors", "command", "weights", "states")  #: views of SimulationResult.plot
+_ALIASES = {"commands": "command", "torque": "command", "torques": "command", "error": "errors"}
+OVERLAY_KINDS = ("tracking", "errors")
+MAX_POINTS = 3000  #: points per drawn line (min/max envelope)
+FUNNEL_COLOR = "tab:green"  #: the funnel's bounds after Ts (and its shading)
 
 
-def _figure(n: int, ax: Any, height: float = 2.0):
-    import matplotlib
+@dataclass(frozen=True)
+class Curve:
+    """One run to draw: its result, a legend label and a colour (None: Matplotlib's colour cycle)."""
 
-    matplotlib.use("Agg", force=False) if matplotlib.get_backend() == "" else None
-    import matplotlib.pyplot as plt
+    result: SimulationResult
+    label: str
+    color: str | None = None
 
-    if ax is not None:
-        axes = np.atleast_1d(ax)
-        if axes.size != n:
-            raise ConfigError(f"ax must hold {n} axes for this plot, got {axes.size}")
-        return axes[0].figure, axes
-    fig, axes = plt.subplots(n, 1, sharex=True, figsize=(7.0, height * n + 0.6), squeeze=False,
-                             layout="constrained")
-    return fig, axes[:, 0]
+    @property
+    def legend(self) -> str:
+        """The label, plus the status and stopping time of a run that stopped early."""
+        r = self.result
+        if r.ok:
+            return self.label
+        return f"{self.label}: {r.status} at t = {r.status_time:.3g} s"
 
 
-def plot_result(res: SimulationResult, kind: str, *, funnel: Any = None, ax: Any = None) -> Figure:
+def envelope(t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS) -> tuple[np.ndarray, np.ndarray]:
+    """Thin (t, y) to about ``max_points`` points keeping each bucket's min and max (in time order)."""
+    n = t.shape[0]
+    if n <= max_points:
+        return t, y
+    buckets = max(1, max_points // 2)
+    edges = np.linspace(0, n, buckets + 1).astype(int)
+    ts, ys = [], []
+    for a, b in itertools.pairwise(edges):
+        if b <= a:
+            continue
+        seg = y[a:b]
+        i, k = int(np.argmin(seg)), int(np.argmax(seg))
+        for idx in sorted({i, k}):
+            ts.append(t[a + idx])
+            ys.append(seg[idx])
+    return np.asarray(ts), np.asarray(ys)
+
+
+def figure_grid(nrows: int, ncols: int = 1, height: float = 2.1, width: float = 7.5) -> tuple[Figure, np.ndarray]:
+    """A new (unregistered) Figure with an (nrows, ncols) array of axes sharing x per column; sizes in inches."""
+    fig = Figure(figsize=(width if ncols == 1 else width * 1.55, height * nrows + 0.9), layout="constrained")
+    axes = fig.subplots(nrows, ncols, squeeze=False, sharex="col")
+    return fig, axes
+
+
+def save_figure(fig: Figure, directory: str | os.PathLike[str], stem: str, dpi: int = 110) -> dict[str, Path]:
+    """Write ``stem.png`` and ``stem.svg`` into ``directory``; returns both paths."""
+    d = Path(directory)
+    d.mkdir(parents=True, exist_ok=True)
+    out = {"png": d / f"{stem}.png", "svg": d / f"{stem}.svg"}
+    fig.savefig(out["png"], dpi=dpi)
+    fig.savefig(out["svg"])
+    return out
+
+
+# -- axes handling -----------------------------------------------------------------------------------------------
+def _coordinates(res: SimulationResult, coordinates: Sequence[int | str] | int | str | None) -> list[int]:
+    names = res.names
+    if coordinates is None:
+        return list(range(res.n_dof))
+    sel = [coordinates] if isinstance(coordinates, int | str) else list(coordinates)
+    out = []
+    for c in sel:
+        if isinstance(c, str):
+            if c not in names:
+                raise ConfigError(f"coordinates: unknown coordinate {c!r}; this run has {names}")
+            out.append(names.index(c))
+        elif isinstance(c, int | np.integer) and not isinstance(c, bool) and -len(names) <= int(c) < len(names):
+            out.append(int(c) % len(names))
+        else:
+            raise ConfigError(f"coordinates: {c!r} is not a coordinate index (0..{len(names) - 1}) or name {names}")
+    if not out:
+        raise ConfigError("coordinates: select at least one coordinate")
+    return out
+
+
+def _panels(ax: Any, n: int, *, ncols: int = 1, height: float = 2.1) -> tuple[Figure, np.ndarray, bool]:
+    """(figure, axes of shape (panels, ncols), one_panel). ``ax``: None (a new figure with ``n`` rows), one Axes
+    (everything in it) or a sequence of ``n`` axes."""
+    if ax is None:
+        fig, axes = figure_grid(n, ncols, height=height)
+        return fig, axes, False
+    if isinstance(ax, Axes):
+        return ax.figure, np.array([[ax]], dtype=object), True
+    flat = np.asarray(ax, dtype=object).ravel()
+    if flat.size == 1 and isinstance(flat[0], Axes):
+        return flat[0].figure, flat.reshape(1, 1), True
+    if flat.size != n or not all(isinstance(a, Axes) for a in flat):
+        raise ConfigError(f"ax must be one matplotlib Axes or a sequence of {n} axes (one per panel), got "
+                          f"{flat.size} object(s)")
+    return flat[0].figure, flat.reshape(n, 1), False
+
+
+def _mark_stop(ax: Axes, c: Curve, y: np.ndarray) -> None:
+    r = c.result
+    if not r.ok and r.t.shape[0]:
+        ax.axvline(r.status_time, color=c.color or "k", ls=":", lw=1.0)
+        ax.plot([r.t[-1]], [y[-1]], marker="x", ms=8, mew=2, color=c.color or "k")
+
+
+def _finish(fig: Figure, axes: np.ndarray, title: str, own_figure: bool, legend_size: str = "small") -> Figure:
+    axes[0, 0].legend(loc="upper right", fontsize=legend_size, framealpha=0.85)
+    for a in axes[-1]:
+        a.set_xlabel("time [s]")
+    if own_figure and title:
+        fig.suptitle(title)
+    return fig
+
+
+def _label(base: str, name: str, one_panel: bool, several: bool) -> str:
+    return f"{name}: {base}" if one_panel and several else base
+
+
+# -- funnel ---------------------------------------------------------------------------------------------------------
+def _per_joint_ts(funnel: Any, m: int) -> np.ndarray:
+    """The funnel's Ts per coordinate [s] (a scalar Ts applies to every coordinate)."""
+    ts = np.atleast_1d(np.asarray(funnel.Ts, dtype=float))
+    if ts.size not in (1, m):
+        raise ConfigError(f"funnel.Ts has {ts.size} entries, the run has {m} coordinates")
+    return np.broadcast_to(ts, (m,))
+
+
+def _funnel_arrays(funnel: Any, t: np.ndarray, m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    lo, hi = funnel.bounds(t, m)
+    xi = funnel.xi(t, m) if hasattr(funnel, "xi") else np.ones_like(lo)
+    shape = (t.shape[0], m)
+    return tuple(np.broadcast_to(np.asarray(a).reshape(t.shape[0], -1), shape) for a in (lo, hi, xi))
+
+
+def _draw_funnel(ax: Axes, funnel: Any, t: np.ndarray, j: int, m: int, ylim: float, legend: bool) -> None:
+    """Coordinate j's funnel on ``ax``: bounds after its Ts (shaded), the effective bounds before it."""
+    if t.shape[0] < 2:
+        return
+    t = np.linspace(float(t[0]), float(t[-1]), min(t.shape[0], 1500))  # smooth curves: a coarse grid suffices
+    lo, hi, xi = _funnel_arrays(funnel, t, m)
+    Ts = float(_per_joint_ts(funnel, m)[j])
+    after = t >= Ts
+    before = ~after
+    if before.any():
+        with np.errstate(divide="ignore", invalid="ignore"):
+            elo = np.where(xi[:, j] > 0, lo[:, j] / xi[:, j], np.inf)
+            ehi = np.where(xi[:, j] > 0, hi[:, j] / xi[:, j], np.inf)
+        cap = 10.0 * ylim
+        ax.plot(t[before], -np.minimum(elo, cap)[before], color="0.45", ls="--", lw=0.8,
+                label=r"effective bounds $-Y_l/\xi$, $Y_u/\xi$ ($t<T_s$)" if legend else None)
+        ax.plot(t[before], np.minimum(ehi, cap)[before], color="0.45", ls="--", lw=0.8)
+    if after.any():
+        ax.fill_between(t[after], -lo[after, j], hi[after, j], color=FUNNEL_COLOR, alpha=0.18, lw=0,
+                        label=r"funnel $-Y_l<e<Y_u$ ($t\geq T_s$)" if legend else None)
+        ax.plot(t[after], -lo[after, j], color=FUNNEL_COLOR, lw=0.8)
+        ax.plot(t[after], hi[after, j], color=FUNNEL_COLOR, lw=0.8)
+    ax.axvline(Ts, color="0.3", lw=0.6, ls="-.")
+
+
+# -- the views ------------------------------------------------------------------------------------------------------
+def tracking_figure(curves: Sequence[Curve], title: str = "", *, ax: Any = None,
+                    coordinates: Sequence[int | str] | int | str | None = None) -> Figure:
+    """q(t) against q_d(t) [rad], one panel per coordinate (or all in one Axes ``ax``)."""
+    ref = curves[0].result
+    idx = _coordinates(ref, coordinates)
+    fig, axes, one = _panels(ax, len(idx))
+    several = len(idx) > 1
+    longest = max(curves, key=lambda c: c.result.t[-1]).result
+    for k, j in enumerate(idx):
+        a = axes[0 if one else k, 0]
+        name = ref.names[j]
+        a.plot(longest.t, longest.qd[:, j], "k--" if not (one and several) else "--", lw=1.1,
+               label=_label("reference $q_d$", name, one, several))
+        for c in curves:
+            r = c.result
+            tt, yy = envelope(r.t, r.q[:, j])
+            a.plot(tt, yy, lw=1.2, color=None if one and several else c.color,
+                   label=_label(c.legend, name, one, several))
+            _mark_stop(a, c, r.q[:, j])
+        a.set_ylabel(f"{'angle' if one and several else name + ' angle'} [rad]")
+        a.grid(alpha=0.3)
+    return _finish(fig, axes, title, ax is None)
+
+
+def error_figure(curves: Sequence[Curve], funnel: Any = None, title: str = "", zoom_before_ts: float | None = 3.0,
+                 *, ax: Any = None, coordinates: Sequence[int | str] | int | str | None = None) -> Figure:
+    """e1(t) = q - q_d per coordinate [rad], with the funnel bounds (if ``funnel``), and, in a new figure with a
+    funnel, a zoom column on ``t >= max Ts - zoom_before_ts`` [s] (None: no zoom)."""
+    ref = curves[0].result
+    m = ref.n_dof
+    idx = _coordinates(ref, coordinates)
+    longest = max(curves, key=lambda c: c.result.t[-1]).result
+    t = longest.t
+    ts_max = float(np.max(_per_joint_ts(funnel, m))) if funnel is not None else 0.0
+    with_zoom = (ax is None and funnel is not None and zoom_before_ts is not None
+                 and t[-1] > max(0.0, ts_max - zoom_before_ts))
+    fig, axes, one = _panels(ax, len(idx), ncols=2 if with_zoom else 1)
+    several = len(idx) > 1
+    for k, j in enumerate(idx):
+        a = axes[0 if one else k, 0]
+        name = ref.names[j]
+        emax = max(float(np.max(np.abs(c.result.e[:, j]))) if c.result.t.shape[0] else 0.0 for c in curves)
+        full_lim = 1.15 * max(emax, 0.15)
+        for c in curves:
+            r = c.result
+            tt, yy = envelope(r.t, r.e[:, j])
+            a.plot(tt, yy, lw=1.1, color=None if one and several else c.color,
+                   label=_label(c.legend, name, one, several))
+            _mark_stop(a, c, r.e[:, j])
+        if funnel is not None:
+            _draw_funnel(a, funnel, t, j, m, full_lim, legend=(k == 0))
+        if not one or k == 0:
+            a.set_ylim(-full_lim, full_lim)
+        else:
+            lo_, hi_ = a.get_ylim()
+            a.set_ylim(min(lo_, -full_lim), max(hi_, full_lim))
+        a.set_ylabel(f"{'error' if one and several else name + ' error'} [rad]")
+        a.grid(alpha=0.3)
+        if with_zoom:
+            az = axes[k, 1]
+            t0 = max(0.0, ts_max - zoom_before_ts)
+            lo, hi, _ = _funnel_arrays(funnel, t, m)
+            zlim = 1.6 * float(max(lo[:, j].max(), hi[:, j].max()))
+            for c in curves:
+                r = c.result
+                sel = r.t >= t0
+                if sel.any():
+                    tt, yy = envelope(r.t[sel], np.clip(r.e[sel, j], -10 * zlim, 10 * zlim))
+                    az.plot(tt, yy, lw=1.0, color=c.color)
+                    _mark_stop(az, c, np.clip(r.e[:, j], -zlim, zlim))
+            _draw_funnel(az, funnel, t[t >= t0], j, m, zlim, legend=False)
+            az.set_xlim(t0, t[-1])
+            az.set_ylim(-zlim, zlim)
+            az.grid(alpha=0.3)
+            az.set_ylabel("error [rad] (zoom)")
+    if with_zoom:
+        axes[0, 1].set_title("zoom on the funnel", fontsize="small")
+    return _finish(fig, axes, title, ax is None, "x-small")
+
+
+def torque_figure(curve: Curve, title: str = "", limit: float | None = None, *, ax: Any = None,
+                  coordinates: Sequence[int | str] | int | str | None = None) -> Figure:
+    """Command v and applied torque tau (after the dead zone) per coordinate [N m], the peak |tau|, and the
+    actuator limit ``limit`` [N m] if given."""
+    r = curve.result
+    idx = _coordinates(r, coordinates)
+    fig, axes, one = _panels(ax, len(idx))
+    several = len(idx) > 1
+    for k, j in enumerate(idx):
+        a = axes[0 if one else k, 0]
+        name = r.names[j]
+        tt, vv = envelope(r.t, r.v[:, j])
+        a.plot(tt, vv, lw=0.7, color=None if one and several else "0.55",
+               label=_label("command $v$ (before the dead zone)", name, one, several))
+        tt, yy = envelope(r.t, r.tau[:, j])
+        a.plot(tt, yy, lw=1.1, color=None if one and several else curve.color,
+               label=_label(f"applied torque $\\tau$ ({curve.legend})", name, one, several))
+        _mark_stop(a, curve, r.tau[:, j])
+        if limit is not None and (k == 0 or not one):
+            a.axhline(limit, color="r", ls="--", lw=0.9, label=f"actuator limit ±{limit:g} N·m")
+            a.axhline(-limit, color="r", ls="--", lw=0.9)
+        peak = float(np.max(np.abs(r.tau[:, j]))) if r.t.shape[0] else float("nan")
+        a.text(0.01, 0.95 - (0.08 * k if one else 0.0), f"{name + ': ' if one and several else ''}peak |τ| = "
+               f"{peak:.4g} N·m", transform=a.transAxes, va="top", fontsize="small",
+               bbox={"facecolor": "white", "alpha": 0.7, "lw": 0})
+        a.set_ylabel(f"{'torque' if one and several else name + ' torque'} [N·m]")
+        a.grid(alpha=0.3)
+    return _finish(fig, axes, title, ax is None, "x-small")
+
+
+def weights_figure(curve: Curve, title: str = "", *, ax: Any = None) -> Figure:
+    """NN weight norms |W_i|(t) per joint column, and every weight W[node, joint] [N m] (S(Z) is dimensionless).
+
+    ``ax``: None, one Axes (the norms only) or two axes (norms, weights).
+    """
+    r = curve.result
+    W = r.weights()
+    fig, axes, one = _panels(ax, 2, height=2.6)
+    if W is None:
+        for a in axes[:, 0]:
+            a.text(0.5, 0.5, "this run has no neural-network weights", ha="center", va="center",
+                   transform=a.transAxes)
+        if ax is None and title:
+            fig.suptitle(title)
+        return fig
+    names = r.names
+    norms = np.sqrt(np.sum(W * W, axis=1))
+    for j in range(W.shape[2]):
+        tt, yy = envelope(r.t, norms[:, j])
+        axes[0, 0].plot(tt, yy, lw=1.3, label=f"$|W_{{{names[j]}}}|$")
+        if one:
+            continue
+        for a_ in range(W.shape[1]):
+            tt, yy = envelope(r.t, W[:, a_, j])
+            axes[1, 0].plot(tt, yy, lw=0.7, color=f"C{j}", alpha=0.8,
+                            label=f"$W_{{\\cdot,{names[j]}}}$ ({W.shape[1]} nodes)" if a_ == 0 else None)
+    for a in axes[:, 0]:
+        _mark_stop(a, curve, np.zeros(r.t.shape[0]))
+        a.grid(alpha=0.3)
+    axes[0, 0].set_ylabel("column norm $|W_i|$ [N·m]")
+    if not one:
+        axes[1, 0].set_ylabel("weights $W_{ji}$ [N·m]")
+        axes[1, 0].legend(loc="upper right", fontsize="x-small")
+    if not r.ok:
+        axes[0, 0].set_title(curve.legend, fontsize="small", color="r")
+    return _finish(fig, axes, title, ax is None)
+
+
+def states_figure(curve: Curve, title: str = "", *, ax: Any = None) -> Figure:
+    """The controller's internal state z(t) (e.g. NN weights) in one panel [units of the controller's state]."""
+    r = curve.result
+    fig, axes, _ = _panels(ax, 1)
+    a = axes[0, 0]
+    if r.z.shape[1] == 0:
+        a.text(0.5, 0.5, "this controller has no internal state", ha="center", va="center", transform=a.transAxes)
+    else:
+        labels = r.state_labels or tuple(f"z{i}" for i in range(r.z.shape[1]))
+        for i in range(r.z.shape[1]):
+            tt, yy = envelope(r.t, r.z[:, i])
+            a.plot(tt, yy, lw=0.8, label=labels[i] if r.z.shape[1] <= 12 else None)
+        _mark_stop(a, curve, r.z[:, 0])
+    a.set_ylabel("internal state [controller units]")
+    a.set_xlabel("time [s]")
+    a.grid(alpha=0.3)
+    if r.z.shape[1] and r.z.shape[1] <= 12:
+        a.legend(loc="upper right", fontsize="x-small")
+    if ax is None and title:
+        fig.suptitle(title)
+    return fig
+
+
+# -- entry points -------------------------------------------------------------------------------------------------
+def _resolve_funnel(funnel: Any, results: Sequence[SimulationResult]) -> Any:
+    """None: the first result's controller funnel (or none); False: none; anything else: that funnel."""
+    if funnel is False:
+        return None
+    if funnel is None:
+        return next((r.funnel for r in results if r.funnel is not None), None)
+    return funnel
+
+
+def _controller(res: SimulationResult) -> str:
+    return str(res.meta.get("controller", {}).get("type", "")).upper()
+
+
+def overlay(results: Sequence[SimulationResult], kind: str = "errors", *, labels: Sequence[str] | None = None,
+            colors: Sequence[str | None] | None = None, funnel: Any = None, title: str | None = None,
+            ax: Any = None, coordinates: Sequence[int | str] | int | str | None = None,
+            zoom_before_ts: float | None = None) -> Figure:
+    """Several runs in one view: ``kind`` = "tracking" or "errors", one panel per coordinate.
+
+    Args:
+        results: the runs (same number of coordinates).
+        labels: legend label per run (default: controller type and index).
+        colors: a colour per run (default: Matplotlib's cycle).
+        funnel: the funnel drawn on "errors": None = the first run's controller funnel, False = none.
+        title: the figure's title (default: the kind).
+        ax, coordinates: as for the single-run views.
+        zoom_before_ts: a zoom column on ``t >= Ts - zoom_before_ts`` [s] next to the errors (None: none).
+    """
+    results = list(results)
+    if not results:
+        raise ConfigError("overlay: give at least one result")
+    kind = _ALIASES.get(kind, kind)
+    if kind not in OVERLAY_KINDS:
+        raise ConfigError(f"overlay: kind must be one of {OVERLAY_KINDS}, got {kind!r}")
+    if len({r.n_dof for r in results}) != 1:
+        raise ConfigError(f"overlay: the runs have different numbers of coordinates {[r.n_dof for r in results]}")
+    labels = list(labels) if labels is not None else [f"{_controller(r) or 'run'} #{i + 1}"
+                                                     for i, r in enumerate(results)]
+    colors = list(colors) if colors is not None else [None] * len(results)
+    if len(labels) != len(results) or len(colors) != len(results):
+        raise ConfigError(f"overlay: {len(results)} results need as many labels and colors, got {len(labels)} "
+                          f"and {len(colors)}")
+    curves = [Curve(r, lab, col) for r, lab, col in zip(results, labels, colors, strict=True)]
+    ttl = kind if title is None else title
+    if kind == "tracking":
+        return tracking_figure(curves, ttl, ax=ax, coordinates=coordinates)
+    return error_figure(curves, _resolve_funnel(funnel, results), ttl, zoom_before_ts, ax=ax,
+                        coordinates=coordinates)
+
+
+def plot_result(res: SimulationResult, kind: str = "tracking", *, funnel: Any = None, ax: Any = None,
+                coordinates: Sequence[int | str] | int | str | None = None, title: str | None = None,
+                limit: float | None = None) -> Figure:
+    """One view of one run (see :meth:`spacerobot.result.SimulationResult.plot`)."""
+    kind = _ALIASES.get(kind, kind)
     if kind not in KINDS:
         raise ConfigError(f"kind must be one of {KINDS}, got {kind!r}")
-    names = res.names
-    m = res.n_dof
-    title = res.meta.get("controller", {}).get("type", "")
-    if kind == "states":
-        fig, axes = _figure(1, ax)
-        if res.z.shape[1] == 0:
-            axes[0].text(0.5, 0.5, "this controller has no internal state", ha="center", va="center",
-                         transform=axes[0].transAxes)
-        else:
-            axes[0].plot(res.t, res.z, lw=0.8)
-        axes[0].set_ylabel("internal state")
-        axes[0].set_xlabel("time [s]")
-        fig.suptitle(f"{title} internal state")
-        return fig
-    fig, axes = _figure(m, ax)
-    for j in range(m):
-        a = axes[j]
-        unit = "rad"
-        if kind == "tracking":
-            a.plot(res.t, res.qd[:, j], "k--", lw=1.0, label="reference")
-            a.plot(res.t, res.q[:, j], lw=1.2, label=title or "q")
-        elif kind == "errors":
-            a.plot(res.t, res.e[:, j], lw=1.0, label="e1 = q - q_d")
-            if funnel is not None:
-                lo, hi = funnel.bounds(res.t)
-                mask = res.t >= funnel.Ts
-                a.plot(res.t[mask], -lo[mask, j] if lo.ndim == 2 else -lo[mask], "r:", lw=1.0,
-                       label="-Y_l(t)")
-                a.plot(res.t[mask], hi[mask, j] if hi.ndim == 2 else hi[mask], "r:", lw=1.0,
-                       label="Y_u(t)")
-        else:
-            unit = "N m"
-            a.plot(res.t, res.v[:, j], lw=0.8, label="command v")
-            a.plot(res.t, res.tau[:, j], lw=0.8, label="torque tau")
-        a.set_ylabel(f"{names[j]} [{unit}]")
-        a.grid(alpha=0.3)
-    axes[0].legend(loc="upper right", fontsize="small")
-    axes[-1].set_xlabel("time [s]")
-    if not res.ok:
-        axes[0].set_title(f"{res.status} at t = {res.status_time:.3f} s", color="r", fontsize="small")
-    fig.suptitle(f"{title} {kind}".strip())
-    return fig
+    ctrl = _controller(res)
+    curve = Curve(res, ctrl or "run")
+    ttl = f"{ctrl} {kind}".strip() if title is None else title
+    if kind == "tracking":
+        return tracking_figure([curve], ttl, ax=ax, coordinates=coordinates)
+    if kind == "errors":
+        return error_figure([curve], _resolve_funnel(funnel, [res]), ttl, None, ax=ax, coordinates=coordinates)
+    if kind == "command":
+        return torque_figure(curve, ttl, limit, ax=ax, coordinates=coordinates)
+    if kind == "weights":
+        return weights_figure(curve, ttl, ax=ax)
+    return states_figure(curve, ttl, ax=ax)

@@ -1,6 +1,7 @@
 """The outcome of one simulation: arrays, a status, conversion to tables, lossless files and plots.
 
-Compute first, plot second (python-control style): ``res = simulate(...)``, then ``res.plot()``.
+Compute first, plot second (python-control style): ``res = simulate(...)``, then ``res.plot()``. A result is
+immutable: its arrays are read-only (``res.q[0, 0] = 1`` raises ``ValueError``; copy with ``np.array(res.q)``).
 """
 
 from __future__ import annotations
@@ -18,8 +19,12 @@ from ._files import atomic_write
 from .errors import ConfigError
 
 if TYPE_CHECKING:  # pragma: no cover
+    from collections.abc import Sequence
+
     import pandas as pd
     from matplotlib.figure import Figure
+
+    from .control.funnel import Funnel
 
 _ARRAYS = ("t", "q", "dq", "z", "qd", "dqd", "ddqd", "v", "tau")
 FILE_FORMAT = "spacerobot-result-1"
@@ -44,6 +49,8 @@ class SimulationResult:
         message: a sentence saying what happened (empty when ok).
         stats: integrator counts (n_steps, n_rejected, n_rhs).
         meta: JSON-able description of the run (robot, controller, reference, settings).
+
+    Every array is read-only (a read-only view: the arrays you passed in keep their own flags).
     """
 
     t: np.ndarray
@@ -62,6 +69,13 @@ class SimulationResult:
     meta: dict[str, Any] = field(default_factory=dict)
     state_labels: tuple[str, ...] = ()
 
+    def __post_init__(self) -> None:
+        for k in _ARRAYS:
+            a = np.asarray(getattr(self, k)).view()
+            a.setflags(write=False)
+            object.__setattr__(self, k, a)
+        object.__setattr__(self, "state_labels", tuple(self.state_labels))
+
     @property
     def ok(self) -> bool:
         """True if the run reached t_final."""
@@ -69,13 +83,45 @@ class SimulationResult:
 
     @property
     def e(self) -> np.ndarray:
-        """Tracking error e1 = q - q_d [rad]."""
-        return self.q - self.qd
+        """Tracking error e1 = q - q_d [rad] (read-only)."""
+        return _read_only(self.q - self.qd)
 
     @property
     def de(self) -> np.ndarray:
-        """Error rate dq - dq_d [rad/s]."""
-        return self.dq - self.dqd
+        """Error rate dq - dq_d [rad/s] (read-only)."""
+        return _read_only(self.dq - self.dqd)
+
+    @property
+    def funnel(self) -> Funnel | None:
+        """The funnel of the run's controller (from ``meta["controller"]["funnel"]``), or None if it has none."""
+        d = self.meta.get("controller", {}).get("funnel") if isinstance(self.meta, dict) else None
+        if not isinstance(d, dict):
+            return None
+        from .control.funnel import Funnel
+
+        return Funnel.from_dict(d)
+
+    def weights(self) -> np.ndarray | None:
+        """The controller state as NN weights, shape (N, n_nodes, m) [N m], or None if the run has no weights.
+
+        The NN controllers label their state ``W[node,joint]``; any other state layout is not treated as weights.
+        """
+        labels, m, nz = self.state_labels, self.n_dof, self.z.shape[1]
+        if not labels or nz == 0 or nz % m or len(labels) != nz or not all(lab.startswith("W[") for lab in labels):
+            return None
+        n_nodes = nz // m
+        W = np.full((self.z.shape[0], n_nodes, m), np.nan)
+        for col, lab in enumerate(labels):
+            try:
+                a, b = (int(x) for x in lab[2:-1].split(","))
+            except ValueError:
+                return None
+            if not (0 <= a < n_nodes and 0 <= b < m):
+                return None
+            W[:, a, b] = self.z[:, col]
+        if np.isnan(W).any():
+            return None
+        return _read_only(W)
 
     @property
     def n_dof(self) -> int:
@@ -109,10 +155,10 @@ class SimulationResult:
 
     # -- files -----------------------------------------------------------------------------------------
     def save(self, path: str | os.PathLike[str]) -> Path:
-        """Write every array and the metadata to ``path`` (.npz), losslessly and atomically.
+        """Write every array and the metadata to ``path`` (.npz), losslessly, compressed and atomically.
 
-        The file is written beside its destination and renamed into place, so an existing file is never
-        left half-written.
+        The arrays are stored bit for bit (``np.savez_compressed``: deflate, lossless). The file is written
+        beside its destination and renamed into place, so an existing file is never left half-written.
         """
         p = Path(path)
         if p.suffix != ".npz":
@@ -127,12 +173,13 @@ class SimulationResult:
             "state_labels": list(self.state_labels),
         }
         arrays = {k: getattr(self, k) for k in _ARRAYS}
-        atomic_write(p, lambda fh: np.savez(fh, header=np.array(json.dumps(header)), **arrays))
+        atomic_write(p, lambda fh: np.savez_compressed(fh, header=np.array(json.dumps(header)), **arrays))
         return p
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> SimulationResult:
-        """Read a file written by :meth:`save`; a missing or foreign file raises ``ConfigError``."""
+        """Read a file written by :meth:`save` (compressed, or uncompressed as written before 0.2); a missing or
+        foreign file raises ``ConfigError``."""
         p = Path(path)
         if not p.is_file():
             raise ConfigError(f"no result file at {p}")
@@ -153,12 +200,29 @@ class SimulationResult:
             raise ConfigError(f"{p} has a damaged header ({exc!r})") from None
 
     # -- plots -----------------------------------------------------------------------------------------
-    def plot(self, kind: str = "tracking", *, funnel: Any = None, ax: Any = None) -> Figure:
-        """Plot the run and return the matplotlib Figure.
+    def plot(self, kind: str = "tracking", *, funnel: Any = None, ax: Any = None,
+             coordinates: Sequence[int | str] | int | str | None = None, title: str | None = None,
+             limit: float | None = None) -> Figure:
+        """Plot the run and return a Matplotlib Figure (not registered with pyplot; see :mod:`spacerobot.plotting`).
 
-        kind: "tracking" (q against q_d), "errors" (e1, with the funnel bounds if ``funnel`` is given),
-        "command" (v and tau) or "states" (the controller's internal state).
+        Args:
+            kind: "tracking" (q against q_d), "errors" (e1 with the funnel), "command" (v and tau, the peak),
+                "weights" (NN weights) or "states" (the controller's internal state).
+            funnel: for "errors": None = the controller's own funnel (:attr:`funnel`; none for PD, SMC, PNN),
+                False = no funnel, or any funnel to draw.
+            ax: None (a new figure, one panel per coordinate), one Axes (every coordinate in that panel) or a
+                sequence of axes, one per coordinate (``weights``: norms and weights).
+            coordinates: the coordinates to draw, by index or name ("base", "joint1", ...); default all.
+            title: the figure's title (default: controller and kind); not set when ``ax`` is given.
+            limit: for "command": an actuator limit to draw [N m].
+
+        To compare several runs in one figure use :func:`spacerobot.plotting.overlay`.
         """
         from .plotting import plot_result
 
-        return plot_result(self, kind, funnel=funnel, ax=ax)
+        return plot_result(self, kind, funnel=funnel, ax=ax, coordinates=coordinates, title=title, limit=limit)
+
+
+def _read_only(a: np.ndarray) -> np.ndarray:
+    a.setflags(write=False)
+    return a

@@ -1,7 +1,9 @@
 """``report.html``: one self-contained file (figures embedded as base64 PNG) that opens in any browser.
 
-Every number in it is computed from the scenarios, the metrics and the claim rules of the run that made it;
-the only typed-in text is explanation (what a choice is and why it was made).
+Every number in it that describes the runs is computed from the scenarios, the metrics, the claim rules and the
+catalogue (:mod:`spacerobot.paper`) of the reproduction that made it. The typed-in text is explanation (what a
+choice is and why it was made) and references into the paper (section, theorem, figure and reference numbers,
+its printed symbols); scenario names, roles, examples and figures all come from the catalogue.
 """
 
 from __future__ import annotations
@@ -18,12 +20,27 @@ import numpy as np
 
 from .. import metrics as metrics_mod
 from ..metrics import JOINT_METRICS, UNITS, WEIGHT_METRICS, RunMetrics
+from ..paper import (
+    EXAMPLES,
+    FIGURE_SPECS,
+    PAPER,
+    QUICK_T_FINAL,
+    QUICK_TS,
+    SETTING_TITLES,
+    SETTINGS,
+    STEP_STUDY_FLOOR,
+    STEP_STUDY_SCENARIO,
+    Reproduction,
+    labels,
+    roles,
+)
+from ..result import coordinate_names
 from ..scenarios import Scenario
 from . import claims as claims_mod
 from .claims import NOT_EVALUABLE, NOT_REPRODUCED, PARTLY, REPRODUCED, ClaimResult
 
-PAPER = ("Ai, Jiang, Zhu, Fu: Adaptive Neural Network-Based Fixed-Time Trajectory Tracking Control of Space "
-         "Robot with Uncertainties and Input Nonlinearities, Aerospace 2025, 12, 593")
+__all__ = ["PAPER", "ReportData", "render_report", "steady_tracking_torque"]
+
 VERDICT_CLASS = {REPRODUCED: "ok", PARTLY: "partly", NOT_REPRODUCED: "no", NOT_EVALUABLE: "na"}
 
 
@@ -31,7 +48,7 @@ VERDICT_CLASS = {REPRODUCED: "ok", PARTLY: "partly", NOT_REPRODUCED: "no", NOT_E
 class ReportData:
     """Everything the report shows."""
 
-    reproduction: Any  #: experiments.Reproduction
+    reproduction: Reproduction
     manifest: dict[str, Any]
     steady_torque: np.ndarray  #: max |D qdd_d + C qd_d| + dead zone over one period, per coordinate [N m]
     fig_dir: Path
@@ -50,11 +67,17 @@ def steady_tracking_torque(sc: Scenario, samples: int = 2001) -> np.ndarray:
     for k in range(ts.shape[0]):
         tau = sc.robot.mass_matrix(qd[k]) @ ddqd[k] + sc.robot.coriolis_matrix(qd[k], dqd[k]) @ dqd[k]
         peak = np.maximum(peak, np.abs(tau))
+    return peak + _dead_zone_width(sc)
+
+
+def _dead_zone_width(sc: Scenario) -> np.ndarray:
+    """max(b_right, -b_left) of the plant's dead zone per coordinate [N m] (zeros without one)."""
+    m = sc.robot.n_dof
     dz = sc.actuator.dead_zone
-    if dz is not None:
-        br, bl, _, _ = dz._per_joint(m)
-        peak = peak + np.maximum(br, -bl)
-    return peak
+    if dz is None:
+        return np.zeros(m)
+    br, bl, _, _ = dz._per_joint(m)
+    return np.maximum(br, -bl)
 
 
 # -- formatting ----------------------------------------------------------------------------------------------------
@@ -101,11 +124,12 @@ def _status(rm: RunMetrics) -> str:
 
 
 # -- sections --------------------------------------------------------------------------------------------------------
-def _claims_section(rep: Any) -> str:
+def _claims_section(rep: Reproduction) -> str:
     claims: dict[str, list[ClaimResult]] = rep.claims
     rows = []
-    for i, c_paper in enumerate(claims["paper"]):
-        c_strong = claims["strong"][i]
+    first, second = SETTINGS
+    for i, c_paper in enumerate(claims[first]):
+        c_strong = claims[second][i]
         claim = c_paper.claim
 
         def cell(cr: ClaimResult) -> str:
@@ -139,7 +163,7 @@ def _claims_section(rep: Any) -> str:
             + f'<details><summary>General rules</summary><pre>{_e(claims_mod.__doc__)}</pre></details></section>')
 
 
-def _runs_section(rep: Any) -> str:
+def _runs_section(rep: Reproduction) -> str:
     rows = []
     for name, sc in {**rep.scenarios, **(getattr(rep, "step_study", {}) or {})}.items():
         rm = rep.metrics[name]
@@ -156,9 +180,7 @@ def _runs_section(rep: Any) -> str:
                       "rejected stages", "wall [s]"], rows) + "</section>")
 
 
-def _step_section(rep: Any) -> str:
-    from ..experiments import STEP_STUDY_SCENARIO
-
+def _step_section(rep: Reproduction) -> str:
     study = getattr(rep, "step_study", {}) or {}
     if not study:
         return ""
@@ -173,8 +195,8 @@ def _step_section(rep: Any) -> str:
     return ('<section id="steps"><h2>Step-size check (NNFT, paper gains)</h2><p>The barrier phase of NNFT with the '
             "paper's gains is stiff and chaotic (spec section 6): trajectories differ between step sizes, "
             "statistics should not. The same scenario at coarser RK4 steps, each with the stage guard (a stage "
-            "outside the barrier's feasible set halves the step, down to dt/1024). The reproduction uses the "
-            "finest step for every run.</p>"
+            f"outside the barrier's feasible set halves the step, down to dt/{STEP_STUDY_FLOOR}). The reproduction "
+            f"uses the finest step, {_num(main.solver.dt)} s, for every run.</p>"
             + _table(["dt [s]", "run", "status", "rejected stages", "RMSE after Ts [rad]",
                       "max |e| after Ts [rad]", "peak |τ| [N·m]", "total variation of v [N·m]"], rows)
             + "</section>")
@@ -186,8 +208,9 @@ def _pct(a: np.ndarray, b: np.ndarray) -> str:
     return "(" + ", ".join("0" if x == 0 else f"{x:+.3g} %" for x in d) + ")"
 
 
-def _setup_section(rep: Any, data: ReportData) -> str:
-    sc: Scenario = rep.scenarios["mbft"]
+def _setup_section(rep: Reproduction, data: ReportData) -> str:
+    rl = roles(SETTINGS[0])
+    sc: Scenario = rep.scenarios[rl["mbft"]]
     plant, nominal = sc.robot, sc.nominal
     rows = []
     for key, unit in (("masses", "kg"), ("inertias", "kg·m²"), ("lengths", "m"), ("com_offsets", "m")):
@@ -197,8 +220,8 @@ def _setup_section(rep: Any, data: ReportData) -> str:
     a0n = nominal.lengths[0] - nominal.com_offsets[0]
     rows.append(["base CoM to joint 1, a0 = l0 - d0", "m", _num(a0n), _num(a0p), _pct(np.array([a0p]),
                                                                                           np.array([a0n]))])
-    robot_t = _table(["parameter (base, link 1, link 2)", "unit", "nominal (paper; the controllers' model)",
-                      "plant (simulated)", "uncertainty"], rows)
+    robot_t = _table([f"parameter ({', '.join(coordinate_names(plant.n_dof))})", "unit",
+                      "nominal (paper; the controllers' model)", "plant (simulated)", "uncertainty"], rows)
     dz = sc.actuator.dead_zone
     fun = sc.funnel
     ref = sc.reference.to_dict()
@@ -215,10 +238,11 @@ def _setup_section(rep: Any, data: ReportData) -> str:
                                  f"record every {_num(sol.record_dt)} s (metrics use this grid), "
                                  f"stage-guard floor dt_min = {_num(sol.dt_min)} s"),
         ("torque that exact steady tracking of q_d needs on the plant (+ dead zone)",
-         f"{_vec(data.steady_torque, 3)} N·m (max over one period of |D(q_d) q̈_d + C(q_d, q̇_d) q̇_d| + 5)"),
+         f"{_vec(data.steady_torque, 3)} N·m (max over one period of |D(q_d) q̈_d + C(q_d, q̇_d) q̇_d| + the dead "
+         f"zone {_vec(_dead_zone_width(sc), 3)} N·m)"),
     ]
     bounds = []
-    for name in ("mbft", "nnft_paper_case1", "nnft_strong_case1"):
+    for name in dict.fromkeys(roles(s)[r] for r in ("mbft", "nnft") for s in SETTINGS):
         s = rep.scenarios.get(name)
         f = getattr(getattr(s, "controller", None), "fixed_time_bound", None)
         if f is None:
@@ -238,44 +262,78 @@ def _setup_section(rep: Any, data: ReportData) -> str:
             f"</p>{robot_t}<table class='kv'>{lst}</table></section>")
 
 
-def _choices_section(rep: Any) -> str:
+def _ratio(a: Any, b: Any) -> str:
+    """a / b per entry, shown once if every entry agrees."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = np.atleast_1d(np.asarray(a, dtype=float)) / np.atleast_1d(np.asarray(b, dtype=float))
+    return _num(float(r[0]), 3) if np.allclose(r, r[0]) else _vec(r, 3)
+
+
+def _choices_section(rep: Reproduction) -> str:
     sc = rep.scenarios
-    mb = sc["mbft"].controller
-    nn_p = sc["nnft_paper_case1"]
-    nn_s = sc["nnft_strong_case1"].controller
-    pd = sc["pd"].controller
-    smc = sc["smc"].raw["controller"]
-    pnn = sc["pnn"].raw["controller"]
+    paper_roles, strong_roles = roles(SETTINGS[0]), roles(SETTINGS[1])
+    base = sc[paper_roles["mbft"]]
+    mb = base.controller
+    nn_p = sc[paper_roles["nnft"]]
+    nn_s = sc[strong_roles["nnft"]].controller
+    pd = sc[paper_roles["pd"]].controller
+    smc = sc[paper_roles["smc"]].raw["controller"]
+    pnn = sc[paper_roles["pnn"]].raw["controller"]
     net = nn_p.raw["controller"]["network"]
     z0 = nn_p.controller.initial_state(nn_p.robot.n_dof)
+    m = base.robot.n_dof
+    _, dqd0, _ = base.reference.evaluate(np.array([0.0]), m)
+    d0 = np.diag(base.nominal.mass_matrix(np.zeros(m)))  # diag D(0) of the controllers' nominal model
+    wn = np.sqrt(np.asarray(pd.kp) / d0)
+    zeta = np.asarray(pd.kd) / (2.0 * wn * d0)
+    dz = _dead_zone_width(base)
+    order = int(np.max(np.atleast_1d(mb.funnel.to_dict()["order"])))
+    plant, nominal = base.robot, base.nominal
+    unc = ", ".join(f"{k} {_pct(getattr(plant, k), getattr(nominal, k))}" for k in ("masses", "inertias",
+                                                                                       "com_offsets"))
+    study = sorted(((s.solver.dt, n) for n, s in (rep.step_study or {}).items()), reverse=True)
+    if study:
+        dt_c, n_c = study[0]
+        st = rep.runs.get(n_c, {}).get("stats", {})
+        rm_c = rep.metrics.get(n_c)
+        stiff = (f"the barrier is stiff: with the paper's NNFT gains at dt = {_num(dt_c)} s the stage guard rejected "
+                 f"{_num(st.get('n_rejected'))} stages"
+                 + (f" and the run stopped ({rm_c.status})" if rm_c is not None and not rm_c.completed else "")
+                 + " (step-size study below)")
+    else:
+        stiff = "the barrier is stiff (no step-size study in this report)"
     rows = [
-        ("initial velocities dq0", _vec(sc["mbft"].dq0) + " rad/s (every run)",
-         "not given; rest is the natural reading, so e1_dot(0) = -q_d_dot(0) = -1 rad/s"),
+        ("initial velocities dq0", _vec(base.dq0) + " rad/s (every run)",
+         f"not given; rest is the natural reading, so e1_dot(0) = dq0 - q_d_dot(0) = "
+         f"{_vec(np.asarray(base.dq0) - dqd0[0])} rad/s"),
         ("initial NN weights W(0)", f"all {len(z0)} entries = {_num(float(np.max(np.abs(z0))) if len(z0) else 0)}",
          "not given; zero is the usual choice"),
         ("model uncertainty", "plant vs nominal in the set-up table",
-         "not given; +10 % base, +20 % link masses and inertias, +10 % link CoM offsets (spec section 8)"),
+         f"not given; plant against nominal: {unc} (spec section 8)"),
         ("regularisation c of x/sqrt(x·x + c)", f"c_eta = {_num(mb.c_eta)}, c_e2 = {_num(mb.c_e2)}",
          "the paper leaves c open; c > 0 is required (c = 0 diverges)"),
         ("funnel order n in ξ(t)", _e(mb.funnel.to_dict()["order"]),
-         "n = 1 makes the torque jump at Ts; n = 3 (= DoF)"),
+         f"ξ is C^(2n-1) at Ts: n = 1 makes the torque jump there; n = {order} makes ξ C^{2 * order - 1}"),
         ("RBF network", f"inputs {_e(net['inputs'])}, {net['n_nodes']} nodes, width b = {_e(net['width'])}, "
                         f"centre levels {_e(net['centres'])}", "\"b 2\" read as b²; centres on the diagonal"),
         ("MBFT dead-zone term -Δu", "exact dead-zone inverse of the plant's dead zone",
          "the paper's v = u - Δu(v) is an algebraic loop; its exact solution"),
-        ("PD gains", f"kp = {_vec(pd.kp)}, kd = {_vec(pd.kd)}", "ωn = 5 rad/s, ζ = 1 scaled by diag D(0)"),
+        ("PD gains", f"kp = {_vec(pd.kp)}, kd = {_vec(pd.kd)}",
+         f"ωn = {_ratio(wn, 1.0)} rad/s, ζ = {_ratio(zeta, 1.0)}, scaled by diag D(0) of the nominal model "
+         f"({_vec(d0)} kg·m²)"),
         ("SMC gains", f"λ = {_vec(smc['lam'])}, ks = {_vec(smc['ks'])}, k_sw = {_vec(smc['k_sw'])}, "
                       f"switching = {_e(smc['switching'])}, boundary = {_num(smc['boundary'])}",
-         "same 5 rad/s bandwidth; k_sw twice the dead zone"),
+         f"λ = {_ratio(smc['lam'], 1.0)} rad/s (PD's ωn: {_ratio(wn, 1.0)} rad/s); k_sw = {_ratio(smc['k_sw'], dz)}"
+         f" x the dead zone ({_vec(dz)} N·m)"),
         ("PNN gains", f"kd = {_vec(pnn['kd'])}, λ = {_vec(pnn['lam'])}, γ = {_num(pnn['gamma_h'])}, "
                       f"Γ = {_num(pnn['Gamma'])}", "style of the paper's ref. [46]"),
         ("stronger NNFT setting", f"K3 = {_vec(nn_s.K3)}, K4 = {_vec(nn_s.K4)} (paper: "
                                   f"{_vec(nn_p.controller.K3)}, {_vec(nn_p.controller.K4)})",
-         "the printed K3 < dead zone cannot track; x20 does (spec section 6)"),
-        ("integrator and step", f"{_e(sc['mbft'].solver.method)}, dt = {_num(sc['mbft'].solver.dt)} s, stage guard "
-                                f"down to {_num(sc['mbft'].solver.dt_min)} s",
-         "the barrier is stiff: with the paper's NNFT gains, RK4 stages at dt = 1e-3 s land outside the funnel "
-         "and the guard must halve the step (step-size study below)"),
+         f"the printed K3 {'<' if np.all(np.asarray(nn_p.controller.K3) < dz) else 'vs'} the dead zone "
+         f"({_vec(dz)} N·m) cannot track; K3 x{_ratio(nn_s.K3, nn_p.controller.K3)}, "
+         f"K4 x{_ratio(nn_s.K4, nn_p.controller.K4)} does (spec section 6)"),
+        ("integrator and step", f"{_e(base.solver.method)}, dt = {_num(base.solver.dt)} s, stage guard "
+                                f"down to {_num(base.solver.dt_min)} s", stiff),
         ("actuator limit (report parameter)", f"{rep.params.actuator_limit:g} N·m on every coordinate",
          "the paper says PD/PNN torques exceed 'the limit' without a number; not enforced in the simulation"),
     ]
@@ -305,31 +363,28 @@ def _figure_html(f: dict[str, Any], caption: str) -> str:
             f'<span class="file">({_e(f["stem"])}.png / .svg)</span></figcaption></figure>')
 
 
-def _examples_section(rep: Any) -> str:
-    from ..experiments import EXAMPLES, FIGURES, SETTING_TITLES, labels, roles
-
+def _examples_section(rep: Reproduction) -> str:
     figs = {(f["number"], f["setting"]): f for f in rep.figures}
-    specs = {f.number: f for f in FIGURES}
     parts = []
     for ex in EXAMPLES:
         tables = []
-        uses_nnft = any(r in ("nnft", "case1", "case2", "case3") for r in ex.roles)
-        for setting in (("paper", "strong") if uses_nnft else ("paper",)):
+        uses_nnft = ex.uses_nnft
+        for setting in ex.settings:
             lab = labels(setting, rep.scenarios)
             rl = roles(setting)
             rms = [(f"{lab[r]} [{rl[r]}]", rep.metrics[rl[r]]) for r in ex.roles]
             tables.append(f"<h4>{_e(SETTING_TITLES[setting]) if uses_nnft else 'Metrics'}</h4>{_metrics_table(rms)}")
         fig_html = []
         for n in ex.figures:
-            spec = specs[n]
+            spec = FIGURE_SPECS[n]
             cap = f"Figure {n} (paper: “{spec.caption}”)"
             if spec.uses_nnft:
                 cells = "".join(f'<div class="col"><h5>{_e(SETTING_TITLES[s])}</h5>'
                                 f"{_figure_html(figs[(n, s)], cap + ' – ' + SETTING_TITLES[s])}</div>"
-                                for s in ("paper", "strong") if (n, s) in figs)
+                                for s in SETTINGS if (n, s) in figs)
                 fig_html.append(f'<div class="pair">{cells}</div>')
-            elif (n, "paper") in figs:
-                fig_html.append(f'<div class="single">{_figure_html(figs[(n, "paper")], cap)}</div>')
+            elif (n, SETTINGS[0]) in figs:
+                fig_html.append(f'<div class="single">{_figure_html(figs[(n, SETTINGS[0])], cap)}</div>')
         parts.append(f'<section id="{_e(ex.id)}"><h2>{_e(ex.title)}</h2><p>{_e(ex.text)}</p>'
                      f"<h3>Metrics</h3>{''.join(tables)}<h3>Figures</h3>{''.join(fig_html)}</section>")
     return "".join(parts)
@@ -381,9 +436,9 @@ def render_report(data: ReportData) -> str:
     man = data.manifest
     banner = ""
     if rep.quick:
-        banner = ('<p class="banner">QUICK MODE: shortened runs (t_final = 3 s, funnel Ts = 1.5 s) for testing the '
-                  "pipeline. These numbers and verdicts are NOT the reproduction; run <code>spacerobot reproduce"
-                  "</code> without <code>--quick</code>.</p>")
+        banner = (f'<p class="banner">QUICK MODE: shortened runs (t_final = {QUICK_T_FINAL:g} s, funnel Ts = '
+                  f"{QUICK_TS:g} s) for testing the pipeline. These numbers and verdicts are NOT the reproduction; "
+                  "run <code>spacerobot reproduce</code> without <code>--quick</code>.</p>")
     timings = ", ".join(f"{k}: {v:.1f} s" for k, v in man.get("timings_s", {}).items())
     n_stopped = sum(1 for rm in rep.metrics.values() if not rm.completed)
     head = (f"<h1>Reproduction report: {_e(PAPER)}</h1>{banner}"
@@ -392,9 +447,9 @@ def render_report(data: ReportData) -> str:
             f"{len(rep.metrics)} runs ({n_stopped} stopped early), {len(rep.figures)} figures. "
             f"Wall time {rep.wall_time:.1f} s ({_e(timings)}).</p>"
             '<nav><a href="#claims">claims</a><a href="#runs">runs</a><a href="#setup">set-up</a>'
-            '<a href="#choices">open choices</a><a href="#example1">Example 1</a><a href="#example2">Example 2</a>'
-            '<a href="#example3">Example 3</a><a href="#example4">Example 4</a><a href="#steps">step size</a>'
-            '<a href="#definitions">definitions</a></nav>')
+            '<a href="#choices">open choices</a>'
+            + "".join(f'<a href="#{_e(ex.id)}">{_e(ex.title.split(" (")[0])}</a>' for ex in EXAMPLES)
+            + '<a href="#steps">step size</a><a href="#definitions">definitions</a></nav>')
     defs = (f'<section id="definitions"><h2>Metric definitions</h2><pre>{_e(metrics_mod.__doc__)}</pre>'
             "<p>Files next to this report: <code>metrics.csv</code>, <code>metrics.json</code>, "
             "<code>claims.json</code>, <code>figures/*.png|svg</code>, <code>runs/*.npz</code> (every recorded "
