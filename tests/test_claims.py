@@ -3,17 +3,20 @@ everywhere, and changing one metric moves exactly the verdicts that depend on it
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import pytest
 
 from spacerobot.metrics import JointMetrics, RunMetrics
+from spacerobot.paper import NNFT_ROLES, SETTINGS, roles, uses_nnft
 from spacerobot.report.claims import (
     CLAIMS,
     NOT_EVALUABLE,
     NOT_REPRODUCED,
     PARTLY,
     REPRODUCED,
+    Claim,
     ReportParameters,
     evaluate,
 )
@@ -167,3 +170,59 @@ def test_every_verdict_carries_the_numbers_and_checks_behind_it():
             assert all(c["holds"] for c in d["checks"]), r.claim.id
         else:
             assert any(c["holds"] for c in d["checks"]), r.claim.id
+
+
+# -- the claims and the catalogue ----------------------------------------------------------------------------------
+def _catalogue_problems(claim: Claim) -> list[str]:
+    """What is wrong with a claim against the catalogue (spacerobot.paper): unknown roles, or a uses_nnft flag
+    that disagrees with its roles (the report then shows one verdict for two different runs, or two for one)."""
+    problems = []
+    for setting in SETTINGS:
+        unknown = set(claim.roles) - set(roles(setting))
+        if unknown:
+            problems.append(f"{setting}: unknown roles {sorted(unknown)}")
+    if claim.uses_nnft != uses_nnft(claim.roles):
+        problems.append(f"uses_nnft={claim.uses_nnft} but roles {claim.roles}")
+    return problems
+
+
+def test_every_claim_names_roles_of_the_catalogue_and_says_whether_it_depends_on_the_nnft_setting():
+    for c in CLAIMS:
+        assert _catalogue_problems(c) == [], c.id
+    # negative controls: the same check catches a wrong flag and an unknown role
+    bad = dataclasses.replace(CLAIMS[1], uses_nnft=False)
+    assert _catalogue_problems(bad) == [f"uses_nnft=False but roles {CLAIMS[1].roles}"]
+    assert "unknown roles ['lqr']" in _catalogue_problems(dataclasses.replace(CLAIMS[0], roles=("lqr",)))[0]
+
+
+def test_each_claim_reads_only_the_roles_it_declares():
+    """Evaluated on its declared roles alone, every claim gives the verdict it gives on all runs; so ``roles``
+    (which the report and the not-evaluable rule rely on) is the whole truth."""
+    ms = good()
+    ms["nnft"] = ms["nnft"].replace_metric("rmse", [0.5, 0.01, 0.01])  # some partly verdicts too
+    full = {r.claim.id: r.verdict for r in evaluate(ms)}
+    for c in CLAIMS:
+        (alone,) = evaluate({r: ms[r] for r in c.roles}, claims=[c])
+        assert alone.verdict == full[c.id], c.id
+    # negative control: a claim that reads a role it does not declare fails under the same restriction
+    sneaky = dataclasses.replace(CLAIMS[0], roles=("pd",), evaluate=lambda m, p: CLAIMS[0].evaluate(m, p))
+    with pytest.raises(KeyError):
+        evaluate({"pd": ms["pd"]}, claims=[sneaky])
+
+
+def test_the_claims_are_evaluated_on_each_settings_runs():
+    """The strong-gains verdicts come from the strong runs: giving the two settings different NNFT metrics moves
+    exactly the claims that use NNFT."""
+    by_name = {}
+    base = good()
+    for setting in SETTINGS:
+        for role, name in roles(setting).items():
+            rm_ = base[role]
+            if setting == "strong" and role in NNFT_ROLES:
+                rm_ = rm_.replace_metric("settling_time", [99.0] * 3)  # never in time: faster-than claims fail
+            by_name[name] = rm_
+    res = {s: {r.claim.id: r.verdict.verdict for r in evaluate({k: by_name[n] for k, n in roles(s).items()},
+                                                                setting=s)} for s in SETTINGS}
+    moved = {cid for cid in res["paper"] if res["paper"][cid] != res["strong"][cid]}
+    assert moved == {"nnft_faster_than_mbft", "nnft_faster_than_pnn", "nnft_three_initial_conditions"}
+    assert all(uses_nnft(next(c for c in CLAIMS if c.id == cid).roles) for cid in moved)

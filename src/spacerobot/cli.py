@@ -185,15 +185,41 @@ def show(name: Annotated[str, typer.Argument(help="a shipped scenario name (see 
 
 # -- entry point ---------------------------------------------------------------------------------------------------
 class _Interrupt:
-    """Remembers a SIGINT, so that an interruption is reported as one even when a library turns the
-    KeyboardInterrupt into another exception (Numba, interrupted while compiling, raises a RuntimeError later)."""
+    """SIGINT handling that survives Numba's compiler.
+
+    It remembers the signal, so that an interruption is reported as one even when a library turns the
+    KeyboardInterrupt into another exception (Numba, interrupted while compiling, can raise a RuntimeError
+    later). And it does not raise inside llvmlite's Python callbacks, which LLVM calls through ctypes: an
+    exception there is printed as a traceback and swallowed, and the compilation goes on. Instead it retries
+    every 50 ms (SIGALRM) until the main thread is out of llvmlite.
+    """
 
     received = False
+    RETRY_S = 0.05
 
     @classmethod
     def handler(cls, signum: int, frame: Any) -> None:
         cls.received = True
+        if cls._in_llvmlite(frame) and hasattr(signal, "setitimer"):
+            signal.signal(signal.SIGALRM, cls.handler)
+            signal.setitimer(signal.ITIMER_REAL, cls.RETRY_S)
+            return
         raise KeyboardInterrupt
+
+    @staticmethod
+    def _in_llvmlite(frame: Any) -> bool:
+        while frame is not None:
+            if f"{os.sep}llvmlite{os.sep}" in frame.f_code.co_filename:
+                return True
+            frame = frame.f_back
+        return False
+
+    @classmethod
+    def uninstall(cls, previous: Any) -> None:
+        if hasattr(signal, "setitimer"):
+            signal.setitimer(signal.ITIMER_REAL, 0.0)
+            signal.signal(signal.SIGALRM, signal.SIG_DFL)
+        signal.signal(signal.SIGINT, previous)
 
     @classmethod
     def install(cls) -> Any:
@@ -240,7 +266,7 @@ def main(argv: list[str] | None = None) -> None:
         _main(args)
     finally:
         if previous is not None:
-            signal.signal(signal.SIGINT, previous)
+            _Interrupt.uninstall(previous)
 
 
 def _main(args: list[str]) -> None:
@@ -286,6 +312,8 @@ def _main(args: list[str]) -> None:
         if os.environ.get("SPACEROBOT_DEBUG"):
             raise
         sys.exit(EXIT_INTERNAL)
+    if _Interrupt.received or rv == EXIT_INTERRUPTED:  # typer returns 130 for a KeyboardInterrupt it caught
+        _interrupted()
     sys.exit(rv if isinstance(rv, int) else EXIT_OK)
 
 

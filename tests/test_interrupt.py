@@ -1,0 +1,102 @@
+"""Ctrl-C (SIGINT) during `spacerobot run` or `spacerobot reproduce`, while Numba compiles the driver: the command
+says it was interrupted, exits with status 130, leaves no temporary folder and leaves an existing output folder as
+it was.
+
+Each test gives the subprocess an empty NUMBA_CACHE_DIR, so compiling the driver takes tens of seconds, and sends
+SIGINT shortly after the temporary output folder appears (the command creates it just before it compiles).
+Before the fix the interrupted compilation surfaced as "internal error (RuntimeError): no compiled object yet for
+<Library '_record' ...>" with status 3.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+pytestmark = pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
+
+
+def _wait_for(pred, timeout: float, proc: subprocess.Popen) -> None:
+    t0 = time.monotonic()
+    while not pred():
+        if proc.poll() is not None:
+            _, err = proc.communicate()
+            pytest.fail(f"the command ended (status {proc.returncode}) before it was interrupted: {err[-2000:]}")
+        if time.monotonic() - t0 > timeout:
+            proc.kill()
+            pytest.fail("the temporary output folder never appeared")
+        time.sleep(0.05)
+
+
+def _interrupt(tmp_path: Path, *args: str, delay: float = 1.5) -> tuple[subprocess.CompletedProcess, Path]:
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "run.json").write_text('{"earlier": true}', encoding="utf-8")  # an earlier spacerobot output
+    (out / "keep.txt").write_text("earlier results", encoding="utf-8")
+    env = {**os.environ, "PYTHONPATH": str(ROOT / "src"), "NUMBA_CACHE_DIR": str(tmp_path / "empty-cache")}
+    proc = subprocess.Popen([sys.executable, "-m", "spacerobot.cli", *args, "--out", str(out)], cwd=tmp_path,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    _wait_for(lambda: any(p.name.startswith(".out.tmp-") for p in tmp_path.iterdir()), 300, proc)
+    time.sleep(delay)  # inside the compilation of the driver
+    assert proc.poll() is None, "the command finished before it could be interrupted"
+    proc.send_signal(signal.SIGINT)
+    try:
+        stdout, stderr = proc.communicate(timeout=300)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.communicate()
+        pytest.fail("the interrupted command did not exit")
+    return subprocess.CompletedProcess(proc.args, proc.returncode, stdout, stderr), out
+
+
+def _check(p: subprocess.CompletedProcess, tmp_path: Path, out: Path) -> None:
+    assert p.returncode == 130, p.stderr[-3000:]
+    assert "spacerobot: error: interrupted" in p.stderr, p.stderr[-3000:]
+    assert "internal error" not in p.stderr and "Traceback" not in p.stderr, p.stderr[-3000:]
+    leftovers = sorted(x.name for x in tmp_path.iterdir() if x.name.startswith(".out."))
+    assert leftovers == [], leftovers
+    assert sorted(x.name for x in out.iterdir()) == ["keep.txt", "run.json"]  # untouched
+    assert (out / "run.json").read_text(encoding="utf-8") == '{"earlier": true}'
+
+
+def test_ctrl_c_while_run_compiles(tmp_path):
+    p, out = _interrupt(tmp_path, "run", "pd")
+    _check(p, tmp_path, out)
+
+
+def test_ctrl_c_while_reproduce_compiles(tmp_path):
+    p, out = _interrupt(tmp_path, "reproduce", "--quick", "--jobs", "2")
+    _check(p, tmp_path, out)
+
+
+def test_the_handler_waits_until_the_main_thread_is_out_of_llvmlites_callbacks():
+    """LLVM calls llvmlite's Python callbacks through ctypes; a KeyboardInterrupt raised in one is printed as a
+    traceback and swallowed (seen with a warm cache: compilation went on for 20 s). The handler must not raise
+    there, but retry (SIGALRM) and raise once the main thread is back in ordinary code."""
+    from spacerobot.cli import _Interrupt
+
+    ns: dict = {}
+    exec(compile("def callback(handler, frame_of):\n    handler(signal.SIGINT, frame_of())\n",
+                 f"{os.sep}site-packages{os.sep}llvmlite{os.sep}binding{os.sep}fake.py", "exec"), ns)
+    ns["signal"] = signal
+    previous = _Interrupt.install()
+    try:
+        ns["callback"](_Interrupt.handler, sys._getframe)  # inside "llvmlite": no exception escapes
+        assert _Interrupt.received
+        t0 = time.monotonic()
+        with pytest.raises(KeyboardInterrupt):
+            time.sleep(5)  # the retry arrives here, in ordinary code
+        assert time.monotonic() - t0 < 1.0
+    finally:
+        _Interrupt.uninstall(previous)
+    # negative control: in ordinary code the handler raises at once
+    with pytest.raises(KeyboardInterrupt):
+        _Interrupt.handler(signal.SIGINT, sys._getframe())

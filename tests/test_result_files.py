@@ -1,0 +1,175 @@
+"""A result is immutable (read-only arrays); its file is lossless and compressed, old uncompressed files still load;
+a temporary output folder left by a killed run is removed by the next run into the same destination."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from spacerobot._files import OUTPUT_MARKERS, _host_tag, commit_folder, remove_stale_tmp, tmp_sibling
+from spacerobot.result import _ARRAYS, FILE_FORMAT, SimulationResult
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def fake(n: int = 2001, m: int = 3, nz: int = 6) -> SimulationResult:
+    t = np.linspace(0.0, 2.0, n)
+    q = np.sin(t)[:, None] * np.arange(1, m + 1) + 1e-3 * np.cos(7 * t)[:, None]
+    z = np.cumsum(np.full((n, nz), 1e-4), axis=0)
+    return SimulationResult(t=t, q=q, dq=np.cos(t)[:, None] * np.ones(m), z=z, qd=np.sin(t)[:, None] * np.ones(m),
+                            dqd=np.cos(t)[:, None] * np.ones(m), ddqd=-np.sin(t)[:, None] * np.ones(m),
+                            v=50 * np.cos(3 * t)[:, None] * np.ones(m), tau=45 * np.cos(3 * t)[:, None] * np.ones(m),
+                            status="ok", status_time=2.0, stats={"n_steps": n}, meta={"controller": {"type": "x"}},
+                            state_labels=tuple(f"z{i}" for i in range(nz)))
+
+
+def _same(a: SimulationResult, b: SimulationResult) -> None:
+    for k in _ARRAYS:
+        x, y = getattr(a, k), getattr(b, k)
+        assert x.dtype == y.dtype and x.shape == y.shape, k
+        assert x.tobytes() == y.tobytes(), k  # bit for bit (NaN payloads and -0.0 included)
+    assert (a.status, a.status_time, a.message, a.stats, a.meta, a.state_labels) == \
+        (b.status, b.status_time, b.message, b.stats, b.meta, b.state_labels)
+
+
+# -- read-only ------------------------------------------------------------------------------------------------------
+def test_every_array_of_a_result_is_read_only_and_the_callers_arrays_keep_their_flags():
+    q = np.zeros((5, 3))
+    res = SimulationResult(t=np.arange(5.0), q=q, dq=q, z=np.zeros((5, 0)), qd=q, dqd=q, ddqd=q, v=q, tau=q)
+    for k in (*_ARRAYS, "e", "de"):
+        arr = getattr(res, k)
+        assert not arr.flags.writeable, k
+        with pytest.raises(ValueError, match="read-only"):
+            arr[...] = 1.0
+    assert q.flags.writeable  # a view was made read-only, not the caller's array
+    q[0, 0] = 7.0  # ... which the caller still owns
+    assert res.q[0, 0] == 7.0  # (the result shares it: no copy is made)
+
+
+def test_a_loaded_result_is_read_only_too(tmp_path):
+    res = SimulationResult.load(fake().save(tmp_path / "r.npz"))
+    assert not any(getattr(res, k).flags.writeable for k in _ARRAYS)
+
+
+def test_weights_reads_the_nn_state_by_its_labels():
+    n, m, nodes = 11, 3, 4
+    z = np.arange(n * nodes * m, dtype=float).reshape(n, nodes * m)
+    q = np.zeros((n, m))
+    labels = tuple(f"W[{a},{b}]" for a in range(nodes) for b in range(m))
+    res = SimulationResult(t=np.arange(n, dtype=float), q=q, dq=q, z=z, qd=q, dqd=q, ddqd=q, v=q, tau=q,
+                           state_labels=labels)
+    W = res.weights()
+    assert W.shape == (n, nodes, m) and not W.flags.writeable
+    np.testing.assert_array_equal(W[:, 2, 1], z[:, 2 * m + 1])
+    # negative controls: other labels, or a missing weight, are not weights
+    assert fake(nz=6, m=3).weights() is None
+    assert SimulationResult(t=np.arange(n, dtype=float), q=q, dq=q, z=z, qd=q, dqd=q, ddqd=q, v=q, tau=q,
+                            state_labels=(*labels[:-1], "W[0,0]")).weights() is None
+
+
+# -- files ----------------------------------------------------------------------------------------------------------
+def test_result_files_are_compressed_and_lossless(tmp_path):
+    res = fake()
+    q = np.array(res.q)
+    q[5, 1], q[6, 1], q[7, 1] = np.nan, -0.0, np.inf
+    res = SimulationResult(**{k: getattr(res, k) for k in _ARRAYS if k != "q"}, q=q, status=res.status,
+                           status_time=res.status_time, stats=res.stats, meta=res.meta, state_labels=res.state_labels)
+    path = res.save(tmp_path / "r.npz")
+    with zipfile.ZipFile(path) as zf:
+        assert {i.compress_type for i in zf.infolist()} == {zipfile.ZIP_DEFLATED}
+    _same(res, SimulationResult.load(path))
+    # it is smaller than the same data written uncompressed
+    raw = tmp_path / "raw.npz"
+    _write_uncompressed(res, raw)
+    assert path.stat().st_size < 0.8 * raw.stat().st_size
+
+
+def _write_uncompressed(res: SimulationResult, path: Path) -> None:
+    """A file as spacerobot wrote it before compression (np.savez, same header)."""
+    header = {"format": FILE_FORMAT, "status": res.status, "status_time": res.status_time, "message": res.message,
+              "stats": res.stats, "meta": res.meta, "state_labels": list(res.state_labels)}
+    np.savez(path, header=np.array(json.dumps(header)), **{k: getattr(res, k) for k in _ARRAYS})
+
+
+def test_old_uncompressed_files_still_load(tmp_path):
+    res = fake()
+    old = tmp_path / "old.npz"
+    _write_uncompressed(res, old)
+    with zipfile.ZipFile(old) as zf:
+        assert {i.compress_type for i in zf.infolist()} == {zipfile.ZIP_STORED}  # really the old layout
+    _same(res, SimulationResult.load(old))
+
+
+# -- stale temporary folders ------------------------------------------------------------------------------------
+def _dead_pid() -> int:
+    p = subprocess.Popen([sys.executable, "-c", "pass"])
+    p.wait()
+    return p.pid
+
+
+def _plant(parent: Path, name: str) -> Path:
+    d = parent / name
+    d.mkdir()
+    (d / "runs").mkdir()
+    (d / "runs" / "half-written.npz").write_bytes(b"x" * 100)
+    return d
+
+
+def test_a_tmp_folder_of_a_killed_run_is_removed_and_others_are_kept(tmp_path):
+    out = tmp_path / "results"
+    host = _host_tag()
+    stale = _plant(tmp_path, f".results.tmp-{_dead_pid()}-{host}-abc123")
+    sleeper = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        live = _plant(tmp_path, f".results.tmp-{sleeper.pid}-{host}-def456")  # a run writing right now
+        other_host = _plant(tmp_path, f".results.tmp-{_dead_pid()}-elsewhere{host}-ghi789")
+        other_dest = _plant(tmp_path, f".results2.tmp-{_dead_pid()}-{host}-jkl012")  # another destination
+        legacy = _plant(tmp_path, ".results.tmp-mno345")  # no owner in the name: cannot tell, so kept
+        tmp = tmp_sibling(out)
+        assert not stale.exists()
+        assert live.exists() and other_host.exists() and other_dest.exists() and legacy.exists()
+        assert tmp.exists() and tmp.name.startswith(f".results.tmp-{os.getpid()}-{host}-")
+        assert remove_stale_tmp(out) == []  # our own folder is never stale
+    finally:
+        sleeper.kill()
+        sleeper.wait()
+    # once its owner is gone, the formerly live folder is stale as well
+    assert remove_stale_tmp(out) == [live]
+
+
+def test_the_next_run_into_the_same_destination_removes_a_killed_runs_tmp_folder(tmp_path):
+    """End to end through the CLI: plant what a SIGKILLed run leaves behind, run again, nothing is left."""
+    from spacerobot.scenarios import load_shipped
+
+    scenario = tmp_path / "pd_short.toml"
+    scenario.write_text(load_shipped("pd").override({"solver.t_final": 0.5}).to_toml(), encoding="utf-8")
+    out = tmp_path / "res"
+    stale = _plant(tmp_path, f".res.tmp-{_dead_pid()}-{_host_tag()}-zz9")
+    env = {**os.environ, "PYTHONPATH": str(ROOT / "src")}
+    p = subprocess.run([sys.executable, "-m", "spacerobot.cli", "run", str(scenario), "--out", str(out)],
+                       capture_output=True, text=True, timeout=600, env=env, check=False)
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert not stale.exists()
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["pd_short.toml", "res"]
+    assert any((out / mk).is_file() for mk in OUTPUT_MARKERS)
+    with zipfile.ZipFile(out / "result.npz") as zf:  # the CLI's result file is compressed too
+        assert {i.compress_type for i in zf.infolist()} == {zipfile.ZIP_DEFLATED}
+
+
+def test_commit_folder_still_replaces_a_spacerobot_folder_whole(tmp_path):
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "run.json").write_text("{}")
+    (out / "old.txt").write_text("old")
+    tmp = tmp_sibling(out)
+    (tmp / "run.json").write_text('{"new": 1}')
+    commit_folder(tmp, out)
+    assert sorted(x.name for x in out.iterdir()) == ["run.json"]
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["o"]
