@@ -51,8 +51,38 @@ def test_the_report_renders_with_every_figure_loaded(report, tmp_path):
     assert total == 30 == len(re.findall(r"<img ", dom))
     assert loaded == total
     # the claims table rendered with a computed verdict in every cell
-    assert dom.count('class="verdict ') >= 11 + 10
+    check_claims_table(dom)
     assert "Claims of the paper" in dom
+
+
+def claims_verdicts(page: str) -> list[str]:
+    """The verdict texts inside the claims table only (the runs and metrics tables use the same badge class)."""
+    m = re.search(r'<table class="claims">(.*?)</table>', page, flags=re.S)
+    assert m, "no claims table"
+    return re.findall(r'<span class="verdict [a-z]+">([^<]*)</span>', m.group(1))
+
+
+def check_claims_table(page: str) -> None:
+    """One verdict per claim for the paper's gains, and one per NNFT claim for the strong gains, each a verdict."""
+    from spacerobot.report.claims import CLAIMS, VERDICTS
+
+    found = claims_verdicts(page)
+    assert len(found) == len(CLAIMS) + sum(c.uses_nnft for c in CLAIMS), found
+    assert set(found) <= set(VERDICTS), found
+
+
+def test_an_empty_claims_table_fails_the_check(report):
+    """Negative control: the same page with the claims table's rows removed (the runs and metrics tables still
+    hold their status badges, which the old count accepted) fails."""
+    html = report.read_text()
+    check_claims_table(html)  # the page as written passes
+    start = html.index('<table class="claims">')
+    body = html.index("<tbody>", start) + len("<tbody>")
+    emptied = html[:body] + html[html.index("</tbody>", body):]
+    assert claims_verdicts(emptied) == []
+    assert emptied.count('class="verdict ') >= 11 + 10  # what the old test counted: still satisfied
+    with pytest.raises(AssertionError):
+        check_claims_table(emptied)
 
 
 def test_a_damaged_figure_is_detected_by_the_same_check(report, tmp_path):
