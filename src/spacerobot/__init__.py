@@ -15,7 +15,8 @@ from .control import MBFT, NNFT, PNN, SMC, Funnel, RBFNetwork
 from .control.open_loop import OpenLoop
 from .control.pd import PD
 from .errors import ConfigError, SimulationError
-from .model import Robot
+from .model import Robot, kinematics
+from .model.kinematics import generalized_jacobian, jacobian, jacobian_dot
 from .reference import Quintic, Sampled, Sinusoid, SumOfSines
 from .result import SimulationResult
 from .sim import BatchResult, simulate, simulate_batch
@@ -41,6 +42,10 @@ __all__ = [
     "SimulationResult",
     "Sinusoid",
     "SumOfSines",
+    "generalized_jacobian",
+    "jacobian",
+    "jacobian_dot",
+    "kinematics",
     "simulate",
     "simulate_batch",
 ]

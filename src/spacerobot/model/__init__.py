@@ -1,5 +1,25 @@
 """The free-floating planar chain: its parameters (:class:`Robot`) and the compiled kernels of its dynamics."""
 
+from . import kinematics
+from .kinematics import (
+    base_attitude_jacobian,
+    end_effector_acceleration,
+    end_effector_position,
+    end_effector_velocity,
+    generalized_jacobian,
+    jacobian,
+    jacobian_dot,
+)
 from .robot import Robot
 
-__all__ = ["Robot"]
+__all__ = [
+    "Robot",
+    "base_attitude_jacobian",
+    "end_effector_acceleration",
+    "end_effector_position",
+    "end_effector_velocity",
+    "generalized_jacobian",
+    "jacobian",
+    "jacobian_dot",
+    "kinematics",
+]
