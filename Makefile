@@ -23,9 +23,10 @@ test: $(VENV)/.installed-test
 	$(PY) -m ruff check src tests benchmarks
 	$(PY) -m pytest -n 2 --dist loadfile
 
-bench: $(VENV)/.installed
+bench: $(VENV)/.installed-test
 	$(PY) benchmarks/bench_simulator.py
 	$(PY) benchmarks/bench_controllers.py
+	$(PY) benchmarks/bench_animation.py
 
 lint: $(VENV)/.installed-test
 	$(PY) -m ruff check src tests benchmarks

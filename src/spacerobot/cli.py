@@ -1,4 +1,4 @@
-"""The ``spacerobot`` command line: ``reproduce``, ``run``, ``list``, ``show``.
+"""The ``spacerobot`` command line: ``reproduce``, ``run``, ``animate``, ``list``, ``show``.
 
 Exit status: 0 on success; 1 when a ``run`` did not complete (diverged, left the funnel, ...: its results are
 still written); 2 for invalid input (a missing, unreadable or invalid scenario file, an unknown name, a bad
@@ -147,6 +147,28 @@ def run(
     print(f"wrote {dest} in {wall:.2f} s of simulation")
     if not res.ok:
         raise RunFailedError(f"{sc.name}: {res.message} (results written to {dest})")
+
+
+# -- animate -----------------------------------------------------------------------------------------------------
+@app.command()
+def animate(
+    result: Annotated[Path, typer.Argument(help="a result file written by `spacerobot run` (result.npz)")],
+    out: Annotated[Path | None, typer.Option("--out", "-o", help="output .mp4 or .gif (default: RESULT.mp4)")
+                   ] = None,
+    fps: Annotated[float, typer.Option("--fps", help="frames per second")] = 30.0,
+    speed: Annotated[float, typer.Option("--speed", help="simulated seconds per second of video")] = 1.0,
+    ghost: Annotated[bool, typer.Option("--ghost/--no-ghost", help="draw the desired configuration")] = False,
+    errors: Annotated[bool, typer.Option("--errors/--no-errors", help="add a panel of the errors")] = False,
+) -> None:
+    """Write an MP4 (or GIF) of a simulated run."""
+    from .animation import animate as write
+    from .result import SimulationResult
+
+    res = SimulationResult.load(result)
+    t0 = time.perf_counter()
+    path = write(res, out if out is not None else result.with_suffix(".mp4"), fps=fps, speed=speed, ghost=ghost,
+                 errors_inset=errors)
+    print(f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB) in {time.perf_counter() - t0:.1f} s")
 
 
 # -- list / show ---------------------------------------------------------------------------------------------------

@@ -162,3 +162,9 @@ class SimulationResult:
         from .plotting import plot_result
 
         return plot_result(self, kind, funnel=funnel, ax=ax)
+
+    def animate(self, path: str | os.PathLike[str], **options: Any) -> Path:
+        """Write an MP4 or GIF of the motion to ``path``; options as :func:`spacerobot.animation.animate`."""
+        from .animation import animate
+
+        return animate(self, path, **options)
