@@ -10,6 +10,7 @@ Quick start::
 """
 
 from . import _jit_cache as _jit_cache  # first: clears a stale Numba cache before any kernel is imported
+from . import animation
 from .actuators import Actuator, DeadZone, Saturation
 from .control import MBFT, NNFT, PNN, SMC, Funnel, RBFNetwork
 from .control.open_loop import OpenLoop
@@ -42,6 +43,7 @@ __all__ = [
     "SimulationResult",
     "Sinusoid",
     "SumOfSines",
+    "animation",
     "generalized_jacobian",
     "jacobian",
     "jacobian_dot",

@@ -313,6 +313,16 @@ class FrameRenderer:
 
     def draw(self, k: int) -> np.ndarray:
         """Render frame ``k`` (0 <= k < n_frames) and return its RGBA pixels (a view of the canvas buffer)."""
+        clock = self.set_frame(k)
+        self.canvas.restore_region(self._background)
+        for a in self._artists:
+            self.figure.draw_artist(a)
+        buf = np.asarray(self.canvas.buffer_rgba())
+        self._clock.draw(clock, buf)
+        return buf
+
+    def set_frame(self, k: int) -> str:
+        """Give the moving artists frame ``k``'s data without drawing; returns the clock's text."""
         if not 0 <= k < self.n_frames:
             raise ConfigError(f"frame index must lie in [0, {self.n_frames}), got {k}")
         g = self.geometry
@@ -327,16 +337,16 @@ class FrameRenderer:
         self._arm.set_data(g.arm[k, :, 0], g.arm[k, :, 1])
         self._joints.set_data(g.joints[k, :, 0], g.joints[k, :, 1])
         self._ee.set_data(g.end_effector[k, :1], g.end_effector[k, 1:])
-        clock = _Clock.format(self.times[k])
         if self.errors_ax is not None:
             self._cursor.set_xdata([self.times[k], self.times[k]])
-        self.canvas.restore_region(self._background)
-        for a in self._artists:
-            self.figure.draw_artist(a)
-        buf = np.asarray(self.canvas.buffer_rgba())
-        self._clock.draw(clock, buf)
         self._frame = k
-        return buf
+        self._clock.last = _Clock.format(self.times[k])
+        return self._clock.last
+
+    @property
+    def moving_artists(self) -> list[Any]:
+        """The artists :meth:`set_frame` updates (drawn in this order; the clock is pasted after them)."""
+        return list(self._artists)
 
     def frames(self) -> Iterator[np.ndarray]:
         """Every frame in order (each a view of the canvas buffer, valid until the next one is drawn)."""
@@ -460,7 +470,7 @@ def _write_mp4(renderer: FrameRenderer, path: str, quality: float,
 
     writer = ffmpeg.write_frames(path, (renderer.width, renderer.height), pix_fmt_in="rgba", fps=Fraction(
         renderer.fps).limit_denominator(1001), codec="libx264", quality=quality, macro_block_size=2,
-        output_params=["-preset", "veryfast", "-tune", "animation", "-movflags", "+faststart"])
+        output_params=["-preset", "veryfast", "-movflags", "+faststart"])
     writer.send(None)
     try:
         for frame in _frames(renderer, progress):
