@@ -7,10 +7,12 @@
   ``body_positions``; Jdot against central differences of J along a smooth path;
 * velocity and acceleration against 4th-order finite differences of a simulated, fully actuated trajectory;
 * the generalised Jacobian J* against a simulated free-floating motion (no base torque, joint torques on, from
-  rest): the angular momentum it assumes stays zero, and J* dq_m matches the simulated end-effector velocity.
+  rest): the angular momentum it assumes stays zero, and J* dq_m matches the simulated end-effector velocity;
+* the base attitude predicted from the joint path alone (line integral of -H_bb^-1 H_bm) against the same run.
 
 Negative controls: a perturbed J fails the complex-step check, Jdot = 0 fails its check, the fixed-base J_m dq_m
-misses the free-floating velocity, and J* fails once a base torque breaks the momentum assumption.
+misses the free-floating velocity, and J* and the attitude prediction fail once a base torque breaks the momentum
+assumption.
 """
 
 from __future__ import annotations
@@ -245,3 +247,36 @@ def test_bad_inputs_raise_one_line_config_errors() -> None:
         kin.free_floating_base_rate(robot, np.zeros(3), np.zeros(3))
     with pytest.raises(ConfigError, match=r"robot must be a spacerobot\.Robot"):
         kin.jacobian("paper", np.zeros(3))  # type: ignore[arg-type]
+
+
+# -- base attitude along a joint path (free-floating) -----------------------------------------------------------
+
+@pytest.mark.parametrize("n", [1, 2, 4])
+def test_free_floating_base_attitude_from_the_joint_path_matches_the_simulation(n: int) -> None:
+    robot = _robot(n)
+    res = _run(n, base_amplitude=0.0)
+    pred = kin.free_floating_base_attitude(robot, res.q[:, 1:], base0=res.q[0, 0])
+    drift = float(np.max(np.abs(res.q[:, 0] - res.q[0, 0])))
+    err = float(np.max(np.abs(pred - res.q[:, 0])))
+    assert drift > 1e-2  # the joint motion really turned the base
+    # trapezoid along the path, 1 ms samples; measured (n = 1, 2, 4): drift 0.72, 0.20, 0.27 rad,
+    # error 9.2e-8, 3.1e-9, 6.1e-10 rad
+    assert err < 1e-6 * max(drift, 1.0)
+    # negative control: with a base torque the joint path no longer predicts the attitude
+    res_t = _run(n, base_amplitude=3.0)
+    pred_t = kin.free_floating_base_attitude(robot, res_t.q[:, 1:], base0=res_t.q[0, 0])
+    assert float(np.max(np.abs(pred_t - res_t.q[:, 0]))) > 1e-2  # measured 2.6, 0.32, 0.031 rad
+
+
+def test_a_closed_joint_cycle_turns_the_base_and_reversing_it_turns_it_back() -> None:
+    robot = Robot.paper()
+    s = np.linspace(0.0, 2 * np.pi, 4001)
+    loop = np.column_stack([0.8 + 0.5 * np.cos(s), 0.8 + 0.5 * np.sin(s)])  # a circle in joint space
+    net = kin.free_floating_base_attitude(robot, loop)[-1]
+    back = kin.free_floating_base_attitude(robot, loop[::-1])[-1]
+    assert abs(net) > 1e-3  # measured -0.0327 rad; non-holonomic: the base ends turned although the joints returned
+    assert back == pytest.approx(-net, rel=1e-9)
+    # a path that goes out and comes back along the same line leaves no net rotation
+    line = np.column_stack([np.linspace(0, 1, 2001), np.linspace(0, -0.5, 2001)])
+    there_and_back = np.concatenate([line, line[::-1]])
+    assert abs(kin.free_floating_base_attitude(robot, there_and_back)[-1]) < 1e-12

@@ -37,6 +37,7 @@ __all__ = [
     "end_effector_levers",
     "end_effector_position",
     "end_effector_velocity",
+    "free_floating_base_attitude",
     "free_floating_base_rate",
     "generalized_jacobian",
     "jacobian",
@@ -253,6 +254,28 @@ def free_floating_base_rate(robot: Robot, q: ArrayLike, dq_joints: ArrayLike,
     if not np.isfinite(L):
         raise ConfigError(f"angular_momentum must be finite, got {angular_momentum!r}")
     return L / Hbb + np.einsum("...i,...i->...", Jb, dqm)
+
+
+def free_floating_base_attitude(robot: Robot, q_joints: ArrayLike, base0: float = 0.0) -> np.ndarray:
+    """Base attitude [rad] along a joint path of the free-floating robot at zero angular momentum, shape (K,).
+
+    With ``L = 0`` the base turns by ``dq_0 = Jb(q_m) . dq_m`` (``Jb = base_attitude_jacobian``, which depends on
+    the joint angles only), so its attitude is the line integral ``q_0 = base0 + int Jb(q_m) . dq_m`` along the
+    path ``q_joints`` (K, n) [rad]: it depends on the path, not on how fast it is followed (a closed joint cycle
+    leaves the base turned; the non-holonomic effect). Integrated with the trapezoidal rule between samples
+    (error ~ the square of the step between samples).
+    """
+    qm = np.asarray(q_joints, dtype=np.float64)
+    n = robot.n_links if isinstance(robot, Robot) else -1
+    _check_robot(robot)
+    if qm.ndim != 2 or qm.shape[1] != n or qm.shape[0] < 1:
+        raise ConfigError(f"q_joints must have shape (K, {n}) (K samples of the {n} joint angles), got {qm.shape}")
+    b0 = float(base0)
+    if not np.isfinite(b0):
+        raise ConfigError(f"base0 must be finite, got {base0!r}")
+    Jb = base_attitude_jacobian(robot, np.concatenate([np.zeros((qm.shape[0], 1)), qm], axis=1))
+    steps = np.einsum("ki,ki->k", 0.5 * (Jb[1:] + Jb[:-1]), np.diff(qm, axis=0))
+    return b0 + np.concatenate([[0.0], np.cumsum(steps)])
 
 
 # -- helpers ---------------------------------------------------------------------------------------------------
