@@ -334,3 +334,19 @@ def test_stroboscope_draws_the_links_at_the_chosen_times_fading(runs) -> None:
         an.stroboscope(res, times=[0.5, 3.0])
     default = an.stroboscope(res, count=5)
     assert len([ln for ln in default.axes[0].lines if ln.get_linewidth() == pytest.approx(2.2)]) == 5
+
+
+def test_the_baked_trail_matches_a_whole_trail_redraw_and_survives_seeking_back(runs) -> None:
+    res = runs["fine"]
+    baked = an.FrameRenderer(res, fps=10)  # trail=True: drawn piece by piece into the background
+    whole = an.FrameRenderer(res, fps=10, trail=1e6)  # a window longer than the clip: the whole trail every frame
+    for k in range(baked.n_frames):
+        a = baked.draw(k).astype(int)
+    b = whole.draw(baked.n_frames - 1).astype(int)
+    differ = np.abs(a - b).max(axis=-1) > 30
+    assert differ.mean() < 0.005  # antialiasing at the joins of the pieces only (measured 0.012 % of pixels)
+    # seek back: frame 3 must not show the trail drawn up to frame 20
+    late = np.round(baked.to_pixel(baked._trail_xy[4 * 17])).astype(int)
+    img3 = baked.draw(3)
+    assert int(img3[late[1], late[0], :3].sum()) > 600
+    np.testing.assert_array_equal(img3, whole.draw(3))  # one piece from the static background: identical

@@ -275,8 +275,10 @@ class FrameRenderer:
             self._ghost_arm = line(color=_GHOST, lw=2.0, ls="--", marker="o", ms=4, mfc="white", mec=_GHOST)
             self._artists += [self._ghost_base, self._ghost_arm]
         if self.trail is not False:
-            self._trail = line(color=_TRAIL, lw=1.3)
+            self._trail = line(color=_TRAIL, lw=1.3, solid_capstyle="round")
             self._artists.append(self._trail)
+            # the whole trail only grows: it is drawn piece by piece into a copy of the background ("baked")
+            self._trail_piece = line(color=_TRAIL, lw=1.3, solid_capstyle="round")
         self._base = Polygon(np.zeros((4, 2)), closed=True, fc=_BASE_FACE, ec=_BASE_EDGE, lw=1.5, animated=True)
         ax.add_patch(self._base)
         self._arm = line(color=_LINK, lw=3.0, solid_capstyle="round")
@@ -299,6 +301,7 @@ class FrameRenderer:
             self._artists.append(self._cursor)
         self.canvas.draw()
         self._background = self.canvas.copy_from_bbox(fig.bbox)
+        self._trail_background, self._baked = self._background, 0
         self._clock = _Clock(self, x_px=8, y_px=8, fontsize=11.0)
         self._frame = -1
 
@@ -314,12 +317,39 @@ class FrameRenderer:
     def draw(self, k: int) -> np.ndarray:
         """Render frame ``k`` (0 <= k < n_frames) and return its RGBA pixels (a view of the canvas buffer)."""
         clock = self.set_frame(k)
-        self.canvas.restore_region(self._background)
-        for a in self._artists:
+        if self.trail is True:
+            self._bake_trail(4 * k + 1)
+            artists = [a for a in self._artists if a is not self._trail]
+        else:
+            self.canvas.restore_region(self._background)
+            artists = self._artists
+        for a in artists:
             self.figure.draw_artist(a)
         buf = np.asarray(self.canvas.buffer_rgba())
         self._clock.draw(clock, buf)
         return buf
+
+    def _bake_trail(self, stop: int) -> None:
+        """Put on the canvas the background with the trail's first ``stop`` points drawn in.
+
+        Drawing a growing trail whole every frame costs ~40 % of a frame at the end of a 30 s clip; drawing only
+        the new piece onto the previous frame's trail background, and keeping a copy, costs a small constant.
+        A seek backwards redraws the trail from the static background.
+        """
+        if stop == self._baked:
+            self.canvas.restore_region(self._trail_background)
+            return
+        if stop < self._baked:
+            self.canvas.restore_region(self._background)
+            start = 0
+        else:
+            self.canvas.restore_region(self._trail_background)
+            start = max(0, self._baked - 1)  # overlap one point so the pieces join
+        piece = self._trail_xy[start:stop]
+        self._trail_piece.set_data(piece[:, 0], piece[:, 1])
+        self.figure.draw_artist(self._trail_piece)
+        self._trail_background = self.canvas.copy_from_bbox(self.figure.bbox)
+        self._baked = stop
 
     def set_frame(self, k: int) -> str:
         """Give the moving artists frame ``k``'s data without drawing; returns the clock's text."""
