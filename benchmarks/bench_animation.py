@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import os
 import platform
+import resource
 import statistics
 import tempfile
 import time
@@ -72,11 +73,15 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "motion.mp4"
         an.animate(res, out, fps=FPS)  # warm-up: fonts, imports, the ffmpeg binary in the page cache
-        times = []
+        times, cpu_py, cpu_ff = [], [], []
         for _ in range(args.runs):
+            ch0, c0 = resource.getrusage(resource.RUSAGE_CHILDREN), time.process_time()
             t0 = time.perf_counter()
             an.animate(res, out, fps=FPS)
             times.append(time.perf_counter() - t0)
+            ch1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+            cpu_py.append(time.process_time() - c0)
+            cpu_ff.append(ch1.ru_utime + ch1.ru_stime - ch0.ru_utime - ch0.ru_stime)
         frames, secs = imageio_ffmpeg.count_frames_and_secs(str(out))
         size = out.stat().st_size
         med = statistics.median(times)
@@ -89,6 +94,8 @@ def main() -> None:
               f"{verdict(med <= TARGET_TIME)}")
         print(f"{'':<44} {'':>6} runs: {', '.join(f'{t:.2f}' for t in times)} s; read back {frames} frames, "
               f"{secs:.2f} s")
+        print(f"{'':<44} {'':>6} CPU (median): drawing (this process) {statistics.median(cpu_py):.2f} s, "
+              f"encoding (ffmpeg) {statistics.median(cpu_ff):.2f} s; they run in parallel")
         print(f"{'FuncAnimation.save, FFMpegWriter (baseline)':<44} {base_n:>6} {base_s:>7.2f}s "
               f"{1e3 * per_frame:>8.2f} {'':>8}   extrapolated to {frames} frames: {base_full:.1f} s "
               f"({base_full / med:.1f}x slower)")

@@ -301,7 +301,10 @@ class FrameRenderer:
             self._artists.append(self._cursor)
         self.canvas.draw()
         self._background = self.canvas.copy_from_bbox(fig.bbox)
-        self._trail_background, self._baked = self._background, 0
+        # the hot loop restores and keeps backgrounds as plain array copies (cheaper than restore_region)
+        self._buffer = np.asarray(self.canvas.buffer_rgba())
+        self._static = self._buffer.copy()
+        self._trail_background, self._baked = self._static.copy(), 0
         self._clock = _Clock(self, x_px=8, y_px=8, fontsize=11.0)
         self._frame = -1
 
@@ -311,8 +314,7 @@ class FrameRenderer:
 
     def background(self) -> np.ndarray:
         """The static part of every frame (a copy), (height, width, 4) uint8 RGBA."""
-        self.canvas.restore_region(self._background)
-        return np.array(self.canvas.buffer_rgba())
+        return self._static.copy()
 
     def draw(self, k: int) -> np.ndarray:
         """Render frame ``k`` (0 <= k < n_frames) and return its RGBA pixels (a view of the canvas buffer)."""
@@ -321,13 +323,12 @@ class FrameRenderer:
             self._bake_trail(4 * k + 1)
             artists = [a for a in self._artists if a is not self._trail]
         else:
-            self.canvas.restore_region(self._background)
+            np.copyto(self._buffer, self._static)
             artists = self._artists
         for a in artists:
             self.figure.draw_artist(a)
-        buf = np.asarray(self.canvas.buffer_rgba())
-        self._clock.draw(clock, buf)
-        return buf
+        self._clock.draw(clock, self._buffer)
+        return self._buffer
 
     def _bake_trail(self, stop: int) -> None:
         """Put on the canvas the background with the trail's first ``stop`` points drawn in.
@@ -337,18 +338,18 @@ class FrameRenderer:
         A seek backwards redraws the trail from the static background.
         """
         if stop == self._baked:
-            self.canvas.restore_region(self._trail_background)
+            np.copyto(self._buffer, self._trail_background)
             return
         if stop < self._baked:
-            self.canvas.restore_region(self._background)
+            np.copyto(self._buffer, self._static)
             start = 0
         else:
-            self.canvas.restore_region(self._trail_background)
+            np.copyto(self._buffer, self._trail_background)
             start = max(0, self._baked - 1)  # overlap one point so the pieces join
         piece = self._trail_xy[start:stop]
         self._trail_piece.set_data(piece[:, 0], piece[:, 1])
         self.figure.draw_artist(self._trail_piece)
-        self._trail_background = self.canvas.copy_from_bbox(self.figure.bbox)
+        np.copyto(self._trail_background, self._buffer)
         self._baked = stop
 
     def set_frame(self, k: int) -> str:
