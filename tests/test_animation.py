@@ -266,6 +266,11 @@ def test_the_result_method_and_the_cli_write_animations(runs, tmp_path: Path, ca
     assert ex.value.code == 0
     assert imageio_ffmpeg.count_frames_and_secs(str(tmp_path / "cli.mp4"))[0] == 11
     assert "wrote" in capsys.readouterr().out
+    # the folder `spacerobot run` wrote works too; the default output is beside the result
+    with pytest.raises(SystemExit) as ex:
+        cli_main(["animate", str(tmp_path), "--fps", "4"])
+    assert ex.value.code == 0
+    assert imageio_ffmpeg.count_frames_and_secs(str(tmp_path / "result.mp4"))[0] == 9
 
 
 @pytest.mark.parametrize("content", [None, b"not a result"])

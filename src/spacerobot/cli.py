@@ -152,7 +152,7 @@ def run(
 # -- animate -----------------------------------------------------------------------------------------------------
 @app.command()
 def animate(
-    result: Annotated[Path, typer.Argument(help="a result file written by `spacerobot run` (result.npz)")],
+    result: Annotated[Path, typer.Argument(help="a result.npz written by `spacerobot run`, or its folder")],
     out: Annotated[Path | None, typer.Option("--out", "-o", help="output .mp4 or .gif (default: RESULT.mp4)")
                    ] = None,
     fps: Annotated[float, typer.Option("--fps", help="frames per second")] = 30.0,
@@ -164,6 +164,7 @@ def animate(
     from .animation import animate as write
     from .result import SimulationResult
 
+    result = result / "result.npz" if result.is_dir() else result
     res = SimulationResult.load(result)
     t0 = time.perf_counter()
     path = write(res, out if out is not None else result.with_suffix(".mp4"), fps=fps, speed=speed, ghost=ghost,
