@@ -545,6 +545,8 @@ def animate(result: SimulationResult, path: str | os.PathLike[str], fps: float =
     positions interpolated between records by cubic Hermite polynomials through the recorded q and dq; see the
     module docstring and :class:`FrameRenderer` for what a frame shows and for the other options.
     ``quality`` (1..10) sets the MP4's compression (5: crf 25); ``gif_colors`` the GIF palette size (2..256).
+    MP4 frames are streamed to ffmpeg; Pillow keeps a GIF's frames in memory until it writes the file (about
+    0.36 MB a frame at the default size), and GIFs are 5-6 times larger than MP4s: prefer MP4 for long clips.
     ``progress(done, total)`` is called every 30 frames and after the last. The file is written beside ``path``
     and renamed into place, so an existing file is never left half-written. Returns the path written.
 
