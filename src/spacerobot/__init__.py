@@ -10,6 +10,7 @@ Quick start::
 """
 
 from . import _jit_cache as _jit_cache  # first: clears a stale Numba cache before any kernel is imported
+from . import animation
 from .actuators import Actuator, DeadZone, Saturation
 from .control import (
     LAW_SIGNATURE,
@@ -27,7 +28,8 @@ from .control import (
 )
 from .environment import Disturbance, Environment, MeasurementNoise
 from .errors import ConfigError, SimulationError
-from .model import Robot
+from .model import Robot, kinematics
+from .model.kinematics import generalized_jacobian, jacobian, jacobian_dot
 from .reference import Quintic, Reference, Sampled, Sinusoid, SumOfSines
 from .result import SimulationResult
 from .sim import BatchResult, SolverOptions, Status, simulate, simulate_batch
@@ -62,7 +64,12 @@ __all__ = [
     "SolverOptions",
     "Status",
     "SumOfSines",
+    "animation",
     "controller_from_dict",
+    "generalized_jacobian",
+    "jacobian",
+    "jacobian_dot",
+    "kinematics",
     "simulate",
     "simulate_batch",
 ]

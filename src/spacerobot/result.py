@@ -223,6 +223,13 @@ class SimulationResult:
         return plot_result(self, kind, funnel=funnel, ax=ax, coordinates=coordinates, title=title, limit=limit)
 
 
+    def animate(self, path: str | os.PathLike[str], **options: Any) -> Path:
+        """Write an MP4 or GIF of the motion to ``path``; options as :func:`spacerobot.animation.animate`."""
+        from .animation import animate
+
+        return animate(self, path, **options)
+
+
 def _read_only(a: np.ndarray) -> np.ndarray:
     a.setflags(write=False)
     return a
