@@ -27,6 +27,7 @@ bench: $(VENV)/.installed-test
 	$(PY) benchmarks/bench_simulator.py
 	$(PY) benchmarks/bench_controllers.py
 	$(PY) benchmarks/bench_animation.py
+	$(PY) benchmarks/bench_coldstart.py
 
 lint: $(VENV)/.installed-test
 	$(PY) -m ruff check src tests benchmarks
