@@ -4,7 +4,7 @@ Numba invalidates a cached function only when *its own* source file changes. A c
 the kernels it calls from other files (e.g. the driver contains ``forward_dynamics_into`` from model/kernels.py),
 so after an edit to such a dependency a stale cache would keep running the old code. Before any kernel is
 imported, this module computes for every source file that holds compiled code a digest of its own text *and of
-every package file it imports, transitively* (relative imports, read with ``ast``). A file whose digest differs
+every package file it imports, transitively* (its relative imports). A file whose digest differs
 from the one recorded beside the cache has its cached kernels (``<stem>.*.nbi``, ``*.nbc``) deleted, and only
 those: editing control/mbft.py recompiles MBFT's law, not the driver or the other laws, because the driver
 receives laws as first-class functions and imports none of them.
@@ -24,11 +24,11 @@ changes (Numba's rule). If it calls spacerobot kernels and spacerobot itself is 
 
 from __future__ import annotations
 
-import ast
 import contextlib
 import hashlib
 import json
 import os
+import re
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
@@ -47,28 +47,41 @@ def _module_of(root: Path, path: Path) -> tuple[str, ...]:
     return parts[:-1] if parts[-1] == "__init__" else parts
 
 
-def _imports(root: Path, path: Path, tree: ast.AST) -> set[Path]:
-    """Package files that ``path`` imports (relative imports, and absolute ``spacerobot.`` ones)."""
+_FROM = re.compile(rb"^[ \t]*from[ \t]+(\.*)([\w.]*)[ \t]+import[ \t]+(\([^)]*\)|[^\n]*)", re.M)
+_IMPORT = re.compile(rb"^[ \t]*import[ \t]+([^\n]*)", re.M)
+
+
+def _imports(root: Path, path: Path, text: bytes) -> set[Path]:
+    """Package files that ``path`` imports (relative imports, and absolute ``spacerobot.`` ones), read with a
+    regular expression over the source (an ``ast`` walk costs about 50 times more at every import)."""
     pkg = _module_of(root, path) if path.name == "__init__.py" else _module_of(root, path)[:-1]
+    top = root.name
     out: set[Path] = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.ImportFrom):
-            if node.level:
-                base = pkg[: len(pkg) - node.level + 1] if node.level > 1 else pkg
-                mod = (*base, *(node.module.split(".") if node.module else ()))
-            elif node.module and node.module.split(".")[0] == root.name:
-                mod = tuple(node.module.split(".")[1:])
-            else:
-                continue
-            names = [(*mod, a.name) for a in node.names] + [mod]
-        elif isinstance(node, ast.Import):
-            names = [tuple(a.name.split(".")[1:]) for a in node.names if a.name.split(".")[0] == root.name]
+    mods: list[tuple[str, ...]] = []
+    for dots, module, names in _FROM.findall(text):
+        level = len(dots)
+        mod_parts = tuple(module.decode().split(".")) if module else ()
+        if level:
+            base = pkg[: len(pkg) - level + 1] if level > 1 else pkg
+            mod = (*base, *mod_parts)
+        elif mod_parts and mod_parts[0] == top:
+            mod = mod_parts[1:]
         else:
             continue
-        for parts in names:  # package __init__ files only re-export: following them would link every module
-            cand = root.joinpath(*parts).with_suffix(".py") if parts else None
-            if cand is not None and cand.is_file():
-                out.add(cand)
+        mods.append(mod)
+        for name in names.decode().strip("()").replace("\n", " ").split(","):
+            word = name.strip().split(" ")[0]
+            if word.isidentifier():
+                mods.append((*mod, word))
+    for line in _IMPORT.findall(text):
+        for name in line.decode().split(","):
+            parts = name.strip().split(" ")[0].split(".")
+            if parts[0] == top:
+                mods.append(tuple(parts[1:]))
+    for parts in mods:  # package __init__ files only re-export: following them would link every module
+        cand = root.joinpath(*parts).with_suffix(".py") if parts else None
+        if cand is not None and cand.is_file():
+            out.add(cand)
     return out
 
 
@@ -80,10 +93,7 @@ def source_digests(root: Path = _ROOT) -> dict[str, str]:
     for path in sorted(root.rglob("*.py")):
         data = path.read_bytes()
         texts[path] = data
-        try:
-            deps[path] = _imports(root, path, ast.parse(data))
-        except SyntaxError:
-            deps[path] = set()
+        deps[path] = _imports(root, path, data)
     out: dict[str, str] = {}
     for path, data in texts.items():
         if not _compiled(data):
