@@ -81,10 +81,9 @@ class Scenario:
 
         kw = {"q0": self.q0, "dq0": self.dq0, "actuator": self.actuator, **self.solver.simulate_kwargs()}
         kw.update(overrides)
-        res = simulate(self.robot, self.controller, self.reference, **kw)
-        res.meta["scenario"] = {"name": self.name, "title": self.title, "source": self.source,
-                                "notes": scenario_notes(self)}
-        return res
+        scenario = {"name": self.name, "title": self.title, "source": self.source, "notes": scenario_notes(self)}
+        meta = {**kw.pop("meta", {}), "scenario": scenario}  # in the result from the start: results are frozen
+        return simulate(self.robot, self.controller, self.reference, meta=meta, **kw)
 
     def override(self, changes: Mapping[str, Any]) -> Scenario:
         """A new, re-validated scenario with dotted keys changed, e.g. ``{"solver.t_final": 3.0}``.
