@@ -169,7 +169,7 @@ BAD = [
     ("pd", "robot.com_offsets", [0.5, 1.5, 0.55], "robot.com_offsets[1] = 1.5 exceeds lengths[1]"),
     ("pd", "robot.inertias", [18.337, 1.8], "robot.inertias: must have 3 entries"),
     ("pd", "robot", "heavy", "robot: must be a table"),
-    ("pd", "controller.type", "lqr", "controller.type: 'lqr' is not one of pd, smc, mbft, nnft, pnn"),
+    ("pd", "controller.type", "lqr", "controller.type: unknown controller type 'lqr'; expected one of"),
     ("pd", "controller.kp", [-1.0, 1.0, 1.0], "controller.kp"),
     ("pd", "initial_state.q0", [1.5, "a", 1.0], "initial_state.q0: entry 1 must be a number"),
     ("pd", "initial_state", _DELETE, "initial_state: missing (required)"),
@@ -276,7 +276,8 @@ def test_the_controller_section_is_reached_through_three_functions():
     assert controller_spec_errors(table) == []
     assert controller_spec_errors({"type": "pd", "kp": [1.0]}) == ["controller.kd: missing (required)"]
     assert controller_spec_errors({"type": "lqr"}, path="ctrl") == [
-        "ctrl.type: 'lqr' is not one of pd, smc, mbft, nnft, pnn"]
+        "ctrl.type: unknown controller type 'lqr'; expected one of ['mbft', 'nnft', 'open_loop', 'pd', 'pnn', 'smc'] "
+        "or an import path 'package.module:Class'"]
     check_controller(table, 3)
     with pytest.raises(ConfigError, match=r"^controller\.kp: must have 4 entries"):
         check_controller(table, 4)

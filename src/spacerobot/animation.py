@@ -145,9 +145,9 @@ def _positive(name: str, value: Any) -> float:
 
 
 def _check_result(result: Any) -> None:
-    from .result import SimulationResult
-
-    if not isinstance(result, SimulationResult):
+    # checked by its fields, not isinstance: importing result here would close a cycle (result.animate imports us)
+    if not all(isinstance(getattr(result, k, None), np.ndarray) for k in ("t", "q", "qd")) \
+            or not isinstance(getattr(result, "meta", None), dict):
         raise ConfigError(f"result must be a spacerobot.SimulationResult, got {type(result).__name__}")
     if result.t.shape[0] == 0:
         raise ConfigError("the result holds no records to draw")

@@ -14,12 +14,12 @@
 from __future__ import annotations
 
 from .base import (
-    _REGISTRY,
     LAW_SIGNATURE,
     LAW_TYPE,
     OUTSIDE_FUNNEL,
     Controller,
     Layout,
+    builtin_names,
     controller_class,
     controller_from_dict,
 )
@@ -32,13 +32,6 @@ from .pd import PD
 from .pnn import PNN
 from .rbf import RBFNetwork
 from .smc import SMC
-
-
-def builtin_names() -> list[str]:
-    """The scenario ``type`` names of the controllers this package ships (no list is kept: every Controller
-    subclass defined in a spacerobot module registers itself by its ``type_name`` when it is imported)."""
-    return sorted(n for n, c in _REGISTRY.items() if c.__module__.startswith("spacerobot."))
-
 
 __all__ = [
     "LAW_SIGNATURE",

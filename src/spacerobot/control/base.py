@@ -213,8 +213,6 @@ def _plain(x: Any) -> Any:
 def controller_class(name: str) -> type[Controller]:
     """The Controller class a scenario names: a built-in ``type_name`` ("pd", "mbft", ...) or an import path
     ``"package.module:Class"``. Raises ConfigError (one line) if it cannot be found or is no Controller."""
-    from . import builtin_names  # the built-in modules register themselves on import
-
     if name in _REGISTRY:
         return _REGISTRY[name]
     if ":" not in name:
@@ -234,6 +232,13 @@ def controller_class(name: str) -> type[Controller]:
     if not (isinstance(obj, type) and issubclass(obj, Controller)):
         raise ConfigError(f"controller type {name!r} is not a spacerobot Controller subclass")
     return obj
+
+
+def builtin_names() -> list[str]:
+    """The scenario ``type`` names of the controllers this package ships (no list is kept: every Controller
+    subclass defined in a spacerobot module registers itself by its ``type_name`` when it is imported, and
+    importing this module imports the package ``spacerobot.control``, which imports the built-in ones)."""
+    return sorted(n for n, c in _REGISTRY.items() if c.__module__.startswith("spacerobot."))
 
 
 def controller_from_dict(d: dict[str, Any]) -> Controller:
