@@ -142,12 +142,20 @@ class Saturation:
 
 @dataclass(frozen=True)
 class Actuator:
-    """The composed actuator ``v -> DeadZone -> Saturation -> tau``; either part may be absent (None)."""
+    """The composed actuator ``v -> DeadZone -> Saturation -> tau``; either part may be absent (None).
+
+    ``free_base=True`` makes the robot *free-floating*: the base attitude has no actuator (its torque is 0
+    whatever the controller commands), so the base turns only by the reaction to the arm, with the angular
+    momentum conserved. Controllers whose design needs the base actuated refuse it (``needs_base_actuation``).
+    """
 
     dead_zone: DeadZone | None = None
     saturation: Saturation | None = None
+    free_base: bool = False
 
     def __post_init__(self) -> None:
+        if not isinstance(self.free_base, bool):
+            raise ConfigError(f"free_base must be True or False, got {self.free_base!r}")
         if self.dead_zone is not None and not isinstance(self.dead_zone, DeadZone):
             raise ConfigError(f"dead_zone must be a DeadZone or None, got {type(self.dead_zone).__name__}")
         if self.saturation is not None and not isinstance(self.saturation, Saturation):
@@ -158,12 +166,20 @@ class Actuator:
         """The paper's actuator: the +-5 N m dead zone, no torque limit."""
         return cls(dead_zone=DeadZone.paper())
 
+    @classmethod
+    def free_floating(cls, dead_zone: DeadZone | None = None, saturation: Saturation | None = None) -> Actuator:
+        """Joint actuators only (``free_base=True``): the base attitude is not controlled."""
+        return cls(dead_zone=dead_zone, saturation=saturation, free_base=True)
+
     def __call__(self, v: ArrayLike) -> np.ndarray:
         tau = np.asarray(v, dtype=np.float64)
         if self.dead_zone is not None:
             tau = self.dead_zone(tau)
         if self.saturation is not None:
             tau = self.saturation(tau)
+        if self.free_base:
+            tau = np.array(tau, dtype=np.float64)
+            tau[..., 0] = 0.0
         return tau
 
     def pack(self, m: int) -> np.ndarray:
@@ -178,6 +194,10 @@ class Actuator:
                                                                                   self.saturation.upper))
             if lo.shape[0] != m:
                 raise ConfigError(f"saturation has {lo.shape[0]} entries, the robot has {m} inputs")
+        if self.free_base:  # the base's limits [0, 0]: its torque is exactly 0, through the same kernel
+            has = 1.0
+            lo, up = np.array(lo, dtype=np.float64), np.array(up, dtype=np.float64)
+            lo[0] = up[0] = 0.0
         return np.concatenate([[float(m)], br, bl, hr, hl, [has], lo, up]).astype(np.float64)
 
 

@@ -73,6 +73,7 @@ class MBFT(Controller):
 
     type_name: ClassVar[str] = "mbft"
     label: ClassVar[str] = "MBFT"
+    needs_base_actuation: ClassVar[bool] = True  #: designed for an actuated base (refuses Actuator(free_base=True))
     nominal: Robot
     funnel: Funnel
     K1: np.ndarray

@@ -71,6 +71,7 @@ class NNFT(NetworkWeights, Controller):
 
     type_name: ClassVar[str] = "nnft"
     label: ClassVar[str] = "NNFT"
+    needs_base_actuation: ClassVar[bool] = True  #: designed for an actuated base (refuses Actuator(free_base=True))
     funnel: Funnel
     K1: np.ndarray
     K2: np.ndarray

@@ -50,6 +50,7 @@ class PNN(NetworkWeights, Controller):
 
     type_name: ClassVar[str] = "pnn"
     label: ClassVar[str] = "PNN"
+    needs_base_actuation: ClassVar[bool] = True  #: designed for an actuated base (refuses Actuator(free_base=True))
     nominal: Robot
     network: RBFNetwork
     kd: np.ndarray

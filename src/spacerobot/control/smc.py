@@ -52,6 +52,7 @@ class SMC(Controller):
 
     type_name: ClassVar[str] = "smc"
     label: ClassVar[str] = "SMC"
+    needs_base_actuation: ClassVar[bool] = True  #: designed for an actuated base (refuses Actuator(free_base=True))
     nominal: Robot
     lam: np.ndarray
     ks: np.ndarray

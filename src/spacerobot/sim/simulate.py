@@ -104,6 +104,9 @@ def _plan(
         raise ConfigError(f"t_final = {opts.t_final} s runs past the end of the sampled reference "
                           f"({reference.duration_limit()} s)")
     controller.check_compatible(m)
+    if actuator.free_base and getattr(controller, "needs_base_actuation", False):
+        raise ConfigError(f"{type(controller).__name__} needs the base attitude actuated; a free-floating base "
+                          "(Actuator(free_base=True)) leaves it uncontrolled: use a joint-space law such as PD")
     q0a = vector("q0", q0, m, broadcast=False)
     dq0a = np.zeros(m) if dq0 is None else vector("dq0", dq0, m, broadcast=False)
     nz = controller.state_size(m)
@@ -116,6 +119,7 @@ def _plan(
         "actuator": {
             "dead_zone": None if actuator.dead_zone is None else actuator.dead_zone.to_dict(),
             "saturation": None if actuator.saturation is None else actuator.saturation.to_dict(),
+            **({"free_base": True} if actuator.free_base else {}),
         },
         "settings": {"t_final": opts.t_final, "dt": opts.dt, "method": opts.method, "rtol": opts.rtol,
                      "atol": opts.atol, "record_dt": opts.record_dt, "sample_period": opts.sample_period,

@@ -1,0 +1,40 @@
+"""Free-floating mode: the base attitude is not actuated; it turns by reaction to the arm, and its drift equals
+the generalised Jacobian's prediction (the line integral of -H_bb^-1 H_bm along the joint path)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import spacerobot as sr
+from spacerobot.model.kinematics import free_floating_base_attitude
+
+ROBOT = sr.Robot.paper()
+# the joints swing (q_d = 0.8 sin t, 0.6 sin 1.3 t); the base's row of the reference is never tracked
+REF = sr.SumOfSines([[0.0], [0.8], [0.6]], [[1.0], [1.0], [1.3]])
+PD = sr.PD.default(ROBOT)
+
+
+def test_free_floating_base_torque_is_zero_and_the_drift_matches_the_generalised_jacobian() -> None:
+    res = sr.simulate(ROBOT, PD, REF, q0=[0.0, 0.0, 0.0], t_final=6.0, dt=1e-3, record_dt=1e-3,
+                      actuator=sr.Actuator.free_floating())
+    assert res.ok
+    assert np.all(res.tau[:, 0] == 0.0) and np.max(np.abs(res.v[:, 0])) > 1.0  # commanded, but not applied
+    L = np.array([ROBOT.mass_matrix(q)[0] @ dq for q, dq in zip(res.q, res.dq, strict=True)])
+    assert np.max(np.abs(L)) < 1e-9  # angular momentum stays 0 (it started at 0)
+    predicted = free_floating_base_attitude(ROBOT, res.q[:, 1:], base0=0.0)
+    drift = np.max(np.abs(res.q[:, 0]))
+    assert drift > 0.05  # the arm motion really turns the base
+    assert np.max(np.abs(res.q[:, 0] - predicted)) < 1e-5 * max(1.0, drift)  # trapezoid over 1 ms records
+    # negative control: with the base actuated the same law holds the base near q_d,0 = 0, far from the drift
+    held = sr.simulate(ROBOT, PD, REF, q0=[0.0, 0.0, 0.0], t_final=6.0, dt=1e-3, record_dt=1e-3)
+    assert np.max(np.abs(held.q[:, 0] - free_floating_base_attitude(ROBOT, held.q[:, 1:]))) > 0.01
+
+
+def test_controllers_that_need_the_base_refuse_a_free_floating_base() -> None:
+    assert sr.Actuator.free_floating().free_base
+    for ctl in (sr.MBFT.paper(), sr.NNFT.strong(), sr.SMC.default(ROBOT), sr.PNN.default(ROBOT)):
+        with pytest.raises(sr.ConfigError, match="needs the base attitude actuated"):
+            sr.simulate(ROBOT, ctl, q0=[0.0, 0.0, 0.0], t_final=0.1, actuator=sr.Actuator.free_floating())
+    with pytest.raises(sr.ConfigError, match="free_base"):
+        sr.Actuator(free_base=1)  # type: ignore[arg-type]
