@@ -381,24 +381,49 @@ def test_package_exports_what_the_readme_example_uses() -> None:
 
 # -- driver/simulate defects found by this suite, now fixed (kept as regressions) -------------------------
 
-def test_rk4_run_reaches_t_final_or_rejects_a_record_dt_that_does_not_divide_it() -> None:
-    try:
-        res = simulate(ROBOT, PD_PAPER, q0=Q0, t_final=1.0, dt=1e-3, record_dt=0.3)
-    except ConfigError:
-        return  # rejecting the combination is an acceptable fix
-    assert res.t[-1] == pytest.approx(1.0)
+def test_rk4_run_reaches_t_final_when_record_dt_does_not_divide_it() -> None:
+    res = simulate(ROBOT, PD_PAPER, q0=Q0, t_final=1.0, dt=1e-3, record_dt=0.3)
+    np.testing.assert_allclose(res.t, [0.0, 0.3, 0.6, 0.9, 1.0], rtol=0, atol=1e-12)  # and a last record at t_final
     assert res.stats["n_steps"] == 1000
 
 
 @pytest.mark.parametrize("override", [{"state_limit": 1.2}, {"max_steps": 3, "method": "dopri5"}])
-def test_simulate_batch_honours_or_rejects_per_variant_solver_settings(override) -> None:
+def test_simulate_batch_honours_per_variant_solver_settings(override) -> None:
     common = {"robot": ROBOT, "controller": PD_PAPER, "t_final": 0.5, "record_dt": 1e-2}
     method = override.get("method", "rk4")
     variants = [{"q0": Q0, "method": method}, {"q0": Q0, **override}]
-    try:
-        batch = simulate_batch(variants, **common)
-    except ConfigError:
-        return  # rejecting settings that a batch cannot vary is an acceptable fix
+    batch = simulate_batch(variants, **common)
+    assert batch.status[0] == "ok"
     single = simulate(q0=Q0, **{**common, **override})
     assert single.status != "ok"  # the override matters on its own
     assert batch.status[1] == single.status
+
+
+def test_batch_rows_after_a_run_stopped_are_nan_not_perfect_tracking() -> None:
+    common = {"robot": ROBOT, "controller": PD_PAPER, "t_final": 0.5, "record_dt": 1e-2, "dt": 1e-2}
+    batch = simulate_batch([{"q0": Q0}, {"q0": Q0, "controller": PD(1e8, 1e4)}], keep_results=False, **common)
+    k = int(batch.n_recorded[1])
+    assert batch.status[1] == "diverged" and 0 < k < batch.t.shape[0]
+    for arr in (batch.q, batch.dq, batch.qd, batch.v, batch.tau, batch.e):
+        assert np.all(np.isnan(arr[1, k:])) and np.all(np.isfinite(arr[0]))  # stopped rows NaN, full run finite
+    assert np.all(np.isfinite(batch.q[1, :k]))
+
+
+def test_status_is_an_exported_string_enum_that_includes_internal_error() -> None:
+    from spacerobot import Status
+
+    res = simulate(ROBOT, PD_PAPER, q0=Q0, t_final=0.1)
+    assert res.status is Status.OK and res.status == "ok" and isinstance(res.status, str)
+    assert {s.value for s in Status} == {"ok", "diverged", "left the funnel", "step size too small",
+                                         "too many steps", "internal error"}
+    assert Status("internal error") is Status.INTERNAL
+
+
+def test_open_loop_replace_changes_a_parameter_and_keeps_the_others() -> None:
+    ol = OpenLoop(amplitude=[[1.0], [2.0], [0.0]], frequency=[[1.0], [2.0], [0.0]])
+    ol2 = ol.replace(offset=[0.5, 0.0, 0.0])
+    np.testing.assert_array_equal(ol2.amplitude, ol.amplitude)
+    np.testing.assert_array_equal(ol2.offset, [0.5, 0.0, 0.0])
+    np.testing.assert_array_equal(ol2.profile.pack(3)[3:6], [0.5, 0.0, 0.0])
+    with pytest.raises(ConfigError, match="unknown OpenLoop parameter"):
+        ol.replace(gain=2.0)
