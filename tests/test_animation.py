@@ -177,7 +177,8 @@ def test_mp4_frame_count_duration_and_size_read_back(runs, tmp_path: Path) -> No
 
 
 def test_mp4_with_speed_ghost_and_errors(runs, tmp_path: Path) -> None:
-    path = an.animate(runs["fine"], tmp_path / "fast.mp4", fps=20, speed=2.0, ghost=True, errors_inset=True)
+    path = an.animate(runs["fine"], tmp_path / "fast.mp4", fps=20, speed=2.0, ghost=True, errors_inset=True,
+                      preset="superfast")
     n, secs = imageio_ffmpeg.count_frames_and_secs(str(path))
     assert n == 21  # t_k = 0.1 k s, k = 0..20
     assert secs == pytest.approx(21 / 20, abs=0.02)
@@ -300,6 +301,8 @@ def test_bad_options_raise_config_errors(runs, tmp_path: Path) -> None:
         an.animate(res, tmp_path / "m.gif", trail=-0.5)
     with pytest.raises(ConfigError, match=r"quality must lie in \[1, 10\]"):
         an.animate(res, tmp_path / "m.mp4", quality=11)
+    with pytest.raises(ConfigError, match="preset must be one of"):
+        an.animate(res, tmp_path / "m.mp4", preset="warp")
     with pytest.raises(ConfigError, match="robot has 2 coordinates"):
         an.FrameRenderer(res, robot=Robot(**synthetic(1).meta["robot"]))
     bare = SimulationResult(t=res.t, q=res.q, dq=res.dq, z=res.z, qd=res.qd, dqd=res.dqd, ddqd=res.ddqd, v=res.v,

@@ -494,14 +494,17 @@ def _frames(renderer: FrameRenderer, progress: Callable[[int, int], None] | None
             progress(k + 1, total)
 
 
-def _write_mp4(renderer: FrameRenderer, path: str, quality: float,
+X264_PRESETS = ("ultrafast", "superfast", "veryfast", "faster", "fast", "medium", "slow", "slower", "veryslow")
+
+
+def _write_mp4(renderer: FrameRenderer, path: str, quality: float, preset: str,
                progress: Callable[[int, int], None] | None) -> None:
     ffmpeg = _ffmpeg()
     from fractions import Fraction
 
     writer = ffmpeg.write_frames(path, (renderer.width, renderer.height), pix_fmt_in="rgba", fps=Fraction(
         renderer.fps).limit_denominator(1001), codec="libx264", quality=quality, macro_block_size=2,
-        output_params=["-preset", "veryfast", "-movflags", "+faststart"])
+        output_params=["-preset", preset, "-movflags", "+faststart"])
     writer.send(None)
     try:
         for frame in _frames(renderer, progress):
@@ -538,13 +541,15 @@ def animate(result: SimulationResult, path: str | os.PathLike[str], fps: float =
             trail: bool | float = True, ghost: bool = False, errors_inset: bool = False, *,
             robot: Robot | None = None, size: Sequence[float] | None = None, dpi: float = 100.0,
             base_width: float | None = None, title: str | None = None, quality: float = 5.0,
-            gif_colors: int = 64, progress: Callable[[int, int], None] | None = None) -> Path:
+            preset: str = "veryfast", gif_colors: int = 64, progress: Callable[[int, int], None] | None = None) -> Path:
     """Write an animation of ``result`` to ``path`` (``.mp4``: H.264 through imageio-ffmpeg; ``.gif``: Pillow).
 
     Frame k shows the state at ``t_k = t_0 + k * speed / fps`` [s] (every such time within the record), with the
     positions interpolated between records by cubic Hermite polynomials through the recorded q and dq; see the
     module docstring and :class:`FrameRenderer` for what a frame shows and for the other options.
-    ``quality`` (1..10) sets the MP4's compression (5: crf 25); ``gif_colors`` the GIF palette size (2..256).
+    ``quality`` (1..10) sets the MP4's compression (5: crf 25) and ``preset`` the x264 speed/size trade-off
+    ("superfast": ~25 % less encoding time, files ~2.3 times larger; "medium": smaller, slower);
+    ``gif_colors`` the GIF palette size (2..256).
     MP4 frames are streamed to ffmpeg; Pillow keeps a GIF's frames in memory until it writes the file (about
     0.36 MB a frame at the default size), and GIFs are 5-6 times larger than MP4s: prefer MP4 for long clips.
     ``progress(done, total)`` is called every 30 frames and after the last. The file is written beside ``path``
@@ -559,6 +564,8 @@ def animate(result: SimulationResult, path: str | os.PathLike[str], fps: float =
     q = _positive("quality", quality)
     if not 1 <= q <= 10:
         raise ConfigError(f"quality must lie in [1, 10], got {quality!r}")
+    if preset not in X264_PRESETS:
+        raise ConfigError(f"preset must be one of {X264_PRESETS}, got {preset!r}")
     if isinstance(gif_colors, bool) or not isinstance(gif_colors, int) or not 2 <= gif_colors <= 256:
         raise ConfigError(f"gif_colors must be an integer in [2, 256], got {gif_colors!r}")
     if ext == ".mp4":
@@ -570,7 +577,7 @@ def animate(result: SimulationResult, path: str | os.PathLike[str], fps: float =
     os.close(fd)
     try:
         if ext == ".mp4":
-            _write_mp4(renderer, tmp, q, progress)
+            _write_mp4(renderer, tmp, q, preset, progress)
         else:
             _write_gif(renderer, tmp, gif_colors, progress)
         os.chmod(tmp, 0o666 & ~current_umask())
