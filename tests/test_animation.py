@@ -203,8 +203,8 @@ def test_gif_delays_are_multiples_of_10ms_that_track_the_frame_rate() -> None:
     assert set(d) == {30, 40}
 
 
-def test_mp4_without_imageio_ffmpeg_is_a_clear_error_and_gif_still_works(runs, tmp_path: Path,
-                                                                         monkeypatch) -> None:
+def test_mp4_without_imageio_ffmpeg_is_a_clear_error_and_gif_still_works(runs, tmp_path: Path, monkeypatch,
+                                                                         capsys) -> None:
     monkeypatch.setitem(sys.modules, "imageio_ffmpeg", None)  # makes `import imageio_ffmpeg` raise ImportError
     with pytest.raises(ConfigError, match=r"MP4 output needs imageio-ffmpeg.*pip install 'spacerobot\[animation\]'"):
         an.animate(runs["fine"], tmp_path / "x.mp4")
@@ -212,6 +212,13 @@ def test_mp4_without_imageio_ffmpeg_is_a_clear_error_and_gif_still_works(runs, t
     path = an.animate(runs["fine"], tmp_path / "x.gif", fps=5)
     with Image.open(path) as im:
         assert im.n_frames == 11
+    # the command line says the same in one line, exit status 2
+    npz = runs["coarse"].save(tmp_path / "result.npz")
+    with pytest.raises(SystemExit) as ex:
+        cli_main(["animate", str(npz), "-o", str(tmp_path / "y.mp4")])
+    assert ex.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "MP4 output needs imageio-ffmpeg" in err[0]
 
 
 def test_a_failed_write_leaves_an_existing_file_untouched(runs, tmp_path: Path, monkeypatch) -> None:
