@@ -177,7 +177,8 @@ def test_mp4_frame_count_duration_and_size_read_back(runs, tmp_path: Path) -> No
 
 
 def test_mp4_with_speed_ghost_and_errors(runs, tmp_path: Path) -> None:
-    path = an.animate(runs["fine"], tmp_path / "fast.mp4", fps=20, speed=2.0, ghost=True, errors_inset=True)
+    path = an.animate(runs["fine"], tmp_path / "fast.mp4", fps=20, speed=2.0, ghost=True, errors_inset=True,
+                      preset="superfast")
     n, secs = imageio_ffmpeg.count_frames_and_secs(str(path))
     assert n == 21  # t_k = 0.1 k s, k = 0..20
     assert secs == pytest.approx(21 / 20, abs=0.02)
@@ -202,8 +203,8 @@ def test_gif_delays_are_multiples_of_10ms_that_track_the_frame_rate() -> None:
     assert set(d) == {30, 40}
 
 
-def test_mp4_without_imageio_ffmpeg_is_a_clear_error_and_gif_still_works(runs, tmp_path: Path,
-                                                                         monkeypatch) -> None:
+def test_mp4_without_imageio_ffmpeg_is_a_clear_error_and_gif_still_works(runs, tmp_path: Path, monkeypatch,
+                                                                         capsys) -> None:
     monkeypatch.setitem(sys.modules, "imageio_ffmpeg", None)  # makes `import imageio_ffmpeg` raise ImportError
     with pytest.raises(ConfigError, match=r"MP4 output needs imageio-ffmpeg.*pip install 'spacerobot\[animation\]'"):
         an.animate(runs["fine"], tmp_path / "x.mp4")
@@ -211,6 +212,13 @@ def test_mp4_without_imageio_ffmpeg_is_a_clear_error_and_gif_still_works(runs, t
     path = an.animate(runs["fine"], tmp_path / "x.gif", fps=5)
     with Image.open(path) as im:
         assert im.n_frames == 11
+    # the command line says the same in one line, exit status 2
+    npz = runs["coarse"].save(tmp_path / "result.npz")
+    with pytest.raises(SystemExit) as ex:
+        cli_main(["animate", str(npz), "-o", str(tmp_path / "y.mp4")])
+    assert ex.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "MP4 output needs imageio-ffmpeg" in err[0]
 
 
 def test_a_failed_write_leaves_an_existing_file_untouched(runs, tmp_path: Path, monkeypatch) -> None:
@@ -300,6 +308,8 @@ def test_bad_options_raise_config_errors(runs, tmp_path: Path) -> None:
         an.animate(res, tmp_path / "m.gif", trail=-0.5)
     with pytest.raises(ConfigError, match=r"quality must lie in \[1, 10\]"):
         an.animate(res, tmp_path / "m.mp4", quality=11)
+    with pytest.raises(ConfigError, match="preset must be one of"):
+        an.animate(res, tmp_path / "m.mp4", preset="warp")
     with pytest.raises(ConfigError, match="robot has 2 coordinates"):
         an.FrameRenderer(res, robot=Robot(**synthetic(1).meta["robot"]))
     bare = SimulationResult(t=res.t, q=res.q, dq=res.dq, z=res.z, qd=res.qd, dqd=res.dqd, ddqd=res.ddqd, v=res.v,
