@@ -160,3 +160,29 @@ def test_nnft_configuration_round_trips_and_labels_its_state() -> None:
     assert ctl.initial_state(3).tolist() == [0.0] * 9
     with pytest.raises(sr.ConfigError, match="disagree"):
         sr.NNFT(K3=[1.0, 2.0], K4=[1.0, 2.0, 3.0])
+
+
+def test_editing_one_funnel_law_does_not_recompile_the_other(tmp_path) -> None:
+    """MBFT and NNFT share control/funnel_law.py; no compiled module imports mbft.py or nnft.py, so an edit of one
+    law invalidates only its own cache. Negative control: an edit of the shared module invalidates both."""
+    import shutil
+    from pathlib import Path
+
+    from spacerobot import _jit_cache
+
+    root = tmp_path / "spacerobot"
+    shutil.copytree(Path(sr.__file__).resolve().parent, root, ignore=shutil.ignore_patterns("__pycache__"))
+
+    def changed(rel: str) -> set[str]:
+        before = _jit_cache.source_digests(root)
+        p = root / rel
+        p.write_text(p.read_text() + "\n# an edit\n")
+        after = _jit_cache.source_digests(root)
+        return {k for k in after if after[k] != before.get(k)}
+
+    assert changed("control/mbft.py") == {"control/mbft.py"}
+    assert changed("control/nnft.py") == {"control/nnft.py"}
+    shared = changed("control/funnel_law.py")
+    assert {"control/funnel_law.py", "control/mbft.py", "control/nnft.py"} <= shared
+    assert not shared & {"control/pd.py", "control/smc.py", "control/pnn.py", "sim/driver.py"}
+    assert not changed("control/funnel.py") & {"control/smc.py", "control/pnn.py"}  # they use no funnel code

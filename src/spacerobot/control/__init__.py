@@ -3,10 +3,11 @@
 * the public interface every controller uses, built in or a user's: :class:`Controller`, :class:`Layout`,
   :data:`LAW_SIGNATURE` (control/base.py; docs/custom-controllers.md);
 * :class:`PD` (control/pd.py), :class:`OpenLoop` (control/open_loop.py);
-* the paper's funnel controllers :class:`MBFT` (eq. 24) and :class:`NNFT` (eq. 29-30), with the error
-  :class:`Funnel` (eq. 11-12) and the :class:`RBFNetwork`;
-* baselines :class:`SMC` and :class:`PNN` (gains in control/gains.py);
-* fixed-time bounds (Theorems 1-2, corrected) in control/bounds.py.
+* the paper's funnel controllers :class:`MBFT` (eq. 24, control/mbft.py) and :class:`NNFT` (eq. 29-30,
+  control/nnft.py), built on the shared :class:`FunnelLaw` (control/funnel_law.py), with the error
+  :class:`Funnel` (eq. 11-12, control/funnel.py) and the :class:`RBFNetwork` (control/rbf.py);
+* baselines :class:`SMC` and :class:`PNN`;
+* every gain choice in control/gains.py, and the fixed-time bounds (Theorems 1-2, corrected) in control/bounds.py.
 
 :func:`controller_from_dict` rebuilds any of them (or a user's, by import path) from its ``to_dict()``.
 """
@@ -25,6 +26,7 @@ from .base import (
 )
 from .bounds import FixedTimeBound, max_inertia_eigenvalue
 from .funnel import BarrierValues, Funnel
+from .funnel_law import FunnelLaw
 from .mbft import MBFT
 from .nnft import NNFT
 from .open_loop import OpenLoop
@@ -53,6 +55,7 @@ __all__ = [
     "Controller",
     "FixedTimeBound",
     "Funnel",
+    "FunnelLaw",
     "Layout",
     "OpenLoop",
     "RBFNetwork",

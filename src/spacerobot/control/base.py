@@ -35,6 +35,7 @@ from typing import Any, ClassVar, Self
 import numpy as np
 from numba import types
 
+from .._validate import ArrayLike, gain
 from ..errors import ConfigError
 
 _F8A = types.float64[::1]
@@ -267,3 +268,10 @@ def per_joint(name: str, a: np.ndarray, m: int) -> np.ndarray:
     if a.shape[0] != m:
         raise ConfigError(f"{name} has {a.shape[0]} entries, the robot has {m} coordinates")
     return np.asarray(a, dtype=np.float64)
+
+
+def validate_gain(name: str, value: ArrayLike) -> np.ndarray:
+    """A diagonal positive-definite gain: scalar, per-joint vector or diagonal matrix -> read-only vector."""
+    arr = np.atleast_1d(np.asarray(value, dtype=np.float64)) if not isinstance(value, np.ndarray) else value
+    arr = np.atleast_1d(arr)
+    return gain(name, arr, arr.shape[0])

@@ -1,9 +1,13 @@
 """The error funnel: switching function xi(t) (eq. 11), bounds Y_l(t), Y_u(t), barrier eta (eq. 12, reading A).
 
+This module is the funnel alone (the :class:`Funnel` configuration and its compiled kernels); the pieces of the
+funnel *laws* MBFT and NNFT share (virtual control, parameter prefix, common base class) are in
+control/funnel_law.py.
+
 Everything on the differentiated path is written so that it compiles for ``complex128`` as well as
 ``float64`` (no ``abs()`` of a differentiated quantity, no conjugation, branches chosen on real parts): the
-virtual control alpha and its exact time derivative are obtained together from one complex evaluation
-(complex-step differentiation, spec section 5, docs/derivation.md section 5).
+virtual control alpha and its exact time derivative are obtained together from one complex evaluation of
+:func:`funnel_point` (complex-step differentiation, spec section 5, docs/derivation.md section 5).
 
 Per joint i (docs/derivation.md section 4)::
 
@@ -33,9 +37,8 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from .._jit import kernel
-from .._validate import ArrayLike, frozen, gain, vector
+from .._validate import ArrayLike, frozen, vector
 from ..errors import ConfigError
-from .base import Layout
 
 FUNNEL_STRIDE = 10  #: packed numbers per joint
 #: complex-step size [-]; Im f(x + i h)/h = f'(x) + O(h^2), exact to rounding for any h this small
@@ -187,64 +190,6 @@ def funnel_point(p, b, t, e, de):
     g, eta, rho, phi, eps, vs = barrier(complex(e, h * de), complex(xi, h * dxi), Yl, Yu)
     drift = -phi * complex(dxi, h * ddxi) + eps * dYu - vs * dYl
     return g, eta, rho, drift
-
-
-#: The parameter prefix shared by the funnel laws (MBFT, NNFT): the funnel (10 m), K1..K4 (m each) and
-#: c = [c_eta, c_e2]. A funnel law's layout extends it (``Layout(*FUNNEL_LAW.names, ...)``), so the slots below
-#: are the same in every funnel law.
-FUNNEL_LAW = Layout("funnel", "K1", "K2", "K3", "K4", "c")
-_S_F, _S_K1, _S_K2, _S_K3, _S_K4, _S_C = (FUNNEL_LAW.slot(n) for n in FUNNEL_LAW.names)
-
-
-def funnel_law_parts(m: int, funnel: Funnel, K1, K2, K3, K4, c_eta: float, c_e2: float) -> dict[str, Any]:
-    """The FUNNEL_LAW sections of a funnel law, for ``layout.pack(**parts, ...)``."""
-    return {"funnel": funnel.pack(m), "K1": K1, "K2": K2, "K3": K3, "K4": K4, "c": [c_eta, c_e2]}
-
-
-@kernel(inline="always")
-def funnel_law_offsets(cp):
-    """Offsets of (funnel, K1, K2, K3, K4, c) in a packed funnel law (c_e2 follows c_eta)."""
-    return int(cp[_S_F]), int(cp[_S_K1]), int(cp[_S_K2]), int(cp[_S_K3]), int(cp[_S_K4]), int(cp[_S_C])
-
-
-@kernel(inline="always")
-def virtual_control(cp, o_f, o_k1, o_k2, c_eta, t, q, dq, qd, dqd, ddqd, ws, o) -> int:
-    """alpha (eq. 17, corrected) and its exact time derivative for every joint; returns 1 if any g <= 0.
-
-    ``alpha = dqd + rho^-1 (-K1 eta/sqrt(eta.eta + c) - K2 eta (eta.eta) - phi xi_dot + eps Yu_dot - vs Yl_dot)``
-    with e1 = q - qd. The funnel part f(t, e1) is evaluated once at ``(t + i h, e1 + i h e1_dot)``: its real
-    part is f and its imaginary part / h is ``df/dt + (df/de1) e1_dot`` exactly (no differencing).
-
-    Reads the funnel at ``cp[o_f:]`` and K1, K2 at ``cp[o_k1:]``, ``cp[o_k2:]``. Writes, in ``ws`` from offset o,
-    ``alpha (m), alpha_dot (m), eta (m), rho (m)`` and uses 4 m more entries as scratch (complex parts kept as
-    pairs of reals). Indexing by offsets (no array views) keeps the law free of reference-counting traffic.
-    """
-    m = q.shape[0]
-    h = CS_STEP
-    oa, oad, oe, orh, oei, ori, odr, odi = o, o + m, o + 2 * m, o + 3 * m, o + 4 * m, o + 5 * m, o + 6 * m, o + 7 * m
-    status = 0
-    s = complex(0.0, 0.0)
-    for i in range(m):
-        g, et, rh, dr = funnel_point(cp, o_f + FUNNEL_STRIDE * i, t, q[i] - qd[i], dq[i] - dqd[i])
-        if not g.real > 0.0:
-            status = 1
-        ws[oe + i] = et.real
-        ws[oei + i] = et.imag
-        ws[orh + i] = rh.real
-        ws[ori + i] = rh.imag
-        ws[odr + i] = dr.real
-        ws[odi + i] = dr.imag
-        s += et * et
-    if status != 0:
-        return 1
-    inv = _recip(_sqrt_cs(s + c_eta))
-    for i in range(m):
-        et = complex(ws[oe + i], ws[oei + i])
-        f = (-cp[o_k1 + i] * et * inv - cp[o_k2 + i] * et * s + complex(ws[odr + i], ws[odi + i])) \
-            * _recip(complex(ws[orh + i], ws[ori + i]))
-        ws[oa + i] = dqd[i] + f.real
-        ws[oad + i] = ddqd[i] + f.imag / h
-    return 0
 
 
 @kernel
@@ -472,64 +417,3 @@ class Funnel:
 
     def __repr__(self) -> str:
         return "Funnel(" + ", ".join(f"{k}={v}" for k, v in self.to_dict().items()) + ")"
-
-
-# -- shared by the funnel controllers (MBFT, NNFT) ---------------------------------------------------------
-
-
-def validate_gain(name: str, value: ArrayLike) -> np.ndarray:
-    """A diagonal positive-definite gain: scalar, per-joint vector or diagonal matrix -> read-only vector."""
-    arr = np.atleast_1d(np.asarray(value, dtype=np.float64)) if not isinstance(value, np.ndarray) else value
-    arr = np.atleast_1d(arr)
-    return gain(name, arr, arr.shape[0])
-
-
-def validate_regularisation(name: str, value: float) -> float:
-    """The constant c of the smooth unit vector x/sqrt(x.x + c); must be > 0."""
-    try:
-        c = float(value)
-    except (TypeError, ValueError):
-        raise ConfigError(f"{name} must be a number, got {value!r}") from None
-    if not math.isfinite(c) or c <= 0.0:
-        raise ConfigError(
-            f"{name} must be a finite number > 0, got {value!r}: the unit vector x/|x| must be regularised as "
-            f"x/sqrt(x.x + {name}); with {name} = 0 its derivative grows like 1/|x| near x = 0 and the closed "
-            "loop diverges (|v| reaches 1e11, docs/derivation.md section 5)")
-    return c
-
-
-@kernel
-def virtual_control_many(cp, c_eta, ts, Q, dQ, Qd, dQd, ddQd, out) -> None:
-    """Along a record: out[k, i, 0..5] = alpha, alpha_dot, eta, rho, g, xi (NaN where some g <= 0).
-
-    ``cp = [funnel (10 m), K1 (m), K2 (m)]``.
-    """
-    m = Q.shape[1]
-    ws = np.empty(8 * m)
-    o_k1 = FUNNEL_STRIDE * m
-    for k in range(ts.shape[0]):
-        st = virtual_control(cp, 0, o_k1, o_k1 + m, c_eta, ts[k], Q[k], dQ[k], Qd[k], dQd[k], ddQd[k], ws, 0)
-        for i in range(m):
-            b = FUNNEL_STRIDE * i
-            xi, _ = switching(ts[k], cp[b], cp[b + 1], cp[b + 2])
-            Yl, Yu, _, _ = bounds_at(cp, i, ts[k])
-            e = Q[k, i] - Qd[k, i]
-            out[k, i, 4] = (Yl + xi * e) * (Yu - xi * e)
-            out[k, i, 5] = xi
-            for j in range(4):
-                out[k, i, j] = ws[j * m + i] if st == 0 else np.nan
-
-
-def funnel_signals(funnel: Funnel, K1: np.ndarray, K2: np.ndarray, c_eta: float, t: ArrayLike, q: ArrayLike,
-                   dq: ArrayLike, qd: ArrayLike, dqd: ArrayLike, ddqd: ArrayLike) -> dict[str, np.ndarray]:
-    """alpha, alpha_dot, eta, rho, g and xi at samples (t (K,), the rest (K, m)); NaN outside the funnel."""
-    def arr(x: ArrayLike) -> np.ndarray:
-        return np.ascontiguousarray(np.atleast_2d(np.asarray(x, dtype=np.float64)))
-
-    Q = arr(q)
-    K, m = Q.shape
-    cp = np.concatenate([funnel.pack(m), np.broadcast_to(K1, m), np.broadcast_to(K2, m)]).astype(np.float64)
-    out = np.empty((K, m, 6))
-    virtual_control_many(cp, float(c_eta), np.ascontiguousarray(np.atleast_1d(t), dtype=np.float64), Q, arr(dq),
-                         arr(qd), arr(dqd), arr(ddqd), out)
-    return {k: out[:, :, j] for j, k in enumerate(("alpha", "alpha_dot", "eta", "rho", "g", "xi"))}

@@ -8,14 +8,13 @@
     v     = DZinv(u)          (the exact solution of the paper's algebraic loop v = u - Delta_u(v))
 
 ``^`` marks the controller's own nominal robot (it may differ from the plant; that is how model uncertainty
-enters), and alpha_dot comes from one complex-step evaluation of alpha (control/funnel.py). With an exact
-model and the same dead zone in the plant, ``V2 = eta.eta/2 + e2' D e2/2`` has
+enters), and alpha_dot comes from one complex-step evaluation of alpha (control/funnel_law.py, shared with NNFT).
+With an exact model and the same dead zone in the plant, ``V2 = eta.eta/2 + e2' D e2/2`` has
 ``V2_dot = -K1 |eta|^2/|eta|_c - K2 |eta|^4 - K3 |e2|^2/|e2|_c - K4 |e2|^4 <= 0`` (tests/test_mbft.py).
 
-Packed layout (m coordinates)::
-
-    cp = [m, funnel (8m), K1 (m), K2 (m), K3 (m), K4 (m), c_eta, c_e2, has_dead_zone, nominal rp (1 + m^2 + m),
-          dead-zone actuator ap (6m + 2)]
+Packed parameters: :data:`LAYOUT`, i.e. a header of section offsets, then the funnel-law prefix (funnel (10 m),
+K1, K2, K3, K4 (m each), c = [c_eta, c_e2]), ``has_dz`` (1 or 0), the nominal robot (``Robot.packed``,
+1 + m^2 + m numbers) and the inverted dead zone (a packed Actuator).
 """
 
 from __future__ import annotations
@@ -31,17 +30,18 @@ from ..errors import ConfigError
 from ..model import Robot
 from ..model.kernels import inertial_product
 from . import gains
-from .base import Controller, Layout, per_joint
+from .base import Controller, Layout
 from .bounds import FixedTimeBound, mbft_bound
-from .funnel import (
+from .funnel import Funnel
+from .funnel_law import (
     FUNNEL_LAW,
-    Funnel,
-    funnel_law_offsets,
-    funnel_law_parts,
-    funnel_signals,
-    validate_gain,
-    validate_regularisation,
-    virtual_control,
+    PROLOGUE_SCRATCH,
+    WS_E2,
+    WS_ETA,
+    WS_RHO,
+    FunnelLaw,
+    funnel_law_prologue,
+    with_lyapunov,
 )
 
 PAPER_DEAD_ZONE = DeadZone.paper()  #: default dead zone the MBFT inverts (immutable, shared)
@@ -52,12 +52,12 @@ _S_HAS_DZ, _S_NOMINAL, _S_DZ = LAYOUT.slot("has_dz"), LAYOUT.slot("nominal"), LA
 
 
 def mbft_workspace(m: int) -> int:
-    """float64 scratch used by :func:`mbft_law` for m coordinates."""
-    return 15 * m
+    """float64 scratch used by :func:`mbft_law` for m coordinates: the prologue's, u (m), inertial_product's 5 m."""
+    return (PROLOGUE_SCRATCH + 6) * m
 
 
 @dataclass(frozen=True, eq=False)
-class MBFT(Controller):
+class MBFT(FunnelLaw, Controller):
     """Model-based fixed-time funnel controller (paper eq. 24, corrected).
 
     Args:
@@ -74,13 +74,6 @@ class MBFT(Controller):
     type_name: ClassVar[str] = "mbft"
     label: ClassVar[str] = "MBFT"
     nominal: Robot
-    funnel: Funnel
-    K1: np.ndarray
-    K2: np.ndarray
-    K3: np.ndarray
-    K4: np.ndarray
-    c_eta: float
-    c_e2: float
     dead_zone: DeadZone | None
 
     def __init__(self, nominal: Robot, funnel: Funnel | None = None, K1: Any = gains.PAPER_K1,
@@ -89,17 +82,10 @@ class MBFT(Controller):
                  dead_zone: DeadZone | None = PAPER_DEAD_ZONE) -> None:
         if not isinstance(nominal, Robot):
             raise ConfigError(f"nominal must be a spacerobot.Robot, got {type(nominal).__name__}")
-        funnel = Funnel.paper() if funnel is None else funnel
-        if not isinstance(funnel, Funnel):
-            raise ConfigError(f"funnel must be a Funnel, got {type(funnel).__name__}")
         if dead_zone is not None and not isinstance(dead_zone, DeadZone):
             raise ConfigError(f"dead_zone must be a DeadZone or None, got {type(dead_zone).__name__}")
+        self._set_funnel_law(funnel, K1, K2, K3, K4, c_eta, c_e2)
         object.__setattr__(self, "nominal", nominal)
-        object.__setattr__(self, "funnel", funnel)
-        for name, val in (("K1", K1), ("K2", K2), ("K3", K3), ("K4", K4)):
-            object.__setattr__(self, name, validate_gain(name, val))
-        object.__setattr__(self, "c_eta", validate_regularisation("c_eta", c_eta))
-        object.__setattr__(self, "c_e2", validate_regularisation("c_e2", c_e2))
         object.__setattr__(self, "dead_zone", dead_zone)
         self.check_compatible(nominal.n_dof)
 
@@ -112,23 +98,16 @@ class MBFT(Controller):
     def check_compatible(self, m: int) -> None:
         if self.nominal.n_dof != m:
             raise ConfigError(f"the MBFT's nominal robot has {self.nominal.n_dof} coordinates, the plant has {m}")
-        self.funnel.check_compatible(m)
-        for name in ("K1", "K2", "K3", "K4"):
-            per_joint(name, getattr(self, name), m)
+        super().check_compatible(m)
         if self.dead_zone is not None:
             self.dead_zone._per_joint(m)
 
-    def gains(self, m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(K1, K2, K3, K4) as per-joint vectors of length m."""
-        return tuple(per_joint(n, getattr(self, n), m) for n in ("K1", "K2", "K3", "K4"))  # type: ignore[return-value]
-
     def pack(self, m: int) -> np.ndarray:
         self.check_compatible(m)
-        K1, K2, K3, K4 = self.gains(m)
         dz = self.dead_zone if self.dead_zone is not None else DeadZone.none()
         ap = Actuator(dead_zone=dz).pack(m)
-        return LAYOUT.pack(**funnel_law_parts(m, self.funnel, K1, K2, K3, K4, self.c_eta, self.c_e2),
-                           has_dz=0.0 if self.dead_zone is None else 1.0, nominal=self.nominal.packed, dead_zone=ap)
+        return LAYOUT.pack(**self._funnel_law_parts(m), has_dz=0.0 if self.dead_zone is None else 1.0,
+                           nominal=self.nominal.packed, dead_zone=ap)
 
     def workspace_size(self, m: int) -> int:
         return mbft_workspace(m)
@@ -153,63 +132,35 @@ class MBFT(Controller):
             kw["dead_zone"] = DeadZone(**kw["dead_zone"])
         return cls(**kw)
 
-    # -- analysis -------------------------------------------------------------------------------------
+    # -- analysis (virtual_control: control/funnel_law.py) -----------------------------------------------
     def fixed_time_bound(self, robot: Robot | None = None) -> FixedTimeBound:
         """Theorem 1's settling-time bound, corrected (control/bounds.py), for plant ``robot`` (default nominal)."""
         m = self.nominal.n_dof
         return mbft_bound(*self.gains(m), self.nominal if robot is None else robot)
 
-    def virtual_control(self, t: Any, e1: Any, de1: Any, dqd: Any, ddqd: Any) -> dict[str, np.ndarray]:
-        """alpha, alpha_dot, eta, rho, g, xi at samples (t (K,), others (K, m)), as the compiled law sees them."""
-        m = np.atleast_2d(e1).shape[1]
-        K1, K2, _, _ = self.gains(m)
-        e1a = np.atleast_2d(np.asarray(e1, dtype=np.float64))
-        dqda = np.atleast_2d(np.asarray(dqd, dtype=np.float64))
-        # the kernel forms e1 = q - qd and e1_dot = dq - dqd: feed q = e1, qd = 0, dq = e1_dot + dqd
-        return funnel_signals(self.funnel, K1, K2, self.c_eta, t, e1a, np.asarray(de1) + dqda,
-                              np.zeros_like(e1a), dqda, ddqd)
-
     def internal_signals(self, res: Any, robot: Robot | None = None) -> dict[str, np.ndarray]:
         """From a SimulationResult: alpha, alpha_dot, eta, rho, g, xi, e2 and the Lyapunov functions
         ``V1 = eta.eta/2`` and ``V2 = V1 + e2' D e2 / 2`` (D of ``robot``, default the nominal)."""
         sig = self.virtual_control(res.t, res.e, res.de, res.dqd, res.ddqd)
-        return _with_lyapunov(sig, res, self.nominal if robot is None else robot)
-
-
-def _with_lyapunov(sig: dict[str, np.ndarray], res: Any, robot: Robot) -> dict[str, np.ndarray]:
-    e2 = res.dq - sig["alpha"]
-    sig["e2"] = e2
-    V1 = 0.5 * np.sum(sig["eta"] ** 2, axis=1)
-    De = np.array([robot.mass_matrix(q) @ x for q, x in zip(res.q, e2, strict=True)])
-    sig["V1"] = V1
-    sig["V2"] = V1 + 0.5 * np.sum(e2 * De, axis=1)
-    return sig
+        return with_lyapunov(sig, res, self.nominal if robot is None else robot)
 
 
 @kernel
 def mbft_law(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws) -> int:
     """The compiled MBFT law (signature of control/base.py); returns 1 if a barrier is outside its set.
 
-    Scratch (``ws``, offsets in units of m): alpha 0, alpha_dot 1, eta 2, rho 3, complex parts 4-7, e2 8,
-    u 9, inertial-product scratch 10-14.
+    Scratch (``ws``, offsets in units of m): the funnel-law prologue's 0-8 (alpha 0, alpha_dot 1, eta 2, rho 3,
+    complex parts 4-7, e2 8; control/funnel_law.py), then u 9 and inertial-product scratch 10-14.
     """
     m = q.shape[0]
-    o_f, o_k1, o_k2, o_k3, o_k4, o_c = funnel_law_offsets(cp)
-    c_eta = cp[o_c]
-    c_e2 = cp[o_c + 1]
+    status, o_k3, o_k4, s2, inv = funnel_law_prologue(t, q, dq, qd, dqd, ddqd, cp, ws)
+    if status != 0:
+        return 1
     has_dz = cp[int(cp[_S_HAS_DZ])] > 0.5
     o_rp = int(cp[_S_NOMINAL])
     o_ap = int(cp[_S_DZ])
-    if virtual_control(cp, o_f, o_k1, o_k2, c_eta, t, q, dq, qd, dqd, ddqd, ws, 0) != 0:
-        return 1
-    oa, oad, oe, orh, oe2, ou = 0, m, 2 * m, 3 * m, 8 * m, 9 * m
-    s2 = 0.0
-    for i in range(m):
-        x = dq[i] - ws[oa + i]
-        ws[oe2 + i] = x
-        s2 += x * x
-    inv = 1.0 / np.sqrt(s2 + c_e2)
-    inertial_product(cp, o_rp, q, dq, ws, oa, oad, ou, 10 * m)  # D^ alpha_dot + C^ alpha
+    oe, orh, oe2, ou = WS_ETA * m, WS_RHO * m, WS_E2 * m, PROLOGUE_SCRATCH * m
+    inertial_product(cp, o_rp, q, dq, ws, 0, m, ou, ou + m)  # D^ alpha_dot + C^ alpha
     for i in range(m):
         x = ws[oe2 + i]
         u = ws[ou + i] - ws[orh + i] * ws[oe + i] - cp[o_k3 + i] * x * inv - cp[o_k4 + i] * x * s2

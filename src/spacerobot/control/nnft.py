@@ -5,17 +5,16 @@
     v        = -rho eta - e2/2 - K3 u_c(e2) - K4 e2 (e2.e2) + W^T S(Z)                      (29)
     W_i_dot  = -Gamma_i (S(Z) e2_i + (W_i . W_i) W_i + sigma_i W_i)    for each joint column i  (30)
 
-with alpha, eta, rho exactly as in MBFT (control/funnel.py) and the RBF network S(Z) of control/rbf.py. There
-is no dead-zone inverse: the network is meant to learn -Delta_u. The weights W (N nodes x m joints) are
-controller state integrated by the simulator (``z[j m + i] = W[j, i]``), starting at W(0) = 0.
+with alpha, eta, rho exactly as in MBFT (the shared pieces of control/funnel_law.py) and the RBF network S(Z) of
+control/rbf.py. There is no dead-zone inverse: the network is meant to learn -Delta_u. The weights W (N nodes x
+m joints) are controller state integrated by the simulator (``z[j m + i] = W[j, i]``), starting at W(0) = 0.
 
 The cubic leakage caps every column: ``d/dt |W_i|^2/2 = -Gamma_i (W_i.S e2_i + |W_i|^4 + sigma_i |W_i|^2) < 0``
 whenever ``|W_i|^3 > |S| |e2_i|``, so on the attracting set ``|W_i| <= (|S||e2_i|)^(1/3)`` whatever Gamma is
 and the network output is at most ``|S|^(4/3) |e2_i|^(1/3)`` (a few N m, below the 5 N m dead zone).
 
-Packed layout::
-
-    cp = [m, funnel (10 m), K1, K2, K3, K4 (m each), c_eta, c_e2, Gamma (m), sigma_w (m), network]
+Packed parameters: :data:`LAYOUT`, i.e. a header of section offsets, then the funnel-law prefix (funnel (10 m),
+K1, K2, K3, K4 (m each), c = [c_eta, c_e2]), Gamma (m), sigma_w (m) and the RBF network (control/rbf.py).
 """
 
 from __future__ import annotations
@@ -30,19 +29,19 @@ from .._validate import ArrayLike, positive
 from ..errors import ConfigError
 from ..model import Robot
 from . import gains
-from .base import Controller, Layout, NetworkWeights, per_joint
+from .base import Controller, Layout, NetworkWeights
 from .bounds import FixedTimeBound, nnft_bound
-from .funnel import (
+from .funnel import Funnel
+from .funnel_law import (
     FUNNEL_LAW,
-    Funnel,
-    funnel_law_offsets,
-    funnel_law_parts,
-    funnel_signals,
-    validate_gain,
-    validate_regularisation,
-    virtual_control,
+    PROLOGUE_SCRATCH,
+    WS_E2,
+    WS_ETA,
+    WS_RHO,
+    FunnelLaw,
+    funnel_law_prologue,
+    with_lyapunov,
 )
-from .mbft import _with_lyapunov
 from .rbf import RBFNetwork, features_along, rbf_features
 
 #: packed parameters: the funnel-law prefix, then Gamma (m), sigma_w (m) and the RBF network (control/rbf.py)
@@ -51,12 +50,12 @@ _S_GAMMA, _S_SIGMA, _S_NET = LAYOUT.slot("gamma"), LAYOUT.slot("sigma_w"), LAYOU
 
 
 def nnft_workspace(m: int, net: RBFNetwork) -> int:
-    """float64 scratch used by :func:`nnft_law`."""
-    return 9 * m + net.n_inputs(m) + net.n_nodes
+    """float64 scratch used by :func:`nnft_law`: the prologue's, then Z (n_inputs) and S (N)."""
+    return PROLOGUE_SCRATCH * m + net.n_inputs(m) + net.n_nodes
 
 
 @dataclass(frozen=True, eq=False)
-class NNFT(NetworkWeights, Controller):
+class NNFT(NetworkWeights, FunnelLaw, Controller):
     """NN-based fixed-time funnel controller (paper eq. 29-30).
 
     Args:
@@ -71,44 +70,31 @@ class NNFT(NetworkWeights, Controller):
 
     type_name: ClassVar[str] = "nnft"
     label: ClassVar[str] = "NNFT"
-    funnel: Funnel
-    K1: np.ndarray
-    K2: np.ndarray
-    K3: np.ndarray
-    K4: np.ndarray
     gamma: np.ndarray
     sigma_w: np.ndarray
     network: RBFNetwork
-    c_eta: float
-    c_e2: float
+    gain_names: ClassVar[tuple[str, ...]] = ("K1", "K2", "K3", "K4", "gamma", "sigma_w")
 
     def __init__(self, funnel: Funnel | None = None, K1: Any = gains.PAPER_K1, K2: Any = gains.PAPER_K2,
                  K3: Any = gains.PAPER_K3, K4: Any = gains.PAPER_K4, gamma: ArrayLike = gains.PAPER_GAMMA,
                  sigma_w: ArrayLike = gains.PAPER_SIGMA_W, network: RBFNetwork | None = None,
                  c_eta: float = gains.DEFAULT_C, c_e2: float = gains.DEFAULT_C) -> None:
-        funnel = Funnel.paper() if funnel is None else funnel
-        if not isinstance(funnel, Funnel):
-            raise ConfigError(f"funnel must be a Funnel, got {type(funnel).__name__}")
+        self._set_funnel_law(funnel, K1, K2, K3, K4, c_eta, c_e2)
         network = RBFNetwork() if network is None else network
         if not isinstance(network, RBFNetwork):
             raise ConfigError(f"network must be an RBFNetwork, got {type(network).__name__}")
-        object.__setattr__(self, "funnel", funnel)
-        for name, val in (("K1", K1), ("K2", K2), ("K3", K3), ("K4", K4)):
-            object.__setattr__(self, name, validate_gain(name, val))
         object.__setattr__(self, "gamma", positive("gamma", gamma))
         object.__setattr__(self, "sigma_w", positive("sigma_w", sigma_w))
         object.__setattr__(self, "network", network)
-        object.__setattr__(self, "c_eta", validate_regularisation("c_eta", c_eta))
-        object.__setattr__(self, "c_e2", validate_regularisation("c_e2", c_e2))
         sizes = {a.shape[0] for a in (self.K1, self.K2, self.K3, self.K4, self.gamma, self.sigma_w)} - {1}
-        sizes |= {funnel.size} - {1}
+        sizes |= {self.funnel.size} - {1}
         if len(sizes) > 1:
             raise ConfigError(f"per-joint NNFT parameters disagree in length: {sorted(sizes)}")
 
     @classmethod
     def paper(cls, **changes: Any) -> NNFT:
         """The paper's printed gains (K1 = 2.5, K2 = 0.1, K3 = (0.5, 1, 0.5), K4 = (6, 2, 2), Gamma = 1,
-        sigma = 0.5), funnel and network. Measured: the error rides the funnel boundary (docs/derivation.md 6)."""
+        sigma = 0.5), funnel and network. Measured: the error rides the funnel boundary (docs/derivation.md 7.1)."""
         return cls(**changes)
 
     @classmethod
@@ -121,20 +107,13 @@ class NNFT(NetworkWeights, Controller):
 
     # -- Controller interface -------------------------------------------------------------------------
     def check_compatible(self, m: int) -> None:
-        self.funnel.check_compatible(m)
-        for name in ("K1", "K2", "K3", "K4", "gamma", "sigma_w"):
-            per_joint(name, getattr(self, name), m)
+        super().check_compatible(m)
         self.network.check_compatible(m)
-
-    def gains(self, m: int) -> tuple[np.ndarray, ...]:
-        """(K1, K2, K3, K4, gamma, sigma_w) as per-joint vectors of length m."""
-        return tuple(per_joint(n, getattr(self, n), m) for n in ("K1", "K2", "K3", "K4", "gamma", "sigma_w"))
 
     def pack(self, m: int) -> np.ndarray:
         self.check_compatible(m)
-        K1, K2, K3, K4, G, sg = self.gains(m)
-        return LAYOUT.pack(**funnel_law_parts(m, self.funnel, K1, K2, K3, K4, self.c_eta, self.c_e2), gamma=G,
-                           sigma_w=sg, network=self.network.pack(m))
+        G, sg = self.gains(m)[4:]
+        return LAYOUT.pack(**self._funnel_law_parts(m), gamma=G, sigma_w=sg, network=self.network.pack(m))
 
     def workspace_size(self, m: int) -> int:
         return nnft_workspace(m, self.network)
@@ -159,30 +138,20 @@ class NNFT(NetworkWeights, Controller):
             kw["network"] = RBFNetwork.from_dict(kw["network"])
         return cls(**kw)
 
-    # -- analysis -------------------------------------------------------------------------------------
+    # -- analysis (virtual_control: control/funnel_law.py) -----------------------------------------------
     def fixed_time_bound(self, robot: Robot | None = None, **assumptions: float) -> FixedTimeBound:
         """Theorem 2's bound, corrected (control/bounds.py) for plant ``robot`` (default Robot.paper()).
 
         ``assumptions``: ideal_weight_norm, kappa1, kappa2, eps_bar, omega (see :func:`bounds.nnft_bound`).
         """
         robot = Robot.paper() if robot is None else robot
-        K1, K2, K3, K4, G, sg = self.gains(robot.n_dof)
-        return nnft_bound(K1, K2, K3, K4, G, sg, robot, **assumptions)
-
-    def virtual_control(self, t: Any, e1: Any, de1: Any, dqd: Any, ddqd: Any) -> dict[str, np.ndarray]:
-        """alpha, alpha_dot, eta, rho, g, xi at samples (t (K,), others (K, m)), as the compiled law sees them."""
-        e1a = np.atleast_2d(np.asarray(e1, dtype=np.float64))
-        m = e1a.shape[1]
-        K1, K2 = self.gains(m)[:2]
-        dqda = np.atleast_2d(np.asarray(dqd, dtype=np.float64))
-        return funnel_signals(self.funnel, K1, K2, self.c_eta, t, e1a, np.asarray(de1) + dqda,
-                              np.zeros_like(e1a), dqda, ddqd)
+        return nnft_bound(*self.gains(robot.n_dof), robot, **assumptions)
 
     def internal_signals(self, res: Any, robot: Robot | None = None) -> dict[str, np.ndarray]:
         """From a SimulationResult: alpha, alpha_dot, eta, rho, g, xi, e2, V1, V2 (D of ``robot``, default
         Robot.paper()), the features S (K, N), the weights W (K, N, m) and the network output W^T S (K, m)."""
         sig = self.virtual_control(res.t, res.e, res.de, res.dqd, res.ddqd)
-        sig = _with_lyapunov(sig, res, Robot.paper() if robot is None else robot)
+        sig = with_lyapunov(sig, res, Robot.paper() if robot is None else robot)
         m = res.q.shape[1]
         S = features_along(self.network, res.q, res.dq, res.qd, res.dqd, res.ddqd)
         W = self.weights(res.z, m)
@@ -196,28 +165,20 @@ class NNFT(NetworkWeights, Controller):
 def nnft_law(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws) -> int:
     """The compiled NNFT law (signature of control/base.py); returns 1 if a barrier is outside its set.
 
-    Scratch (``ws``, offsets in units of m): alpha 0, alpha_dot 1, eta 2, rho 3, complex parts 4-7, e2 8,
-    then Z (n_inputs) and S (N).
+    Scratch (``ws``, offsets in units of m): the funnel-law prologue's 0-8 (alpha 0, alpha_dot 1, eta 2, rho 3,
+    complex parts 4-7, e2 8; control/funnel_law.py), then Z (n_inputs) and S (N).
     """
     m = q.shape[0]
-    o_f, o_k1, o_k2, o_k3, o_k4, o_c = funnel_law_offsets(cp)
-    c_eta = cp[o_c]
-    c_e2 = cp[o_c + 1]
+    status, o_k3, o_k4, s2, inv = funnel_law_prologue(t, q, dq, qd, dqd, ddqd, cp, ws)
+    if status != 0:
+        return 1
     o_g = int(cp[_S_GAMMA])
     o_sg = int(cp[_S_SIGMA])
     o_n = int(cp[_S_NET])
-    if virtual_control(cp, o_f, o_k1, o_k2, c_eta, t, q, dq, qd, dqd, ddqd, ws, 0) != 0:
-        return 1
-    oa, oe, orh, oe2 = 0, 2 * m, 3 * m, 8 * m
+    oe, orh, oe2 = WS_ETA * m, WS_RHO * m, WS_E2 * m
     N = int(cp[o_n])
-    oz = 9 * m
+    oz = PROLOGUE_SCRATCH * m
     os_ = oz + int(cp[o_n + 1]) * m
-    s2 = 0.0
-    for i in range(m):
-        x = dq[i] - ws[oa + i]
-        ws[oe2 + i] = x
-        s2 += x * x
-    inv = 1.0 / np.sqrt(s2 + c_e2)
     rbf_features(cp, o_n, q, dq, qd, dqd, ddqd, ws, oz, os_)
     for i in range(m):
         x = ws[oe2 + i]

@@ -27,8 +27,7 @@ from .._validate import ArrayLike, positive
 from ..errors import ConfigError
 from ..model import Robot
 from . import gains
-from .base import Controller, Layout, NetworkWeights, per_joint
-from .funnel import validate_gain
+from .base import Controller, Layout, NetworkWeights, per_joint, validate_gain
 from .rbf import RBFNetwork, features_along, rbf_features
 
 LAYOUT = Layout("lam", "kd", "Gamma", "network")  #: packed parameters (kd holds Kd + 1/(2 gamma^2))

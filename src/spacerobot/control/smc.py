@@ -29,8 +29,7 @@ from ..errors import ConfigError
 from ..model import Robot
 from ..model.kernels import inertial_product
 from . import gains
-from .base import Controller, Layout, per_joint
-from .funnel import validate_gain
+from .base import Controller, Layout, per_joint, validate_gain
 
 SWITCHING = {"sign": 0, "saturation": 1, "tanh": 2}
 LAYOUT = Layout("lam", "ks", "k_sw", "mode", "boundary", "nominal")  #: packed parameters
