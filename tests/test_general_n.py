@@ -1,7 +1,11 @@
-"""Every controller drives a chain with more links than the paper's (n = 3, four coordinates).
+"""Every controller drives chains of other sizes than the paper's (n = 3 links, four coordinates).
 
-The paper's presets carry three-entry gains and are refused for four coordinates with a ConfigError naming the
-gain (checked below); with scalar gains, which broadcast, every law runs on the general-n kernels.
+* the funnel controllers keep four errors inside the funnel after Ts, the baselines run and PD is the worst;
+* the adaptive controllers' state z has the layout their laws index (``z[j m + i] = W[j, i]``, read back by
+  ``NetworkWeights.weights``) and evolves by their update laws, computed here independently in NumPy (features by
+  ``RBFNetwork.features``); a transposed layout fails both checks;
+* the paper's presets carry three-entry gains and are refused for four coordinates with a ConfigError naming the
+  gain.
 """
 
 from __future__ import annotations
@@ -10,6 +14,8 @@ import numpy as np
 import pytest
 
 import spacerobot as sr
+from spacerobot.control.nnft import nnft_law
+from spacerobot.control.pnn import pnn_law
 
 ROBOT = sr.Robot(masses=[40.0, 4.0, 3.0, 2.0], inertias=[16.67, 1.5, 1.5, 1.0], lengths=[1.0, 1.0, 1.0, 1.0],
                  com_offsets=[0.5, 0.5, 0.5, 0.5])
@@ -17,32 +23,106 @@ PLANT = ROBOT.replace(masses=[44.0, 4.8, 3.6, 2.4])  # +10/+20/+20/+20 %: the co
 FUNNEL = sr.Funnel(Ts=3.0)
 Q0 = [0.5, 0.3, 0.3, 0.2]
 T_FINAL = 6.0
+M = 4
+
+def _run(controller, plant=PLANT, q0=Q0, t_final=T_FINAL):
+    return sr.simulate(plant, controller, q0=q0, t_final=t_final, dt=1e-3, actuator=sr.Actuator.paper())
 
 
-def _run(controller):
-    return sr.simulate(PLANT, controller, q0=Q0, t_final=T_FINAL, dt=1e-3, actuator=sr.Actuator.paper())
+NNFT4 = sr.NNFT.paper(funnel=FUNNEL, K3=10.0, K4=60.0)
+PNN4 = sr.PNN.default(ROBOT)
 
 
-def test_funnel_controllers_keep_four_errors_inside_the_funnel_after_Ts() -> None:
+@pytest.fixture(scope="module")
+def runs():
+    return {name: _run(ctl) for name, ctl in (("NNFT", NNFT4), ("PNN", PNN4))}
+
+
+def test_funnel_controllers_keep_four_errors_inside_the_funnel_after_Ts(runs) -> None:
     # measured max |e| after Ts: MBFT 2.4e-3 rad, NNFT (K3 = 10, K4 = 60) 5.3e-3 rad, against bounds >= 0.075
-    for ctl in (sr.MBFT.paper(nominal=ROBOT, funnel=FUNNEL, K3=0.5, K4=6.0),
-                sr.NNFT.paper(funnel=FUNNEL, K3=10.0, K4=60.0)):
-        res = _run(ctl)
+    for res in (_run(sr.MBFT.paper(nominal=ROBOT, funnel=FUNNEL, K3=0.5, K4=6.0)), runs["NNFT"]):
         assert res.ok, res.message
         after = res.t >= FUNNEL.Ts
-        assert np.all(FUNNEL.contains(res.t[after], res.e[after])), type(ctl).__name__
-        assert res.z.shape[1] == ctl.state_size(4)
+        assert np.all(FUNNEL.contains(res.t[after], res.e[after]))
 
 
-def test_baselines_run_on_four_coordinates_and_pd_is_the_worst() -> None:
+def test_baselines_run_on_four_coordinates_and_pd_is_the_worst(runs) -> None:
     # measured max |e| over the last second: SMC 3.7e-3, PNN 0.11, PD 0.27 rad
     worst = {}
-    for ctl in (sr.PD.from_inertia(ROBOT), sr.SMC.default(ROBOT), sr.PNN.default(ROBOT)):
-        res = _run(ctl)
+    for name, res in (("PD", _run(sr.PD.default(ROBOT))), ("SMC", _run(sr.SMC.default(ROBOT))),
+                      ("PNN", runs["PNN"])):
         assert res.ok, res.message
-        worst[type(ctl).__name__] = float(np.abs(res.e[res.t >= T_FINAL - 1.0]).max())
+        worst[name] = float(np.abs(res.e[res.t >= T_FINAL - 1.0]).max())
     assert worst["SMC"] < worst["PNN"] and worst["SMC"] < worst["PD"]
 
+
+# -- the weight state: layout and update law, independently of the compiled code ---------------------------------
+
+def _features(net: sr.RBFNetwork, q, dq, qd, dqd) -> np.ndarray:
+    Z = {"q": q, "dq": dq, "e": q - qd, "de": dq - dqd}
+    return net.features(np.concatenate([Z[k] for k in net.inputs], axis=-1))
+
+
+def _weight_rate(ctl, W, S, t, q, dq, qd, dqd, ddqd) -> np.ndarray:
+    """dW/dt (K, N, m) by the update law, in NumPy: NNFT eq. (30) column by column, PNN's gradient law."""
+    if isinstance(ctl, sr.NNFT):
+        e2 = dq - ctl.virtual_control(t, q - qd, dq - dqd, dqd, ddqd)["alpha"]
+        G, sg = ctl.gains(M)[4:]
+        return -G * (S[:, :, None] * e2[:, None, :] + np.sum(W * W, axis=1)[:, None, :] * W + sg * W)
+    s = (dq - dqd) + ctl.lam * (q - qd)
+    return -ctl.Gamma * S[:, :, None] * s[:, None, :]
+
+
+def _transposed(z: np.ndarray, N: int) -> np.ndarray:
+    """The wrong layout z[i N + j] = W[j, i] (joint-major): negative control of every layout check."""
+    return np.swapaxes(z.reshape(*z.shape[:-1], M, N), -1, -2)
+
+
+@pytest.mark.parametrize(("ctl", "law"), [(NNFT4, nnft_law), (PNN4, pnn_law)], ids=["NNFT", "PNN"])
+def test_the_law_indexes_z_as_networkweights_reads_it(ctl, law) -> None:
+    """One evaluation of the compiled law at a random state with a random, non-symmetric W: dz read back by
+    ``weights`` equals the NumPy update law with W = ``weights(z)`` (measured 7e-18 NNFT, 2e-16 PNN, relative);
+    read transposed, it does not (measured 0.40 and 1.6)."""
+    rng = np.random.default_rng(7)
+    N = ctl.network.n_nodes
+    t = 4.0
+    qd, dqd, ddqd = np.sin(t) * np.ones(M), np.cos(t) * np.ones(M), -np.sin(t) * np.ones(M)
+    q, dq = qd + rng.uniform(-0.01, 0.01, M), dqd + rng.normal(scale=0.3, size=M)
+    z = rng.normal(size=N * M)
+    v, dz = np.zeros(M), np.zeros(N * M)
+    assert law(t, q, dq, z, qd, dqd, ddqd, ctl.pack(M), v, dz, np.zeros(ctl.workspace_size(M))) == 0
+    S = _features(ctl.network, q, dq, qd, dqd)[None]
+    args = ([t], q[None], dq[None], qd[None], dqd[None], ddqd[None])
+    want = _weight_rate(ctl, ctl.weights(z, M)[None], S, *args)[0]
+    got = ctl.weights(dz, M)
+    assert np.abs(got - want).max() < 1e-12 * np.abs(want).max()
+    wrong = _weight_rate(ctl, _transposed(z, N)[None], S, *args)[0]
+    assert np.abs(_transposed(dz, N) - wrong).max() > 0.1 * np.abs(want).max()
+
+
+@pytest.mark.parametrize("name", ["NNFT", "PNN"])
+def test_the_integrated_weights_follow_the_update_law(runs, name) -> None:
+    """Central differences of the recorded W(t) = weights(z(t)) equal the NumPy update law along the run (four
+    coordinates, 1 ms records; measured 1.4e-3 (NNFT) and 4.5e-5 (PNN) of the largest rate); read transposed,
+    they do not (measured 0.91 and 0.79)."""
+    ctl = {"NNFT": NNFT4, "PNN": PNN4}[name]
+    res = runs[name]
+    N = ctl.network.n_nodes
+    S = _features(ctl.network, res.q, res.dq, res.qd, res.dqd)
+    sig = (res.t, res.q, res.dq, res.qd, res.dqd, res.ddqd)
+    h = (res.t[2:] - res.t[:-2])[:, None, None]
+    for layout, tol in ((lambda z: ctl.weights(z, M), 5e-3), (lambda z: _transposed(z, N), None)):
+        W = layout(res.z)
+        fd = (W[2:] - W[:-2]) / h
+        rate = _weight_rate(ctl, W, S, *sig)[1:-1]
+        err = np.abs(fd - rate).max() / np.abs(rate).max()
+        if tol is not None:
+            assert err < tol, err
+        else:
+            assert err > 0.1, err
+
+
+# -- the paper's three-coordinate presets ------------------------------------------------------------------------
 
 def test_the_papers_three_coordinate_presets_are_refused_for_four_coordinates() -> None:
     with pytest.raises(sr.ConfigError, match="K3 has 3 entries, the robot has 4 coordinates"):

@@ -47,7 +47,7 @@ def test_dead_zone_inverse_used_by_the_law_matches_the_actuator_model() -> None:
 def _v2(plant: sr.Robot, ctl: sr.MBFT, q0, t_final: float = 20.0):
     res = sr.simulate(plant, ctl, q0=q0, t_final=t_final, dt=1e-3, actuator=ACT)
     assert res.ok, res.message
-    return res, ctl.internal_signals(res, robot=plant)["V2"]
+    return res, ctl.internal_signals(res, plant)["V2"]
 
 
 @pytest.mark.parametrize("q0", Q0S[::2])
@@ -99,7 +99,7 @@ def test_rk4_converges_at_fourth_order_on_the_mbft_loop() -> None:
 
 
 def test_fixed_time_bound_of_theorem_1_corrected_and_as_printed() -> None:
-    b = sr.MBFT.paper().fixed_time_bound()
+    b = sr.MBFT.paper().fixed_time_bound(NOMINAL)  # Theorem 1 assumes the exact model
     assert b.lambda_max_D == pytest.approx(39.74, abs=0.01)
     assert b.chi["chi1"] == pytest.approx(0.5 / np.sqrt(39.74), rel=1e-3)  # 0.0793
     assert b.chi["chi2"] == pytest.approx(2.0 / 39.74**2, rel=1e-3)  # 1.27e-3
@@ -107,7 +107,7 @@ def test_fixed_time_bound_of_theorem_1_corrected_and_as_printed() -> None:
     assert b.T_max_paper == pytest.approx(507, abs=1)
     assert b.T_max == pytest.approx(1 / (2 * b.chi["chi2"]) + np.sqrt(2) / b.chi["chi1"])
     # stronger gains shrink the bound; the perturbed (heavier) plant has a larger lambda_max(D)
-    assert sr.MBFT.paper(K3=5.0, K4=60.0).fixed_time_bound().T_max < b.T_max
+    assert sr.MBFT.paper(K3=5.0, K4=60.0).fixed_time_bound(NOMINAL).T_max < b.T_max
     assert sr.MBFT.paper().fixed_time_bound(PLANT).lambda_max_D > b.lambda_max_D
 
 
@@ -152,3 +152,15 @@ def test_alpha_dot_matches_central_differences_of_alpha_along_the_simulated_traj
     assert (np.abs(fd - ad) / (np.abs(ad) + 1.0)).max() < 1e-3
     wrong = ctl.virtual_control(res.t, res.e, np.zeros_like(res.de), res.dqd, res.ddqd)["alpha_dot"][1:-1]
     assert (np.abs(fd - wrong) / (np.abs(wrong) + 1.0)).max() > 1.0
+
+
+def test_the_analysis_takes_the_plant_and_refuses_none() -> None:
+    """MBFT's analysis used to default to its nominal robot; like NNFT's, it now needs the plant (V2 and Theorem 1
+    depend on it)."""
+    ctl = sr.MBFT.paper()
+    res = sr.simulate(PLANT, ctl, q0=Q0S[0], t_final=0.2, dt=1e-3, actuator=ACT)
+    with pytest.raises(sr.ConfigError, match=r"MBFT\.internal_signals needs the plant"):
+        ctl.internal_signals(res)
+    with pytest.raises(sr.ConfigError, match=r"MBFT\.fixed_time_bound needs the plant"):
+        ctl.fixed_time_bound()
+    assert not np.array_equal(ctl.internal_signals(res, PLANT)["V2"], ctl.internal_signals(res, NOMINAL)["V2"])

@@ -20,7 +20,7 @@ def paper_run():
     ctl = sr.NNFT.paper()
     res = sr.simulate(PLANT, ctl, q0=Q0, t_final=10.0, dt=1e-3, actuator=ACT)
     assert res.ok, res.message
-    return ctl, res, ctl.internal_signals(res)
+    return ctl, res, ctl.internal_signals(res, PLANT)
 
 
 def test_compiled_features_match_the_numpy_definition() -> None:
@@ -69,7 +69,7 @@ def test_weight_columns_never_exceed_the_cubic_leakage_bound(gamma) -> None:
     ctl = sr.NNFT.paper(gamma=gamma)
     res = sr.simulate(PLANT, ctl, q0=Q0, t_final=10.0, dt=2e-4 if gamma > 1 else 1e-3, actuator=ACT)
     assert res.ok, res.message
-    sig = ctl.internal_signals(res)
+    sig = ctl.internal_signals(res, PLANT)
     Wn = np.linalg.norm(sig["W"], axis=1)
     bound = (np.linalg.norm(sig["S"], axis=1)[:, None] * np.abs(sig["e2"])) ** (1 / 3)
     # measured max ratio 0.79-0.93 over 30 s for Gamma = 1 and 20 (and 0.52 for NNFT.strong)
@@ -136,7 +136,7 @@ def test_paper_preset_is_chaotic_in_its_barrier_phase_unlike_mbft() -> None:
 
 
 def test_fixed_time_bound_of_theorem_2_corrected() -> None:
-    b = sr.NNFT.paper().fixed_time_bound()
+    b = sr.NNFT.paper().fixed_time_bound(NOMINAL)
     lam = 39.74
     c4 = 1 - 9 / (4 * 2 ** (4 / 3)) - 1 / (4 * 2**4)
     assert b.chi["chi3"] == pytest.approx(min(2.5, 0.5 / np.sqrt(lam), 0.5), rel=1e-3)
@@ -146,9 +146,9 @@ def test_fixed_time_bound_of_theorem_2_corrected() -> None:
     assert b.residual_V > 0
     assert b.T_max_paper < b.T_max
     with pytest.raises(sr.ConfigError, match="kappa"):
-        sr.NNFT.paper().fixed_time_bound(kappa1=1.0)
+        sr.NNFT.paper().fixed_time_bound(NOMINAL, kappa1=1.0)
     with pytest.raises(sr.ConfigError, match="omega"):
-        sr.NNFT.paper().fixed_time_bound(omega=1.0)
+        sr.NNFT.paper().fixed_time_bound(NOMINAL, omega=1.0)
 
 
 def test_nnft_configuration_round_trips_and_labels_its_state() -> None:
@@ -160,6 +160,31 @@ def test_nnft_configuration_round_trips_and_labels_its_state() -> None:
     assert ctl.initial_state(3).tolist() == [0.0] * 9
     with pytest.raises(sr.ConfigError, match="disagree"):
         sr.NNFT(K3=[1.0, 2.0], K4=[1.0, 2.0, 3.0])
+
+
+def test_the_analysis_needs_the_simulated_plant() -> None:
+    """internal_signals and fixed_time_bound used to assume Robot.paper() silently; the plant is now required, and
+    V2 is computed with the inertia of the plant given (so the answer depends on it)."""
+    ctl = sr.NNFT.strong()
+    res = sr.simulate(PLANT, ctl, q0=Q0, t_final=0.2, dt=1e-3, actuator=ACT)
+    with pytest.raises(sr.ConfigError, match=r"NNFT\.internal_signals needs the plant"):
+        ctl.internal_signals(res)
+    with pytest.raises(sr.ConfigError, match=r"NNFT\.fixed_time_bound needs the plant"):
+        ctl.fixed_time_bound()
+    with pytest.raises(sr.ConfigError, match="plant has 4 coordinates, the result has 3"):
+        ctl.internal_signals(res, sr.Robot(masses=[40, 4, 3, 2], inertias=[16, 1, 1, 1], lengths=[1, 1, 1, 1],
+                                           com_offsets=[0.5] * 4))
+    with pytest.raises(sr.ConfigError, match=r"plant must be a spacerobot\.Robot"):
+        ctl.internal_signals(res, "paper")
+    V_plant = ctl.internal_signals(res, PLANT)["V2"]
+    V_nominal = ctl.internal_signals(res, NOMINAL)["V2"]
+    e2 = ctl.internal_signals(res, PLANT)["e2"]
+    k = len(res.t) // 2
+    want = 0.5 * np.sum(ctl.virtual_control(res.t, res.e, res.de, res.dqd, res.ddqd)["eta"][k] ** 2) \
+        + 0.5 * e2[k] @ PLANT.mass_matrix(res.q[k]) @ e2[k]
+    assert V_plant[k] == pytest.approx(want, rel=1e-12)
+    assert abs(V_nominal[k] - V_plant[k]) > 1e-3 * V_plant[k]  # the plant argument matters
+    assert ctl.fixed_time_bound(PLANT).lambda_max_D > ctl.fixed_time_bound(NOMINAL).lambda_max_D
 
 
 def test_editing_one_funnel_law_does_not_recompile_the_other(tmp_path) -> None:

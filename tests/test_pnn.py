@@ -62,7 +62,7 @@ def test_energy_balance_check_fails_for_a_leaky_update() -> None:
     # NNFT's update is driven by e2, not by the PNN's s: compare against its own drive
     W = res.z.reshape(-1, 5, 3)
     E = np.sum(W * W, axis=(1, 2)) / 2
-    sig = ctl.internal_signals(res)
+    sig = ctl.internal_signals(res, PLANT)
     p = -np.sum(sig["e2"] * sig["nn_output"], axis=1)
     work = float(np.sum(0.5 * (p[1:] + p[:-1]) * np.diff(res.t)))
     assert abs((E[-1] - E[0]) - work) > 0.1 * abs(work)

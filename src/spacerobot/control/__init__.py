@@ -9,6 +9,10 @@
 * baselines :class:`SMC` and :class:`PNN`;
 * every gain choice in control/gains.py, and the fixed-time bounds (Theorems 1-2, corrected) in control/bounds.py.
 
+Presets are named alike: ``paper(...)`` for the paper's setting (``MBFT.paper``, ``NNFT.paper``, and
+``NNFT.strong``, the paper's K3, K4 x20), ``default(robot)`` for a baseline designed from the robot
+(``PD.default``, formerly ``PD.from_inertia``, still an alias; ``SMC.default``, ``PNN.default``).
+
 :func:`controller_from_dict` rebuilds any of them (or a user's, by import path) from its ``to_dict()``.
 """
 
@@ -18,9 +22,11 @@ from .base import (
     _REGISTRY,
     LAW_SIGNATURE,
     LAW_TYPE,
+    OK,
     OUTSIDE_FUNNEL,
     Controller,
     Layout,
+    NetworkWeights,
     controller_class,
     controller_from_dict,
 )
@@ -47,6 +53,7 @@ __all__ = [
     "LAW_TYPE",
     "MBFT",
     "NNFT",
+    "OK",
     "OUTSIDE_FUNNEL",
     "PD",
     "PNN",
@@ -57,6 +64,7 @@ __all__ = [
     "Funnel",
     "FunnelLaw",
     "Layout",
+    "NetworkWeights",
     "OpenLoop",
     "RBFNetwork",
     "builtin_names",

@@ -1,8 +1,8 @@
 """What the two funnel laws, MBFT (control/mbft.py) and NNFT (control/nnft.py), share: one mechanism, no copies.
 
 * :class:`FunnelLaw`, the mixin both configurations derive from: the funnel, K1..K4 and the regularisation
-  constants c_eta, c_e2 (validated once), :meth:`FunnelLaw.gains`, :meth:`FunnelLaw.virtual_control`,
-  :func:`with_lyapunov` and the packing of the shared parameter prefix;
+  constants c_eta, c_e2 (validated once), :meth:`FunnelLaw.gains`, :meth:`FunnelLaw.virtual_control`, the
+  Lyapunov analysis :meth:`FunnelLaw.internal_signals` and the packing of the shared parameter prefix;
 * :data:`FUNNEL_LAW`, that prefix as a :class:`~spacerobot.control.base.Layout`
   (funnel (10 m), K1, K2, K3, K4 (m each), c = [c_eta, c_e2]); each law's layout extends it;
 * the compiled pieces: :func:`virtual_control` (alpha, eq. 17 corrected, and its exact time derivative) and
@@ -171,6 +171,18 @@ def validate_regularisation(name: str, value: float) -> float:
     return c
 
 
+def require_plant(where: str, plant: Any, m: int | None = None) -> Robot:
+    """``plant`` checked to be the simulated Robot (with m coordinates if given); a ConfigError otherwise."""
+    if plant is None:
+        raise ConfigError(f"{where} needs the plant: pass the Robot that was simulated (its inertia matrix enters "
+                          "the result; there is no default robot)")
+    if not isinstance(plant, Robot):
+        raise ConfigError(f"{where}: plant must be a spacerobot.Robot, got {type(plant).__name__}")
+    if m is not None and plant.n_dof != m:
+        raise ConfigError(f"{where}: the plant has {plant.n_dof} coordinates, the result has {m}")
+    return plant
+
+
 def with_lyapunov(sig: dict[str, np.ndarray], res: Any, plant: Robot) -> dict[str, np.ndarray]:
     """Add e2 = dq - alpha, ``V1 = eta.eta/2`` and ``V2 = V1 + e2' D e2/2`` (D of ``plant``) to ``sig``."""
     e2 = res.dq - sig["alpha"]
@@ -241,3 +253,11 @@ class FunnelLaw:
         # the kernel forms e1 = q - qd and e1_dot = dq - dqd: feed q = e1, qd = 0, dq = e1_dot + dqd
         return funnel_signals(self.funnel, K1, K2, self.c_eta, t, e1a, np.asarray(de1) + dqda,
                               np.zeros_like(e1a), dqda, ddqd)
+
+    def internal_signals(self, res: Any, plant: Robot | None = None) -> dict[str, np.ndarray]:
+        """From a SimulationResult: alpha, alpha_dot, eta, rho, g, xi, e2 and the Lyapunov functions
+        ``V1 = eta.eta/2`` and ``V2 = V1 + e2' D e2/2``, with D the inertia matrix of ``plant``, the Robot that
+        was simulated (required: a ConfigError if it is missing)."""
+        plant = require_plant(f"{type(self).__name__}.internal_signals", plant, np.asarray(res.q).shape[1])
+        sig = self.virtual_control(res.t, res.e, res.de, res.dqd, res.ddqd)
+        return with_lyapunov(sig, res, plant)

@@ -2,7 +2,7 @@
 
 The paper prints the funnel, K1..K4, Gamma and sigma for MBFT/NNFT (section 4) but gives no design for PD,
 SMC or PNN, no regularisation constant c and no ideal-weight data. Our choices (spec section 7,
-docs/derivation.md section 9) scale every baseline gain with the diagonal of the nominal inertia matrix at
+docs/derivation.md section 8) scale every baseline gain with the diagonal of the nominal inertia matrix at
 q = 0, so each joint gets the same closed-loop bandwidth whatever its inertia:
 
 * PD: ``Kp = wn^2 diag D^(0)``, ``Kd = 2 zeta wn diag D^(0)`` with wn = 5 rad/s, zeta = 1 (critically damped,
@@ -13,7 +13,8 @@ q = 0, so each joint gets the same closed-loop bandwidth whatever its inertia:
 * PNN: ``Kd = 5 diag D^(0)`` (same bandwidth as SMC's Ks), H-infinity damping ``1/(2 gamma^2)`` with
   gamma = 1, Lam = 5, gradient gain Gamma = 10.
 
-Each number below is used by a preset (``SMC.default``, ``PNN.default``, ``PD.from_inertia``); change it here.
+Each number below is used by a preset (``MBFT.paper``, ``NNFT.paper``, ``NNFT.strong``, ``PD.default``,
+``SMC.default``, ``PNN.default``); change it here.
 """
 
 from __future__ import annotations

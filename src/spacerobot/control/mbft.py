@@ -41,7 +41,7 @@ from .funnel_law import (
     WS_RHO,
     FunnelLaw,
     funnel_law_prologue,
-    with_lyapunov,
+    require_plant,
 )
 
 PAPER_DEAD_ZONE = DeadZone.paper()  #: default dead zone the MBFT inverts (immutable, shared)
@@ -91,7 +91,8 @@ class MBFT(FunnelLaw, Controller):
 
     @classmethod
     def paper(cls, nominal: Robot | None = None, **changes: Any) -> MBFT:
-        """The paper's gains and funnel, c = 1e-4, the paper's dead zone inverted; nominal = Robot.paper()."""
+        """The paper's gains (K1 = 2.5, K2 = 0.1, K3 = (0.5, 1, 0.5), K4 = (6, 2, 2)) and funnel, c = 1e-4, the
+        paper's dead zone inverted; nominal = Robot.paper() unless given."""
         return cls(Robot.paper() if nominal is None else nominal, **changes)
 
     # -- Controller interface -------------------------------------------------------------------------
@@ -132,17 +133,12 @@ class MBFT(FunnelLaw, Controller):
             kw["dead_zone"] = DeadZone(**kw["dead_zone"])
         return cls(**kw)
 
-    # -- analysis (virtual_control: control/funnel_law.py) -----------------------------------------------
-    def fixed_time_bound(self, robot: Robot | None = None) -> FixedTimeBound:
-        """Theorem 1's settling-time bound, corrected (control/bounds.py), for plant ``robot`` (default nominal)."""
-        m = self.nominal.n_dof
-        return mbft_bound(*self.gains(m), self.nominal if robot is None else robot)
-
-    def internal_signals(self, res: Any, robot: Robot | None = None) -> dict[str, np.ndarray]:
-        """From a SimulationResult: alpha, alpha_dot, eta, rho, g, xi, e2 and the Lyapunov functions
-        ``V1 = eta.eta/2`` and ``V2 = V1 + e2' D e2 / 2`` (D of ``robot``, default the nominal)."""
-        sig = self.virtual_control(res.t, res.e, res.de, res.dqd, res.ddqd)
-        return with_lyapunov(sig, res, self.nominal if robot is None else robot)
+    # -- analysis (virtual_control and internal_signals: control/funnel_law.py) --------------------------
+    def fixed_time_bound(self, plant: Robot | None = None) -> FixedTimeBound:
+        """Theorem 1's settling-time bound, corrected (control/bounds.py), for the plant ``plant`` (required: the
+        theorem assumes an exact model, so pass ``self.nominal`` for that case)."""
+        plant = require_plant("MBFT.fixed_time_bound", plant, self.nominal.n_dof)
+        return mbft_bound(*self.gains(self.nominal.n_dof), plant)
 
 
 @kernel

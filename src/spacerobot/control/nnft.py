@@ -40,7 +40,7 @@ from .funnel_law import (
     WS_RHO,
     FunnelLaw,
     funnel_law_prologue,
-    with_lyapunov,
+    require_plant,
 )
 from .rbf import RBFNetwork, features_along, rbf_features
 
@@ -139,19 +139,18 @@ class NNFT(NetworkWeights, FunnelLaw, Controller):
         return cls(**kw)
 
     # -- analysis (virtual_control: control/funnel_law.py) -----------------------------------------------
-    def fixed_time_bound(self, robot: Robot | None = None, **assumptions: float) -> FixedTimeBound:
-        """Theorem 2's bound, corrected (control/bounds.py) for plant ``robot`` (default Robot.paper()).
+    def fixed_time_bound(self, plant: Robot | None = None, **assumptions: float) -> FixedTimeBound:
+        """Theorem 2's bound, corrected (control/bounds.py), for the plant ``plant`` (required).
 
         ``assumptions``: ideal_weight_norm, kappa1, kappa2, eps_bar, omega (see :func:`bounds.nnft_bound`).
         """
-        robot = Robot.paper() if robot is None else robot
-        return nnft_bound(*self.gains(robot.n_dof), robot, **assumptions)
+        plant = require_plant("NNFT.fixed_time_bound", plant)
+        return nnft_bound(*self.gains(plant.n_dof), plant, **assumptions)
 
-    def internal_signals(self, res: Any, robot: Robot | None = None) -> dict[str, np.ndarray]:
-        """From a SimulationResult: alpha, alpha_dot, eta, rho, g, xi, e2, V1, V2 (D of ``robot``, default
-        Robot.paper()), the features S (K, N), the weights W (K, N, m) and the network output W^T S (K, m)."""
-        sig = self.virtual_control(res.t, res.e, res.de, res.dqd, res.ddqd)
-        sig = with_lyapunov(sig, res, Robot.paper() if robot is None else robot)
+    def internal_signals(self, res: Any, plant: Robot | None = None) -> dict[str, np.ndarray]:
+        """From a SimulationResult: alpha, alpha_dot, eta, rho, g, xi, e2, V1, V2 (D of ``plant``, the simulated
+        Robot, required), the features S (K, N), the weights W (K, N, m) and the network output W^T S (K, m)."""
+        sig = super().internal_signals(res, plant)
         m = res.q.shape[1]
         S = features_along(self.network, res.q, res.dq, res.qd, res.dqd, res.ddqd)
         W = self.weights(res.z, m)
