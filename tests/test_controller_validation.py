@@ -67,8 +67,8 @@ def test_funnel_rejects_nonpositive_times_and_bounds(kw, match) -> None:
 def test_other_configuration_errors_name_the_parameter() -> None:
     with pytest.raises(sr.ConfigError, match="nominal"):
         sr.MBFT("paper")
-    with pytest.raises(sr.ConfigError, match="coordinates"):
-        sr.MBFT(sr.Robot(masses=[1, 1], inertias=[1, 1], lengths=[1, 1], com_offsets=[0.5, 0.5]))
+    with pytest.raises(sr.ConfigError, match="coordinates"):  # the default K3 is sized to it; a given one is not
+        sr.MBFT(sr.Robot(masses=[1, 1], inertias=[1, 1], lengths=[1, 1], com_offsets=[0.5, 0.5]), K3=[0.5, 1, 0.5])
     with pytest.raises(sr.ConfigError, match="funnel"):
         sr.NNFT(funnel={"Ts": 15})
     with pytest.raises(sr.ConfigError, match="gamma"):
@@ -195,3 +195,21 @@ def test_step_halving_rescues_the_papers_nnft_at_dt_1e3() -> None:
     assert no_halving.status == "left the funnel" and 11.0 < no_halving.status_time < 12.0
     guarded = sr.simulate(PLANT, sr.NNFT.paper(), q0=Q0S[0], t_final=14.0, dt=1e-3, actuator=ACT)
     assert guarded.ok and guarded.stats["n_rejected"] >= 1
+
+
+# -- presets --------------------------------------------------------------------------------------------------
+
+def test_presets_are_named_alike_take_the_robot_first_and_keep_the_old_names() -> None:
+    """paper(...) for the paper's settings, default(robot) for the designed baselines; each takes the robot first,
+    builds its class and packs for it; PD.from_inertia remains an alias of PD.default; every class is exported."""
+    import spacerobot.control as control
+
+    presets = {sr.MBFT: ("paper",), sr.NNFT: ("paper", "strong"), sr.PD: ("default",), sr.SMC: ("default",),
+               sr.PNN: ("default",)}
+    for cls, names in presets.items():
+        for name in names:
+            ctl = getattr(cls, name)(NOMINAL)
+            assert type(ctl) is cls and ctl.pack(3).shape[0] > 0, (cls.__name__, name)
+        assert getattr(sr, cls.__name__) is cls and cls.__name__ in control.__all__
+    assert sr.PD.from_inertia.__func__ is sr.PD.default.__func__
+    assert np.array_equal(sr.PD.from_inertia(NOMINAL).pack(3), sr.PD.default(NOMINAL).pack(3))

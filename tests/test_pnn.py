@@ -96,3 +96,11 @@ def test_default_gains_are_the_documented_choices() -> None:
         sr.PNN(NOMINAL, Gamma=0.0)
     with pytest.raises(sr.ConfigError, match="positive definite"):
         sr.PNN(NOMINAL, kd=[[1.0, 0.0, 0.0], [0.0, -2.0, 0.0], [0.0, 0.0, 1.0]])
+
+
+def test_replace_derives_kd_again_from_a_new_nominal_robot() -> None:
+    heavy = NOMINAL.replace(masses=[80.0, 8.0, 6.0])
+    ctl = sr.PNN.default(NOMINAL)
+    np.testing.assert_allclose(ctl.replace(nominal=heavy).kd, gains.pnn_kd(heavy), rtol=1e-14)
+    assert not np.allclose(ctl.replace(nominal=heavy).kd, ctl.kd)
+    assert sr.PNN(NOMINAL, kd=2.0).replace(nominal=heavy).kd.tolist() == [2.0]  # given: kept

@@ -96,3 +96,16 @@ def test_default_gains_are_the_documented_choices() -> None:
         sr.SMC(NOMINAL, boundary=0.0)
     with pytest.raises(sr.ConfigError, match="positive definite"):
         sr.SMC(NOMINAL, ks=[1.0, -1.0, 1.0])
+
+
+def test_replace_derives_ks_again_unless_it_was_given() -> None:
+    """ks left at None is Lam diag D^(0): replace() derives it again from the new nominal robot or Lam (it used to
+    keep the old robot's value); a ks that was given stays as given (the negative control)."""
+    heavy = NOMINAL.replace(masses=[80.0, 8.0, 6.0])
+    d_heavy = np.diag(heavy.mass_matrix(np.zeros(3)))
+    ctl = sr.SMC.default(NOMINAL)
+    np.testing.assert_allclose(ctl.replace(nominal=heavy).ks, gains.SMC_LAMBDA * d_heavy, rtol=1e-14)
+    np.testing.assert_allclose(ctl.replace(lam=2.0).ks, 2.0 * np.diag(NOMINAL.mass_matrix(np.zeros(3))), rtol=1e-14)
+    np.testing.assert_allclose(ctl.replace(lam=2.0).replace(nominal=heavy).ks, 2.0 * d_heavy, rtol=1e-14)
+    given = sr.SMC(NOMINAL, ks=[1.0, 2.0, 3.0])
+    assert given.replace(nominal=heavy, lam=2.0).ks.tolist() == [1.0, 2.0, 3.0]

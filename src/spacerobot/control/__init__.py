@@ -11,7 +11,8 @@
 
 Presets are named alike: ``paper(...)`` for the paper's setting (``MBFT.paper``, ``NNFT.paper``, and
 ``NNFT.strong``, the paper's K3, K4 x20), ``default(robot)`` for a baseline designed from the robot
-(``PD.default``, formerly ``PD.from_inertia``, still an alias; ``SMC.default``, ``PNN.default``).
+(``PD.default``, formerly ``PD.from_inertia``, still an alias; ``SMC.default``, ``PNN.default``). Each takes
+the robot first and is sized to it (control/gains.py).
 
 :func:`controller_from_dict` rebuilds any of them (or a user's, by import path) from its ``to_dict()``.
 """

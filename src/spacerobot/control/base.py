@@ -173,18 +173,17 @@ class Controller:
     def replace(self, **changes: Any) -> Self:
         """A copy with some parameters changed (validated again); an unknown name raises ConfigError.
 
-        A gain that was derived from the nominal robot (e.g. SMC's ``ks``, left at None) is derived again when
-        ``nominal`` changes; one that was given stays as given.
+        A parameter that was derived (left at None: e.g. SMC's ``ks`` from the nominal robot and ``lam``, MBFT's
+        K3, K4 sized to the nominal robot) stays derived: it is derived again from the new parameters, so it
+        never keeps a value computed from an old nominal robot. One that was given stays as given.
         """
         kw = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}  # type: ignore[arg-type]
         unknown = set(changes) - set(kw)
         if unknown:
             raise ConfigError(f"unknown {type(self).__name__} parameter(s) {sorted(unknown)}; "
                               f"expected some of {sorted(kw)}")
-        if "nominal" in changes:  # gains derived from the old nominal robot are derived again from the new one
-            for name in getattr(self, "_derived", ()):
-                if name not in changes:
-                    kw[name] = None
+        for name in getattr(self, "_derived", ()):  # derived again (from the new nominal robot, say)
+            kw[name] = None
         kw.update(changes)
         return type(self)(**kw)
 

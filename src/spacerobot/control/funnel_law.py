@@ -215,6 +215,8 @@ class FunnelLaw:
     c_e2: float
     #: the per-joint parameters :meth:`gains` returns, in order (a subclass appends its own)
     gain_names: ClassVar[tuple[str, ...]] = ("K1", "K2", "K3", "K4")
+    #: the presets that size the paper's three-entry gains to another robot (named in the length error)
+    _sizing_hint: ClassVar[str] = ""
 
     def _set_funnel_law(self, funnel: Funnel | None, K1: Any, K2: Any, K3: Any, K4: Any, c_eta: float,
                         c_e2: float) -> None:
@@ -232,7 +234,10 @@ class FunnelLaw:
         """The funnel and every per-joint gain must fit m coordinates (one entry or m)."""
         self.funnel.check_compatible(m)
         for name in self.gain_names:
-            per_joint(name, getattr(self, name), m)
+            try:
+                per_joint(name, getattr(self, name), m)
+            except ConfigError as exc:
+                raise ConfigError(f"{exc}{self._sizing_hint}") from None
 
     def gains(self, m: int) -> tuple[np.ndarray, ...]:
         """The parameters named by ``gain_names`` (K1, K2, K3, K4, ...) as per-joint vectors of length m."""

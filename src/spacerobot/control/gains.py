@@ -15,6 +15,19 @@ q = 0, so each joint gets the same closed-loop bandwidth whatever its inertia:
 
 Each number below is used by a preset (``MBFT.paper``, ``NNFT.paper``, ``NNFT.strong``, ``PD.default``,
 ``SMC.default``, ``PNN.default``); change it here.
+
+**Presets for robots with other than three coordinates** (:func:`sized_to`). The paper prints K3, K4 with three
+entries, one per coordinate of its robot (base, joint 1, joint 2). For m = 3 coordinates they are used exactly as
+printed, whatever the robot (so every m = 3 preset is unchanged). For any other m they are transferred by
+inertia, as the baselines are designed: each coordinate keeps the ratio ``K / diag D(0)`` that the printed gain
+has on the paper robot's coordinate of the same *role* (:func:`by_role`: the base's for the base, the paper's
+last joint's for the last joint, the paper's first joint's for every joint in between; a 1-link arm gets the
+base and last-joint ratios), times the robot's own ``diag D(0)``: each coordinate keeps the paper's rate K/D, as
+PD.default keeps one bandwidth. Diagonal scaling cannot keep the *coupled* rates of a long chain: on the 6-link
+arm of tests/test_general_n.py, max eig(D(0)^-1 K4) is 251 1/s for NNFT.strong (51 on the paper's robot), and
+RK4 needs dt <= 0.5 ms there (dopri5 adapts). On a light link the strong K3 also falls below the 5 N m dead
+zone. The scalar gains (K1, K2, Gamma, sigma) and the funnel broadcast to any m. docs/derivation.md section 11
+compares this with keeping the printed torques.
 """
 
 from __future__ import annotations
@@ -69,3 +82,25 @@ def smc_ks(robot: Robot, lam: float | np.ndarray = SMC_LAMBDA) -> np.ndarray:
 def pnn_kd(robot: Robot, factor: float = PNN_KD_FACTOR) -> np.ndarray:
     """PNN damping Kd = factor diag D(0) [N m s/rad]."""
     return factor * inertia_diagonal(robot)
+
+
+def by_role(values: tuple[float, ...] | np.ndarray, m: int) -> np.ndarray:
+    """Per-coordinate (base, joint 1, joint 2) values of the paper's robot assigned to m >= 2 coordinates by
+    role (module docstring): unchanged for m = 3, else ``[base, joint1 x (m - 2), joint2]`` (m = 2: base, joint2)."""
+    v = np.asarray(values, dtype=np.float64)
+    if v.shape != (3,):
+        raise ValueError(f"by_role assigns the paper's three per-coordinate values, got shape {v.shape}")
+    if m == 3:
+        return v.copy()
+    if m < 2:
+        raise ValueError(f"a robot has at least 2 coordinates (base and one joint), got {m}")
+    return np.concatenate([v[:1], np.full(m - 2, v[1]), v[2:]])
+
+
+def sized_to(values: tuple[float, ...] | np.ndarray, robot: Robot) -> np.ndarray:
+    """The paper's three-entry gain (K3 or K4) for ``robot`` (module docstring): as printed for 3 coordinates,
+    else ``by_role(values / diag D_paper(0)) * diag D(0)`` [units of the gain]."""
+    if robot.n_dof == 3:
+        return np.asarray(values, dtype=np.float64).copy()
+    ratio = np.asarray(values, dtype=np.float64) / inertia_diagonal(Robot.paper())
+    return by_role(ratio, robot.n_dof) * inertia_diagonal(robot)

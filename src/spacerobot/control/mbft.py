@@ -65,34 +65,41 @@ class MBFT(FunnelLaw, Controller):
         funnel: the error funnel (default: the paper's).
         K1: virtual-control gain [rad/s], diagonal positive definite (scalar, vector or diagonal matrix).
         K2: virtual-control cubic gain [1/(rad^2 s)].
-        K3: torque gain on u_c(e2) [N m].
-        K4: torque cubic gain [N m s^3/rad^3].
+        K3: torque gain on u_c(e2) [N m]; default (None): the paper's (0.5, 1, 0.5) sized to the nominal robot
+            (control/gains.py::sized_to: as printed for 3 coordinates, else transferred by diag D^(0) by role).
+        K4: torque cubic gain [N m s^3/rad^3]; default (None): the paper's (6, 2, 2), sized likewise.
         c_eta, c_e2: regularisation of eta/|eta| and e2/|e2| [rad^2, rad^2/s^2], > 0 (c = 0 diverges).
         dead_zone: the dead zone the controller inverts exactly (``None``: no compensation, v = u).
+
+    K3 and K4 left at None are sized again when ``replace(nominal=...)`` changes the number of coordinates.
     """
 
     type_name: ClassVar[str] = "mbft"
     label: ClassVar[str] = "MBFT"
     nominal: Robot
     dead_zone: DeadZone | None
+    _sizing_hint: ClassVar[str] = " (leave K3, K4 out, as MBFT.paper(nominal=robot) does, to size the paper's to it)"
 
     def __init__(self, nominal: Robot, funnel: Funnel | None = None, K1: Any = gains.PAPER_K1,
-                 K2: Any = gains.PAPER_K2, K3: Any = gains.PAPER_K3, K4: Any = gains.PAPER_K4,
-                 c_eta: float = gains.DEFAULT_C, c_e2: float = gains.DEFAULT_C,
-                 dead_zone: DeadZone | None = PAPER_DEAD_ZONE) -> None:
+                 K2: Any = gains.PAPER_K2, K3: Any = None, K4: Any = None, c_eta: float = gains.DEFAULT_C,
+                 c_e2: float = gains.DEFAULT_C, dead_zone: DeadZone | None = PAPER_DEAD_ZONE) -> None:
         if not isinstance(nominal, Robot):
             raise ConfigError(f"nominal must be a spacerobot.Robot, got {type(nominal).__name__}")
         if dead_zone is not None and not isinstance(dead_zone, DeadZone):
             raise ConfigError(f"dead_zone must be a DeadZone or None, got {type(dead_zone).__name__}")
-        self._set_funnel_law(funnel, K1, K2, K3, K4, c_eta, c_e2)
+        m = nominal.n_dof
+        self._set_funnel_law(funnel, K1, K2, gains.sized_to(gains.PAPER_K3, nominal) if K3 is None else K3,
+                             gains.sized_to(gains.PAPER_K4, nominal) if K4 is None else K4, c_eta, c_e2)
         object.__setattr__(self, "nominal", nominal)
         object.__setattr__(self, "dead_zone", dead_zone)
-        self.check_compatible(nominal.n_dof)
+        object.__setattr__(self, "_derived", frozenset(n for n, v in (("K3", K3), ("K4", K4)) if v is None))
+        self.check_compatible(m)
 
     @classmethod
     def paper(cls, nominal: Robot | None = None, **changes: Any) -> MBFT:
-        """The paper's gains (K1 = 2.5, K2 = 0.1, K3 = (0.5, 1, 0.5), K4 = (6, 2, 2)) and funnel, c = 1e-4, the
-        paper's dead zone inverted; nominal = Robot.paper() unless given."""
+        """The paper's gains (K1 = 2.5, K2 = 0.1, K3 = (0.5, 1, 0.5), K4 = (6, 2, 2); for a nominal robot with
+        other than 3 coordinates K3, K4 are transferred by inertia, control/gains.py::sized_to) and funnel,
+        c = 1e-4, the paper's dead zone inverted; nominal = Robot.paper() unless given."""
         return cls(Robot.paper() if nominal is None else nominal, **changes)
 
     # -- Controller interface -------------------------------------------------------------------------

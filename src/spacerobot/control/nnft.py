@@ -61,7 +61,8 @@ class NNFT(NetworkWeights, FunnelLaw, Controller):
     Args:
         funnel: the error funnel (default: the paper's).
         K1, K2: virtual-control gains [rad/s], [1/(rad^2 s)]; K3 [N m], K4 [N m s^3/rad^3]; all diagonal
-            positive definite (scalar, per-joint vector or diagonal matrix).
+            positive definite (scalar, per-joint vector or diagonal matrix). The defaults are the paper's, K3
+            and K4 with three entries; :meth:`paper` and :meth:`strong` size them to a given robot.
         gamma: update gain Gamma_i per joint column [-], > 0 (the paper's Gamma = diag[1 1 1]).
         sigma_w: sigma-leakage per joint column [-], > 0 (0.5).
         network: the RBF network (default: the paper's, control/rbf.py).
@@ -74,6 +75,8 @@ class NNFT(NetworkWeights, FunnelLaw, Controller):
     sigma_w: np.ndarray
     network: RBFNetwork
     gain_names: ClassVar[tuple[str, ...]] = ("K1", "K2", "K3", "K4", "gamma", "sigma_w")
+    _sizing_hint: ClassVar[str] = (" (the default gains are the paper's, for 3 coordinates: NNFT.paper(robot) or "
+                                   "NNFT.strong(robot) sizes them to a robot)")
 
     def __init__(self, funnel: Funnel | None = None, K1: Any = gains.PAPER_K1, K2: Any = gains.PAPER_K2,
                  K3: Any = gains.PAPER_K3, K4: Any = gains.PAPER_K4, gamma: ArrayLike = gains.PAPER_GAMMA,
@@ -92,18 +95,31 @@ class NNFT(NetworkWeights, FunnelLaw, Controller):
             raise ConfigError(f"per-joint NNFT parameters disagree in length: {sorted(sizes)}")
 
     @classmethod
-    def paper(cls, **changes: Any) -> NNFT:
-        """The paper's printed gains (K1 = 2.5, K2 = 0.1, K3 = (0.5, 1, 0.5), K4 = (6, 2, 2), Gamma = 1,
-        sigma = 0.5), funnel and network. Measured: the error rides the funnel boundary (docs/derivation.md 7.1)."""
-        return cls(**changes)
-
-    @classmethod
-    def strong(cls, **changes: Any) -> NNFT:
-        """The paper's NNFT with K3, K4 scaled by 20: K3 = (10, 20, 10) N m (above the 5 N m dead zone),
-        K4 = (120, 40, 40); tracks inside the funnel (tests/test_nnft.py)."""
-        kw: dict[str, Any] = {"K3": gains.STRONG_K3, "K4": gains.STRONG_K4}
+    def _sized(cls, robot: Robot | None, K3: tuple[float, ...], K4: tuple[float, ...], changes: dict[str, Any]) \
+            -> NNFT:
+        kw: dict[str, Any] = {"K3": K3, "K4": K4}
+        if robot is not None:
+            if not isinstance(robot, Robot):
+                raise ConfigError(f"robot must be a spacerobot.Robot (to size the gains), got {type(robot).__name__}")
+            kw = {k: gains.sized_to(v, robot) for k, v in kw.items()}
         kw.update(changes)
         return cls(**kw)
+
+    @classmethod
+    def paper(cls, robot: Robot | None = None, **changes: Any) -> NNFT:
+        """The paper's printed gains (K1 = 2.5, K2 = 0.1, K3 = (0.5, 1, 0.5), K4 = (6, 2, 2), Gamma = 1,
+        sigma = 0.5), funnel and network. Measured: the error rides the funnel boundary (docs/derivation.md 7.1).
+
+        ``robot``: size K3, K4 to it (control/gains.py::sized_to: as printed for 3 coordinates, else transferred
+        by diag D(0) by role); None keeps the printed three entries."""
+        return cls._sized(robot, gains.PAPER_K3, gains.PAPER_K4, changes)
+
+    @classmethod
+    def strong(cls, robot: Robot | None = None, **changes: Any) -> NNFT:
+        """The paper's NNFT with K3, K4 scaled by 20: K3 = (10, 20, 10) N m (above the 5 N m dead zone),
+        K4 = (120, 40, 40); tracks inside the funnel (tests/test_nnft.py). ``robot`` sizes K3, K4 as in
+        :meth:`paper` (for other than 3 coordinates K3 may then fall below the dead zone on light links)."""
+        return cls._sized(robot, gains.STRONG_K3, gains.STRONG_K4, changes)
 
     # -- Controller interface -------------------------------------------------------------------------
     def check_compatible(self, m: int) -> None:
