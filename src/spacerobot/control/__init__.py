@@ -3,10 +3,16 @@
 * the public interface every controller uses, built in or a user's: :class:`Controller`, :class:`Layout`,
   :data:`LAW_SIGNATURE` (control/base.py; docs/custom-controllers.md);
 * :class:`PD` (control/pd.py), :class:`OpenLoop` (control/open_loop.py);
-* the paper's funnel controllers :class:`MBFT` (eq. 24) and :class:`NNFT` (eq. 29-30), with the error
-  :class:`Funnel` (eq. 11-12) and the :class:`RBFNetwork`;
-* baselines :class:`SMC` and :class:`PNN` (gains in control/gains.py);
-* fixed-time bounds (Theorems 1-2, corrected) in control/bounds.py.
+* the paper's funnel controllers :class:`MBFT` (eq. 24, control/mbft.py) and :class:`NNFT` (eq. 29-30,
+  control/nnft.py), built on the shared :class:`FunnelLaw` (control/funnel_law.py), with the error
+  :class:`Funnel` (eq. 11-12, control/funnel.py) and the :class:`RBFNetwork` (control/rbf.py);
+* baselines :class:`SMC` and :class:`PNN`;
+* every gain choice in control/gains.py, and the fixed-time bounds (Theorems 1-2, corrected) in control/bounds.py.
+
+Presets are named alike: ``paper(...)`` for the paper's setting (``MBFT.paper``, ``NNFT.paper``, and
+``NNFT.strong``, the paper's K3, K4 x20), ``default(robot)`` for a baseline designed from the robot
+(``PD.default``, formerly ``PD.from_inertia``, still an alias; ``SMC.default``, ``PNN.default``). Each takes
+the robot first and is sized to it (control/gains.py).
 
 :func:`controller_from_dict` rebuilds any of them (or a user's, by import path) from its ``to_dict()``.
 """
@@ -16,15 +22,18 @@ from __future__ import annotations
 from .base import (
     LAW_SIGNATURE,
     LAW_TYPE,
+    OK,
     OUTSIDE_FUNNEL,
     Controller,
     Layout,
+    NetworkWeights,
     builtin_names,
     controller_class,
     controller_from_dict,
 )
 from .bounds import FixedTimeBound, max_inertia_eigenvalue
 from .funnel import BarrierValues, Funnel
+from .funnel_law import FunnelLaw
 from .mbft import MBFT
 from .nnft import NNFT
 from .open_loop import OpenLoop
@@ -38,6 +47,7 @@ __all__ = [
     "LAW_TYPE",
     "MBFT",
     "NNFT",
+    "OK",
     "OUTSIDE_FUNNEL",
     "PD",
     "PNN",
@@ -46,7 +56,9 @@ __all__ = [
     "Controller",
     "FixedTimeBound",
     "Funnel",
+    "FunnelLaw",
     "Layout",
+    "NetworkWeights",
     "OpenLoop",
     "RBFNetwork",
     "builtin_names",
