@@ -34,7 +34,6 @@ from types import MappingProxyType
 from typing import Any
 
 import numpy as np
-from scipy.optimize import minimize
 
 from .._validate import positive_scalar
 from ..errors import ConfigError
@@ -78,6 +77,8 @@ def max_inertia_eigenvalue(robot: Robot, samples: int = 2048, seed: int = 0) -> 
 
     vals = np.array([lam(qj) for qj in Q])
     best = float(vals.max())
+    from scipy.optimize import minimize  # imported here: SciPy's optimize costs ~0.5-1 s at import
+
     for k in np.argsort(vals)[-3:]:
         res = minimize(lambda x: -lam(x), Q[k], method="Nelder-Mead", options={"xatol": 1e-10, "fatol": 1e-12})
         best = max(best, -float(res.fun))
