@@ -150,7 +150,7 @@ BAD = [
     ("mbft", "controller.K5", [1.0, 1.0, 1.0], "controller.K5: unknown key (allowed here: type, nominal, funnel"),
     ("mbft", "controller.funnel.tau", 1.0, "controller.funnel.tau: unknown key"),
     ("mbft", "controller.K3", [0.5, 1.0], "controller.K3: must have 3 entries"),
-    ("mbft", "controller.K3", "big", "controller.K3: must be a list of numbers, got 'big'"),
+    ("mbft", "controller.K3", "big", "controller.K3: must be a number or a list of numbers, got 'big'"),
     ("mbft", "controller.c_eta", 0.0, "controller.c_eta"),
     ("mbft", "controller.c_eta", -1e-4, "controller.c_eta"),
     ("mbft", "controller.funnel.Ts", 0.0, "controller.funnel.Ts: must be > 0"),
@@ -169,7 +169,7 @@ BAD = [
     ("pd", "robot.com_offsets", [0.5, 1.5, 0.55], "robot.com_offsets[1] = 1.5 exceeds lengths[1]"),
     ("pd", "robot.inertias", [18.337, 1.8], "robot.inertias: must have 3 entries"),
     ("pd", "robot", "heavy", "robot: must be a table"),
-    ("pd", "controller.type", "lqr", "controller.type: 'lqr' is not one of pd, smc, mbft, nnft, pnn"),
+    ("pd", "controller.type", "lqr", "controller.type: unknown controller type 'lqr'; expected one of"),
     ("pd", "controller.kp", [-1.0, 1.0, 1.0], "controller.kp"),
     ("pd", "initial_state.q0", [1.5, "a", 1.0], "initial_state.q0: entry 1 must be a number"),
     ("pd", "initial_state", _DELETE, "initial_state: missing (required)"),
@@ -263,8 +263,9 @@ def test_problems_in_several_sections_are_listed_in_file_order():
     d = _set(_set(_set(raw("mbft"), "actuator.dead_zone.b_left", "x"), "controller.K1", "y"), "solver.dt", "z")
     with pytest.raises(ConfigError) as info:
         scenarios.from_dict(_set(d, "controller.frob", 1), source="f.toml")
-    assert str(info.value) == ("f.toml: actuator.dead_zone.b_left: must be a list of numbers, got 'x' (a string); "
-                               "controller.K1: must be a list of numbers, got 'y' (a string); controller.frob: "
+    assert str(info.value) == ("f.toml: actuator.dead_zone.b_left: must be a number or a list of numbers, got 'x' "
+                               "(a string); controller.K1: must be a number or a list of numbers, got 'y' (a "
+                               "string); controller.frob: "
                                "unknown key (allowed here: type, nominal, funnel, dead_zone, K1, K2, K3, K4, c_eta, "
                                "c_e2) (and 1 more)")
 
@@ -275,10 +276,12 @@ def test_the_controller_section_is_reached_through_three_functions():
     table = {"type": "pd", "kp": [1.0, 2.0, 3.0], "kd": [0.5, 0.5, 0.5]}
     assert controller_spec_errors(table) == []
     assert controller_spec_errors({"type": "pd", "kp": [1.0]}) == ["controller.kd: missing (required)"]
-    assert controller_spec_errors({"type": "lqr"}, path="ctrl") == [
-        "ctrl.type: 'lqr' is not one of pd, smc, mbft, nnft, pnn"]
+    [msg] = controller_spec_errors({"type": "lqr"}, path="ctrl")
+    assert msg.startswith("ctrl.type: unknown controller type 'lqr'; expected one of")
     check_controller(table, 3)
-    with pytest.raises(ConfigError, match=r"^controller\.kp: must have 4 entries"):
+    with pytest.raises(ConfigError, match=r"^controller\.kp: must have 4 entries \(one per coordinate: base, "
+                                          r"joint1, joint2, joint3\) or be one number for every coordinate, got 3 "
+                                          r"entries$"):
         check_controller(table, 4)
     pd = build_controller(table, 3)
     assert pd.kp.tolist() == [1.0, 2.0, 3.0]

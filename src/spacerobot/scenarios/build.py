@@ -15,22 +15,41 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..actuators import Actuator, DeadZone, Saturation
+from ..environment import Disturbance, Environment, MeasurementNoise
 from ..errors import ConfigError
 from ..model import Robot
-from ..reference import Quintic, Reference, SumOfSines
+from ..reference import Quintic, Reference, Sampled, SumOfSines
 from ..result import coordinate_names
 from .errors import at
-from .specs import NAME_PATTERN, SCHEMA_VERSION, DeadZoneSpec, RobotSpec, SaturationSpec, ScenarioSpec, SumOfSinesSpec
+from .specs import (
+    NAME_PATTERN,
+    SCHEMA_VERSION,
+    BandLimitedSpec,
+    ConstantSpec,
+    DeadZoneSpec,
+    EnvironmentSpec,
+    NoiseSpec,
+    RobotSpec,
+    SampledSpec,
+    SaturationSpec,
+    ScenarioSpec,
+    SinusoidSpec,
+    SumOfSinesSpec,
+)
 
 __all__ = [
     "STATE_LIMIT",
     "SolverSettings",
     "actuator",
+    "broadcast",
+    "check_environment",
     "check_plant",
     "check_reference_covers",
     "check_run",
     "dead_zone",
+    "environment",
     "need_length",
+    "need_per_coordinate",
     "per_coordinate",
     "reference",
     "robot",
@@ -51,6 +70,18 @@ def need_length(path: str, vec: list[Any] | None, m: int, what: str | None = Non
         raise ConfigError(f"{path}: must have {m} entries ({what or per_coordinate(m)}), got {len(vec)}")
 
 
+def need_per_coordinate(path: str, val: float | list[Any] | None, m: int) -> None:
+    """A ConfigError unless ``val`` is one number (for every coordinate), None, or a list of ``m`` entries."""
+    if isinstance(val, list) and len(val) != m:
+        raise ConfigError(f"{path}: must have {m} entries ({per_coordinate(m)}) or be one number for every "
+                          f"coordinate, got {len(val)} entries")
+
+
+def broadcast(val: float | list[float], m: int) -> list[float]:
+    """One number for every coordinate -> a list of ``m`` (a checked list is returned as it is)."""
+    return [float(val)] * m if not isinstance(val, list) else list(val)
+
+
 def check_plant(spec: ScenarioSpec) -> int:
     """Check the name, the schema version, the robot and the actuator; returns the number of coordinates m."""
     m = len(spec.robot.masses)
@@ -65,10 +96,10 @@ def check_plant(spec: ScenarioSpec) -> int:
     for key in ("inertias", "lengths", "com_offsets"):
         need_length(f"robot.{key}", getattr(spec.robot, key), m, bodies)
     for key in DeadZoneSpec.model_fields:
-        need_length(f"actuator.dead_zone.{key}", getattr(spec.actuator.dead_zone, key), m)
+        need_per_coordinate(f"actuator.dead_zone.{key}", getattr(spec.actuator.dead_zone, key), m)
     if spec.actuator.saturation is not None:
-        need_length("actuator.saturation.lower", spec.actuator.saturation.lower, m)
-        need_length("actuator.saturation.upper", spec.actuator.saturation.upper, m)
+        need_per_coordinate("actuator.saturation.lower", spec.actuator.saturation.lower, m)
+        need_per_coordinate("actuator.saturation.upper", spec.actuator.saturation.upper, m)
     return m
 
 
@@ -81,16 +112,58 @@ def check_run(spec: ScenarioSpec, m: int) -> None:
             if len(rows) not in (1, m):
                 raise ConfigError(f"reference.{key}: must have 1 row (shared) or {m} rows ({per_coordinate(m)}), "
                                   f"got {len(rows)}")
-            widths = {len(row) for row in rows}
+            widths = sorted({len(row) for row in rows})
             if len(widths) != 1 or 0 in widths:
-                raise ConfigError(f"reference.{key}: every row must list the same, non-zero number of terms")
-        need_length("reference.offset", r.offset, m)
+                raise ConfigError(f"reference.{key}: every row must list the same, non-zero number of terms, got "
+                                  f"rows of {' and '.join(map(str, widths))} terms")
+        need_per_coordinate("reference.offset", r.offset, m)
+    elif isinstance(r, SampledSpec):
+        _check_sampled(r, m)
     else:
-        need_length("reference.start", r.start, m)
-        need_length("reference.goal", r.goal, m)
-    need_length("initial_state.q0", spec.initial_state.q0, m)
-    need_length("initial_state.dq0", spec.initial_state.dq0, m)
+        need_per_coordinate("reference.start", r.start, m)
+        need_per_coordinate("reference.goal", r.goal, m)
+    need_per_coordinate("initial_state.q0", spec.initial_state.q0, m)
+    need_per_coordinate("initial_state.dq0", spec.initial_state.dq0, m)
     _solver_values(spec)
+
+
+def _check_sampled(r: SampledSpec, m: int) -> None:
+    k = len(r.times)
+    if len(r.values) != k:
+        raise ConfigError(f"reference.values: must have one row per entry of reference.times ({k}), got "
+                          f"{len(r.values)} rows")
+    for i, row in enumerate(r.values):
+        if isinstance(row, list) and len(row) not in (1, m):
+            raise ConfigError(f"reference.values[{i}]: must have {m} entries ({per_coordinate(m)}) or 1 (for every "
+                              f"coordinate), got {len(row)}")
+    widths = sorted({len(row) if isinstance(row, list) else 1 for row in r.values})
+    if len(widths) > 1:
+        raise ConfigError(f"reference.values: every row must have the same number of entries, got rows of "
+                          f"{' and '.join(map(str, widths))} entries")
+
+
+def check_environment(spec: ScenarioSpec, m: int) -> None:
+    """Check ``[environment]``: lengths against the m coordinates; noise and delay need a sampled controller."""
+    env = spec.environment
+    if env is None:
+        return
+    if env.delay_samples < 0:
+        raise ConfigError(f"environment.delay_samples: must be an integer >= 0, got {env.delay_samples}")
+    d = env.disturbance
+    if d is not None:
+        for key in type(d).model_fields:
+            if key != "kind":
+                need_per_coordinate(f"environment.disturbance.{key}", getattr(d, key), m)
+    if env.noise is not None:
+        for key in ("sigma_q", "sigma_dq", "resolution"):
+            need_per_coordinate(f"environment.noise.{key}", getattr(env.noise, key), m)
+    if spec.solver.sample_period is None:
+        if env.noise is not None:
+            raise ConfigError("environment.noise: measurement noise acts on a sampled controller; set "
+                              "solver.sample_period (and method = \"rk4\")")
+        if env.delay_samples > 0:
+            raise ConfigError("environment.delay_samples: an input delay counts samples of a sampled controller; set "
+                              "solver.sample_period (and method = \"rk4\")")
 
 
 #: Default of ``solver.state_limit``: |state| beyond it counts as diverged (as :func:`spacerobot.simulate`).
@@ -153,29 +226,58 @@ def robot(spec: RobotSpec, path: str) -> Robot:
                      com_offsets=spec.com_offsets)
 
 
-def dead_zone(spec: DeadZoneSpec, path: str) -> DeadZone:
-    """The :class:`~spacerobot.actuators.DeadZone` of a dead-zone section at ``path``."""
+def dead_zone(spec: DeadZoneSpec, path: str, m: int) -> DeadZone:
+    """The :class:`~spacerobot.actuators.DeadZone` of a dead-zone section at ``path`` (numbers broadcast to m)."""
     with at(path, DeadZoneSpec.model_fields):
-        return DeadZone(spec.b_right, spec.b_left, spec.h_right, spec.h_left)
+        return DeadZone(*(broadcast(getattr(spec, k), m) for k in ("b_right", "b_left", "h_right", "h_left")))
 
 
-def actuator(spec: ScenarioSpec) -> Actuator:
+def actuator(spec: ScenarioSpec, m: int) -> Actuator:
     """The plant's actuator: ``[actuator.dead_zone]`` and the optional ``[actuator.saturation]``."""
-    dz = dead_zone(spec.actuator.dead_zone, "actuator.dead_zone")
+    dz = dead_zone(spec.actuator.dead_zone, "actuator.dead_zone", m)
     sat = None
     if spec.actuator.saturation is not None:
         with at("actuator.saturation", SaturationSpec.model_fields):
-            sat = Saturation(upper=spec.actuator.saturation.upper, lower=spec.actuator.saturation.lower)
+            sat = Saturation(upper=broadcast(spec.actuator.saturation.upper, m),
+                             lower=broadcast(spec.actuator.saturation.lower, m))
     return Actuator(dead_zone=dz, saturation=sat)
 
 
-def reference(spec: ScenarioSpec) -> Reference:
-    """The desired trajectory of ``[reference]``."""
+def reference(spec: ScenarioSpec, m: int) -> Reference:
+    """The desired trajectory of ``[reference]`` (numbers given for every coordinate broadcast to m)."""
     r = spec.reference
     with at("reference", type(r).model_fields):
         if isinstance(r, SumOfSinesSpec):
-            return SumOfSines(r.amplitude, r.frequency, r.phase, r.offset)
-        return Quintic(r.start, r.goal, t_end=r.t_end, t_start=r.t_start)
+            return SumOfSines(r.amplitude, r.frequency, r.phase, broadcast(r.offset, m))
+        if isinstance(r, SampledSpec):
+            rows = [row if isinstance(row, list) else [row] for row in r.values]
+            return Sampled(r.times, [row * m if len(row) == 1 else row for row in rows], bc_type=r.bc_type)
+        return Quintic(broadcast(r.start, m), broadcast(r.goal, m), t_end=r.t_end, t_start=r.t_start)
+
+
+def environment(spec: EnvironmentSpec | None, m: int) -> Environment | None:
+    """The :class:`~spacerobot.environment.Environment` of ``[environment]`` (None when the section is absent)."""
+    if spec is None:
+        return None
+    dist = None
+    d = spec.disturbance
+    if d is not None:
+        with at("environment.disturbance", type(d).model_fields):
+            if isinstance(d, ConstantSpec):
+                dist = Disturbance.constant(broadcast(d.torque, m))
+            elif isinstance(d, SinusoidSpec):
+                dist = Disturbance.sinusoid(broadcast(d.amplitude, m), broadcast(d.frequency, m),
+                                            broadcast(d.phase, m))
+            elif isinstance(d, BandLimitedSpec):
+                dist = Disturbance.band_limited(broadcast(d.rms, m), d.bandwidth, d.seed, d.n_terms)
+    noise = None
+    if spec.noise is not None:
+        n = spec.noise
+        with at("environment.noise", NoiseSpec.model_fields):
+            noise = MeasurementNoise(sigma_q=broadcast(n.sigma_q, m), sigma_dq=broadcast(n.sigma_dq, m),
+                                     resolution=broadcast(n.resolution, m), seed=n.seed)
+    with at("environment", EnvironmentSpec.model_fields):
+        return Environment(disturbance=dist, noise=noise, delay_samples=spec.delay_samples)
 
 
 @dataclass(frozen=True, eq=False)
@@ -213,5 +315,7 @@ def check_reference_covers(ref: Reference, m: int, solver: SolverSettings) -> No
     """The reference must fit ``m`` coordinates and be defined up to ``t_final``."""
     with at("reference"):
         ref.pack(m)
-        if solver.t_final > ref.duration_limit() * (1 + 1e-12):
-            raise ConfigError(f"runs past the end of the reference (solver.t_final = {solver.t_final} s)")
+        end = ref.duration_limit()
+        if solver.t_final > end * (1 + 1e-12):
+            raise ConfigError(f"runs past the end of the reference: it ends at {end:g} s, solver.t_final = "
+                              f"{solver.t_final:g} s")

@@ -32,9 +32,22 @@ def _models_in(ann: Any) -> list[type[BaseModel]]:
     return out
 
 
+#: the keys that tag a member of a union (``[controller] type``, ``[environment.disturbance] kind``)
+TAG_KEYS = ("type", "kind")
+
+
+def _tag_key(models: Iterable[type[BaseModel]]) -> str:
+    """The key that tags the members of a union: ``type`` or ``kind``."""
+    for model in models:
+        for key in TAG_KEYS:
+            if key in model.model_fields:
+                return key
+    return TAG_KEYS[0]
+
+
 def _tag_of(model: type[BaseModel]) -> Any:
-    """The ``type`` literal of a member of a tagged union (None if it has none)."""
-    fld = model.model_fields.get("type")
+    """The ``type`` (or ``kind``) literal of a member of a tagged union (None if it has none)."""
+    fld = model.model_fields.get(_tag_key([model]))
     if fld is None:
         return None
     args = typing.get_args(fld.annotation)
@@ -73,7 +86,7 @@ def _walk(loc: tuple[Any, ...], root: type[BaseModel], raw: Any
                 candidates = chosen
                 i += 1
             elif i + 1 < len(loc):
-                tag = node.get("type") if isinstance(node, Mapping) else None
+                tag = node.get(_tag_key(candidates)) if isinstance(node, Mapping) else None
                 candidates = [c for c in candidates if _tag_of(c) == tag]
         i += 1
     return out or "(top level)", candidates, node
@@ -93,11 +106,12 @@ def _format_one(err: Mapping[str, Any], root: type[BaseModel], raw: Any) -> str:
     if kind == "missing":
         return f"{path}: missing (required)"
     tags = ", ".join(str(_tag_of(c)) for c in candidates)
+    tag = _tag_key(candidates)
     if kind == "union_tag_not_found":
-        return f"{path}.type: missing; choose one of {tags}"
+        return f"{path}.{tag}: missing; choose one of {tags}"
     if kind == "union_tag_invalid":
-        return f"{path}.type: {inp.get('type')!r} is not one of {tags}" if isinstance(inp, dict) \
-            else f"{path}.type: invalid"
+        return f"{path}.{tag}: {inp.get(tag)!r} is not one of {tags}" if isinstance(inp, dict) \
+            else f"{path}.{tag}: invalid"
     if kind in ("model_type", "model_attributes_type", "dict_type"):
         return f"{path}: must be a table, got {show(inp)}"
     if kind == "literal_error":

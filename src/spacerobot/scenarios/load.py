@@ -19,6 +19,7 @@ import numpy as np
 from pydantic import ValidationError
 
 from ..control.base import Controller
+from ..environment import Environment
 from ..errors import ConfigError
 from ..model import Robot
 from ..reference import Reference
@@ -44,6 +45,8 @@ class Scenario:
         robot: the plant; controller: the controller (its nominal robot, if any, is ``controller.nominal``).
         actuator, reference: as passed to :func:`spacerobot.simulate`.
         q0, dq0: initial state [rad, rad/s]; solver: :class:`SolverSettings`.
+        environment: the ``[environment]`` section (disturbance, measurement noise, input delay) as an
+            :class:`~spacerobot.environment.Environment`, or None when the file has none (every part off).
         raw: the parsed TOML (a plain dict), from which :meth:`override` and :meth:`to_toml` work.
         source: where it was read from (a path or "<string>").
     """
@@ -60,6 +63,7 @@ class Scenario:
     solver: SolverSettings
     raw: Mapping[str, Any]
     source: str = "<string>"
+    environment: Environment | None = None
 
     @property
     def controller_type(self) -> str:
@@ -80,6 +84,8 @@ class Scenario:
         from ..sim import simulate
 
         kw = {"q0": self.q0, "dq0": self.dq0, "actuator": self.actuator, **self.solver.simulate_kwargs()}
+        if self.environment is not None:
+            kw["environment"] = self.environment
         kw.update(overrides)
         scenario = {"name": self.name, "title": self.title, "source": self.source, "notes": scenario_notes(self)}
         meta = {**kw.pop("meta", {}), "scenario": scenario}  # in the result from the start: results are frozen
@@ -171,21 +177,23 @@ def _from_dict(raw: Mapping[str, Any], source: str) -> Scenario:
         m = build.check_plant(spec)
         check_controller(spec.controller, m)
         build.check_run(spec, m)
+        build.check_environment(spec, m)
         robot = build.robot(spec.robot, "robot")
-        actuator = build.actuator(spec)
-        controller = build_controller(spec.controller, m, plant_dead_zone=actuator.dead_zone)
-        reference = build.reference(spec)
+        actuator = build.actuator(spec, m)
+        environment = build.environment(spec.environment, m)
+        controller = build_controller(spec.controller, m, plant_dead_zone=actuator.dead_zone, plant=robot)
+        reference = build.reference(spec, m)
         solver = build.solver_settings(spec)
         build.check_reference_covers(reference, m, solver)
     except ConfigError as exc:
         raise ConfigError(prefix + str(exc)) from None
-    q0 = np.array(spec.initial_state.q0)
-    dq0 = np.array(spec.initial_state.dq0)
+    q0 = np.array(build.broadcast(spec.initial_state.q0, m))
+    dq0 = np.array(build.broadcast(spec.initial_state.dq0, m))
     q0.setflags(write=False)
     dq0.setflags(write=False)
     return Scenario(name=spec.name, title=spec.title, description=spec.description, robot=robot,
                     controller=controller, actuator=actuator, reference=reference, q0=q0, dq0=dq0,
-                    solver=solver, raw=_deep_copy(dict(raw)), source=source)
+                    solver=solver, raw=_deep_copy(dict(raw)), source=source, environment=environment)
 
 
 def _with_overrides(raw: Mapping[str, Any], overrides: Sequence[str], source: str) -> Scenario:

@@ -3,6 +3,8 @@
 * The controller inverts a dead zone other than the plant's (``[controller.dead_zone]`` differs from
   ``[actuator.dead_zone]``): allowed, it is a kind of model uncertainty, but it must not go unnoticed.
 * The funnel's fixed time is not inside the run (``Ts >= t_final``): the "after Ts" metrics do not apply.
+* A preset of a controller without a model (pd, nnft) with no ``[controller.nominal]`` is designed for the plant
+  ``[robot]`` itself: its gains use the true inertia, which a real controller would not know.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ class _ScenarioLike(Protocol):
     controller: Any
     actuator: Any
     solver: SolverSettings
+    raw: Any
 
 
 def _numbers(x: Any) -> str:
@@ -62,6 +65,14 @@ def _ts_note(sc: _ScenarioLike, funnel: Any, whose: str) -> str | None:
             "the funnel's fixed time, so the metrics after Ts (RMSE, max |e|, in the funnel) are n/a")
 
 
+def _preset_note(sc: _ScenarioLike) -> str | None:
+    table = getattr(sc, "raw", {}).get("controller", {})
+    if "preset" not in table or "nominal" in table or getattr(sc.controller, "nominal", None) is not None:
+        return None
+    return (f"controller.preset = {table['preset']!r} designs the {table.get('type', '')} gains for the plant "
+            "[robot] itself (no [controller.nominal] given): they use the true inertia, not a model of it")
+
+
 def scenario_notes(scenario: _ScenarioLike, funnel: Any = None) -> list[str]:
     """The caveats of ``scenario`` as sentences ([] if none).
 
@@ -74,7 +85,8 @@ def scenario_notes(scenario: _ScenarioLike, funnel: Any = None) -> list[str]:
     own = getattr(scenario.controller, "funnel", None)
     for note in (_dead_zone_note(scenario),
                  _ts_note(scenario, own if funnel is None else funnel,
-                          "controller.funnel." if funnel is None or funnel is own else "the reference funnel's ")):
+                          "controller.funnel." if funnel is None or funnel is own else "the reference funnel's "),
+                 _preset_note(scenario)):
         if note:
             notes.append(note)
     return notes

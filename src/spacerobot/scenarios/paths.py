@@ -10,8 +10,8 @@ robot), ``dead_zone.`` is ``actuator.dead_zone.`` (the plant's dead zone, not th
 which is ``controller.dead_zone.``) and ``initial.`` is ``initial_state.``. So ``plant.masses[1]`` and
 ``robot.masses[1]`` are the same value.
 
-Indexing a number that the scenario broadcasts (a funnel parameter given once for every coordinate, the
-network width given once for every node) expands it to the full list first, when the list's length can be read
+Indexing a number that the scenario broadcasts (a gain or a funnel parameter given once for every coordinate,
+the network width given once for every node) expands it to the full list first, when the list's length can be read
 from the same scenario; see :data:`BROADCAST`. Indexing any other number is an error.
 
 Nothing here validates values: build the scenario from the new dict (:func:`spacerobot.scenarios.from_dict`) for
@@ -49,11 +49,25 @@ def _nodes(raw: Mapping[str, Any]) -> int | None:
     return n if isinstance(n, int) and not isinstance(n, bool) and n >= 1 else None
 
 
+_PER_COORDINATE = ("one per coordinate (robot.masses)", _coordinates)
+
 #: Tables/keys whose numbers broadcast to a list, with the function that reads the list's length from the
-#: scenario (None: unknown). A key of ``"*"`` matches every key of that table.
+#: scenario (None: unknown). A key of ``"*"`` matches every key of that table. Every per-coordinate value a file
+#: may write as one number is here (the scalar gains of every controller type, dead zones, torque limits,
+#: initial state, reference offsets, environment parameters); the robot's per-body lists are not (they are lists).
 BROADCAST: dict[tuple[str, ...], tuple[str, Callable[[Mapping[str, Any]], int | None]]] = {
-    ("controller", "funnel", "*"): ("one per coordinate (robot.masses)", _coordinates),
+    ("controller", "funnel", "*"): _PER_COORDINATE,
     ("controller", "network", "width"): ("one per node (controller.network.n_nodes)", _nodes),
+    **{("controller", key): _PER_COORDINATE for key in ("kp", "kd", "lam", "ks", "k_sw", "K1", "K2", "K3", "K4",
+                                                         "gamma", "sigma_w", "wn", "zeta")},
+    ("controller", "dead_zone", "*"): _PER_COORDINATE,
+    ("actuator", "dead_zone", "*"): _PER_COORDINATE,
+    ("actuator", "saturation", "*"): _PER_COORDINATE,
+    ("initial_state", "*"): _PER_COORDINATE,
+    **{("reference", key): _PER_COORDINATE for key in ("offset", "start", "goal")},
+    **{("environment", "disturbance", key): _PER_COORDINATE for key in ("torque", "amplitude", "frequency",
+                                                                        "phase", "rms")},
+    **{("environment", "noise", key): _PER_COORDINATE for key in ("sigma_q", "sigma_dq", "resolution")},
 }
 
 _PART = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)((?:\[[^\]]*\])*)$")

@@ -12,19 +12,24 @@ from typing import Annotated, Literal
 
 from pydantic import Field
 
-from .types import Int, Mat, Num, OptNum, Spec, Table, Text, Vec
+from .types import Int, Levels, Mat, Num, NumOrVec, OptNum, Spec, Table, Text, Vec
 
-__all__ = ["NAME_PATTERN", "REFERENCE_TYPES", "SCHEMA_VERSION", "ActuatorSpec", "DeadZoneSpec",
-           "InitialStateSpec", "QuinticSpec", "ReferenceSpec", "RobotSpec", "SaturationSpec", "ScenarioSpec",
-           "SolverSpec", "SumOfSinesSpec"]
+__all__ = ["DISTURBANCE_KINDS", "NAME_PATTERN", "REFERENCE_TYPES", "SCHEMA_VERSION", "ActuatorSpec",
+           "BandLimitedSpec", "ConstantSpec", "DeadZoneSpec", "DisturbanceSpec", "EnvironmentSpec",
+           "InitialStateSpec", "NoiseSpec", "QuinticSpec", "ReferenceSpec", "RobotSpec", "SampledSpec",
+           "SaturationSpec", "ScenarioSpec", "SinusoidSpec", "SolverSpec", "SumOfSinesSpec"]
 
 SCHEMA_VERSION = 1
 NAME_PATTERN = r"^[a-z][a-z0-9_]*$"
-REFERENCE_TYPES = ("sum_of_sines", "quintic")
+REFERENCE_TYPES = ("sum_of_sines", "quintic", "sampled")
+DISTURBANCE_KINDS = ("constant", "sinusoid", "band_limited")
 
 
 class RobotSpec(Spec):
-    """A planar free-floating chain, base first (see :class:`spacerobot.Robot`): kg, kg m^2, m, m."""
+    """A planar free-floating chain, base first (see :class:`spacerobot.Robot`): kg, kg m^2, m, m.
+
+    One entry per body: the base and n links (n >= 1), so the robot has n + 1 coordinates (base, joint1, ...).
+    """
 
     masses: Vec
     inertias: Vec
@@ -33,19 +38,19 @@ class RobotSpec(Spec):
 
 
 class DeadZoneSpec(Spec):
-    """Input dead zone of every actuator (eq. 2), one entry per coordinate [N m, -]."""
+    """Input dead zone of every actuator (eq. 2): one number for every coordinate, or one per coordinate [N m, -]."""
 
-    b_right: Vec
-    b_left: Vec
-    h_right: Vec
-    h_left: Vec
+    b_right: NumOrVec
+    b_left: NumOrVec
+    h_right: NumOrVec
+    h_left: NumOrVec
 
 
 class SaturationSpec(Spec):
-    """Torque limits per coordinate [N m]."""
+    """Torque limits: one number for every coordinate, or one per coordinate [N m]."""
 
-    lower: Vec
-    upper: Vec
+    lower: NumOrVec
+    upper: NumOrVec
 
 
 class ActuatorSpec(Spec):
@@ -58,23 +63,38 @@ class SumOfSinesSpec(Spec):
     amplitude: Mat
     frequency: Mat
     phase: Mat
-    offset: Vec
+    offset: NumOrVec
 
 
 class QuinticSpec(Spec):
     type: Literal["quintic"]
-    start: Vec
-    goal: Vec
+    start: NumOrVec
+    goal: NumOrVec
     t_start: Num
     t_end: Num
 
 
-ReferenceSpec = Annotated[SumOfSinesSpec | QuinticSpec, Field(discriminator="type")]
+class SampledSpec(Spec):
+    """A table of q_d [rad] at ``times`` [s], interpolated by a C2 cubic spline (:class:`spacerobot.Sampled`).
+
+    ``values``: one row per time, each row one number for every coordinate or one per coordinate (or a flat list:
+    one number per time, for every coordinate). ``bc_type``: the spline's end conditions ("clamped": at rest).
+    """
+
+    type: Literal["sampled"]
+    times: Vec
+    values: Levels
+    bc_type: Literal["not-a-knot", "clamped", "natural"] = "not-a-knot"
+
+
+ReferenceSpec = Annotated[SumOfSinesSpec | QuinticSpec | SampledSpec, Field(discriminator="type")]
 
 
 class InitialStateSpec(Spec):
-    q0: Vec
-    dq0: Vec
+    """q0 [rad], dq0 [rad/s]: one number for every coordinate, or one per coordinate."""
+
+    q0: NumOrVec
+    dq0: NumOrVec
 
 
 class SolverSpec(Spec):
@@ -91,6 +111,54 @@ class SolverSpec(Spec):
     sample_period: OptNum = None
 
 
+class ConstantSpec(Spec):
+    """``d = torque`` [N m] (:meth:`spacerobot.environment.Disturbance.constant`)."""
+
+    kind: Literal["constant"]
+    torque: NumOrVec
+
+
+class SinusoidSpec(Spec):
+    """``d_i = amplitude_i sin(frequency_i t + phase_i)`` [N m, rad/s, rad] (:meth:`~.Disturbance.sinusoid`)."""
+
+    kind: Literal["sinusoid"]
+    amplitude: NumOrVec
+    frequency: NumOrVec
+    phase: NumOrVec = 0.0
+
+
+class BandLimitedSpec(Spec):
+    """A random torque of the given RMS [N m], no content above ``bandwidth`` [Hz], from ``seed``
+    (:meth:`~.Disturbance.band_limited`)."""
+
+    kind: Literal["band_limited"]
+    rms: NumOrVec
+    bandwidth: Num
+    seed: Int
+    n_terms: Int = 64
+
+
+DisturbanceSpec = Annotated[ConstantSpec | SinusoidSpec | BandLimitedSpec, Field(discriminator="kind")]
+
+
+class NoiseSpec(Spec):
+    """Measurement noise (:class:`spacerobot.environment.MeasurementNoise`): Gaussian sigma on q [rad] and dq
+    [rad/s], the encoder resolution of q [rad] (0: none), the seed of the noise sequence."""
+
+    sigma_q: NumOrVec = 0.0
+    sigma_dq: NumOrVec = 0.0
+    resolution: NumOrVec = 0.0
+    seed: Int = 0
+
+
+class EnvironmentSpec(Spec):
+    """``[environment]`` (:class:`spacerobot.environment.Environment`): each part off when left out."""
+
+    delay_samples: Int = 0
+    disturbance: DisturbanceSpec | None = None
+    noise: NoiseSpec | None = None
+
+
 class ScenarioSpec(Spec):
     """The whole file (the ``controller`` table is validated by :mod:`.controllers`)."""
 
@@ -100,6 +168,7 @@ class ScenarioSpec(Spec):
     description: Text = ""
     robot: RobotSpec
     actuator: ActuatorSpec
+    environment: EnvironmentSpec | None = None
     controller: Table
     reference: ReferenceSpec
     initial_state: InitialStateSpec
