@@ -15,7 +15,7 @@ import pytest
 
 from spacerobot import scenarios
 from spacerobot.errors import ConfigError
-from spacerobot.experiments import EXAMPLES, FIGURES, SETTINGS, STEP_STUDY_DTS, roles, step_study_name
+from spacerobot.experiments import EXAMPLES, FIGURES, SETTINGS, STEP_STUDY_DTS, roles, run_names, step_study_name
 from spacerobot.scenarios.schema import dumps_toml
 
 EXE = Path(sys.executable).with_name("spacerobot")
@@ -234,7 +234,7 @@ def test_reproduce_quick_end_to_end(tmp_path):
     assert "QUICK MODE" in html
     metrics = json.loads((out / "metrics.json").read_text())["runs"]
     study = [step_study_name(dt) for dt in STEP_STUDY_DTS]
-    assert sorted(metrics) == sorted(scenarios.shipped_names() + study)
+    assert sorted(metrics) == sorted(run_names() + study)  # the paper's runs only, not the example robots
     assert len((out / "metrics.csv").read_text().strip().splitlines()) == 1 + 3 * len(metrics)
     assert sorted(p.stem for p in (out / "scenarios").glob("*.toml")) == sorted(metrics)
     assert scenarios.load(out / "scenarios" / "mbft.toml").solver.t_final == 3.0  # the quick inputs, as run

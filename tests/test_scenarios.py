@@ -17,6 +17,8 @@ from spacerobot.model import Robot
 from spacerobot.scenarios.schema import control_class
 
 SHIPPED = scenarios.shipped_names()
+PAPER = sorted(run_names())  #: the reproduction's scenarios (the paper's robot)
+EXAMPLES = sorted(set(SHIPPED) - set(PAPER))  #: the example robots (tests/test_nlink_scenarios.py)
 PLANT = {"masses": [44.0, 4.8, 3.6], "inertias": [18.337, 1.8, 1.8], "lengths": [1.0, 1.0, 1.0],
          "com_offsets": [0.5, 0.55, 0.55]}
 CASES = {1: [1.5, 1.0, 1.0], 2: [1.2, 0.8, 0.8], 3: [1.0, 0.5, 0.5]}
@@ -37,20 +39,22 @@ def raw(name: str) -> dict:
     return tomllib.loads(scenarios.shipped_text(name))
 
 
-def test_the_reproduction_runs_are_all_shipped_and_nothing_else_is():
-    assert sorted(run_names()) == SHIPPED
-    assert len(SHIPPED) == 10
+def test_the_reproduction_runs_are_all_shipped_and_the_examples_are_not_among_them():
+    assert set(PAPER) <= set(SHIPPED)
+    assert len(PAPER) == 10 and len(EXAMPLES) == 10
+    assert all(name.startswith("arm") for name in EXAMPLES)  # arm<n>_<controller>: the example robots
 
 
 @pytest.mark.parametrize("name", SHIPPED)
 def test_every_shipped_scenario_loads_and_names_itself_after_its_file(name):
     sc = scenarios.load_shipped(name)
     assert sc.name == name
-    assert sc.robot.n_dof == 3 and sc.q0.shape == (3,) and sc.dq0.shape == (3,)
+    m = 3 if name in PAPER else len(sc.raw["robot"]["masses"])
+    assert sc.robot.n_dof == m and sc.q0.shape == (m,) and sc.dq0.shape == (m,)
     assert sc.controller.to_dict()["type"] == sc.controller_type
 
 
-@pytest.mark.parametrize("name", SHIPPED)
+@pytest.mark.parametrize("name", PAPER)
 def test_every_shipped_plant_is_the_documented_perturbation_of_the_paper_robot(name):
     sc = scenarios.load_shipped(name)
     assert sc.robot == Robot(**PLANT)
@@ -222,7 +226,7 @@ def test_empty_not_toml_missing_and_binary_files_are_rejected(tmp_path):
 
 
 def test_an_unknown_shipped_name_lists_the_known_ones():
-    with pytest.raises(ConfigError, match="known: mbft"):
+    with pytest.raises(ConfigError, match=r"known: arm1_mbft, .*, mbft, "):
         scenarios.shipped_path("nope")
     with pytest.raises(ConfigError):
         scenarios.shipped_path("../pyproject")
@@ -357,7 +361,7 @@ def test_the_defaults_are_the_ones_the_simulator_uses():
 
 def test_every_shipped_file_still_states_every_value():
     # `spacerobot show` prints the shipped text: the keys that now have defaults are still written out
-    for name in SHIPPED:
+    for name in PAPER:
         d = raw(name)
         assert d["description"].strip() and {"record_dt", "dt_min", "state_limit"} <= set(d["solver"]), name
 

@@ -136,7 +136,7 @@ def run(
     from .experiments import check_funnel, check_replaceable, commit_folder, tmp_sibling
     from .metrics import UNITS, compute_metrics, write_metrics
     from .plotting import Curve, error_figure, save_figure, torque_figure, tracking_figure, weights_figure
-    from .scenarios import load, load_shipped, scenario_notes, shipped_names
+    from .scenarios import environment_summary, load, load_shipped, scenario_notes, shipped_names
 
     overrides = list(set_ or [])
     p = Path(scenario)
@@ -151,6 +151,9 @@ def run(
     notes = scenario_notes(sc, funnel=funnel)
     for note in notes:  # on stdout, with the summary: stderr carries only the one-line error, if any
         print(f"warning: {note}", flush=True)
+    environment = environment_summary(sc)
+    if environment is not None:
+        print(f"environment: {environment}", flush=True)
     tmp = tmp_sibling(dest)
     try:
         res, compile_s, wall = _timed_run(sc)
@@ -168,6 +171,7 @@ def run(
         (tmp / "run.json").write_text(json.dumps({
             "scenario": sc.name, "source": sc.source, "overrides": overrides, "status": res.status,
             "message": res.message, "stats": res.stats, "wall_s": wall, "compile_load_s": compile_s,
+            "environment": environment,
             "notes": notes + [n for n in rm.notes if n not in notes]}, indent=1), encoding="utf-8")
         commit_folder(tmp, dest)
     except BaseException:
@@ -223,15 +227,16 @@ def list_() -> None:
     from rich.console import Console
     from rich.table import Table
 
-    from .scenarios import load_shipped, shipped_names
+    from .scenarios import environment_summary, load_shipped, shipped_names
 
     table = Table(title="shipped scenarios (spacerobot show NAME prints one)")
-    for col in ("name", "controller", "q0 [rad]", "t_final [s]", "title"):
+    for col in ("name", "controller", "links", "q0 [rad]", "t_final [s]", "environment", "title"):
         table.add_column(col)
     for name in shipped_names():
         sc = load_shipped(name)
-        table.add_row(name, sc.controller_type, ", ".join(f"{x:g}" for x in sc.q0), f"{sc.solver.t_final:g}",
-                      sc.title)
+        q0 = f"{sc.q0[0]:g} (all)" if len(set(sc.q0.tolist())) == 1 else ", ".join(f"{x:g}" for x in sc.q0)
+        table.add_row(name, sc.controller_type, str(sc.robot.n_dof - 1), q0,
+                      f"{sc.solver.t_final:g}", environment_summary(sc, short=True) or "-", sc.title)
     Console(width=max(120, shutil.get_terminal_size().columns)).print(table)
 
 

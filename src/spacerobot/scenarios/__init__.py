@@ -16,7 +16,7 @@ from pathlib import Path
 from ..errors import ConfigError
 from .build import SolverSettings
 from .load import Scenario, from_dict, load, loads
-from .notes import scenario_notes
+from .notes import environment_summary, scenario_notes
 from .paths import get_path, parse_override, set_path
 from .toml import dumps_toml
 
@@ -24,6 +24,7 @@ __all__ = [
     "Scenario",
     "SolverSettings",
     "dumps_toml",
+    "environment_summary",
     "from_dict",
     "get_path",
     "load",

@@ -16,7 +16,7 @@ import numpy as np
 from ..model import Robot
 from .build import SolverSettings
 
-__all__ = ["scenario_notes"]
+__all__ = ["environment_summary", "scenario_notes"]
 
 _DEAD_ZONE_FIELDS = ("b_right", "b_left", "h_right", "h_left")
 
@@ -90,3 +90,44 @@ def scenario_notes(scenario: _ScenarioLike, funnel: Any = None) -> list[str]:
         if note:
             notes.append(note)
     return notes
+
+
+def environment_summary(scenario: Any, *, short: bool = False) -> str | None:
+    """The scenario's ``[environment]`` in words (None when it has none), for a run summary or a listing.
+
+    ``short``: the parts only ("disturbance, noise, delay"), for a table column.
+    """
+    env = getattr(scenario, "environment", None)
+    if env is None:
+        return None
+    parts = []
+    if env.disturbance is not None:
+        d = env.disturbance.description
+        kind = d.get("kind", "sum_of_sines")
+        if short:
+            parts.append("disturbance")
+        else:
+            detail = {"constant": lambda: f"{_numbers(d['torque'])} N m",
+                      "sinusoid": lambda: f"amplitude {_numbers(d['amplitude'])} N m, frequency "
+                                          f"{_numbers(d['frequency'])} rad/s",
+                      "band_limited": lambda: f"rms {_numbers(d['rms'])} N m below {d['bandwidth']:g} Hz, seed "
+                                              f"{d['seed']}"}.get(kind, lambda: "sum of sines")()
+            parts.append(f"{kind} disturbance ({detail})")
+    n = env.noise
+    if n is not None:
+        if short:
+            parts.append("noise")
+        else:
+            parts.append(f"measurement noise (sigma_q {_numbers(n.sigma_q)} rad, sigma_dq {_numbers(n.sigma_dq)} "
+                         f"rad/s, resolution {_numbers(n.resolution)} rad, seed {n.seed})")
+    k = int(env.delay_samples)
+    if k:
+        if short:
+            parts.append(f"delay {k}")
+        else:
+            sp = scenario.solver.sample_period
+            parts.append(f"input delay {k} sample{'s' if k > 1 else ''} ({k * sp * 1e3:g} ms at "
+                         f"solver.sample_period = {sp * 1e3:g} ms)")
+    if not parts:
+        return "off" if short else "every part off"
+    return ", ".join(parts) if short else "; ".join(parts)
