@@ -62,7 +62,7 @@ def test_energy_balance_check_fails_for_a_leaky_update() -> None:
     # NNFT's update is driven by e2, not by the PNN's s: compare against its own drive
     W = res.z.reshape(-1, 5, 3)
     E = np.sum(W * W, axis=(1, 2)) / 2
-    sig = ctl.internal_signals(res)
+    sig = ctl.internal_signals(res, PLANT)
     p = -np.sum(sig["e2"] * sig["nn_output"], axis=1)
     work = float(np.sum(0.5 * (p[1:] + p[:-1]) * np.diff(res.t)))
     assert abs((E[-1] - E[0]) - work) > 0.1 * abs(work)
@@ -96,3 +96,11 @@ def test_default_gains_are_the_documented_choices() -> None:
         sr.PNN(NOMINAL, Gamma=0.0)
     with pytest.raises(sr.ConfigError, match="positive definite"):
         sr.PNN(NOMINAL, kd=[[1.0, 0.0, 0.0], [0.0, -2.0, 0.0], [0.0, 0.0, 1.0]])
+
+
+def test_replace_derives_kd_again_from_a_new_nominal_robot() -> None:
+    heavy = NOMINAL.replace(masses=[80.0, 8.0, 6.0])
+    ctl = sr.PNN.default(NOMINAL)
+    np.testing.assert_allclose(ctl.replace(nominal=heavy).kd, gains.pnn_kd(heavy), rtol=1e-14)
+    assert not np.allclose(ctl.replace(nominal=heavy).kd, ctl.kd)
+    assert sr.PNN(NOMINAL, kd=2.0).replace(nominal=heavy).kd.tolist() == [2.0]  # given: kept

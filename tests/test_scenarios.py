@@ -280,8 +280,9 @@ def test_the_controller_section_is_reached_through_three_functions():
     table = {"type": "pd", "kp": [1.0, 2.0, 3.0], "kd": [0.5, 0.5, 0.5]}
     assert controller_spec_errors(table) == []
     assert controller_spec_errors({"type": "pd", "kp": [1.0]}) == ["controller.kd: missing (required)"]
-    [msg] = controller_spec_errors({"type": "lqr"}, path="ctrl")
-    assert msg.startswith("ctrl.type: unknown controller type 'lqr'; expected one of")
+    assert controller_spec_errors({"type": "lqr"}, path="ctrl") == [
+        "ctrl.type: unknown controller type 'lqr'; expected one of ['mbft', 'nnft', 'open_loop', 'pd', 'pnn', 'smc'] "
+        "or an import path 'package.module:Class'"]
     check_controller(table, 3)
     with pytest.raises(ConfigError, match=r"^controller\.kp: must have 4 entries \(one per coordinate: base, "
                                           r"joint1, joint2, joint3\) or be one number for every coordinate, got 3 "
