@@ -89,6 +89,18 @@ def test_the_pd_examples_use_the_inertia_scaled_preset_of_their_nominal_arm():
         assert not np.allclose(kp, gains.pd_gains(sc.robot)[0])  # designed for the nominal arm, not the plant
 
 
+def test_the_nnft_examples_are_nnft_strong_sized_to_their_nominal_arm():
+    for n in LINKS:
+        sc = scenarios.load_shipped(f"arm{n}_nnft_strong")
+        c = sc.raw["controller"]
+        assert c["preset"] == "strong" and not {"K1", "K2", "K3", "K4"} & set(c)
+        nominal = sr.Robot(**c["nominal"])
+        want = sr.NNFT.strong(nominal, funnel=sr.Funnel(**c["funnel"]), network=sr.RBFNetwork(**c["network"]))
+        np.testing.assert_array_equal(sc.controller.pack(n + 1), want.pack(n + 1))
+        b = np.asarray(sc.raw["actuator"]["dead_zone"]["b_right"])
+        assert np.all(sc.controller.gains(n + 1)[2] > b)  # K3 above every actuator's dead zone, as stated
+
+
 # -- the CLI: figures with n + 1 panels, tables with n + 1 columns ----------------------------------------------------
 def _check_run_folder(out: Path, name: str, m: int) -> SimulationResult:
     res = SimulationResult.load(out / "result.npz")

@@ -27,7 +27,7 @@ Gains (``kp``, ``kd``, ``lam``, ``ks``, ``k_sw``, ``K1``-``K4``, ``gamma``) are 
 (broadcast to the robot's m coordinates) or a list of m; ``sigma_w`` likewise (kept as written). A list of another
 length is an error naming the key and both lengths.
 
-Presets (:data:`PRESETS`): ``preset = "NAME"`` instead of the gains builds the controller with the class's
+Presets (:func:`preset_names`): ``preset = "NAME"`` instead of the gains builds the controller with the class's
 classmethod of that name, e.g. ``type = "pd"``, ``preset = "default"`` is ``PD.default(robot, wn, zeta)``:
 
 * the robot the preset is designed for is ``[controller.nominal]``: required for the types with a model (smc,
@@ -64,8 +64,8 @@ from .errors import at, format_errors
 from .specs import DeadZoneSpec, RobotSpec
 from .types import Int, IntOrVec, Levels, Num, NumOrVec, Spec, Text, Texts, show
 
-__all__ = ["CONTROLLER_TYPES", "PRESETS", "build_controller", "check_controller", "control_class",
-           "controller_spec_errors"]
+__all__ = ["CONTROLLER_TYPES", "PRESET_CANDIDATES", "build_controller", "check_controller", "control_class",
+           "controller_spec_errors", "preset_names"]
 
 CONTROLLER_TYPES = ("pd", "smc", "mbft", "nnft", "pnn")
 
@@ -157,14 +157,10 @@ _PER_COORDINATE = ("sigma_w",)
 _MODEL_BASED = ("smc", "mbft", "pnn")
 _CLASSES = {"pd": "PD", "smc": "SMC", "mbft": "MBFT", "nnft": "NNFT", "pnn": "PNN"}
 
-#: ``[controller] preset = NAME``: the presets of each type, each the controller class's classmethod of that name.
-PRESETS: dict[str, tuple[str, ...]] = {
-    "pd": ("default",),
-    "smc": ("default",),
-    "mbft": ("default", "paper"),
-    "nnft": ("default", "paper", "strong"),
-    "pnn": ("default",),
-}
+#: ``[controller] preset = NAME`` names a classmethod of the controller's class; these are the names it may use.
+#: The presets of a type are those its class has (:func:`preset_names`): today ``PD.default``, ``SMC.default``,
+#: ``PNN.default``, ``MBFT.paper`` and ``NNFT.paper``/``NNFT.strong`` (the last three sized to the robot).
+PRESET_CANDIDATES = ("default", "paper", "strong")
 
 
 class _Table(Spec):
@@ -190,6 +186,12 @@ class _Preset:
         return f"{self.cls.__name__}.{self.name}"
 
 
+def preset_names(ctype: str) -> tuple[str, ...]:
+    """The presets of a built-in controller type: the :data:`PRESET_CANDIDATES` its class has as classmethods."""
+    cls = control_class(_CLASSES[ctype])
+    return tuple(n for n in PRESET_CANDIDATES if isinstance(inspect.getattr_static(cls, n, None), classmethod))
+
+
 def _is_preset(table: Mapping[str, Any]) -> bool:
     return "preset" in table and table.get("type") in CONTROLLER_TYPES
 
@@ -197,16 +199,14 @@ def _is_preset(table: Mapping[str, Any]) -> bool:
 def _preset(table: Mapping[str, Any], path: str) -> _Preset:
     """The preset a ``[controller]`` table names; a one-line ConfigError if the type has no such preset."""
     ctype, name = table["type"], table["preset"]
-    names = PRESETS[ctype]
+    names = preset_names(ctype)
+    choice = f"one of {', '.join(names)}" if names else "none: this type has no preset, write the gains out"
     if not isinstance(name, str):
-        raise ConfigError(f"{path}.preset: must be a string (one of {', '.join(names)}), got {show(name)}")
+        raise ConfigError(f"{path}.preset: must be a string ({choice}), got {show(name)}")
     if name not in names:
-        raise ConfigError(f"{path}.preset: {name!r} is not a preset of {ctype}; choose one of {', '.join(names)}")
+        raise ConfigError(f"{path}.preset: {name!r} is not a preset of {ctype}; choose {choice}")
     cls = control_class(_CLASSES[ctype])
-    fn = getattr(cls, name, None)
-    if not callable(fn):
-        raise ConfigError(f"{path}.preset: this spacerobot's {cls.__name__} has no preset {name!r} "
-                          f"({cls.__name__}.{name}); write the gains out instead")
+    fn = getattr(cls, name)
     ps = list(inspect.signature(fn).parameters.values())
     positional = (inspect.Parameter.POSITIONAL_ONLY, inspect.Parameter.POSITIONAL_OR_KEYWORD)
     robot_arg = bool(ps) and ps[0].kind in positional and (ps[0].name in ("robot", "nominal")
