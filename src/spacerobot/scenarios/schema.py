@@ -5,7 +5,15 @@ A scenario holds the plant (``[robot]``), the actuator (``[actuator.dead_zone]``
 ``[controller.nominal]`` when it uses a model, its ``[controller.funnel]`` and ``[controller.network]``), the
 reference (``[reference]``), the initial state (``[initial_state]``) and the integrator (``[solver]``).
 Model uncertainty is the difference between ``[robot]`` (the plant simulated) and ``[controller.nominal]``
-(what the controller believes).
+(what the controller believes). An optional ``[environment]`` adds external disturbance torques
+(``[environment.disturbance]``), measurement noise (``[environment.noise]``) and an input delay
+(``delay_samples``) to the run; each part is off when left out (noise and delay need ``solver.sample_period``).
+
+Robots of any size: ``[robot]`` lists the base and n >= 1 links; every per-coordinate value (gains, dead zones,
+limits, initial state, reference offsets, environment parameters) may be one number for every coordinate or a
+list of n + 1. ``[controller] preset = "NAME"`` builds the controller with the class's preset classmethod
+(:mod:`.controllers`); ``[reference] type = "sampled"`` interpolates a table of q_d. docs/scenarios.md is the
+reference for all of it.
 
 Keys that may be left out, and their defaults (the same values :func:`spacerobot.simulate` uses):
 
@@ -16,8 +24,10 @@ Keys that may be left out, and their defaults (the same values :func:`spacerobot
 * ``solver.state_limit``: 1e6;
 * ``[controller.dead_zone]`` (MBFT: the dead zone the controller inverts): the plant's ``[actuator.dead_zone]``.
   A different one is allowed (it is model uncertainty) and :func:`~spacerobot.scenarios.scenario_notes` states it;
-* ``solver.rtol``/``atol`` (dopri5 only, then required), ``solver.sample_period`` and ``[actuator.saturation]``:
-  not used.
+* ``solver.rtol``/``atol`` (dopri5 only, then required), ``solver.sample_period``, ``[actuator.saturation]`` and
+  ``[environment]``: not used;
+* ``[reference] bc_type`` (sampled): ``"not-a-knot"``; ``[environment] delay_samples``: 0; the noise's keys: 0
+  (seed 0); ``[environment.disturbance] n_terms`` (band_limited): 64, ``phase`` (sinusoid): 0.
 
 Values can be changed without editing the file: ``load(path, overrides=["solver.t_final=10",
 "plant.masses[1]=5"])``, or ``spacerobot run FILE --set solver.t_final=10``; see :mod:`.paths` for the paths
