@@ -3,6 +3,8 @@
 * The controller inverts a dead zone other than the plant's (``[controller.dead_zone]`` differs from
   ``[actuator.dead_zone]``): allowed, it is a kind of model uncertainty, but it must not go unnoticed.
 * The funnel's fixed time is not inside the run (``Ts >= t_final``): the "after Ts" metrics do not apply.
+* A preset of a controller without a model (pd, nnft) with no ``[controller.nominal]`` is designed for the plant
+  ``[robot]`` itself: its gains use the true inertia, which a real controller would not know.
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ import numpy as np
 from ..model import Robot
 from .build import SolverSettings
 
-__all__ = ["scenario_notes"]
+__all__ = ["environment_summary", "scenario_notes"]
 
 _DEAD_ZONE_FIELDS = ("b_right", "b_left", "h_right", "h_left")
 
@@ -26,6 +28,7 @@ class _ScenarioLike(Protocol):
     controller: Any
     actuator: Any
     solver: SolverSettings
+    raw: Any
 
 
 def _numbers(x: Any) -> str:
@@ -62,6 +65,14 @@ def _ts_note(sc: _ScenarioLike, funnel: Any, whose: str) -> str | None:
             "the funnel's fixed time, so the metrics after Ts (RMSE, max |e|, in the funnel) are n/a")
 
 
+def _preset_note(sc: _ScenarioLike) -> str | None:
+    table = getattr(sc, "raw", {}).get("controller", {})
+    if "preset" not in table or "nominal" in table or getattr(sc.controller, "nominal", None) is not None:
+        return None
+    return (f"controller.preset = {table['preset']!r} designs the {table.get('type', '')} gains for the plant "
+            "[robot] itself (no [controller.nominal] given): they use the true inertia, not a model of it")
+
+
 def scenario_notes(scenario: _ScenarioLike, funnel: Any = None) -> list[str]:
     """The caveats of ``scenario`` as sentences ([] if none).
 
@@ -74,7 +85,49 @@ def scenario_notes(scenario: _ScenarioLike, funnel: Any = None) -> list[str]:
     own = getattr(scenario.controller, "funnel", None)
     for note in (_dead_zone_note(scenario),
                  _ts_note(scenario, own if funnel is None else funnel,
-                          "controller.funnel." if funnel is None or funnel is own else "the reference funnel's ")):
+                          "controller.funnel." if funnel is None or funnel is own else "the reference funnel's "),
+                 _preset_note(scenario)):
         if note:
             notes.append(note)
     return notes
+
+
+def environment_summary(scenario: Any, *, short: bool = False) -> str | None:
+    """The scenario's ``[environment]`` in words (None when it has none), for a run summary or a listing.
+
+    ``short``: the parts only ("disturbance, noise, delay"), for a table column.
+    """
+    env = getattr(scenario, "environment", None)
+    if env is None:
+        return None
+    parts = []
+    if env.disturbance is not None:
+        d = env.disturbance.description
+        kind = d.get("kind", "sum_of_sines")
+        if short:
+            parts.append("disturbance")
+        else:
+            detail = {"constant": lambda: f"{_numbers(d['torque'])} N m",
+                      "sinusoid": lambda: f"amplitude {_numbers(d['amplitude'])} N m, frequency "
+                                          f"{_numbers(d['frequency'])} rad/s",
+                      "band_limited": lambda: f"rms {_numbers(d['rms'])} N m below {d['bandwidth']:g} Hz, seed "
+                                              f"{d['seed']}"}.get(kind, lambda: "sum of sines")()
+            parts.append(f"{kind} disturbance ({detail})")
+    n = env.noise
+    if n is not None:
+        if short:
+            parts.append("noise")
+        else:
+            parts.append(f"measurement noise (sigma_q {_numbers(n.sigma_q)} rad, sigma_dq {_numbers(n.sigma_dq)} "
+                         f"rad/s, resolution {_numbers(n.resolution)} rad, seed {n.seed})")
+    k = int(env.delay_samples)
+    if k:
+        if short:
+            parts.append(f"delay {k}")
+        else:
+            sp = scenario.solver.sample_period
+            parts.append(f"input delay {k} sample{'s' if k > 1 else ''} ({k * sp * 1e3:g} ms at "
+                         f"solver.sample_period = {sp * 1e3:g} ms)")
+    if not parts:
+        return "off" if short else "every part off"
+    return ", ".join(parts) if short else "; ".join(parts)
