@@ -59,7 +59,16 @@ __all__ = [
     "Status",
     "SumOfSines",
     "controller_from_dict",
+    "run_campaign",
     "simulate",
     "simulate_batch",
 ]
 __version__ = "0.1.0"
+
+
+def __getattr__(name: str) -> object:  # run_campaign on first use: campaigns import pandas, scipy.stats, pyarrow
+    if name == "run_campaign":
+        from .campaigns.run import run_campaign
+
+        return run_campaign
+    raise AttributeError(f"module 'spacerobot' has no attribute {name!r}")

@@ -213,6 +213,12 @@ def show(name: Annotated[str, typer.Argument(help="a shipped scenario name (see 
     sys.stdout.write(shipped_text(name))
 
 
+# -- campaign ------------------------------------------------------------------------------------------------------
+from .campaigns.cli import campaign_app  # noqa: E402 (the group lives with the campaigns)
+
+app.add_typer(campaign_app, name="campaign")
+
+
 # -- entry point ---------------------------------------------------------------------------------------------------
 def main(argv: list[str] | None = None) -> None:
     """Console entry point: run the app and turn every error into one line on stderr and an exit status."""

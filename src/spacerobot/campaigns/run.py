@@ -1,0 +1,371 @@
+"""Running a campaign on any :class:`concurrent.futures.Executor`: the built-in process pool, or a Dask cluster.
+
+:func:`run_campaign`:
+
+1. validates the spec and opens the campaign folder (a folder holding a different spec is refused);
+2. lists the chunks whose shard is missing (all of them the first time; the rest after an interruption);
+3. compiles the closed loop once, in this process, by running one step of the base scenario, so that the
+   workers load Numba's cache instead of all compiling at once (and never write it concurrently);
+4. submits one task per missing chunk: the task gets only plain data (the base scenario as a dict, the
+   columns, the chunk's run ids and draws), builds and runs each variant through :func:`.evaluate.evaluate`,
+   and returns the chunk's rows; this process writes each shard as its task finishes;
+5. reads the table back and writes ``report.html``.
+
+Executors:
+
+- default: a :class:`~concurrent.futures.ProcessPoolExecutor` with the **spawn** start method (forking a
+  process that has run Numba's OpenMP layer kills the children), ``workers`` processes (default: the usable
+  cores), each with ``NUMBA_NUM_THREADS`` set so that processes x Numba threads = cores;
+- ``scheduler="tcp://host:8786"`` (or ``DASK_SCHEDULER_ADDRESS`` set): that Dask cluster, through
+  ``distributed.Client(address).get_executor()`` (the ``dask`` extra); start its workers with
+  ``NUMBA_NUM_THREADS`` set (docs/campaigns.md);
+- ``executor=...``: any executor the caller owns (it is not shut down here).
+
+Each run's draw depends on the seed and the run id only (:mod:`.sampling`) and each run is simulated on its own,
+so the table is the same, row for row, whatever the executor, the number of workers or the interruptions.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import re
+import signal
+import time
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from ..errors import ConfigError
+from ..scenarios import Scenario, from_dict
+from . import store
+from .evaluate import RUN_FIELDS, evaluate, metric_columns
+from .requirement import parse_requirement
+from .spec import CampaignSpec, Column, resolve, variant_raw
+
+__all__ = ["RUN_FIELDS", "STATUS_ERROR", "STATUS_INVALID", "CampaignResult", "ChunkTask", "run_campaign",
+           "run_chunk", "table_columns", "usable_cores"]
+
+#: statuses a campaign adds to the simulator's: the draws made an invalid scenario; the run raised
+STATUS_INVALID = "invalid"
+STATUS_ERROR = "error"
+_INT_FIELDS = ("run_id", "n_steps", "n_rejected")
+_STR_FIELDS = ("status", "message")
+
+
+def table_columns(spec_columns: Sequence[str], n_dof: int) -> list[str]:
+    """The table's columns in order: run id, the draws, the run-level fields, success, the metrics."""
+    return ["run_id", *spec_columns, "status", "status_time", "success", "message", "n_steps", "n_rejected",
+            *metric_columns(n_dof)]
+
+
+@dataclass(frozen=True)
+class ChunkTask:
+    """Everything a worker needs for one chunk (plain, picklable data; no compiled objects)."""
+
+    chunk: int
+    run_ids: tuple[int, ...]
+    draws: np.ndarray  #: (len(run_ids), len(columns))
+    columns: tuple[Column, ...]
+    base_raw: dict[str, Any]
+    campaign: str
+    requirement: str
+    coordinates: tuple[str, ...]
+    numba_threads: int | None = None
+
+
+_THREADS_SET = False
+
+
+def _set_numba_threads(k: int | None) -> None:
+    """Numba threads of this worker: ``k``, or NUMBA_NUM_THREADS if set, else 1 (once per process)."""
+    global _THREADS_SET
+    if _THREADS_SET:
+        return
+    import numba
+
+    want = k if k is not None else (None if "NUMBA_NUM_THREADS" in os.environ else 1)
+    if want is not None:
+        numba.set_num_threads(max(1, min(int(want), numba.config.NUMBA_NUM_THREADS)))
+    _THREADS_SET = True
+
+
+def _worker_init(threads: int) -> None:
+    """Process-pool initializer: Ctrl-C is the parent's business; set the Numba thread count."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _set_numba_threads(threads)
+
+
+def run_chunk(task: ChunkTask) -> pd.DataFrame:
+    """Run one chunk; returns its rows (see :func:`table_columns`). A run that fails is a row, never an error:
+    its status says what happened (the simulator's status, ``invalid`` for draws that make an invalid
+    scenario, ``error`` if the run raised) and ``message`` says why."""
+    _set_numba_threads(task.numba_threads)
+    names = [c.name for c in task.columns]
+    rows: list[dict[str, Any]] = []
+    valid: list[tuple[int, Scenario]] = []
+    for k, (rid, row) in enumerate(zip(task.run_ids, task.draws, strict=True)):
+        rec: dict[str, Any] = {"run_id": int(rid), **{n: float(x) for n, x in zip(names, row, strict=True)}}
+        try:
+            sc = from_dict(variant_raw(task.base_raw, task.columns, row, task.campaign, int(rid)),
+                           source=f"run {rid}")
+        except ConfigError as exc:
+            rec.update(status=STATUS_INVALID, status_time=0.0, message=str(exc))
+        else:
+            valid.append((k, sc))
+        rows.append(rec)
+    if valid:
+        try:
+            results = evaluate([sc for _, sc in valid])
+        except Exception:  # isolate the run that raised; the others keep their metrics
+            results = []
+            for _, sc in valid:
+                try:
+                    results.extend(evaluate([sc]))
+                except Exception as exc:
+                    results.append({"status": STATUS_ERROR, "status_time": 0.0,
+                                    "message": f"{type(exc).__name__}: {exc}"})
+        for (k, _), res in zip(valid, results, strict=True):
+            rows[k].update(res)
+    n_dof = len(task.coordinates)
+    table = pd.DataFrame(rows).reindex(columns=table_columns(names, n_dof))
+    req = parse_requirement(task.requirement, task.coordinates)
+    table["success"] = req.evaluate(table)
+    return _typed(table)
+
+
+def _typed(table: pd.DataFrame) -> pd.DataFrame:
+    """Fix every column's type, so that all shards share one schema (-1 for a count that does not exist)."""
+    out = {}
+    for col in table.columns:
+        s = table[col]
+        if col in _INT_FIELDS:
+            out[col] = s.fillna(-1).astype("int64")
+        elif col in _STR_FIELDS:
+            out[col] = s.fillna("").astype(str).astype(object)
+        elif col == "success":
+            out[col] = s.astype(bool)
+        else:
+            out[col] = s.astype("float64")
+    return pd.DataFrame(out, columns=table.columns)
+
+
+# -- executors --------------------------------------------------------------------------------------------------
+def usable_cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
+
+
+@contextlib.contextmanager
+def _environ(**values: str) -> Iterator[None]:
+    """Set environment variables for processes started inside the block (restored afterwards)."""
+    old = {k: os.environ.get(k) for k in values}
+    os.environ.update(values)
+    try:
+        yield
+    finally:
+        for k, v in old.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+@dataclass
+class _Engine:
+    executor: Executor
+    description: str
+    numba_threads: int | None
+    env: dict[str, str] = field(default_factory=dict)
+    close: Callable[[bool], None] | None = None  #: close(aborting) for executors made here
+
+
+def _process_pool(workers: int | None) -> _Engine:
+    import multiprocessing as mp
+
+    cores = usable_cores()
+    if workers is not None and (isinstance(workers, bool) or int(workers) < 1):
+        raise ConfigError(f"--workers: must be >= 1, got {workers!r}")
+    n = int(workers) if workers is not None else cores
+    threads = max(1, cores // n)
+    pool = ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn"), initializer=_worker_init,
+                               initargs=(threads,))
+
+    def close(aborting: bool) -> None:
+        if aborting:  # do not wait for running chunks: their work is lost anyway, finished shards are kept
+            for proc in list(getattr(pool, "_processes", {}).values()):
+                with contextlib.suppress(Exception):
+                    proc.terminate()
+        pool.shutdown(wait=not aborting, cancel_futures=True)
+
+    return _Engine(pool, f"process pool: {n} workers (spawn) x {threads} Numba thread(s)", threads,
+                   {"NUMBA_NUM_THREADS": str(threads)}, close)
+
+
+def _dask(address: str, timeout: float) -> _Engine:
+    if not re.match(r"^(tcp|tls|ws|wss|ucx|inproc)://\S+$", address):
+        raise ConfigError(f"--scheduler: {address!r} is not a Dask scheduler address (e.g. tcp://host:8786)")
+    try:
+        from distributed import Client
+    except ImportError:
+        raise ConfigError("--scheduler: running on a Dask cluster needs the dask extra: "
+                          "pip install 'spacerobot[dask]'") from None
+    try:
+        client = Client(address, timeout=f"{timeout}s", set_as_default=False)
+    except (OSError, TimeoutError) as exc:
+        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+        raise ConfigError(f"--scheduler {address}: cannot reach the Dask scheduler ({first})") from None
+    n = len(client.scheduler_info().get("workers", {}))
+
+    def close(aborting: bool) -> None:
+        client.close()
+
+    return _Engine(client.get_executor(pure=False), f"Dask cluster {address} ({n} workers at start)", None,
+                   {}, close)
+
+
+def _engine(executor: Executor | None, workers: int | None, scheduler: str | None, timeout: float) -> _Engine:
+    if executor is not None:
+        if not isinstance(executor, Executor):
+            raise ConfigError(f"executor must be a concurrent.futures.Executor, got {type(executor).__name__}")
+        return _Engine(executor, f"{type(executor).__name__} (given)", None)
+    address = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS") or None
+    if address:
+        return _dask(address.strip(), timeout)
+    return _process_pool(workers)
+
+
+# -- the campaign ----------------------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class CampaignResult:
+    """What :func:`run_campaign` did: the folder, its table (one row per run) and this session's counts."""
+
+    out: Path
+    spec: CampaignSpec
+    table: pd.DataFrame
+    report: Path | None
+    chunks_run: int
+    chunks_skipped: int
+    wall_s: float
+    compile_s: float
+    executor: str
+
+    @property
+    def n_success(self) -> int:
+        return int(self.table["success"].sum())
+
+    @property
+    def success_probability(self) -> float:
+        """The fraction of runs that met the requirement."""
+        return self.n_success / len(self.table) if len(self.table) else math.nan
+
+    def success_interval(self, confidence: float = 0.95, method: str = "wilson") -> tuple[float, float]:
+        """Confidence interval of the success probability ("wilson" or "exact" = Clopper-Pearson)."""
+        from .report import binomial_interval
+
+        return binomial_interval(self.n_success, len(self.table), confidence, method)
+
+
+def _compile_once(base: Scenario) -> float:
+    """Run one step of the base scenario here, so Numba compiles (or loads) the loop before any worker starts."""
+    t0 = time.perf_counter()
+    dt = base.solver.dt
+    base.simulate(t_final=dt, record_dt=dt)
+    return time.perf_counter() - t0
+
+
+def run_campaign(
+    spec: CampaignSpec | str | os.PathLike[str],
+    out: str | os.PathLike[str],
+    *,
+    executor: Executor | None = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    runs: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    report: bool = True,
+    connect_timeout: float = 10.0,
+) -> CampaignResult:
+    """Run (or resume) a campaign into the folder ``out``.
+
+    Args:
+        spec: a :class:`CampaignSpec`, a campaign TOML file or a shipped campaign name.
+        out: the campaign folder (created; reopened to resume: a different spec there is refused).
+        executor: any :class:`concurrent.futures.Executor` to run the chunks on (not shut down here).
+        workers: processes of the built-in pool (default: the usable cores); ignored with an executor or a
+            scheduler.
+        scheduler: a Dask scheduler address (``tcp://host:8786``); default ``DASK_SCHEDULER_ADDRESS``.
+        runs: replaces the spec's number of runs.
+        progress: called as ``progress(runs_done, runs_total)`` at the start and after every chunk.
+        report: write ``report.html`` at the end.
+        connect_timeout: seconds to wait for the Dask scheduler.
+
+    A script that calls this with the built-in pool or a local Dask cluster needs the
+    ``if __name__ == "__main__":`` guard (the workers are started with spawn).
+    """
+    t_start = time.perf_counter()
+    sp = resolve(spec, runs=runs)
+    out_dir = Path(out)
+    store.open_folder(out_dir, sp)
+    done = store.finished_chunks(out_dir, sp.n_chunks)
+    todo = [k for k in range(sp.n_chunks) if k not in done]
+    runs_done = sum(len(sp.chunk_runs(k)) for k in done)
+    if progress is not None:
+        progress(runs_done, sp.runs)
+    compile_s = 0.0
+    description = "nothing to run"
+    started = time.strftime("%Y-%m-%dT%H:%M:%S%z")
+    if todo:
+        compile_s = _compile_once(sp.base)
+        eng = _engine(executor, workers, scheduler, connect_timeout)
+        description = eng.description
+        futures: dict[Future[pd.DataFrame], int] = {}
+        aborting = True
+        try:
+            with _environ(**eng.env):  # inherited by the pool's processes, started as tasks are submitted
+                for k in todo:
+                    ids = list(sp.chunk_runs(k))
+                    task = ChunkTask(chunk=k, run_ids=tuple(ids), draws=sp.draws(ids), columns=sp.columns,
+                                     base_raw=dict(sp.base_raw), campaign=sp.name, requirement=sp.requirement.text,
+                                     coordinates=sp.coordinates, numba_threads=eng.numba_threads)
+                    futures[eng.executor.submit(run_chunk, task)] = k
+            for fut in as_completed(futures):
+                k = futures[fut]
+                try:
+                    table = fut.result()
+                except Exception as exc:
+                    n_done = len(store.finished_chunks(out_dir, sp.n_chunks))
+                    raise RuntimeError(f"chunk {k} failed ({type(exc).__name__}: {exc}); the {n_done} finished "
+                                       "shards are kept, run the same command again to resume") from exc
+                store.write_shard(out_dir, k, table)
+                runs_done += len(table)
+                if progress is not None:
+                    progress(runs_done, sp.runs)
+            aborting = False
+        finally:
+            for fut in futures:
+                fut.cancel()
+            if eng.close is not None:
+                eng.close(aborting)
+    table = store.read_table(out_dir)
+    if len(table) != sp.runs or not np.array_equal(table["run_id"].to_numpy(), np.arange(sp.runs)):
+        raise RuntimeError(f"{out_dir}: the shards hold {len(table)} rows, expected runs 0..{sp.runs - 1}")
+    wall = time.perf_counter() - t_start
+    store.add_session(out_dir, {"started": started, "chunks_run": len(todo), "chunks_skipped": len(done),
+                                "wall_s": round(wall, 3), "compile_s": round(compile_s, 3), "executor": description})
+    report_path = None
+    if report:
+        from .report import write_report
+
+        report_path = write_report(out_dir, sp, table)
+    return CampaignResult(out=out_dir, spec=sp, table=table, report=report_path, chunks_run=len(todo),
+                          chunks_skipped=len(done), wall_s=wall, compile_s=compile_s, executor=description)
+

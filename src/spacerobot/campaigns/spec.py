@@ -1,0 +1,563 @@
+"""Campaign specifications (TOML): load and validate into an immutable :class:`CampaignSpec`.
+
+A campaign file::
+
+    schema_version = 1
+    name = "mbft_uncertain"                 # lower case, digits, underscores
+    title = "MBFT under mass, inertia and dead-zone uncertainty"
+    description = "..."                     # optional
+    scenario = "mbft"                       # a shipped scenario, or a TOML file (relative to this file)
+    overrides = ["solver.t_final=20"]       # optional PATH=VALUE changes to that scenario
+    runs = 1000                             # total number of runs (a grid: default one per point)
+    seed = 1                                # default 0
+    chunk_size = 50                         # runs per shard (the unit of work and of resuming); default 50
+    sampling = "random"                     # "random" (default), "lhs" or "sobol"
+    requirement = "ok and in_funnel_after_ts and peak_torque <= 100"   # default "ok"; see requirement.py
+
+    [solver]          # changes to the scenario's [solver]; defaults: dopri5, rtol 1e-6, atol 1e-8, record_dt 0.01
+    rtol = 1e-6
+
+    [[parameter]]     # a random parameter (one per table)
+    path = "plant.masses"            # a value path (spacerobot.scenarios.paths), or a list of them
+    distribution = "uniform"         # uniform(low, high) | normal(mean=0, std) | truncnormal(mean=0, std,
+    low = -0.2                       #   low, high) | lognormal(mu=0, sigma)
+    high = 0.2
+    mode = "relative"                # value = nominal (1 + x); "scale": nominal x; "offset": nominal + x;
+                                     #   "absolute": x
+    shared = false                   # a list path: one independent draw per entry (default), or one for all
+
+    [[grid]]          # a grid axis (at most two): the runs sweep the full product of the axes' values
+    path = ["dead_zone.b_right", "-dead_zone.b_left"]   # "-": this target gets -x (absolute, offset modes)
+    mode = "absolute"
+    values = [2.0, 4.0, 6.0]         # or start, stop, num (both ends included)
+
+    [report]
+    worst_by = "rmse_after_ts"       # the metric the worst runs are ranked by (max over the coordinates)
+    n_worst = 10
+
+Each parameter is a *column* of the campaign's table: its draw ``x``, named after its first path (with
+``[i]`` for the entries of a list path drawn one by one) or ``name``. Several paths in one parameter receive
+the same draw, each transformed by the mode with its own nominal value. Every problem is one
+:class:`~spacerobot.errors.ConfigError` naming the key, like scenario files.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import re
+import tomllib
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import numpy as np
+from pydantic import BeforeValidator, ValidationError
+
+from ..errors import ConfigError
+from ..metrics import JOINT_METRICS
+from ..result import coordinate_names
+from ..scenarios import Scenario, get_path, set_path, shipped_names, shipped_text
+from ..scenarios import from_dict as scenario_from_dict
+from ..scenarios.errors import format_errors, join_messages
+from ..scenarios.paths import canonical
+from ..scenarios.types import Int, OptNum, Spec, Text, Texts, Vec, is_number, show
+from .requirement import PER_COORDINATE, Requirement, parse_requirement
+from .sampling import SAMPLINGS, Distribution, design, grid_values
+
+__all__ = ["MODES", "SCHEMA_VERSION", "CampaignSpec", "Column", "Target", "from_dict", "load", "load_shipped",
+           "loads", "shipped_campaigns", "shipped_campaign_path", "shipped_campaign_text"]
+
+SCHEMA_VERSION = 1
+NAME_PATTERN = r"^[a-z][a-z0-9_]*$"
+MODES = ("absolute", "relative", "offset", "scale")
+#: the campaign's solver defaults, applied over the base scenario's [solver] (then the spec's [solver] wins)
+SOLVER_DEFAULTS: dict[str, Any] = {"method": "dopri5", "rtol": 1e-6, "atol": 1e-8, "record_dt": 0.01}
+#: spec keys that do not change the table (left out of the spec hash, so they may change between sessions)
+_NOT_HASHED = ("title", "description", "report")
+#: the table's own column names (a parameter may not take them)
+_RESERVED = frozenset({"run_id", "status", "status_time", "success", "message", "n_steps", "n_rejected"})
+
+
+# -- stage 1: keys and types -----------------------------------------------------------------------------------
+def _bool(x: Any) -> bool:
+    if not isinstance(x, bool):
+        raise ValueError(f"must be true or false, got {show(x)}")
+    return x
+
+
+def _paths(x: Any) -> list[str]:
+    if isinstance(x, str):
+        return [x]
+    if isinstance(x, list) and x and all(isinstance(v, str) for v in x):
+        return list(x)
+    raise ValueError(f"must be a value path or a non-empty list of them, got {show(x)}")
+
+
+Bool = Annotated[bool, BeforeValidator(_bool)]
+Paths = Annotated[list[str], BeforeValidator(_paths)]
+
+
+class ParameterSpec(Spec):
+    path: Paths
+    name: Text | None = None
+    distribution: Literal["uniform", "normal", "truncnormal", "lognormal"]
+    mode: Literal["absolute", "relative", "offset", "scale"]
+    shared: Bool = False
+    low: OptNum = None
+    high: OptNum = None
+    mean: OptNum = None
+    std: OptNum = None
+    mu: OptNum = None
+    sigma: OptNum = None
+
+
+class GridSpec(Spec):
+    path: Paths
+    name: Text | None = None
+    mode: Literal["absolute", "relative", "offset", "scale"]
+    values: Vec | None = None
+    start: OptNum = None
+    stop: OptNum = None
+    num: Int | None = None
+
+
+class SolverChanges(Spec):
+    method: Literal["rk4", "dopri5"] | None = None
+    t_final: OptNum = None
+    dt: OptNum = None
+    record_dt: OptNum = None
+    dt_min: OptNum = None
+    state_limit: OptNum = None
+    rtol: OptNum = None
+    atol: OptNum = None
+    sample_period: OptNum = None
+
+
+class ReportSpec(Spec):
+    worst_by: Text = "rmse_after_ts"
+    n_worst: Int = 10
+
+
+class CampaignFile(Spec):
+    schema_version: Int
+    name: Text
+    title: Text
+    description: Text = ""
+    scenario: Text
+    overrides: Texts = []
+    runs: Int | None = None
+    seed: Int = 0
+    chunk_size: Int = 50
+    sampling: Literal["random", "lhs", "sobol"] = "random"
+    requirement: Text = "ok"
+    solver: SolverChanges = SolverChanges()
+    parameter: list[ParameterSpec] = []
+    grid: list[GridSpec] = []
+    report: ReportSpec = ReportSpec()
+
+
+# -- the validated objects -------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Target:
+    """One value a column sets: ``path`` (as written, no sign), ``negate`` (the ``-`` prefix) and the base
+    scenario's ``nominal`` there (a number, or a tuple for a whole list set at once)."""
+
+    path: str
+    negate: bool
+    nominal: float | tuple[float, ...]
+
+    def value(self, mode: str, x: float) -> float | list[float]:
+        """The new value for the draw ``x`` (units of the target)."""
+        if isinstance(self.nominal, tuple):
+            return [_transform(mode, nom, x, self.negate) for nom in self.nominal]
+        return _transform(mode, self.nominal, x, self.negate)
+
+
+def _transform(mode: str, nominal: float, x: float, negate: bool) -> float:
+    s = -x if negate else x
+    if mode == "absolute":
+        return float(s)
+    if mode == "offset":
+        return float(nominal + s)
+    if mode == "relative":
+        return float(nominal * (1.0 + x))
+    return float(nominal * x)  # scale
+
+
+@dataclass(frozen=True)
+class Column:
+    """One column of the campaign table: a grid axis (``grid`` holds its values) or a random parameter."""
+
+    name: str
+    mode: str
+    targets: tuple[Target, ...]
+    distribution: Distribution | None = None
+    grid: tuple[float, ...] | None = None
+
+    @property
+    def is_grid(self) -> bool:
+        return self.grid is not None
+
+    def describe(self) -> str:
+        what = (f"grid {', '.join(f'{v:g}' for v in self.grid)}" if self.grid is not None
+                else self.distribution.describe())  # type: ignore[union-attr]
+        paths = ", ".join(("-" if t.negate else "") + t.path for t in self.targets)
+        return f"{what} ({self.mode}) -> {paths}"
+
+
+@dataclass(frozen=True, eq=False)
+class CampaignSpec:
+    """A validated campaign (immutable). ``raw`` is the parsed file (with a ``--runs`` change applied) and
+    ``base_raw`` the base scenario after the campaign's overrides and solver changes."""
+
+    name: str
+    title: str
+    description: str
+    scenario: str
+    base: Scenario
+    columns: tuple[Column, ...]
+    runs: int
+    seed: int
+    chunk_size: int
+    sampling: str
+    requirement: Requirement
+    worst_by: str
+    n_worst: int
+    raw: Mapping[str, Any]
+    base_raw: Mapping[str, Any]
+    source: str = "<string>"
+    coordinates: tuple[str, ...] = field(default=())
+
+    @property
+    def grid_columns(self) -> tuple[Column, ...]:
+        return tuple(c for c in self.columns if c.is_grid)
+
+    @property
+    def random_columns(self) -> tuple[Column, ...]:
+        return tuple(c for c in self.columns if not c.is_grid)
+
+    @property
+    def n_points(self) -> int:
+        """Grid points (1 without a grid)."""
+        return int(np.prod([len(c.grid) for c in self.grid_columns])) if self.grid_columns else 1  # type: ignore
+
+    @property
+    def n_chunks(self) -> int:
+        return -(-self.runs // self.chunk_size)
+
+    def chunk_runs(self, chunk: int) -> range:
+        """The run ids of chunk ``chunk``."""
+        return range(chunk * self.chunk_size, min(self.runs, (chunk + 1) * self.chunk_size))
+
+    def draws(self, run_ids: Sequence[int] | np.ndarray) -> np.ndarray:
+        """The draws of the given runs, shape (len(run_ids), len(columns)), in column order (grid axes first)."""
+        dists = [c.distribution for c in self.random_columns]
+        axes = [c.grid for c in self.grid_columns]
+        return design(self.sampling, self.seed, run_ids, self.runs, dists, axes)  # type: ignore[arg-type]
+
+    @property
+    def hash(self) -> str:
+        """sha256 of everything that decides the table: the spec (without title, description, report) and the
+        base scenario as run."""
+        core = {k: v for k, v in self.raw.items() if k not in _NOT_HASHED}
+        text = json.dumps({"spec": core, "base_scenario": self.base_raw}, sort_keys=True, allow_nan=False)
+        return hashlib.sha256(text.encode()).hexdigest()
+
+    def variant_raw(self, run_id: int, row: Sequence[float]) -> dict[str, Any]:
+        """The raw scenario of one run (the base with the run's draws applied, renamed after the run)."""
+        return variant_raw(self.base_raw, self.columns, row, self.name, run_id)
+
+    def variant(self, run_id: int, row: Sequence[float]) -> Scenario:
+        """The validated scenario of one run (ConfigError if the draws make it invalid, e.g. a negative mass)."""
+        return scenario_from_dict(self.variant_raw(run_id, row), source=f"{self.name} run {run_id}")
+
+
+def variant_raw(base_raw: Mapping[str, Any], columns: Sequence[Column], row: Sequence[float], campaign: str,
+                run_id: int) -> dict[str, Any]:
+    """``base_raw`` with each column's draw applied to its targets; name and title say which run it is."""
+    new: dict[str, Any] = dict(base_raw)
+    for col, x in zip(columns, row, strict=True):
+        for t in col.targets:
+            new = set_path(new, t.path, t.value(col.mode, float(x)))
+    new["name"] = run_scenario_name(campaign, run_id)
+    new["title"] = f"campaign {campaign}, run {run_id} (base: {base_raw.get('name', '?')})"
+    return new
+
+
+def run_scenario_name(campaign: str, run_id: int) -> str:
+    """The scenario name of a run: ``<campaign>_run<id, 6 digits>``."""
+    return f"{campaign}_run{run_id:06d}"
+
+
+# -- stage 2: meaning ------------------------------------------------------------------------------------------
+def _numeric_at(raw: Mapping[str, Any], path: str, where: str) -> float | tuple[float, ...]:
+    try:
+        v = get_path(raw, path)
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
+    if is_number(v):
+        return float(v)
+    if isinstance(v, list) and v and all(is_number(e) for e in v):
+        return tuple(float(e) for e in v)
+    raise ConfigError(f"{where}: {path} is {show(v)}, not a number or a list of numbers")
+
+
+def _entries(path: str, nominal: float | tuple[float, ...]) -> list[str]:
+    c = canonical(path)
+    return [f"{c}[{i}]" for i in range(len(nominal))] if isinstance(nominal, tuple) else [c]
+
+
+def _columns_of(spec: ParameterSpec | GridSpec, where: str, raw: Mapping[str, Any], shared: bool,
+                dist: Distribution | None, grid: tuple[float, ...] | None) -> list[Column]:
+    parsed: list[tuple[str, bool, float | tuple[float, ...]]] = []
+    for k, text in enumerate(spec.path):
+        w = f"{where}.path" + (f"[{k}]" if len(spec.path) > 1 else "")
+        t = text.strip()
+        negate = t.startswith("-")
+        p = t[1:].strip() if negate else t
+        if negate and spec.mode in ("relative", "scale"):
+            raise ConfigError(f"{w}: '-{p}': a '-' target only makes sense for the absolute and offset modes "
+                              f"(mode {spec.mode} keeps the nominal's sign)")
+        nominal = _numeric_at(raw, p, w)
+        if spec.mode == "relative" and any(v == 0 for v in np.atleast_1d(nominal)):
+            raise ConfigError(f"{w}: {p} is 0 in the base scenario, so a relative change does nothing; use mode "
+                              "absolute or offset")
+        parsed.append((p, negate, nominal))
+    base_name = spec.name or parsed[0][0]
+    if spec.name is not None and not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_.\[\]]*", spec.name):
+        raise ConfigError(f"{where}.name: letters, digits, _ . [ ] only, got {spec.name!r}")
+    lists = [isinstance(nom, tuple) for _, _, nom in parsed]
+    if shared or not any(lists):
+        targets = tuple(Target(p, neg, nom) for p, neg, nom in parsed)
+        return [Column(base_name, spec.mode, targets, dist, grid)]
+    lengths = {len(nom) for _, _, nom in parsed if isinstance(nom, tuple)}
+    if not all(lists) or len(lengths) != 1:
+        raise ConfigError(f"{where}.path: the paths name lists of different lengths (or a list and a number); "
+                          "drawing one value per entry needs equal lists (or set shared = true)")
+    n = lengths.pop()
+    return [Column(f"{base_name}[{i}]", spec.mode, tuple(Target(f"{p}[{i}]", neg, nom[i])  # type: ignore[index]
+                                                         for p, neg, nom in parsed), dist, grid)
+            for i in range(n)]
+
+
+def _solver_table(base: Mapping[str, Any], changes: SolverChanges) -> dict[str, Any]:
+    given = {k: v for k, v in changes.model_dump().items() if v is not None}
+    solver = dict(base.get("solver", {})) if isinstance(base.get("solver"), Mapping) else {}
+    new = {**solver, **SOLVER_DEFAULTS, **given}
+    if new.get("method") == "rk4":
+        for key in ("rtol", "atol"):
+            if key not in given:
+                new.pop(key, None)
+    return new
+
+
+def _read_base(scenario: str, base_dir: Path | None) -> tuple[dict[str, Any], str]:
+    """The base scenario's raw dict and its source name: a shipped name, or a file relative to ``base_dir``."""
+    looks_like_file = scenario.endswith(".toml") or "/" in scenario or "\\" in scenario
+    if not looks_like_file:
+        if scenario not in shipped_names():
+            raise ConfigError(f"scenario: no shipped scenario named {scenario!r} (known: {', '.join(shipped_names())};"
+                              " or give a .toml file)")
+        return tomllib.loads(shipped_text(scenario)), scenario
+    p = Path(scenario)
+    if not p.is_absolute() and base_dir is not None:
+        p = base_dir / p
+    if not p.is_file():
+        raise ConfigError(f"scenario: no such file {str(p)!r}")
+    try:
+        return tomllib.loads(p.read_text(encoding="utf-8")), p.name
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise ConfigError(f"scenario: cannot read {p.name}: {exc}") from None
+
+
+def from_dict(raw: Mapping[str, Any], *, source: str = "<string>", base_dir: str | Path | None = None,
+              runs: int | None = None, base_raw: Mapping[str, Any] | None = None) -> CampaignSpec:
+    """Validate a parsed campaign file and build the :class:`CampaignSpec`.
+
+    Args:
+        raw: the parsed TOML.
+        source: its name, for messages.
+        base_dir: the folder a relative ``scenario`` file is read from (default: the working directory).
+        runs: replaces the file's ``runs`` (the ``--runs`` option).
+        base_raw: the base scenario as run (from a campaign folder's manifest): used instead of reading
+            ``scenario`` again, so a replay does not depend on the file still being there.
+    """
+    prefix = f"{source}: " if source else ""
+    try:
+        return _from_dict(raw, base_dir=Path(base_dir) if base_dir is not None else None, runs=runs,
+                          base_raw=base_raw, source=source)
+    except ConfigError as exc:
+        raise ConfigError(prefix + str(exc)) from None
+
+
+def _from_dict(raw: Mapping[str, Any], *, base_dir: Path | None, runs: int | None,
+               base_raw: Mapping[str, Any] | None, source: str) -> CampaignSpec:
+    if not isinstance(raw, Mapping) or not raw:
+        raise ConfigError("the campaign is empty (expected schema_version, name, title, scenario, runs, ...)")
+    data = dict(raw)
+    if runs is not None:
+        if isinstance(runs, bool) or not isinstance(runs, int | np.integer):
+            raise ConfigError(f"--runs: must be a whole number, got {runs!r}")
+        data["runs"] = int(runs)
+    try:
+        spec = CampaignFile.model_validate(data)
+    except ValidationError as exc:
+        raise ConfigError(join_messages(format_errors(exc, CampaignFile, data))) from None
+    if spec.schema_version != SCHEMA_VERSION:
+        raise ConfigError(f"schema_version: this spacerobot reads version {SCHEMA_VERSION}, got {spec.schema_version}")
+    if not re.match(NAME_PATTERN, spec.name):
+        raise ConfigError(f"name: must match {NAME_PATTERN} (lower case, digits, underscores), got {spec.name!r}")
+    if spec.seed < 0:
+        raise ConfigError(f"seed: must be >= 0, got {spec.seed}")
+    if spec.chunk_size < 1:
+        raise ConfigError(f"chunk_size: must be >= 1, got {spec.chunk_size}")
+    if spec.report.n_worst < 0:
+        raise ConfigError(f"report.n_worst: must be >= 0, got {spec.report.n_worst}")
+    # the base scenario, with the campaign's overrides and solver changes
+    if base_raw is None:
+        scen_raw, scen_source = _read_base(spec.scenario, base_dir)
+        scen_raw["solver"] = _solver_table(scen_raw, spec.solver)
+        try:
+            base = scenario_from_dict(scen_raw, source=scen_source, overrides=spec.overrides)
+        except ConfigError as exc:
+            raise ConfigError(f"scenario {spec.scenario!r} with the campaign's [solver] and overrides: {exc}") from None
+    else:
+        base = scenario_from_dict(base_raw, source=f"{spec.scenario} (as stored)")
+    braw = base.raw
+    coords = tuple(coordinate_names(base.robot.n_dof))
+    # columns
+    if len(spec.grid) > 2:
+        raise ConfigError(f"grid: at most two axes (a sweep over one or two parameters), got {len(spec.grid)}")
+    columns: list[Column] = []
+    owner: dict[str, str] = {}
+    for kind, items in (("grid", spec.grid), ("parameter", spec.parameter)):
+        for i, item in enumerate(items):
+            where = f"{kind}[{i}]"
+            if isinstance(item, GridSpec):
+                vals = grid_values(item.values, item.start, item.stop, item.num, where)
+                cols = _columns_of(item, where, braw, True, None, vals)
+            else:
+                dist = Distribution.make(item.distribution, {k: getattr(item, k) for k in
+                                                             ("low", "high", "mean", "std", "mu", "sigma")}, where)
+                cols = _columns_of(item, where, braw, item.shared, dist, None)
+            for col in cols:
+                if col.name in _RESERVED or col.name.split(".")[0] in PER_COORDINATE:
+                    raise ConfigError(f"{where}: the column name {col.name!r} is taken by the table's own columns "
+                                      "(set name = \"...\")")
+                if any(c.name == col.name for c in columns):
+                    raise ConfigError(f"{where}: the column name {col.name!r} is used twice (set name = \"...\")")
+                for t in col.targets:
+                    for entry in _entries(t.path, t.nominal):
+                        if entry in owner:
+                            raise ConfigError(f"{where}.path: {entry} is already set by {owner[entry]}")
+                        owner[entry] = where
+            columns.extend(cols)
+    # runs
+    n_points = int(np.prod([len(c.grid) for c in columns if c.grid is not None])) if spec.grid else 1
+    n_random = sum(1 for c in columns if not c.is_grid)
+    n_runs = spec.runs
+    if n_runs is None:
+        if not spec.grid:
+            raise ConfigError("runs: missing (required without a [[grid]])")
+        n_runs = n_points
+    if n_runs < 1:
+        raise ConfigError(f"runs: must be >= 1, got {n_runs}")
+    if spec.grid:
+        if n_runs % n_points:
+            raise ConfigError(f"runs: must be a multiple of the {n_points} grid points, got {n_runs}")
+        if n_runs > n_points and n_random == 0:
+            raise ConfigError(f"runs: {n_runs} runs on {n_points} grid points repeat identical runs; add a "
+                              "[[parameter]] or set runs = the number of grid points")
+    # requirement and report
+    req = parse_requirement(spec.requirement, coords)
+    if spec.report.worst_by not in PER_COORDINATE and spec.report.worst_by != "status_time":
+        raise ConfigError(f"report.worst_by: unknown metric {spec.report.worst_by!r} (one of "
+                          f"{', '.join(JOINT_METRICS)})")
+    data["runs"] = n_runs
+    return CampaignSpec(name=spec.name, title=spec.title, description=spec.description, scenario=spec.scenario,
+                        base=base, columns=tuple(columns), runs=n_runs, seed=spec.seed, chunk_size=spec.chunk_size,
+                        sampling=spec.sampling, requirement=req, worst_by=spec.report.worst_by,
+                        n_worst=spec.report.n_worst, raw=_plain(data), base_raw=_plain(braw), source=source,
+                        coordinates=coords)
+
+
+def _plain(x: Any) -> Any:
+    """A JSON-able deep copy (tuples as lists; finite floats only)."""
+    if isinstance(x, Mapping):
+        return {str(k): _plain(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_plain(v) for v in x]
+    if isinstance(x, float) and not math.isfinite(x):
+        raise ConfigError(f"non-finite number {x} in the campaign")
+    return x
+
+
+def loads(text: str, *, source: str = "<string>", base_dir: str | Path | None = None,
+          runs: int | None = None) -> CampaignSpec:
+    """Parse and validate campaign TOML text (see :func:`from_dict`)."""
+    prefix = f"{source}: " if source else ""
+    if not text.strip():
+        raise ConfigError(f"{prefix}the file is empty (expected a campaign in TOML)")
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{prefix}not valid TOML: {exc}") from None
+    return from_dict(raw, source=source, base_dir=base_dir, runs=runs)
+
+
+def load(path: str | Path, *, runs: int | None = None) -> CampaignSpec:
+    """Read and validate a campaign file; a relative ``scenario`` file is read from the campaign file's folder."""
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError(f"{p}: no such file" if not p.exists() else f"{p}: not a file")
+    try:
+        text = p.read_bytes().decode("utf-8")
+    except OSError as exc:
+        raise ConfigError(f"{p}: cannot read ({exc.strerror})") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"{p}: not valid TOML: the file is not UTF-8 text") from None
+    return loads(text, source=p.name, base_dir=p.resolve().parent, runs=runs)
+
+
+# -- shipped campaigns -----------------------------------------------------------------------------------------
+def _data_dir() -> Path:
+    return Path(str(resources.files("spacerobot.campaigns").joinpath("data")))
+
+
+def shipped_campaigns() -> list[str]:
+    """Names of the campaigns shipped with the package."""
+    return sorted(p.stem for p in _data_dir().glob("*.toml"))
+
+
+def shipped_campaign_path(name: str) -> Path:
+    """Path of a shipped campaign; an unknown name raises ConfigError listing the known ones."""
+    p = _data_dir() / f"{name}.toml"
+    if not name or "/" in name or "\\" in name or not p.is_file():
+        raise ConfigError(f"no shipped campaign named {name!r}; known: {', '.join(shipped_campaigns())}")
+    return p
+
+
+def shipped_campaign_text(name: str) -> str:
+    """The TOML text of a shipped campaign (with its comments), to copy and edit."""
+    return shipped_campaign_path(name).read_text(encoding="utf-8")
+
+
+def load_shipped(name: str, *, runs: int | None = None) -> CampaignSpec:
+    """Load a shipped campaign by name."""
+    return load(shipped_campaign_path(name), runs=runs)
+
+
+def resolve(spec: str | Path | CampaignSpec, *, runs: int | None = None) -> CampaignSpec:
+    """A spec object from a spec, a file path or a shipped campaign name (``runs`` replaces the run count)."""
+    if isinstance(spec, CampaignSpec):
+        if runs is None or runs == spec.runs:
+            return spec
+        return from_dict(spec.raw, source=spec.source, runs=runs, base_raw=spec.base_raw)
+    p = Path(spec)
+    if p.suffix == "" and not p.exists() and str(spec) in shipped_campaigns():
+        return load_shipped(str(spec), runs=runs)
+    return load(p, runs=runs)

@@ -1,0 +1,149 @@
+"""A campaign folder: ``manifest.json`` and one Parquet shard per chunk of runs.
+
+Layout::
+
+    DIR/manifest.json              format, spec (as parsed), spec hash, seed, runs, chunk size, package version,
+                                   the base scenario as run, the chunk list, and one entry per session
+    DIR/runs/chunk-00000.parquet   one row per run of chunk 0: run_id, every column's draw, status, status_time,
+                                   message, success, integrator counts and every metric (see evaluate.py)
+    DIR/report.html                the campaign report (report.py)
+
+Every file is written beside its destination and renamed into place, so a shard exists whole or not at all
+and *is* the checkpoint of its chunk: resuming runs the chunks whose shard is missing, nothing else.
+``pandas.read_parquet(DIR / "runs")`` reads the whole table (Parquet readers skip the ``.tmp-*`` files an
+interrupted write can leave, and :func:`open_folder` removes them).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from .._files import atomic_write
+from ..errors import ConfigError
+from .spec import CampaignSpec
+
+__all__ = ["FORMAT", "finished_chunks", "open_folder", "read_manifest", "read_table", "shard_path", "write_shard"]
+
+FORMAT = "spacerobot-campaign-1"
+MANIFEST = "manifest.json"
+RUNS = "runs"
+
+
+def _version() -> str:
+    from .. import __version__
+
+    return __version__
+
+
+def shard_path(out: Path, chunk: int) -> Path:
+    return out / RUNS / f"chunk-{chunk:05d}.parquet"
+
+
+def _write_json(path: Path, data: dict[str, Any]) -> None:
+    text = json.dumps(data, indent=1, allow_nan=False)
+    atomic_write(path, lambda fh: fh.write(text.encode("utf-8")))
+
+
+def manifest_for(spec: CampaignSpec) -> dict[str, Any]:
+    """The manifest of a new campaign folder for ``spec``."""
+    return {
+        "format": FORMAT,
+        "name": spec.name,
+        "title": spec.title,
+        "spec_hash": spec.hash,
+        "seed": spec.seed,
+        "runs": spec.runs,
+        "chunk_size": spec.chunk_size,
+        "sampling": spec.sampling,
+        "package_version": _version(),
+        "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        "spec": dict(spec.raw),
+        "spec_source": spec.source,
+        "base_scenario": dict(spec.base_raw),
+        "columns": [c.name for c in spec.columns],
+        "chunks": [{"id": k, "first_run": r.start, "n_runs": len(r), "file": str(shard_path(Path(), k))}
+                   for k in range(spec.n_chunks) for r in (spec.chunk_runs(k),)],
+        "sessions": [],
+    }
+
+
+def read_manifest(out: str | os.PathLike[str]) -> dict[str, Any]:
+    """The manifest of a campaign folder (a one-line ConfigError if there is none or it is damaged)."""
+    p = Path(out) / MANIFEST
+    if not p.is_file():
+        raise ConfigError(f"{out}: not a campaign folder (no {MANIFEST})")
+    try:
+        m = json.loads(p.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"{p}: damaged ({exc})") from None
+    if not isinstance(m, dict) or m.get("format") != FORMAT:
+        found = m.get("format") if isinstance(m, dict) else None
+        raise ConfigError(f"{p}: format {found!r}, expected {FORMAT!r}")
+    return m
+
+
+def open_folder(out: str | os.PathLike[str], spec: CampaignSpec) -> dict[str, Any]:
+    """Create the campaign folder for ``spec``, or reopen it to resume; returns the manifest.
+
+    A folder that holds another campaign, the same campaign with a different spec, or anything that is not a
+    campaign is refused with a one-line ConfigError (nothing in it is touched). Leftover ``.tmp-*`` files of
+    an interrupted write are removed.
+    """
+    d = Path(out)
+    if d.exists() and not d.is_dir():
+        raise ConfigError(f"--out {d}: exists and is not a folder")
+    if (d / MANIFEST).exists():
+        m = read_manifest(d)
+        if m.get("spec_hash") != spec.hash:
+            raise ConfigError(f"--out {d}: holds campaign {m.get('name')!r} with a different spec (hash "
+                              f"{str(m.get('spec_hash'))[:12]}, this one {spec.hash[:12]}); use another folder, "
+                              "or delete it to start over")
+        if m.get("package_version") != _version():
+            raise ConfigError(f"--out {d}: was started by spacerobot {m.get('package_version')}, this is "
+                              f"{_version()}; finish it with that version or start a new folder")
+        for tmp in (d / RUNS).glob(".tmp-*"):
+            tmp.unlink(missing_ok=True)
+        return m
+    if d.is_dir() and any(d.iterdir()):
+        raise ConfigError(f"--out {d}: exists, is not empty and holds no campaign; choose a new folder")
+    (d / RUNS).mkdir(parents=True, exist_ok=True)
+    m = manifest_for(spec)
+    _write_json(d / MANIFEST, m)
+    return m
+
+
+def add_session(out: Path, session: dict[str, Any]) -> None:
+    """Append one session's record (start, end, chunks run, wall time, executor) to the manifest."""
+    m = read_manifest(out)
+    m.setdefault("sessions", []).append(session)
+    _write_json(out / MANIFEST, m)
+
+
+def finished_chunks(out: str | os.PathLike[str], n_chunks: int) -> set[int]:
+    """The chunks whose shard exists."""
+    return {k for k in range(n_chunks) if shard_path(Path(out), k).is_file()}
+
+
+def write_shard(out: Path, chunk: int, table: pd.DataFrame) -> Path:
+    """Write one chunk's rows as its shard, atomically."""
+    p = shard_path(out, chunk)
+    atomic_write(p, lambda fh: table.to_parquet(fh, index=False, engine="pyarrow", compression="zstd"))
+    return p
+
+
+def read_table(out: str | os.PathLike[str], chunks: Iterable[int] | None = None) -> pd.DataFrame:
+    """The campaign table (every finished shard, or the given chunks), sorted by run id."""
+    d = Path(out)
+    files = sorted((d / RUNS).glob("chunk-*.parquet")) if chunks is None else \
+        [shard_path(d, k) for k in sorted(chunks)]
+    if not files:
+        return pd.DataFrame()
+    table = pd.concat([pd.read_parquet(f, engine="pyarrow") for f in files], ignore_index=True)
+    return table.sort_values("run_id", kind="stable").reset_index(drop=True)
