@@ -6,8 +6,8 @@
 >>> import pandas as pd; pd.read_parquet("camp-mbft/runs")               # doctest: +SKIP
 
 Modules: :mod:`.spec` (the TOML file), :mod:`.sampling` (distributions, designs, grids), :mod:`.requirement`
-(what counts as success), :mod:`.evaluate` (metrics of a list of scenarios), :mod:`.run` (executors, chunks,
-resuming), :mod:`.store` (manifest and Parquet shards), :mod:`.replay`, :mod:`.report`. See docs/campaigns.md.
+(what counts as success), :mod:`.evaluation` (metrics of a list of scenarios), :mod:`.run` (executors, chunks,
+resuming), :mod:`.store` (manifest and Parquet shards), :mod:`.replayer`, :mod:`.report`. See docs/campaigns.md.
 """
 
 from __future__ import annotations
@@ -22,9 +22,9 @@ _EXPORTS = {
     "CampaignSpec": ".spec", "Column": ".spec", "from_dict": ".spec", "load": ".spec", "load_shipped": ".spec",
     "loads": ".spec", "shipped_campaign_path": ".spec", "shipped_campaign_text": ".spec",
     "shipped_campaigns": ".spec",
-    "ReplayResult": ".replay", "campaign_spec": ".replay", "replay": ".replay",
+    "ReplayResult": ".replayer", "campaign_spec": ".replayer", "replay": ".replayer",
     "Requirement": ".requirement", "parse_requirement": ".requirement",
-    "evaluate": ".evaluate", "metric_columns": ".evaluate",
+    "evaluate": ".evaluation", "metric_columns": ".evaluation",
     "read_manifest": ".store", "read_table": ".store",
 }
 __all__ = sorted(_EXPORTS)

@@ -67,6 +67,8 @@ def run_cmd(
     scheduler: Annotated[str | None, typer.Option(
         "--scheduler", help="a Dask scheduler, e.g. tcp://host:8786 (default: $DASK_SCHEDULER_ADDRESS; "
                             "without either: the built-in process pool)")] = None,
+    connect_timeout: Annotated[float, typer.Option("--connect-timeout", min=0.1,
+                                                   help="seconds to wait for the Dask scheduler")] = 10.0,
 ) -> None:
     """Run (or resume) a campaign; write DIR/manifest.json, DIR/runs/*.parquet and DIR/report.html."""
     from ..errors import ConfigError
@@ -88,7 +90,8 @@ def run_cmd(
                 bar.update(task, completed=done)
 
         try:
-            res = run_campaign(sp, out, workers=workers, scheduler=scheduler, progress=progress)
+            res = run_campaign(sp, out, workers=workers, scheduler=scheduler, progress=progress,
+                               connect_timeout=connect_timeout)
         except KeyboardInterrupt:
             from .store import finished_chunks
 
@@ -142,7 +145,7 @@ def replay_cmd(
                                                                  "(default DIR/replay/run-ID.toml)")] = None,
 ) -> None:
     """Write one run's scenario TOML, simulate it and check its metrics against the campaign's table."""
-    from .replay import TOLERANCE, replay
+    from .replayer import TOLERANCE, replay
 
     r = replay(folder, run_id, out)
     m = r.metrics

@@ -384,7 +384,7 @@ def _worst_section(d: Path, spec: CampaignSpec, table: pd.DataFrame, success: np
 
 
 def _quantile_table(table: pd.DataFrame, coords: Sequence[str]) -> str:
-    header = ["metric", "unit", "finite runs", "mean", *[f"q{int(round(100 * q))}" if 0 < q < 1 else
+    header = ["metric", "unit", "finite runs", "mean", *[f"q{round(100 * q)}" if 0 < q < 1 else
                                                          ("min" if q == 0 else "max") for q in QUANTILES]]
     rows = []
     for m in PER_COORDINATE:

@@ -45,7 +45,7 @@ import pandas as pd
 from ..errors import ConfigError
 from ..scenarios import Scenario, from_dict
 from . import store
-from .evaluate import RUN_FIELDS, evaluate, metric_columns
+from .evaluation import RUN_FIELDS, evaluate, metric_columns
 from .requirement import parse_requirement
 from .spec import CampaignSpec, Column, resolve, variant_raw
 
@@ -314,22 +314,27 @@ def run_campaign(
     t_start = time.perf_counter()
     sp = resolve(spec, runs=runs)
     out_dir = Path(out)
-    store.open_folder(out_dir, sp)
-    done = store.finished_chunks(out_dir, sp.n_chunks)
+    done = store.finished_chunks(out_dir, sp.n_chunks) if store.check_folder(out_dir, sp) else set()
     todo = [k for k in range(sp.n_chunks) if k not in done]
-    runs_done = sum(len(sp.chunk_runs(k)) for k in done)
-    if progress is not None:
-        progress(runs_done, sp.runs)
     compile_s = 0.0
     description = "nothing to run"
     started = time.strftime("%Y-%m-%dT%H:%M:%S%z")
-    if todo:
-        compile_s = _compile_once(sp.base)
-        eng = _engine(executor, workers, scheduler, connect_timeout)
+    eng = _engine(executor, workers, scheduler, connect_timeout) if todo else None  # a bad address: before any file
+    try:
+        store.open_folder(out_dir, sp)
+    except BaseException:
+        if eng is not None and eng.close is not None:
+            eng.close(True)
+        raise
+    runs_done = sum(len(sp.chunk_runs(k)) for k in done)
+    if progress is not None:
+        progress(runs_done, sp.runs)
+    if eng is not None:
         description = eng.description
         futures: dict[Future[pd.DataFrame], int] = {}
         aborting = True
         try:
+            compile_s = _compile_once(sp.base)
             with _environ(**eng.env):  # inherited by the pool's processes, started as tasks are submitted
                 for k in todo:
                     ids = list(sp.chunk_runs(k))

@@ -55,7 +55,7 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import BeforeValidator, ValidationError
+from pydantic import BeforeValidator, Field, ValidationError
 
 from ..errors import ConfigError
 from ..metrics import JOINT_METRICS
@@ -66,10 +66,22 @@ from ..scenarios.errors import format_errors, join_messages
 from ..scenarios.paths import canonical
 from ..scenarios.types import Int, OptNum, Spec, Text, Texts, Vec, is_number, show
 from .requirement import PER_COORDINATE, Requirement, parse_requirement
-from .sampling import SAMPLINGS, Distribution, design, grid_values
+from .sampling import Distribution, design, grid_values
 
-__all__ = ["MODES", "SCHEMA_VERSION", "CampaignSpec", "Column", "Target", "from_dict", "load", "load_shipped",
-           "loads", "shipped_campaigns", "shipped_campaign_path", "shipped_campaign_text"]
+__all__ = [
+    "MODES",
+    "SCHEMA_VERSION",
+    "CampaignSpec",
+    "Column",
+    "Target",
+    "from_dict",
+    "load",
+    "load_shipped",
+    "loads",
+    "shipped_campaign_path",
+    "shipped_campaign_text",
+    "shipped_campaigns",
+]
 
 SCHEMA_VERSION = 1
 NAME_PATTERN = r"^[a-z][a-z0-9_]*$"
@@ -148,15 +160,15 @@ class CampaignFile(Spec):
     title: Text
     description: Text = ""
     scenario: Text
-    overrides: Texts = []
+    overrides: Texts = Field(default_factory=list)
     runs: Int | None = None
     seed: Int = 0
     chunk_size: Int = 50
     sampling: Literal["random", "lhs", "sobol"] = "random"
     requirement: Text = "ok"
     solver: SolverChanges = SolverChanges()
-    parameter: list[ParameterSpec] = []
-    grid: list[GridSpec] = []
+    parameter: list[ParameterSpec] = Field(default_factory=list)
+    grid: list[GridSpec] = Field(default_factory=list)
     report: ReportSpec = ReportSpec()
 
 

@@ -5,7 +5,7 @@ Layout::
     DIR/manifest.json              format, spec (as parsed), spec hash, seed, runs, chunk size, package version,
                                    the base scenario as run, the chunk list, and one entry per session
     DIR/runs/chunk-00000.parquet   one row per run of chunk 0: run_id, every column's draw, status, status_time,
-                                   message, success, integrator counts and every metric (see evaluate.py)
+                                   message, success, integrator counts and every metric (see evaluation.py)
     DIR/report.html                the campaign report (report.py)
 
 Every file is written beside its destination and renamed into place, so a shard exists whole or not at all
@@ -29,7 +29,8 @@ from .._files import atomic_write
 from ..errors import ConfigError
 from .spec import CampaignSpec
 
-__all__ = ["FORMAT", "finished_chunks", "open_folder", "read_manifest", "read_table", "shard_path", "write_shard"]
+__all__ = ["FORMAT", "check_folder", "finished_chunks", "open_folder", "read_manifest", "read_table", "shard_path",
+           "write_shard"]
 
 FORMAT = "spacerobot-campaign-1"
 MANIFEST = "manifest.json"
@@ -89,12 +90,11 @@ def read_manifest(out: str | os.PathLike[str]) -> dict[str, Any]:
     return m
 
 
-def open_folder(out: str | os.PathLike[str], spec: CampaignSpec) -> dict[str, Any]:
-    """Create the campaign folder for ``spec``, or reopen it to resume; returns the manifest.
+def check_folder(out: str | os.PathLike[str], spec: CampaignSpec) -> bool:
+    """Whether ``out`` already holds this campaign (True: resume), or is free for it (False: missing or empty).
 
-    A folder that holds another campaign, the same campaign with a different spec, or anything that is not a
-    campaign is refused with a one-line ConfigError (nothing in it is touched). Leftover ``.tmp-*`` files of
-    an interrupted write are removed.
+    A folder that holds another campaign, the same campaign with a different spec or another package version,
+    or anything that is not a campaign is refused with a one-line ConfigError (nothing in it is touched).
     """
     d = Path(out)
     if d.exists() and not d.is_dir():
@@ -108,11 +108,20 @@ def open_folder(out: str | os.PathLike[str], spec: CampaignSpec) -> dict[str, An
         if m.get("package_version") != _version():
             raise ConfigError(f"--out {d}: was started by spacerobot {m.get('package_version')}, this is "
                               f"{_version()}; finish it with that version or start a new folder")
-        for tmp in (d / RUNS).glob(".tmp-*"):
-            tmp.unlink(missing_ok=True)
-        return m
+        return True
     if d.is_dir() and any(d.iterdir()):
         raise ConfigError(f"--out {d}: exists, is not empty and holds no campaign; choose a new folder")
+    return False
+
+
+def open_folder(out: str | os.PathLike[str], spec: CampaignSpec) -> dict[str, Any]:
+    """Create the campaign folder for ``spec``, or reopen it to resume (checked by :func:`check_folder`);
+    returns the manifest. Leftover ``.tmp-*`` files of an interrupted write are removed."""
+    d = Path(out)
+    if check_folder(d, spec):
+        for tmp in (d / RUNS).glob(".tmp-*"):
+            tmp.unlink(missing_ok=True)
+        return read_manifest(d)
     (d / RUNS).mkdir(parents=True, exist_ok=True)
     m = manifest_for(spec)
     _write_json(d / MANIFEST, m)

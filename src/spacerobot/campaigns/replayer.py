@@ -19,7 +19,7 @@ from .._files import atomic_write
 from ..errors import ConfigError
 from ..scenarios import Scenario, dumps_toml, loads
 from . import store
-from .evaluate import evaluate, metric_columns
+from .evaluation import evaluate, metric_columns
 from .spec import CampaignSpec, from_dict
 
 __all__ = ["ReplayResult", "campaign_spec", "replay"]

@@ -1,0 +1,384 @@
+"""Monte Carlo campaigns: sampling, requirements, determinism (seed, workers, Dask), kill and resume, the spec hash
+guard, replay to 1e-9, failed runs as rows, the report, and one-line errors with exit 2 for bad specs.
+
+CI-sized: PD on the paper's robot for 1.5 s with dopri5 (tens of milliseconds per run), a few dozen runs.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from scipy import stats
+
+from spacerobot import campaigns
+from spacerobot.campaigns import run_campaign
+from spacerobot.campaigns.report import binomial_interval
+from spacerobot.campaigns.requirement import parse_requirement
+from spacerobot.campaigns.sampling import Distribution, design, uniforms
+from spacerobot.errors import ConfigError
+
+ENV = {**os.environ, "COLUMNS": "160", "NO_COLOR": "1"}
+COORDS = ("base", "joint1", "joint2")
+
+SPEC = """
+schema_version = 1
+name = "pd_test"
+title = "PD, test campaign"
+scenario = "pd"
+runs = {runs}
+seed = {seed}
+chunk_size = {chunk}
+requirement = "ok and max(peak_torque) < {limit}"
+
+[solver]
+t_final = 1.5
+state_limit = 14.0
+
+[[parameter]]
+path = "plant.masses"
+distribution = "uniform"
+mode = "relative"
+low = -0.2
+high = 0.2
+
+[[parameter]]
+name = "dead_zone"
+path = ["dead_zone.b_right", "-dead_zone.b_left"]
+shared = true
+distribution = "uniform"
+mode = "absolute"
+low = 2.0
+high = 10.0
+
+[[parameter]]
+path = "initial.dq0[1]"
+distribution = "normal"
+mode = "absolute"
+std = 15.0
+"""
+LIMIT = 1000.0  # between the runs' max(peak_torque) (900 to 2000 N m here): a mix of met and failed
+
+
+def write_spec(tmp: Path, name: str = "spec.toml", *, runs: int = 24, seed: int = 7, chunk: int = 4,
+               limit: float = LIMIT, extra: str = "") -> Path:
+    p = tmp / name
+    p.write_text(SPEC.format(runs=runs, seed=seed, chunk=chunk, limit=limit) + extra, encoding="utf-8")
+    return p
+
+
+def cli(*args: str, timeout: float = 600) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "spacerobot.cli", *args], capture_output=True, text=True,
+                          timeout=timeout, env=ENV, check=False)
+
+
+def one_error_line(p: subprocess.CompletedProcess) -> str:
+    assert "Traceback" not in p.stderr and "Traceback" not in p.stdout, p.stderr
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1, p.stderr
+    assert lines[0].startswith("spacerobot: error: "), lines[0]
+    return lines[0]
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory) -> tuple[Path, Path, pd.DataFrame]:
+    """An uninterrupted run on the built-in pool with 2 workers: (spec file, folder, table)."""
+    tmp = tmp_path_factory.mktemp("camp")
+    spec = write_spec(tmp)
+    out = tmp / "ref"
+    res = run_campaign(spec, out, workers=2)
+    return spec, out, res.table
+
+
+# -- sampling ------------------------------------------------------------------------------------------------------
+def test_distributions_by_inverse_cdf_match_scipy_and_bounds():
+    u = np.linspace(0.001, 0.999, 999)
+    d = Distribution.make("uniform", {"low": 2.0, "high": 10.0}, "p")
+    assert np.allclose(d.ppf(u), 2.0 + 8.0 * u)
+    d = Distribution.make("normal", {"std": 0.5, "mean": 1.0}, "p")
+    assert np.allclose(d.ppf(u), 1.0 + 0.5 * stats.norm.ppf(u))
+    d = Distribution.make("lognormal", {"sigma": 0.2}, "p")
+    assert np.allclose(np.log(d.ppf(u)), 0.2 * stats.norm.ppf(u))  # log of a log-normal is normal
+    d = Distribution.make("truncnormal", {"std": 1.0, "low": -0.5, "high": 2.0}, "p")
+    x = d.ppf(np.random.default_rng(0).random(20000))
+    assert x.min() >= -0.5 and x.max() <= 2.0
+    # an independent computation of the truncated mean: E[X] = (phi(a) - phi(b)) / (Phi(b) - Phi(a))
+    a, b = -0.5, 2.0
+    mean = (stats.norm.pdf(a) - stats.norm.pdf(b)) / (stats.norm.cdf(b) - stats.norm.cdf(a))
+    assert abs(x.mean() - mean) < 0.02
+    assert abs(x.mean()) > 0.1  # negative control: it is not the untruncated mean 0
+
+
+def test_random_draws_depend_on_seed_and_run_id_only():
+    u_all = uniforms("random", 5, range(100), 3, 100)
+    assert np.array_equal(uniforms("random", 5, [17, 3], 3, 100), u_all[[17, 3]])
+    assert np.array_equal(uniforms("random", 5, range(10), 3, 10), u_all[:10])  # more runs: the same first ones
+    assert not np.array_equal(uniforms("random", 6, range(10), 3, 10), u_all[:10])
+
+
+@pytest.mark.parametrize("sampling", ["lhs", "sobol"])
+def test_designs_are_stratified_and_subset_independent(sampling):
+    n = 64
+    u = uniforms(sampling, 1, range(n), 2, n)
+    assert np.array_equal(uniforms(sampling, 1, [5, 40], 2, n), u[[5, 40]])
+    for k in range(2):  # every one of the n strata [i/n, (i+1)/n) holds exactly one point per dimension
+        assert np.array_equal(np.sort(np.floor(u[:, k] * n)), np.arange(n))
+    plain = uniforms("random", 1, range(n), 2, n)  # negative control: plain random draws are not stratified
+    assert not all(np.array_equal(np.sort(np.floor(plain[:, k] * n)), np.arange(n)) for k in range(2))
+
+
+def test_grid_design_is_the_full_product_first_axis_slowest():
+    axes = [(1.0, 2.0), (10.0, 20.0, 30.0)]
+    x = design("random", 0, range(6), 6, [], axes)
+    assert x.tolist() == [[1, 10], [1, 20], [1, 30], [2, 10], [2, 20], [2, 30]]
+
+
+# -- requirement -----------------------------------------------------------------------------------------------
+def _table(**cols) -> dict:
+    n = len(next(iter(cols.values())))
+    t = {"status": cols.pop("status", ["ok"] * n), "status_time": cols.pop("status_time", [30.0] * n)}
+    for name, per in cols.items():
+        for j, c in enumerate(COORDS):
+            t[f"{name}.{c}"] = [row[j] for row in per]
+    return t
+
+
+def test_requirement_semantics_every_coordinate_and_nan_fails():
+    t = _table(peak_torque=[[50, 60, 70], [50, 160, 70], [50, math.nan, 70]],
+               in_funnel_after_ts=[[1, 1, 1], [1, 1, 1], [1, 0, 1]],
+               status=["ok", "ok", "diverged"])
+    assert parse_requirement("peak_torque <= 100", COORDS).evaluate(t).tolist() == [True, False, False]
+    assert parse_requirement("max(peak_torque) > 100", COORDS).evaluate(t).tolist() == [False, True, False]
+    assert parse_requirement("peak_torque.joint2 < 100", COORDS).evaluate(t).tolist() == [True, True, True]
+    req = parse_requirement("ok and in_funnel_after_ts and peak_torque <= 100", COORDS)
+    assert req.evaluate(t).tolist() == [True, False, False]
+    assert parse_requirement("not ok or true", COORDS).evaluate(t).tolist() == [True, True, True]
+
+
+@pytest.mark.parametrize("text, key", [
+    ("peak_tau <= 100", "unknown name 'peak_tau'"),
+    ("peak_torque.joint5 < 1", "no coordinate 'joint5'"),
+    ("peak_torque", "is a number, not true/false"),
+    ("peak_torque ** 2 < 1", "only + - * /"),
+    ("ok and (", "is not an expression"),
+    ("__import__('os')", "the functions are max(x)"),
+    ("ok and status[0] == 1", "not allowed"),
+])
+def test_requirement_errors_are_one_line(text, key):
+    with pytest.raises(ConfigError, match=re.escape(key)) as exc:
+        parse_requirement(text, COORDS)
+    assert "\n" not in str(exc.value)
+
+
+# -- the spec ----------------------------------------------------------------------------------------------------------
+def test_columns_modes_and_signed_targets(tmp_path):
+    sp = campaigns.load(write_spec(tmp_path))
+    assert [c.name for c in sp.columns] == ["plant.masses[0]", "plant.masses[1]", "plant.masses[2]", "dead_zone",
+                                            "initial.dq0[1]"]
+    raw = sp.variant_raw(0, [0.1, -0.2, 0.0, 3.5, 2.0])
+    base = sp.base_raw
+    assert raw["robot"]["masses"] == [base["robot"]["masses"][0] * 1.1, base["robot"]["masses"][1] * 0.8,
+                                      base["robot"]["masses"][2]]
+    assert raw["actuator"]["dead_zone"]["b_right"] == [3.5] * 3
+    assert raw["actuator"]["dead_zone"]["b_left"] == [-3.5] * 3
+    assert raw["initial_state"]["dq0"] == [0.0, 2.0, 0.0]
+    assert raw["controller"] == base["controller"]  # untouched
+    assert sp.base.solver.method == "dopri5" and sp.base.solver.record_dt == 0.01  # the campaign defaults
+
+
+# -- runs: determinism, resume, guard, Dask, replay ------------------------------------------------------------
+def test_same_seed_gives_equal_tables_on_one_and_two_workers(reference, tmp_path):
+    spec, _, ref = reference
+    res = run_campaign(spec, tmp_path / "one", workers=1)
+    pd.testing.assert_frame_equal(res.table, ref)
+    assert len(ref) == 24 and ref["run_id"].tolist() == list(range(24))
+    other = run_campaign(write_spec(tmp_path, "seed8.toml", seed=8), tmp_path / "seed8", workers=1, report=False)
+    assert not np.array_equal(other.table["dead_zone"], ref["dead_zone"])  # negative control: the seed matters
+    disk = pd.read_parquet(reference[1] / "runs")  # the issue's way of reading the table
+    pd.testing.assert_frame_equal(disk.sort_values("run_id").reset_index(drop=True), ref)
+
+
+def test_failed_runs_are_rows_with_status_and_time(reference):
+    _, out, ref = reference
+    assert set(ref["status"]) <= {"ok", "diverged"}
+    div = ref[ref["status"] == "diverged"]
+    assert len(div) > 0 and (ref["status"] == "ok").sum() > 0  # the spec's big dq0 draws make some diverge
+    assert (div["status_time"] < 1.5).all() and not div["success"].any()
+    assert div["message"].str.contains("diverged at t =").all()
+    ok = ref[ref["status"] == "ok"]
+    assert (ok["status_time"] == 1.5).all()
+    assert 0 < ref["success"].sum() < len(ref)
+    # success re-derived from the stored metrics by hand (not by the requirement code)
+    peak = ref[[f"peak_torque.{c}" for c in COORDS]].max(axis=1)
+    assert ref["success"].tolist() == ((ref["status"] == "ok") & (peak < LIMIT)).tolist()
+    m = json.loads((out / "manifest.json").read_text())
+    assert m["runs"] == 24 and len(m["chunks"]) == 6 and m["spec_hash"] == campaigns.load(reference[0]).hash
+
+
+def test_invalid_draws_are_rows(tmp_path):
+    extra = ('\n[[parameter]]\npath = "plant.inertias[2]"\ndistribution = "uniform"\nmode = "offset"\n'
+             'low = -3.0\nhigh = 1.0\n')
+    res = run_campaign(write_spec(tmp_path, extra=extra, runs=8, chunk=8), tmp_path / "inv", workers=1,
+                       report=False)
+    bad = res.table[res.table["status"] == "invalid"]
+    assert len(bad) > 0 and (res.table["plant.inertias[2]"] < -1.5).sum() == len(bad)  # inertia 1.5 + x <= 0
+    assert bad["message"].str.contains("inertias").all() and bad["rmse.base"].isna().all()
+    assert (bad["n_steps"] == -1).all() and not bad["success"].any()
+
+
+def test_kill_mid_run_then_resume_equals_uninterrupted(reference, tmp_path):
+    spec, _, ref = reference
+    out = tmp_path / "killed"
+    proc = subprocess.Popen([sys.executable, "-m", "spacerobot.cli", "campaign", str(spec), "--out", str(out),
+                             "--workers", "1"], env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+    deadline = time.time() + 300
+    try:
+        while time.time() < deadline and not list((out / "runs").glob("chunk-*.parquet")):
+            assert proc.poll() is None, "the campaign ended before a shard was written"
+            time.sleep(0.05)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+    shards = sorted((out / "runs").glob("chunk-*.parquet"))
+    assert 1 <= len(shards) < 6, "the kill came too late to test a resume"
+    p = cli("campaign", str(spec), "--out", str(out), "--workers", "1")
+    assert p.returncode == 0, p.stderr
+    assert f"({len(shards)} already done)" in p.stdout
+    table = campaigns.read_table(out)
+    pd.testing.assert_frame_equal(table, ref)
+    assert not list((out / "runs").glob(".tmp-*"))
+
+
+def test_spec_hash_guard_refuses_a_different_spec(reference, tmp_path):
+    _, out, _ = reference
+    before = {p.name: p.stat().st_mtime_ns for p in (out / "runs").iterdir()}
+    other = write_spec(tmp_path, seed=8)
+    with pytest.raises(ConfigError, match="different spec"):
+        run_campaign(other, out)
+    p = cli("campaign", str(other), "--out", str(out))
+    assert p.returncode == 2 and "holds campaign 'pd_test' with a different spec" in one_error_line(p)
+    assert {p.name: p.stat().st_mtime_ns for p in (out / "runs").iterdir()} == before
+    # the same spec resumes (nothing to do) and changing only the title is allowed
+    retitled = reference[0].read_text().replace('title = "PD, test campaign"', 'title = "renamed"')
+    (tmp_path / "retitled.toml").write_text(retitled)
+    res = run_campaign(tmp_path / "retitled.toml", out, report=False)
+    assert res.chunks_run == 0 and res.chunks_skipped == 6
+
+
+def test_dask_local_cluster_equals_the_pool(reference, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    spec, _, ref = reference
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False, protocol="tcp",
+                                  dashboard_address=None) as cluster:
+        with distributed.Client(cluster) as client:
+            res = run_campaign(spec, tmp_path / "dask-exec", executor=client.get_executor(pure=False), report=False)
+        pd.testing.assert_frame_equal(res.table, ref)
+        res2 = run_campaign(spec, tmp_path / "dask-addr", scheduler=cluster.scheduler_address, report=False)
+        assert res2.executor.startswith("Dask cluster tcp://")
+        pd.testing.assert_frame_equal(res2.table, ref)
+
+
+def test_worst_case_replay_reproduces_its_metrics(reference, tmp_path):
+    _, out, ref = reference
+    worst = ref[~ref["success"] & (ref["status"] == "ok")].sort_values("peak_torque.base").iloc[-1]
+    r = campaigns.replay(out, int(worst["run_id"]), tmp_path / "worst.toml")
+    assert r.reproduces and r.max_rel_diff <= 1e-9
+    for col in ("rmse.base", "peak_torque.joint1", "effort.joint2", "total_variation.base"):
+        assert abs(r.metrics[col] - worst[col]) <= 1e-9 * max(1.0, abs(worst[col]))
+    from spacerobot import scenarios
+
+    sc = scenarios.load(tmp_path / "worst.toml")  # a scenario file `spacerobot run` accepts, with the run's plant
+    base = campaigns.campaign_spec(out).base
+    assert sc.robot.masses[1] == base.robot.masses[1] * (1 + worst["plant.masses[1]"])
+    assert sc.actuator.dead_zone.b_right[0] == worst["dead_zone"]
+    # a diverged run replays too, with its status and time
+    div = ref[ref["status"] == "diverged"].iloc[0]
+    p = cli("campaign", "replay", str(out), str(int(div["run_id"])), "--out", str(tmp_path / "div.toml"))
+    assert p.returncode == 0 and "reproduces the table" in p.stdout and "diverged" in p.stdout, p.stdout
+    # negative control: a table whose metric was changed does not reproduce
+    shard = out / "runs" / f"chunk-{int(worst['run_id']) // 4:05d}.parquet"
+    saved = shard.read_bytes()
+    try:
+        t = pd.read_parquet(shard)
+        t.loc[t["run_id"] == worst["run_id"], "rmse.joint1"] += 1e-6
+        t.to_parquet(shard, index=False)
+        assert not campaigns.replay(out, int(worst["run_id"]), tmp_path / "w2.toml").reproduces
+    finally:
+        shard.write_bytes(saved)
+
+
+def test_report_is_self_contained_and_states_the_computed_probability(reference):
+    _, out, ref = reference
+    html = (out / "report.html").read_text(encoding="utf-8")
+    k, n = int(ref["success"].sum()), len(ref)
+    assert f"{100 * k / n:.4g} %</span> of {n} runs" in html
+    lo, hi = binomial_interval(k, n)
+    z = stats.norm.ppf(0.975)  # Wilson's interval by its formula, independently of scipy's binomtest
+    p = k / n
+    centre, half = (p + z * z / (2 * n)) / (1 + z * z / n), z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (
+        1 + z * z / n)
+    assert lo == pytest.approx(centre - half, rel=1e-9) and hi == pytest.approx(centre + half, rel=1e-9)
+    assert f"Wilson [{100 * lo:.4g} %" in html
+    assert "<img" in html and "data:image/png;base64," in html and "http://" not in html.replace(
+        "http://www.w3.org", "")
+    assert html.count("spacerobot campaign replay") == 10
+    assert "Spearman" in html and "Quantiles" in html
+
+
+# -- bad specs: one line, exit 2 ----------------------------------------------------------------------------------
+@pytest.mark.parametrize("change, message", [
+    (("path = \"initial.dq0[1]\"", "path = \"plant.masess\""), "parameter[2].path: plant.masess: no key 'masess'"),
+    (("std = 15.0", "std = -0.1"), "parameter[2].std: must be > 0"),
+    (("runs = 24", "runs = 0"), "runs: must be >= 1, got 0"),
+    (("mode = \"relative\"", "mode = \"relatve\""), "parameter[0].mode: must be one of"),
+    (("low = 2.0", "lo = 2.0"), "parameter[1].lo: unknown key"),
+    (("requirement = ", "requirement = \"peak <= 1\" #"), "requirement: unknown name 'peak'"),
+])
+def test_bad_specs_are_one_line_errors_with_exit_2(tmp_path, change, message):
+    text = write_spec(tmp_path).read_text()
+    assert change[0] in text
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text.replace(change[0], change[1], 1))
+    with pytest.raises(ConfigError, match=re.escape(message)):
+        campaigns.load(bad)
+    p = cli("campaign", str(bad), "--out", str(tmp_path / "never"))
+    assert p.returncode == 2
+    assert message in one_error_line(p)
+    assert not (tmp_path / "never").exists()
+
+
+def test_unreachable_scheduler_is_a_one_line_error_with_exit_2(tmp_path):
+    pytest.importorskip("distributed")
+    spec = write_spec(tmp_path)
+    p = cli("campaign", str(spec), "--out", str(tmp_path / "never"), "--scheduler", "tcp://127.0.0.1:9",
+            "--connect-timeout", "2")
+    assert p.returncode == 2
+    assert "--scheduler tcp://127.0.0.1:9: cannot reach the Dask scheduler" in one_error_line(p)
+    assert not (tmp_path / "never").exists()
+    p = cli("campaign", str(spec), "--out", str(tmp_path / "never"), "--scheduler", "localhost")
+    assert p.returncode == 2 and "not a Dask scheduler address" in one_error_line(p)
+
+
+def test_list_and_show_the_shipped_campaigns():
+    names = campaigns.shipped_campaigns()
+    assert {"mbft_uncertain", "nnft_strong_uncertain", "nnft_paper_uncertain", "mbft_deadzone_grid"} <= set(names)
+    for name in names:
+        sp = campaigns.load_shipped(name)
+        assert sp.runs >= 1 and sp.columns
+    grid = campaigns.load_shipped("mbft_deadzone_grid")
+    assert len(grid.grid_columns) == 2 and grid.runs == 81
+    p = cli("campaign", "list")
+    assert p.returncode == 0 and "mbft_uncertain" in p.stdout and "grid 9 x 9" in p.stdout
+    p = cli("campaign", "show", "nnft_strong_uncertain")
+    assert p.returncode == 0 and p.stdout == campaigns.shipped_campaign_text("nnft_strong_uncertain")
