@@ -26,6 +26,7 @@ test: $(VENV)/.installed-test
 bench: $(VENV)/.installed
 	$(PY) benchmarks/bench_simulator.py
 	$(PY) benchmarks/bench_controllers.py
+	$(PY) benchmarks/bench_campaigns.py
 
 lint: $(VENV)/.installed-test
 	$(PY) -m ruff check src tests benchmarks

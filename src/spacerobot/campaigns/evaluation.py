@@ -9,6 +9,7 @@ metrics computed in the compiled loop without changing any caller.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import asdict
@@ -24,6 +25,12 @@ __all__ = ["RUN_FIELDS", "evaluate", "metric_columns"]
 
 #: run-level fields of every row (besides the metric columns)
 RUN_FIELDS = ("status", "status_time", "message", "n_steps", "n_rejected")
+
+
+@functools.cache
+def _paper_funnel() -> Funnel:
+    """The funnel runs of controllers without one are checked against (built once per process; immutable)."""
+    return Funnel.paper()
 
 
 def metric_columns(n_dof: int) -> list[str]:
@@ -47,7 +54,7 @@ def evaluate(variants: Sequence[Scenario], *, initial_window: float = 2.0, perio
     rows = []
     for sc in variants:
         res = sc.simulate()
-        funnel = sc.funnel if sc.funnel is not None else Funnel.paper()
+        funnel = sc.funnel if sc.funnel is not None else _paper_funnel()
         rm = compute_metrics(res, run=sc.name, funnel=funnel, t_final=sc.solver.t_final,
                              initial_window=initial_window, period=period)
         row: dict[str, Any] = {"status": str(res.status), "status_time": float(res.status_time),

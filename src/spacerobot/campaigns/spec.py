@@ -182,6 +182,11 @@ class Target:
     negate: bool
     nominal: float | tuple[float, ...]
 
+    @property
+    def table(self) -> str:
+        """The top-level table the path is in (aliases resolved): ``plant.masses[1]`` -> ``robot``."""
+        return canonical(self.path).split(".", 1)[0].split("[", 1)[0]
+
     def value(self, mode: str, x: float) -> float | list[float]:
         """The new value for the draw ``x`` (units of the target)."""
         if isinstance(self.nominal, tuple):
@@ -291,10 +296,14 @@ class CampaignSpec:
 def variant_raw(base_raw: Mapping[str, Any], columns: Sequence[Column], row: Sequence[float], campaign: str,
                 run_id: int) -> dict[str, Any]:
     """``base_raw`` with each column's draw applied to its targets; name and title say which run it is."""
-    new: dict[str, Any] = dict(base_raw)
+    new: dict[str, Any] = dict(base_raw)  # tables are replaced, never changed in place: base_raw stays intact
     for col, x in zip(columns, row, strict=True):
         for t in col.targets:
-            new = set_path(new, t.path, t.value(col.mode, float(x)))
+            # set_path copies what it is given: give it only the target's table (and the robot table, from which
+            # a broadcast funnel parameter reads the number of coordinates), not the whole scenario
+            top = t.table
+            part = {k: new[k] for k in (top, "robot") if k in new}
+            new[top] = set_path(part, t.path, t.value(col.mode, float(x)))[top]
     new["name"] = run_scenario_name(campaign, run_id)
     new["title"] = f"campaign {campaign}, run {run_id} (base: {base_raw.get('name', '?')})"
     return new

@@ -1,0 +1,174 @@
+"""Campaign benchmarks (issue 9): throughput of MBFT and PD campaigns, scaling over workers, Dask against the
+built-in pool, and peak memory. Each line prints its target and PASS/MISS; nothing here fails the build.
+
+Campaigns (perturbed plants: masses and inertias uniform within ±20 % of the scenario's, each body independently;
+the scenario's dead zone; dopri5, rtol 1e-6, atol 1e-8; metrics from 10 ms records; chunks of ``--chunk-size``):
+
+- ``mbft``: the shipped ``mbft`` scenario (paper gains, 30 s); target 10,000 runs in <= 60 s on 2 cores;
+- ``pd``: the shipped ``pd`` scenario (30 s); target 10,000 runs in <= 20 s;
+- ``scaling``: the PD campaign on 1 and on 2 workers of the built-in pool; target speed-up >= 1.8;
+- ``dask``: the PD campaign on a Dask ``LocalCluster`` (2 worker processes x 1 thread, NUMBA_NUM_THREADS=1)
+  against the built-in pool with 2 workers; target within 10 %;
+- peak memory: the largest total resident memory of this process and its children (sampled every 0.1 s with
+  psutil) over the mbft and pd campaigns; target <= 1 GB for 10,000 runs.
+
+Times are wall times of ``run_campaign`` (pool start, worker imports and Numba cache loads included; the
+one-off compile in this process is reported apart), with ``report=False``. ``--runs`` scales everything down;
+the targets are then scaled in proportion (runs/s), which the output says.
+
+Usage: ``python benchmarks/bench_campaigns.py [--runs 10000] [--only mbft,pd,scaling,dask] [--chunk-size 100]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import os
+import platform
+import shutil
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+from spacerobot import campaigns
+from spacerobot.campaigns import run_campaign
+
+TARGETS = {"mbft": 60.0, "pd": 20.0}  # s for 10,000 runs on 2 cores
+TARGET_SCALING = 1.8
+TARGET_DASK = 0.10
+TARGET_MEMORY_GB = 1.0
+FULL = 10_000
+
+
+def spec(scenario: str, runs: int, chunk: int) -> campaigns.CampaignSpec:
+    uncertain = [{"path": p, "distribution": "uniform", "mode": "relative", "low": -0.2, "high": 0.2}
+                 for p in ("plant.masses", "plant.inertias")]
+    return campaigns.from_dict({
+        "schema_version": 1, "name": f"bench_{scenario}", "title": f"benchmark: {scenario}", "scenario": scenario,
+        "runs": runs, "seed": 1, "chunk_size": chunk,
+        "solver": {"method": "dopri5", "rtol": 1e-6, "atol": 1e-8, "record_dt": 0.01},
+        "requirement": "ok and in_funnel_after_ts" if scenario == "mbft" else "ok",
+        "parameter": uncertain}, source="bench")
+
+
+class PeakMemory:
+    """Peak total RSS [bytes] of this process and all its descendants, sampled in a thread."""
+
+    def __init__(self, period: float = 0.1) -> None:
+        try:
+            import psutil
+        except ImportError:  # psutil comes with the dask extra; without it: no sampling, a lower bound below
+            psutil = None
+        self._psutil = psutil
+        self._proc = psutil.Process() if psutil is not None else None
+        self.period = period
+        self.peak = 0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def _sample(self) -> int:
+        if self._psutil is None:  # this process's own peak and the largest child's (Linux: kB)
+            import resource
+
+            return 1024 * (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss +
+                           resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)
+        total = 0
+        for p in [self._proc, *self._proc.children(recursive=True)]:
+            with contextlib.suppress(self._psutil.Error):
+                total += p.memory_info().rss
+        return total
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            self.peak = max(self.peak, self._sample())
+            self._stop.wait(self.period)
+
+    def __enter__(self) -> PeakMemory:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self._stop.set()
+        self._thread.join()
+
+
+def timed(sp: campaigns.CampaignSpec, tmp: Path, label: str, **kw: Any) -> tuple[float, float, int]:
+    """(wall s, compile s, peak bytes) of one campaign run into a fresh folder."""
+    out = tmp / label
+    shutil.rmtree(out, ignore_errors=True)
+    with PeakMemory() as mem:
+        t0 = time.perf_counter()
+        res = run_campaign(sp, out, report=False, **kw)
+        wall = time.perf_counter() - t0
+    assert len(res.table) == sp.runs
+    bad = (res.table["status"] != "ok").sum()
+    print(f"  {label}: {sp.runs} runs in {wall:.1f} s ({sp.runs / wall:.0f} runs/s; compile/load here "
+          f"{res.compile_s:.1f} s; {res.executor}); {bad} runs not ok; peak memory {mem.peak / 2**20:.0f} MiB")
+    return wall, res.compile_s, mem.peak
+
+
+def verdict(ok: bool) -> str:
+    return "PASS" if ok else "MISS"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=FULL, help="runs per campaign (targets scale with it)")
+    ap.add_argument("--only", default="mbft,pd,scaling,dask", help="comma-separated subset")
+    ap.add_argument("--chunk-size", type=int, default=100)
+    args = ap.parse_args()
+    which = set(args.only.split(","))
+    scale = args.runs / FULL
+    print(f"spacerobot campaign benchmark - {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+          f"load average {os.getloadavg()[0]:.2f} at start; {args.runs} runs per campaign, chunks of "
+          f"{args.chunk_size}" + (f" (targets scaled by {scale:g})" if scale != 1 else ""))
+    tmp = Path(tempfile.mkdtemp(prefix="bench-campaigns-"))
+    lines = []
+    peak = 0
+    try:
+        for name in ("mbft", "pd"):
+            if name not in which:
+                continue
+            wall, _, mem = timed(spec(name, args.runs, args.chunk_size), tmp, name)
+            peak = max(peak, mem)
+            target = TARGETS[name] * scale
+            lines.append(f"{name}: {args.runs} runs in {wall:.1f} s, target <= {target:.3g} s: "
+                         f"{verdict(wall <= target)}")
+        if "scaling" in which:
+            sp = spec("pd", args.runs, args.chunk_size)
+            w1, _, _ = timed(sp, tmp, "pd-1-worker", workers=1)
+            w2, _, _ = timed(sp, tmp, "pd-2-workers", workers=2)
+            lines.append(f"scaling 1 -> 2 workers (pd): {w1 / w2:.2f}x, target >= {TARGET_SCALING}: "
+                         f"{verdict(w1 / w2 >= TARGET_SCALING)}")
+        if "dask" in which:
+            try:
+                from distributed import Client, LocalCluster
+            except ImportError:
+                lines.append("Dask: not installed (pip install 'spacerobot[dask]'), skipped")
+                which.discard("dask")
+        if "dask" in which:
+
+            sp = spec("pd", args.runs, args.chunk_size)
+            wp, _, _ = timed(sp, tmp, "pd-pool", workers=2)
+            with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                              env={"NUMBA_NUM_THREADS": "1"}) as cluster, Client(cluster) as client:
+                wd, _, _ = timed(sp, tmp, "pd-dask", executor=client.get_executor(pure=False))
+            rel = wd / wp - 1
+            lines.append(f"Dask LocalCluster against the pool (pd): {wd:.1f} s vs {wp:.1f} s ({100 * rel:+.0f} %), "
+                         f"target within {100 * TARGET_DASK:.0f} %: {verdict(abs(rel) <= TARGET_DASK)}")
+        if peak:
+            lines.append(f"peak memory ({args.runs} runs, no trajectories): {peak / 2**30:.2f} GB, target <= "
+                         f"{TARGET_MEMORY_GB} GB: {verdict(peak <= TARGET_MEMORY_GB * 2**30)}")
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    print(f"\nload average {os.getloadavg()[0]:.2f} at the end")
+    for line in lines:
+        print(line)
+    sys.stdout.flush()
+
+
+if __name__ == "__main__":
+    main()
