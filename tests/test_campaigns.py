@@ -370,6 +370,22 @@ def test_unreachable_scheduler_is_a_one_line_error_with_exit_2(tmp_path):
     assert p.returncode == 2 and "not a Dask scheduler address" in one_error_line(p)
 
 
+def test_variant_pool_evaluates_lists_of_scenarios_in_order(reference):
+    """The reusable core (for tuning): raw scenario dicts in, one row each, as the campaign's worker computes."""
+    spec, _, ref = reference
+    sp = campaigns.load(spec)
+    cols = [c.name for c in sp.columns]
+    raws = [sp.variant_raw(i, ref.loc[i, cols].to_numpy()) for i in (5, 2, 0)]
+    broken = dict(raws[0], robot={**raws[0]["robot"], "masses": [-1.0, 4.0, 3.0]})
+    with campaigns.VariantPool(workers=1, chunk_size=2) as pool:
+        t = pool.evaluate([*raws, broken], requirement=f"ok and max(peak_torque) < {LIMIT}")
+    assert t["variant"].tolist() == [0, 1, 2, 3]
+    for k, i in enumerate((5, 2, 0)):
+        for col in ("status", "success", "rmse.base", "peak_torque.joint2", "n_steps"):
+            assert t.loc[k, col] == ref.loc[i, col], col
+    assert t.loc[3, "status"] == "invalid" and "masses" in t.loc[3, "message"]
+
+
 def test_list_and_show_the_shipped_campaigns():
     names = campaigns.shipped_campaigns()
     assert {"mbft_uncertain", "nnft_strong_uncertain", "nnft_paper_uncertain", "mbft_deadzone_grid"} <= set(names)

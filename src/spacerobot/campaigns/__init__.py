@@ -6,8 +6,10 @@
 >>> import pandas as pd; pd.read_parquet("camp-mbft/runs")               # doctest: +SKIP
 
 Modules: :mod:`.spec` (the TOML file), :mod:`.sampling` (distributions, designs, grids), :mod:`.requirement`
-(what counts as success), :mod:`.evaluation` (metrics of a list of scenarios), :mod:`.run` (executors, chunks,
-resuming), :mod:`.store` (manifest and Parquet shards), :mod:`.replayer`, :mod:`.report`. See docs/campaigns.md.
+(what counts as success), :mod:`.evaluation` (metrics of a list of scenarios), :mod:`.engines` (process pool,
+Dask, any executor), :mod:`.run` (chunks, resuming), :mod:`.variants` (lists of variants on the same
+executors, e.g. for tuning), :mod:`.store` (manifest and Parquet shards), :mod:`.replayer`, :mod:`.report`.
+See docs/campaigns.md.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ _EXPORTS = {
     "Requirement": ".requirement", "parse_requirement": ".requirement",
     "evaluate": ".evaluation", "metric_columns": ".evaluation",
     "read_manifest": ".store", "read_table": ".store",
+    "VariantPool": ".variants",
 }
 __all__ = sorted(_EXPORTS)
 

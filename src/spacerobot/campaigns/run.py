@@ -27,15 +27,12 @@ so the table is the same, row for row, whatever the executor, the number of work
 
 from __future__ import annotations
 
-import contextlib
 import math
 import os
-import re
-import signal
 import time
-from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed
-from dataclasses import dataclass, field
+from collections.abc import Callable, Sequence
+from concurrent.futures import Executor, Future, as_completed
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -45,17 +42,18 @@ import pandas as pd
 from ..errors import ConfigError
 from ..scenarios import Scenario, from_dict
 from . import store
+from .engines import engine, environ, set_numba_threads
 from .evaluation import RUN_FIELDS, evaluate, metric_columns
 from .requirement import parse_requirement
 from .spec import CampaignSpec, Column, resolve, variant_raw
 
-__all__ = ["RUN_FIELDS", "STATUS_ERROR", "STATUS_INVALID", "CampaignResult", "ChunkTask", "run_campaign",
-           "run_chunk", "table_columns", "usable_cores"]
+__all__ = ["RUN_FIELDS", "STATUS_ERROR", "STATUS_INVALID", "CampaignResult", "ChunkTask", "evaluate_raws",
+           "run_campaign", "run_chunk", "table_columns"]
 
 #: statuses a campaign adds to the simulator's: the draws made an invalid scenario; the run raised
 STATUS_INVALID = "invalid"
 STATUS_ERROR = "error"
-_INT_FIELDS = ("run_id", "n_steps", "n_rejected")
+_INT_FIELDS = ("run_id", "variant", "n_steps", "n_rejected")
 _STR_FIELDS = ("status", "message")
 
 
@@ -80,46 +78,19 @@ class ChunkTask:
     numba_threads: int | None = None
 
 
-_THREADS_SET = False
+def evaluate_raws(raws: Sequence[dict[str, Any]], sources: Sequence[str] | None = None) -> list[dict[str, Any]]:
+    """Build and evaluate raw scenario dicts; one row per scenario, in order, and never an exception for a run.
 
-
-def _set_numba_threads(k: int | None) -> None:
-    """Numba threads of this worker: ``k``, or NUMBA_NUM_THREADS if set, else 1 (once per process)."""
-    global _THREADS_SET
-    if _THREADS_SET:
-        return
-    import numba
-
-    want = k if k is not None else (None if "NUMBA_NUM_THREADS" in os.environ else 1)
-    if want is not None:
-        numba.set_num_threads(max(1, min(int(want), numba.config.NUMBA_NUM_THREADS)))
-    _THREADS_SET = True
-
-
-def _worker_init(threads: int) -> None:
-    """Process-pool initializer: Ctrl-C is the parent's business; set the Numba thread count."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    _set_numba_threads(threads)
-
-
-def run_chunk(task: ChunkTask) -> pd.DataFrame:
-    """Run one chunk; returns its rows (see :func:`table_columns`). A run that fails is a row, never an error:
-    its status says what happened (the simulator's status, ``invalid`` for draws that make an invalid
-    scenario, ``error`` if the run raised) and ``message`` says why."""
-    _set_numba_threads(task.numba_threads)
-    names = [c.name for c in task.columns]
-    rows: list[dict[str, Any]] = []
+    A dict that is not a valid scenario gives status ``invalid`` (``message``: why); a run that raises gives
+    ``error``; every other row is :func:`.evaluation.evaluate`'s.
+    """
+    rows: list[dict[str, Any]] = [{} for _ in raws]
     valid: list[tuple[int, Scenario]] = []
-    for k, (rid, row) in enumerate(zip(task.run_ids, task.draws, strict=True)):
-        rec: dict[str, Any] = {"run_id": int(rid), **{n: float(x) for n, x in zip(names, row, strict=True)}}
+    for k, raw in enumerate(raws):
         try:
-            sc = from_dict(variant_raw(task.base_raw, task.columns, row, task.campaign, int(rid)),
-                           source=f"run {rid}")
+            valid.append((k, from_dict(raw, source=sources[k] if sources is not None else f"variant {k}")))
         except ConfigError as exc:
-            rec.update(status=STATUS_INVALID, status_time=0.0, message=str(exc))
-        else:
-            valid.append((k, sc))
-        rows.append(rec)
+            rows[k] = {"status": STATUS_INVALID, "status_time": 0.0, "message": str(exc)}
     if valid:
         try:
             results = evaluate([sc for _, sc in valid])
@@ -132,15 +103,28 @@ def run_chunk(task: ChunkTask) -> pd.DataFrame:
                     results.append({"status": STATUS_ERROR, "status_time": 0.0,
                                     "message": f"{type(exc).__name__}: {exc}"})
         for (k, _), res in zip(valid, results, strict=True):
-            rows[k].update(res)
-    n_dof = len(task.coordinates)
-    table = pd.DataFrame(rows).reindex(columns=table_columns(names, n_dof))
+            rows[k] = res
+    return rows
+
+
+def run_chunk(task: ChunkTask) -> pd.DataFrame:
+    """Run one chunk; returns its rows (see :func:`table_columns`). A run that fails is a row, never an error:
+    its status says what happened (the simulator's status, ``invalid`` for draws that make an invalid
+    scenario, ``error`` if the run raised) and ``message`` says why."""
+    set_numba_threads(task.numba_threads)
+    names = [c.name for c in task.columns]
+    raws = [variant_raw(task.base_raw, task.columns, row, task.campaign, int(rid))
+            for rid, row in zip(task.run_ids, task.draws, strict=True)]
+    results = evaluate_raws(raws, [f"run {rid}" for rid in task.run_ids])
+    rows = [{"run_id": int(rid), **{n: float(x) for n, x in zip(names, row, strict=True)}, **res}
+            for rid, row, res in zip(task.run_ids, task.draws, results, strict=True)]
+    table = pd.DataFrame(rows).reindex(columns=table_columns(names, len(task.coordinates)))
     req = parse_requirement(task.requirement, task.coordinates)
     table["success"] = req.evaluate(table)
-    return _typed(table)
+    return typed(table)
 
 
-def _typed(table: pd.DataFrame) -> pd.DataFrame:
+def typed(table: pd.DataFrame) -> pd.DataFrame:
     """Fix every column's type, so that all shards share one schema (-1 for a count that does not exist)."""
     out = {}
     for col in table.columns:
@@ -154,93 +138,6 @@ def _typed(table: pd.DataFrame) -> pd.DataFrame:
         else:
             out[col] = s.astype("float64")
     return pd.DataFrame(out, columns=table.columns)
-
-
-# -- executors --------------------------------------------------------------------------------------------------
-def usable_cores() -> int:
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # pragma: no cover - not Linux
-        return os.cpu_count() or 1
-
-
-@contextlib.contextmanager
-def _environ(**values: str) -> Iterator[None]:
-    """Set environment variables for processes started inside the block (restored afterwards)."""
-    old = {k: os.environ.get(k) for k in values}
-    os.environ.update(values)
-    try:
-        yield
-    finally:
-        for k, v in old.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
-
-
-@dataclass
-class _Engine:
-    executor: Executor
-    description: str
-    numba_threads: int | None
-    env: dict[str, str] = field(default_factory=dict)
-    close: Callable[[bool], None] | None = None  #: close(aborting) for executors made here
-
-
-def _process_pool(workers: int | None) -> _Engine:
-    import multiprocessing as mp
-
-    cores = usable_cores()
-    if workers is not None and (isinstance(workers, bool) or int(workers) < 1):
-        raise ConfigError(f"--workers: must be >= 1, got {workers!r}")
-    n = int(workers) if workers is not None else cores
-    threads = max(1, cores // n)
-    pool = ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn"), initializer=_worker_init,
-                               initargs=(threads,))
-
-    def close(aborting: bool) -> None:
-        if aborting:  # do not wait for running chunks: their work is lost anyway, finished shards are kept
-            for proc in list(getattr(pool, "_processes", {}).values()):
-                with contextlib.suppress(Exception):
-                    proc.terminate()
-        pool.shutdown(wait=not aborting, cancel_futures=True)
-
-    return _Engine(pool, f"process pool: {n} workers (spawn) x {threads} Numba thread(s)", threads,
-                   {"NUMBA_NUM_THREADS": str(threads)}, close)
-
-
-def _dask(address: str, timeout: float) -> _Engine:
-    if not re.match(r"^(tcp|tls|ws|wss|ucx|inproc)://\S+$", address):
-        raise ConfigError(f"--scheduler: {address!r} is not a Dask scheduler address (e.g. tcp://host:8786)")
-    try:
-        from distributed import Client
-    except ImportError:
-        raise ConfigError("--scheduler: running on a Dask cluster needs the dask extra: "
-                          "pip install 'spacerobot[dask]'") from None
-    try:
-        client = Client(address, timeout=f"{timeout}s", set_as_default=False)
-    except (OSError, TimeoutError) as exc:
-        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
-        raise ConfigError(f"--scheduler {address}: cannot reach the Dask scheduler ({first})") from None
-    n = len(client.scheduler_info().get("workers", {}))
-
-    def close(aborting: bool) -> None:
-        client.close()
-
-    return _Engine(client.get_executor(pure=False), f"Dask cluster {address} ({n} workers at start)", None,
-                   {}, close)
-
-
-def _engine(executor: Executor | None, workers: int | None, scheduler: str | None, timeout: float) -> _Engine:
-    if executor is not None:
-        if not isinstance(executor, Executor):
-            raise ConfigError(f"executor must be a concurrent.futures.Executor, got {type(executor).__name__}")
-        return _Engine(executor, f"{type(executor).__name__} (given)", None)
-    address = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS") or None
-    if address:
-        return _dask(address.strip(), timeout)
-    return _process_pool(workers)
 
 
 # -- the campaign ----------------------------------------------------------------------------------------------
@@ -319,7 +216,7 @@ def run_campaign(
     compile_s = 0.0
     description = "nothing to run"
     started = time.strftime("%Y-%m-%dT%H:%M:%S%z")
-    eng = _engine(executor, workers, scheduler, connect_timeout) if todo else None  # a bad address: before any file
+    eng = engine(executor, workers, scheduler, connect_timeout) if todo else None  # a bad address: before any file
     try:
         store.open_folder(out_dir, sp)
     except BaseException:
@@ -335,7 +232,7 @@ def run_campaign(
         aborting = True
         try:
             compile_s = _compile_once(sp.base)
-            with _environ(**eng.env):  # inherited by the pool's processes, started as tasks are submitted
+            with environ(**eng.env):  # inherited by the pool's processes, started as tasks are submitted
                 for k in todo:
                     ids = list(sp.chunk_runs(k))
                     task = ChunkTask(chunk=k, run_ids=tuple(ids), draws=sp.draws(ids), columns=sp.columns,

@@ -1,0 +1,131 @@
+"""Where campaign chunks run: the built-in process pool (spawn), a Dask cluster, or an executor the caller owns.
+
+:func:`engine` returns an :class:`Engine`: the executor, a description, the Numba thread count for each task,
+the environment the pool's processes start with and how to close what was made here. Every worker sets its Numba
+thread count once (:func:`set_numba_threads`): the pool's ``cores // workers``; elsewhere ``NUMBA_NUM_THREADS``
+if set, else 1 (Dask sets ``OMP_NUM_THREADS=1`` but not Numba's count).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import re
+import signal
+from collections.abc import Callable, Iterator
+from concurrent.futures import Executor, ProcessPoolExecutor
+from dataclasses import dataclass, field
+
+from ..errors import ConfigError
+
+__all__ = ["Engine", "engine", "environ", "set_numba_threads", "usable_cores"]
+
+_THREADS_SET = False
+
+
+def set_numba_threads(k: int | None) -> None:
+    """Numba threads of this worker: ``k``, or NUMBA_NUM_THREADS if set, else 1 (once per process)."""
+    global _THREADS_SET
+    if _THREADS_SET:
+        return
+    import numba
+
+    want = k if k is not None else (None if "NUMBA_NUM_THREADS" in os.environ else 1)
+    if want is not None:
+        numba.set_num_threads(max(1, min(int(want), numba.config.NUMBA_NUM_THREADS)))
+    _THREADS_SET = True
+
+
+def worker_init(threads: int) -> None:
+    """Process-pool initializer: Ctrl-C is the parent's business; set the Numba thread count."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    set_numba_threads(threads)
+
+
+# -- executors --------------------------------------------------------------------------------------------------
+def usable_cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
+
+
+@contextlib.contextmanager
+def environ(**values: str) -> Iterator[None]:
+    """Set environment variables for processes started inside the block (restored afterwards)."""
+    old = {k: os.environ.get(k) for k in values}
+    os.environ.update(values)
+    try:
+        yield
+    finally:
+        for k, v in old.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+@dataclass
+class Engine:
+    executor: Executor
+    description: str
+    numba_threads: int | None
+    env: dict[str, str] = field(default_factory=dict)
+    close: Callable[[bool], None] | None = None  #: close(aborting) for executors made here
+
+
+def _process_pool(workers: int | None) -> Engine:
+    import multiprocessing as mp
+
+    cores = usable_cores()
+    if workers is not None and (isinstance(workers, bool) or int(workers) < 1):
+        raise ConfigError(f"--workers: must be >= 1, got {workers!r}")
+    n = int(workers) if workers is not None else cores
+    threads = max(1, cores // n)
+    pool = ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn"), initializer=worker_init,
+                               initargs=(threads,))
+
+    def close(aborting: bool) -> None:
+        if aborting:  # do not wait for running chunks: their work is lost anyway, finished shards are kept
+            for proc in list(getattr(pool, "_processes", {}).values()):
+                with contextlib.suppress(Exception):
+                    proc.terminate()
+        pool.shutdown(wait=not aborting, cancel_futures=True)
+
+    return Engine(pool, f"process pool: {n} workers (spawn) x {threads} Numba thread(s)", threads,
+                   {"NUMBA_NUM_THREADS": str(threads)}, close)
+
+
+def _dask(address: str, timeout: float) -> Engine:
+    if not re.match(r"^(tcp|tls|ws|wss|ucx|inproc)://\S+$", address):
+        raise ConfigError(f"--scheduler: {address!r} is not a Dask scheduler address (e.g. tcp://host:8786)")
+    try:
+        from distributed import Client
+    except ImportError:
+        raise ConfigError("--scheduler: running on a Dask cluster needs the dask extra: "
+                          "pip install 'spacerobot[dask]'") from None
+    try:
+        client = Client(address, timeout=f"{timeout}s", set_as_default=False)
+    except (OSError, TimeoutError) as exc:
+        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+        raise ConfigError(f"--scheduler {address}: cannot reach the Dask scheduler ({first})") from None
+    n = len(client.scheduler_info().get("workers", {}))
+
+    def close(aborting: bool) -> None:
+        client.close()
+
+    return Engine(client.get_executor(pure=False), f"Dask cluster {address} ({n} workers at start)", None,
+                   {}, close)
+
+
+def engine(executor: Executor | None, workers: int | None, scheduler: str | None, timeout: float) -> Engine:
+    if executor is not None:
+        if not isinstance(executor, Executor):
+            raise ConfigError(f"executor must be a concurrent.futures.Executor, got {type(executor).__name__}")
+        return Engine(executor, f"{type(executor).__name__} (given)", None)
+    address = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS") or None
+    if address:
+        return _dask(address.strip(), timeout)
+    return _process_pool(workers)
+
+
