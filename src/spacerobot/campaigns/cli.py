@@ -44,17 +44,23 @@ campaign_app = typer.Typer(
 
 
 def _progress_bar() -> Any:
+    """A rich progress bar with the runs per second of this session and the time left at that rate."""
     from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, ProgressColumn, TextColumn, TimeRemainingColumn
-    from rich.text import Text
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-    class RunsPerSecond(ProgressColumn):
-        def render(self, task: Any) -> Text:
-            speed = task.finished_speed or task.speed
-            return Text("– runs/s" if speed is None else f"{speed:.1f} runs/s")
+    return Progress(TextColumn("runs"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[rate]}"),
+                    TextColumn("ETA {task.fields[eta]}"), TimeElapsedColumn(), console=Console(stderr=True),
+                    transient=False)
 
-    return Progress(TextColumn("runs"), BarColumn(), MofNCompleteColumn(), RunsPerSecond(), TextColumn("ETA"),
-                    TimeRemainingColumn(), console=Console(stderr=True), transient=False)
+
+def _rate_and_eta(done_now: int, total: int, t0: float) -> tuple[str, str]:
+    """Runs/s since this session's first finished chunk, and the time left at that rate."""
+    elapsed = time.perf_counter() - t0
+    if done_now <= 0 or elapsed <= 0:
+        return "– runs/s", "–"
+    rate = done_now / elapsed
+    left = max(0.0, (total - done_now) / rate) if total > done_now else 0.0
+    return f"{rate:.1f} runs/s", time.strftime("%H:%M:%S", time.gmtime(left))
 
 
 @campaign_app.command("run")
@@ -81,13 +87,16 @@ def run_cmd(
     t0 = time.perf_counter()
     with _progress_bar() as bar:
         task = None
+        start = [0, time.perf_counter()]  # runs done before this session, its start
 
         def progress(done: int, total: int) -> None:
             nonlocal task
             if task is None:
-                task = bar.add_task("runs", total=total, completed=done)
+                start[:] = [done, time.perf_counter()]
+                task = bar.add_task("runs", total=total, completed=done, rate="– runs/s", eta="–")
             else:
-                bar.update(task, completed=done)
+                rate, eta = _rate_and_eta(done - start[0], total - start[0], start[1])
+                bar.update(task, completed=done, rate=rate, eta=eta)
 
         try:
             res = run_campaign(sp, out, workers=workers, scheduler=scheduler, progress=progress,
