@@ -28,6 +28,7 @@ bench: $(VENV)/.installed-test
 	$(PY) benchmarks/bench_controllers.py
 	$(PY) benchmarks/bench_animation.py
 	$(PY) benchmarks/bench_coldstart.py
+	$(PY) benchmarks/bench_campaigns.py
 
 lint: $(VENV)/.installed-test
 	$(PY) -m ruff check src tests benchmarks

@@ -248,6 +248,12 @@ def show(name: Annotated[str, typer.Argument(help="a shipped scenario name (see 
     sys.stdout.write(shipped_text(name))
 
 
+# -- campaign ------------------------------------------------------------------------------------------------------
+from .campaigns.cli import campaign_app  # noqa: E402 (the group lives with the campaigns)
+
+app.add_typer(campaign_app, name="campaign")
+
+
 # -- entry point ---------------------------------------------------------------------------------------------------
 class _Interrupt:
     """SIGINT handling that survives Numba's compiler.
