@@ -20,6 +20,9 @@ Frames are drawn on a Matplotlib Agg canvas (never pyplot, never a backend switc
 part is rendered once, then each frame restores it and draws only the moving artists, and the pixels are piped
 to ffmpeg (imageio-ffmpeg's ``write_frames``, H.264 in MP4, the optional extra ``spacerobot[animation]``) or, for
 ``.gif``, to Pillow. This is about 12 times faster than ``FuncAnimation.save`` (benchmarks/bench_animation.py).
+
+Why ~650 lines: the frame renderer, its blitting (background, trail, clock cells) and both writers (MP4, GIF)
+share private state; splitting them would expose that state across modules.
 """
 
 from __future__ import annotations

@@ -39,6 +39,9 @@ Each parameter is a *column* of the campaign's table: its draw ``x``, named afte
 ``[i]`` for the entries of a list path drawn one by one) or ``name``. Several paths in one parameter receive
 the same draw, each transformed by the mode with its own nominal value. Every problem is one
 :class:`~spacerobot.errors.ConfigError` naming the key, like scenario files.
+
+Why ~580 lines: the whole campaign file format lives here (distributions, grids, sampling, requirement,
+execution settings) with its validation and one-line messages, so that a reader finds every key in one file.
 """
 
 from __future__ import annotations

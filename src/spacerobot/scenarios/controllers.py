@@ -41,6 +41,9 @@ classmethod of that name, e.g. ``type = "pd"``, ``preset = "default"`` is ``PD.d
 
 A preset that does not fit the robot (e.g. one with three-entry gains on a 4-link arm) is a one-line error on
 ``controller.preset`` naming the gain and both lengths; overriding that gain fixes it.
+
+Why ~500 lines: it is the one place that knows the built-in controllers' scenario tables (five strict pydantic
+specs with their length checks and builders), so that the rest of the scenario machinery knows none of them.
 """
 
 from __future__ import annotations

@@ -15,6 +15,9 @@ Every array, scratch (:func:`workspace`, y starting as y0) and output, is preall
 ``T (nrec)``, ``Y (nrec, ny)``, ``V (nrec, m)``, ``TAU (nrec, m)``, ``REF (nrec, 3m)`` and ``info (8)`` =
 ``[status, t_stop, cause, n_recorded, n_steps, n_rejected, n_rhs, 0]``.
 
+Why one module of ~550 lines: both integrator entries share every helper here, and Numba caches per source
+file, so the compiled driver stays one cache unit (one edit, one recompile of exactly the driver).
+
 Compile-time notes (measured, docs/derivation.md "Implementation notes"): Numba's front end costs roughly 5-15 ms
 per source statement, so the driver keeps statements few; integer constants and global arrays are never passed
 to helpers (Numba would compile one specialisation per constant), and scratch is allocated in one place.
