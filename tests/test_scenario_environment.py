@@ -109,9 +109,6 @@ def test_overrides_reach_the_environment_and_expand_a_number_given_for_every_coo
     assert back.raw == sc.raw and back.environment.to_dict() == sc.environment.to_dict()
 
 
-@pytest.mark.xfail(strict=True, reason="environment.py: MeasurementNoise.quanta returns the read-only resolution "
-                   "array when it has m entries, and the compiled loop rejects a read-only array (TypeError); "
-                   "one number for every coordinate works")
 def test_a_per_coordinate_encoder_resolution_runs():
     d = short(t_final=0.1)
     d["environment"]["noise"]["resolution"] = [1e-4] * 5

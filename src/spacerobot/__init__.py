@@ -74,7 +74,7 @@ __all__ = [
     "simulate",
     "simulate_batch",
 ]
-__version__ = "0.1.0"
+from ._version import __version__ as __version__
 
 
 def __getattr__(name: str) -> object:  # run_campaign on first use: campaigns import pandas, scipy.stats, pyarrow

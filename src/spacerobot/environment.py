@@ -161,7 +161,7 @@ class MeasurementNoise:
     def quanta(self, m: int) -> np.ndarray:
         if self.resolution.shape[0] not in (1, m):
             raise ConfigError(f"resolution has {self.resolution.shape[0]} entries, the robot has {m} coordinates")
-        return np.ascontiguousarray(np.broadcast_to(self.resolution, m), dtype=np.float64)
+        return np.array(np.broadcast_to(self.resolution, m), dtype=np.float64)  # a writable copy for the driver
 
     @property
     def has_noise(self) -> bool:
