@@ -386,6 +386,50 @@ def test_variant_pool_evaluates_lists_of_scenarios_in_order(reference):
     assert t.loc[3, "status"] == "invalid" and "masses" in t.loc[3, "message"]
 
 
+def test_scenario_file_grid_lhs_and_any_executor(tmp_path):
+    """A scenario file beside the spec, a 1-D grid with LHS draws per point, on a thread pool (any executor);
+    the folder replays after the scenario file is gone (the manifest holds the base scenario as run)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from spacerobot import scenarios
+
+    (tmp_path / "my_pd.toml").write_text(scenarios.shipped_text("pd"), encoding="utf-8")
+    spec = tmp_path / "grid.toml"
+    spec.write_text("""
+schema_version = 1
+name = "pd_grid"
+title = "PD gain sweep"
+scenario = "my_pd.toml"
+runs = 6
+sampling = "lhs"
+chunk_size = 4
+requirement = "ok"
+[solver]
+t_final = 1.0
+[[grid]]
+path = "controller.kp"
+mode = "scale"
+values = [0.5, 1.0, 2.0]
+[[parameter]]
+path = "initial.q0[0]"
+mode = "offset"
+distribution = "uniform"
+low = -0.1
+high = 0.1
+""", encoding="utf-8")
+    with ThreadPoolExecutor(2) as ex:
+        res = run_campaign(spec, tmp_path / "out", executor=ex)
+    t = res.table
+    assert t["controller.kp"].tolist() == [0.5, 0.5, 1.0, 1.0, 2.0, 2.0]
+    u = (t["initial.q0[0]"].to_numpy() + 0.1) / 0.2  # LHS: one draw in each sixth of [low, high]
+    assert np.array_equal(np.sort(np.floor(u * 6)), np.arange(6))
+    html = (tmp_path / "out" / "report.html").read_text(encoding="utf-8")
+    assert "Success over the grid" in html and 'alt="success map"' in html
+    (tmp_path / "my_pd.toml").unlink()
+    r = campaigns.replay(tmp_path / "out", 5, tmp_path / "r5.toml")
+    assert r.reproduces and r.scenario.controller.kp[0] == 2.0 * res.spec.base.controller.kp[0]
+
+
 def test_list_and_show_the_shipped_campaigns():
     names = campaigns.shipped_campaigns()
     assert {"mbft_uncertain", "nnft_strong_uncertain", "nnft_paper_uncertain", "mbft_deadzone_grid"} <= set(names)
