@@ -430,6 +430,27 @@ high = 0.1
     assert r.reproduces and r.scenario.controller.kp[0] == 2.0 * res.spec.base.controller.kp[0]
 
 
+def test_trajectories_are_stored_at_a_stride_and_match_the_replay(tmp_path):
+    pytest.importorskip("zarr")
+    extra = '\n[trajectories]\nstride = 5\nvariables = ["e", "tau"]\n'
+    spec = write_spec(tmp_path, extra=extra, runs=24, chunk=12)
+    res = run_campaign(spec, tmp_path / "traj", workers=1, report=False)
+    tr = campaigns.read_trajectories(tmp_path / "traj")
+    assert set(tr) == {"t", "e", "tau"} and tr["e"].shape == (24, 31, 3) and tr["e"].dtype == np.float32
+    assert np.allclose(tr["t"][:], np.arange(31) * 0.05)  # records every 10 ms, every 5th kept, to t_final 1.5
+    for rid in (1, 4):
+        r = campaigns.replay(tmp_path / "traj", rid, tmp_path / f"r{rid}.toml")
+        sim = r.scenario.simulate()
+        assert np.array_equal(tr["tau"][rid], sim.tau[::5].astype(np.float32))
+        assert np.array_equal(tr["e"][rid], sim.e[::5].astype(np.float32))
+    stopped = res.table.index[res.table["status"] != "ok"]
+    assert len(stopped) > 0
+    for rid in stopped:  # a run that stopped early: NaN after its last record
+        assert np.isnan(tr["e"][rid][-1]).all()
+    with pytest.raises(ConfigError, match=r"trajectories\.variables"):
+        campaigns.load(write_spec(tmp_path, "bad.toml", extra='\n[trajectories]\nvariables = ["zz"]\n'))
+
+
 def test_list_and_show_the_shipped_campaigns():
     names = campaigns.shipped_campaigns()
     assert {"mbft_uncertain", "nnft_strong_uncertain", "nnft_paper_uncertain", "mbft_deadzone_grid"} <= set(names)

@@ -27,7 +27,7 @@ _EXPORTS = {
     "ReplayResult": ".replayer", "campaign_spec": ".replayer", "replay": ".replayer",
     "Requirement": ".requirement", "parse_requirement": ".requirement",
     "evaluate": ".evaluation", "metric_columns": ".evaluation",
-    "read_manifest": ".store", "read_table": ".store",
+    "read_manifest": ".store", "read_table": ".store", "read_trajectories": ".store",
     "VariantPool": ".variants",
 }
 __all__ = sorted(_EXPORTS)

@@ -15,6 +15,8 @@ from collections.abc import Sequence
 from dataclasses import asdict
 from typing import Any
 
+import numpy as np
+
 from ..control import Funnel
 from ..metrics import compute_metrics
 from ..result import coordinate_names
@@ -38,8 +40,8 @@ def metric_columns(n_dof: int) -> list[str]:
     return [f"{m}.{c}" for m in PER_COORDINATE for c in coordinate_names(n_dof)]
 
 
-def evaluate(variants: Sequence[Scenario], *, initial_window: float = 2.0, period: float = 2 * math.pi
-             ) -> list[dict[str, Any]]:
+def evaluate(variants: Sequence[Scenario], *, initial_window: float = 2.0, period: float = 2 * math.pi,
+             trajectories: Sequence[str] = (), stride: int = 1) -> list[dict[str, Any]]:
     """Simulate every scenario and return its metrics, one flat dict per run, in order.
 
     Each dict holds ``status`` (``"ok"``, ``"diverged"``, ``"left the funnel"``, ...), ``status_time`` [s] (when
@@ -50,6 +52,9 @@ def evaluate(variants: Sequence[Scenario], *, initial_window: float = 2.0, perio
     t_final); a metric that does not exist for the run (weights of a controller without a network, RMSE after
     Ts of a run that stopped before Ts) is NaN. ``initial_window`` [s] and ``period`` [s] are passed to
     :func:`~spacerobot.metrics.compute_metrics`.
+
+    ``trajectories`` (names among q, dq, qd, e, v, tau) adds ``"trajectory"``: {name: float32 array of every
+    ``stride``-th record, (records, coordinates)}; the run's record times are ``"trajectory_t"``.
     """
     rows = []
     for sc in variants:
@@ -60,6 +65,10 @@ def evaluate(variants: Sequence[Scenario], *, initial_window: float = 2.0, perio
         row: dict[str, Any] = {"status": str(res.status), "status_time": float(res.status_time),
                                "message": res.message, "n_steps": int(res.stats.get("n_steps", 0)),
                                "n_rejected": int(res.stats.get("n_rejected", 0))}
+        if trajectories:
+            row["trajectory"] = {name: np.asarray(getattr(res, name)[::stride], dtype=np.float32)
+                                 for name in trajectories}
+            row["trajectory_t"] = np.asarray(res.t[::stride])
         for coord, jm in rm.joints.items():
             for metric, v in asdict(jm).items():
                 row[f"{metric}.{coord}"] = math.nan if v is None else float(v)

@@ -76,13 +76,17 @@ class ChunkTask:
     requirement: str
     coordinates: tuple[str, ...]
     numba_threads: int | None = None
+    trajectories: tuple[str, ...] = ()  #: variables to return per run (every ``stride``-th record, float32)
+    stride: int = 1
+    n_records: int = 0  #: stored records per run (``ceil(records / stride)``)
 
 
-def evaluate_raws(raws: Sequence[dict[str, Any]], sources: Sequence[str] | None = None) -> list[dict[str, Any]]:
+def evaluate_raws(raws: Sequence[dict[str, Any]], sources: Sequence[str] | None = None, **kw: Any
+                  ) -> list[dict[str, Any]]:
     """Build and evaluate raw scenario dicts; one row per scenario, in order, and never an exception for a run.
 
     A dict that is not a valid scenario gives status ``invalid`` (``message``: why); a run that raises gives
-    ``error``; every other row is :func:`.evaluation.evaluate`'s.
+    ``error``; every other row is :func:`.evaluation.evaluate`'s (``kw`` goes to it).
     """
     rows: list[dict[str, Any]] = [{} for _ in raws]
     valid: list[tuple[int, Scenario]] = []
@@ -93,12 +97,12 @@ def evaluate_raws(raws: Sequence[dict[str, Any]], sources: Sequence[str] | None 
             rows[k] = {"status": STATUS_INVALID, "status_time": 0.0, "message": str(exc)}
     if valid:
         try:
-            results = evaluate([sc for _, sc in valid])
+            results = evaluate([sc for _, sc in valid], **kw)
         except Exception:  # isolate the run that raised; the others keep their metrics
             results = []
             for _, sc in valid:
                 try:
-                    results.extend(evaluate([sc]))
+                    results.extend(evaluate([sc], **kw))
                 except Exception as exc:
                     results.append({"status": STATUS_ERROR, "status_time": 0.0,
                                     "message": f"{type(exc).__name__}: {exc}"})
@@ -107,21 +111,33 @@ def evaluate_raws(raws: Sequence[dict[str, Any]], sources: Sequence[str] | None 
     return rows
 
 
-def run_chunk(task: ChunkTask) -> pd.DataFrame:
-    """Run one chunk; returns its rows (see :func:`table_columns`). A run that fails is a row, never an error:
-    its status says what happened (the simulator's status, ``invalid`` for draws that make an invalid
-    scenario, ``error`` if the run raised) and ``message`` says why."""
+def run_chunk(task: ChunkTask) -> tuple[pd.DataFrame, dict[str, np.ndarray] | None]:
+    """Run one chunk; returns its rows (see :func:`table_columns`) and, if the task asks for them, its
+    trajectories ({variable: float32 (runs, records, coordinates)}, NaN after a run stopped).
+
+    A run that fails is a row, never an error: its status says what happened (the simulator's status,
+    ``invalid`` for draws that make an invalid scenario, ``error`` if the run raised) and ``message`` says why.
+    """
     set_numba_threads(task.numba_threads)
     names = [c.name for c in task.columns]
     raws = [variant_raw(task.base_raw, task.columns, row, task.campaign, int(rid))
             for rid, row in zip(task.run_ids, task.draws, strict=True)]
-    results = evaluate_raws(raws, [f"run {rid}" for rid in task.run_ids])
+    results = evaluate_raws(raws, [f"run {rid}" for rid in task.run_ids], trajectories=task.trajectories,
+                            stride=task.stride)
+    traj = None
+    if task.trajectories:
+        m = len(task.coordinates)
+        traj = {v: np.full((len(raws), task.n_records, m), np.nan, dtype=np.float32) for v in task.trajectories}
+        for k, res in enumerate(results):
+            for v, arr in (res.pop("trajectory", None) or {}).items():
+                traj[v][k, : arr.shape[0]] = arr[: task.n_records]
+            res.pop("trajectory_t", None)
     rows = [{"run_id": int(rid), **{n: float(x) for n, x in zip(names, row, strict=True)}, **res}
             for rid, row, res in zip(task.run_ids, task.draws, results, strict=True)]
     table = pd.DataFrame(rows).reindex(columns=table_columns(names, len(task.coordinates)))
     req = parse_requirement(task.requirement, task.coordinates)
     table["success"] = req.evaluate(table)
-    return typed(table)
+    return typed(table), traj
 
 
 def typed(table: pd.DataFrame) -> pd.DataFrame:
@@ -228,7 +244,9 @@ def run_campaign(
         progress(runs_done, sp.runs)
     if eng is not None:
         description = eng.description
-        futures: dict[Future[pd.DataFrame], int] = {}
+        futures: dict[Future[Any], int] = {}
+        traj_vars, stride = sp.trajectories or ((), 1)
+        n_traj = store.trajectory_records(sp) if traj_vars else 0
         aborting = True
         try:
             compile_s = _compile_once(sp.base)
@@ -237,16 +255,19 @@ def run_campaign(
                     ids = list(sp.chunk_runs(k))
                     task = ChunkTask(chunk=k, run_ids=tuple(ids), draws=sp.draws(ids), columns=sp.columns,
                                      base_raw=dict(sp.base_raw), campaign=sp.name, requirement=sp.requirement.text,
-                                     coordinates=sp.coordinates, numba_threads=eng.numba_threads)
+                                     coordinates=sp.coordinates, numba_threads=eng.numba_threads,
+                                     trajectories=traj_vars, stride=stride, n_records=n_traj)
                     futures[eng.executor.submit(run_chunk, task)] = k
             for fut in as_completed(futures):
                 k = futures[fut]
                 try:
-                    table = fut.result()
+                    table, traj = fut.result()
                 except Exception as exc:
                     n_done = len(store.finished_chunks(out_dir, sp.n_chunks))
                     raise RuntimeError(f"chunk {k} failed ({type(exc).__name__}: {exc}); the {n_done} finished "
                                        "shards are kept, run the same command again to resume") from exc
+                if traj is not None:  # the trajectories first: the shard, written last, commits the chunk
+                    store.write_trajectories(out_dir, sp, sp.chunk_runs(k).start, traj)
                 store.write_shard(out_dir, k, table)
                 runs_done += len(table)
                 if progress is not None:

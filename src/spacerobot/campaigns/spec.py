@@ -149,6 +149,11 @@ class SolverChanges(Spec):
     sample_period: OptNum = None
 
 
+class TrajectorySpec(Spec):
+    stride: Int = 1
+    variables: Texts = Field(default_factory=lambda: ["e", "tau"])
+
+
 class ReportSpec(Spec):
     worst_by: Text = "rmse_after_ts"
     n_worst: Int = 10
@@ -170,6 +175,7 @@ class CampaignFile(Spec):
     parameter: list[ParameterSpec] = Field(default_factory=list)
     grid: list[GridSpec] = Field(default_factory=list)
     report: ReportSpec = ReportSpec()
+    trajectories: TrajectorySpec | None = None
 
 
 # -- the validated objects -------------------------------------------------------------------------------------
@@ -248,6 +254,8 @@ class CampaignSpec:
     base_raw: Mapping[str, Any]
     source: str = "<string>"
     coordinates: tuple[str, ...] = field(default=())
+    #: stored trajectories: the variables and the stride (every stride-th record), or None
+    trajectories: tuple[tuple[str, ...], int] | None = None
 
     @property
     def grid_columns(self) -> tuple[Column, ...]:
@@ -498,12 +506,34 @@ def _from_dict(raw: Mapping[str, Any], *, base_dir: Path | None, runs: int | Non
     if spec.report.worst_by not in PER_COORDINATE and spec.report.worst_by != "status_time":
         raise ConfigError(f"report.worst_by: unknown metric {spec.report.worst_by!r} (one of "
                           f"{', '.join(JOINT_METRICS)})")
+    traj = None
+    if spec.trajectories is not None:
+        traj = _trajectories(spec.trajectories)
     data["runs"] = n_runs
     return CampaignSpec(name=spec.name, title=spec.title, description=spec.description, scenario=spec.scenario,
                         base=base, columns=tuple(columns), runs=n_runs, seed=spec.seed, chunk_size=spec.chunk_size,
                         sampling=spec.sampling, requirement=req, worst_by=spec.report.worst_by,
                         n_worst=spec.report.n_worst, raw=_plain(data), base_raw=_plain(braw), source=source,
-                        coordinates=coords)
+                        coordinates=coords, trajectories=traj)
+
+
+#: the variables a campaign can store per run (each (records, coordinates), float32)
+TRAJECTORY_VARIABLES = ("q", "dq", "qd", "e", "v", "tau")
+
+
+def _trajectories(t: TrajectorySpec) -> tuple[tuple[str, ...], int]:
+    if t.stride < 1:
+        raise ConfigError(f"trajectories.stride: must be >= 1 (keep every stride-th record), got {t.stride}")
+    if not t.variables or len(set(t.variables)) != len(t.variables):
+        raise ConfigError("trajectories.variables: must name at least one variable, each once")
+    for v in t.variables:
+        if v not in TRAJECTORY_VARIABLES:
+            raise ConfigError(f"trajectories.variables: {v!r} is not one of {', '.join(TRAJECTORY_VARIABLES)}")
+    try:
+        import zarr  # noqa: F401
+    except ImportError:
+        raise ConfigError("trajectories: storing trajectories needs zarr: pip install 'spacerobot[zarr]'") from None
+    return tuple(t.variables), int(t.stride)
 
 
 def _plain(x: Any) -> Any:

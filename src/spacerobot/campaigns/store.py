@@ -6,10 +6,14 @@ Layout::
                                    the base scenario as run, the chunk list, and one entry per session
     DIR/runs/chunk-00000.parquet   one row per run of chunk 0: run_id, every column's draw, status, status_time,
                                    message, success, integrator counts and every metric (see evaluation.py)
+    DIR/trajectories.zarr/         optional ([trajectories] in the spec; the zarr extra): ``t`` (records,) [s]
+                                   and one float32 array (runs, records, coordinates) per variable, one Zarr
+                                   chunk per campaign chunk, NaN after a run stopped and for runs not yet done
     DIR/report.html                the campaign report (report.py)
 
 Every file is written beside its destination and renamed into place, so a shard exists whole or not at all
-and *is* the checkpoint of its chunk: resuming runs the chunks whose shard is missing, nothing else.
+and *is* the checkpoint of its chunk (a chunk's trajectories are written before its shard): resuming runs the
+chunks whose shard is missing, nothing else.
 ``pandas.read_parquet(DIR / "runs")`` reads the whole table (Parquet readers skip the ``.tmp-*`` files an
 interrupted write can leave, and :func:`open_folder` removes them).
 """
@@ -23,14 +27,25 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
 from .._files import atomic_write
 from ..errors import ConfigError
 from .spec import CampaignSpec
 
-__all__ = ["FORMAT", "check_folder", "finished_chunks", "open_folder", "read_manifest", "read_table", "shard_path",
-           "write_shard"]
+__all__ = [
+    "FORMAT",
+    "check_folder",
+    "finished_chunks",
+    "open_folder",
+    "read_manifest",
+    "read_table",
+    "read_trajectories",
+    "shard_path",
+    "write_shard",
+    "write_trajectories",
+]
 
 FORMAT = "spacerobot-campaign-1"
 MANIFEST = "manifest.json"
@@ -156,3 +171,57 @@ def read_table(out: str | os.PathLike[str], chunks: Iterable[int] | None = None)
         return pd.DataFrame()
     table = pd.concat([pd.read_parquet(f, engine="pyarrow") for f in files], ignore_index=True)
     return table.sort_values("run_id", kind="stable").reset_index(drop=True)
+
+
+# -- trajectories (Zarr) ---------------------------------------------------------------------------------------
+TRAJECTORIES = "trajectories.zarr"
+
+
+def trajectory_records(spec: CampaignSpec) -> int:
+    """Records stored per run: every stride-th record of the run's grid."""
+    from ..sim.options import SolverOptions
+
+    _, stride = spec.trajectories or ((), 1)
+    n = SolverOptions.from_keywords(**spec.base.solver.simulate_kwargs()).n_records
+    return -(-n // stride)
+
+
+def trajectory_times(spec: CampaignSpec) -> np.ndarray:
+    """The stored record times [s] (every stride-th of ``k record_dt``, the last one at t_final)."""
+    from ..sim.options import SolverOptions
+
+    _, stride = spec.trajectories or ((), 1)
+    o = SolverOptions.from_keywords(**spec.base.solver.simulate_kwargs())
+    t = np.minimum(np.arange(o.n_records) * float(o.record_dt), o.t_final)  # type: ignore[arg-type]
+    return t[::stride]
+
+
+def _traj_array(out: Path, spec: CampaignSpec, name: str) -> Any:
+    import zarr
+
+    n = trajectory_records(spec)
+    m = len(spec.coordinates)
+    return zarr.open_array(str(out / TRAJECTORIES / name), mode="a", shape=(spec.runs, n, m),
+                           chunks=(spec.chunk_size, n, m), dtype="float32", fill_value=np.nan)
+
+
+def write_trajectories(out: Path, spec: CampaignSpec, first_run: int, arrays: dict[str, np.ndarray]) -> None:
+    """Write one chunk's trajectories into their region of the campaign's Zarr arrays (and ``t`` once)."""
+    import zarr
+
+    tpath = out / TRAJECTORIES / "t"
+    if not tpath.exists():
+        t = trajectory_times(spec)
+        zarr.open_array(str(tpath), mode="w", shape=t.shape, dtype="float64")[:] = t
+    for name, arr in arrays.items():
+        _traj_array(out, spec, name)[first_run: first_run + arr.shape[0]] = arr
+
+
+def read_trajectories(out: str | os.PathLike[str]) -> dict[str, Any]:
+    """The stored trajectories as Zarr arrays (read lazily): ``{"t": ..., "e": (runs, records, m), ...}``."""
+    import zarr
+
+    d = Path(out) / TRAJECTORIES
+    if not d.is_dir():
+        raise ConfigError(f"{out}: no trajectories stored (add [trajectories] to the spec)")
+    return {p.name: zarr.open_array(str(p), mode="r") for p in sorted(d.iterdir()) if p.is_dir()}
