@@ -274,8 +274,7 @@ def environment(spec: EnvironmentSpec | None, m: int) -> Environment | None:
     if spec.noise is not None:
         n = spec.noise
         with at("environment.noise", NoiseSpec.model_fields):
-            # as written: MeasurementNoise broadcasts one number itself (and, in this version, a resolution of m
-            # entries reaches the compiled loop read-only, which it rejects: see the xfail in the tests)
+            # as written: MeasurementNoise broadcasts one number to every coordinate itself
             noise = MeasurementNoise(sigma_q=n.sigma_q, sigma_dq=n.sigma_dq, resolution=n.resolution, seed=n.seed)
     with at("environment", EnvironmentSpec.model_fields):
         return Environment(disturbance=dist, noise=noise, delay_samples=spec.delay_samples)
