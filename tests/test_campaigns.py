@@ -260,6 +260,32 @@ def test_kill_mid_run_then_resume_equals_uninterrupted(reference, tmp_path):
     assert not list((out / "runs").glob(".tmp-*"))
 
 
+def test_ctrl_c_keeps_finished_shards_and_a_larger_campaign_extends_a_smaller_one(reference, tmp_path):
+    """SIGINT to the whole process group (as a terminal's Ctrl-C): exit 130, one line saying what is kept; the
+    same command resumes. With random sampling, 48 runs start with the 24 runs of the reference campaign."""
+    spec, _, ref = reference
+    out = tmp_path / "int"
+    args = ["campaign", str(spec), "--out", str(out), "--workers", "2", "--runs", "48"]
+    proc = subprocess.Popen([sys.executable, "-m", "spacerobot.cli", *args], env=ENV, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    deadline = time.time() + 300
+    while time.time() < deadline and not list((out / "runs").glob("chunk-*.parquet")):
+        assert proc.poll() is None, proc.communicate()
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err
+    assert "chunks are finished and kept in" in err and "run the same command again to resume" in err
+    kept = len(list((out / "runs").glob("chunk-*.parquet")))
+    assert 1 <= kept < 12
+    p = cli(*args)
+    assert p.returncode == 0 and f"({kept} already done)" in p.stdout, p.stderr
+    table = campaigns.read_table(out)
+    assert table["run_id"].tolist() == list(range(48))
+    pd.testing.assert_frame_equal(table.iloc[:24], ref)
+
+
 def test_spec_hash_guard_refuses_a_different_spec(reference, tmp_path):
     _, out, _ = reference
     before = {p.name: p.stat().st_mtime_ns for p in (out / "runs").iterdir()}
