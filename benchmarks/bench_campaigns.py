@@ -6,9 +6,10 @@ the scenario's dead zone; dopri5, rtol 1e-6, atol 1e-8; metrics from 10 ms recor
 
 - ``mbft``: the shipped ``mbft`` scenario (paper gains, 30 s); target 10,000 runs in <= 60 s on 2 cores;
 - ``pd``: the shipped ``pd`` scenario (30 s); target 10,000 runs in <= 20 s;
-- ``scaling``: the PD campaign on 1 and on 2 workers of the built-in pool; target speed-up >= 1.8;
+- ``scaling``: the PD campaign on 1 worker against the ``pd`` run (2 workers); target speed-up >= 1.8;
 - ``dask``: the PD campaign on a Dask ``LocalCluster`` (2 worker processes x 1 thread, NUMBA_NUM_THREADS=1)
-  against the built-in pool with 2 workers; target within 10 %;
+  against the ``pd`` run on the built-in pool (2 workers); target within 10 % (both times include starting
+  the workers);
 - peak memory: the largest total resident memory of this process and its children (sampled every 0.1 s with
   psutil) over the mbft and pd campaigns; target <= 1 GB for 10,000 runs.
 
@@ -23,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import logging
 import os
 import platform
 import shutil
@@ -129,20 +131,21 @@ def main() -> None:
     lines = []
     peak = 0
     try:
+        walls: dict[str, float] = {}
         for name in ("mbft", "pd"):
-            if name not in which:
+            if name not in which and not (name == "pd" and which & {"scaling", "dask"}):
                 continue
-            wall, _, mem = timed(spec(name, args.runs, args.chunk_size), tmp, name)
+            wall, _, mem = timed(spec(name, args.runs, args.chunk_size), tmp, name, workers=2)
+            walls[name] = wall
             peak = max(peak, mem)
             target = TARGETS[name] * scale
             lines.append(f"{name}: {args.runs} runs in {wall:.1f} s, target <= {target:.3g} s: "
                          f"{verdict(wall <= target)}")
-        if "scaling" in which:
-            sp = spec("pd", args.runs, args.chunk_size)
-            w1, _, _ = timed(sp, tmp, "pd-1-worker", workers=1)
-            w2, _, _ = timed(sp, tmp, "pd-2-workers", workers=2)
-            lines.append(f"scaling 1 -> 2 workers (pd): {w1 / w2:.2f}x, target >= {TARGET_SCALING}: "
-                         f"{verdict(w1 / w2 >= TARGET_SCALING)}")
+        if "scaling" in which:  # the pd campaign above is the 2-worker run
+            w1, _, _ = timed(spec("pd", args.runs, args.chunk_size), tmp, "pd-1-worker", workers=1)
+            w2 = walls["pd"]
+            lines.append(f"scaling 1 -> 2 workers (pd): {w1:.1f} s / {w2:.1f} s = {w1 / w2:.2f}x, target >= "
+                         f"{TARGET_SCALING}: {verdict(w1 / w2 >= TARGET_SCALING)}")
         if "dask" in which:
             try:
                 from distributed import Client, LocalCluster
@@ -150,12 +153,15 @@ def main() -> None:
                 lines.append("Dask: not installed (pip install 'spacerobot[dask]'), skipped")
                 which.discard("dask")
         if "dask" in which:
-
-            sp = spec("pd", args.runs, args.chunk_size)
-            wp, _, _ = timed(sp, tmp, "pd-pool", workers=2)
+            wp = walls["pd"]
+            t0 = time.perf_counter()  # the cluster's start counts, as the pool's start counts in its time
             with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
-                              env={"NUMBA_NUM_THREADS": "1"}) as cluster, Client(cluster) as client:
-                wd, _, _ = timed(sp, tmp, "pd-dask", executor=client.get_executor(pure=False))
+                              env={"NUMBA_NUM_THREADS": "1"}, silence_logs=logging.CRITICAL) as cluster, \
+                    Client(cluster) as client:
+                start = time.perf_counter() - t0
+                timed(spec("pd", args.runs, args.chunk_size), tmp, "pd-dask", executor=client.get_executor(pure=False))
+                wd = time.perf_counter() - t0
+            print(f"  pd-dask: {wd:.1f} s with the cluster's start ({start:.1f} s)")
             rel = wd / wp - 1
             lines.append(f"Dask LocalCluster against the pool (pd): {wd:.1f} s vs {wp:.1f} s ({100 * rel:+.0f} %), "
                          f"target within {100 * TARGET_DASK:.0f} %: {verdict(abs(rel) <= TARGET_DASK)}")
