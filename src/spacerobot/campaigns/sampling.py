@@ -23,8 +23,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy import stats
-from scipy.stats import qmc
 
 from ..errors import ConfigError
 
@@ -81,6 +79,8 @@ class Distribution:
             raise ConfigError(f"{where}.low: must be < high = {p['high']!r}, got {p['low']!r}")
         dist = cls(kind, tuple(sorted(p.items())))
         if kind == "truncnormal":
+            from scipy import stats
+
             a, b = (p["low"] - p["mean"]) / p["std"], (p["high"] - p["mean"]) / p["std"]
             if not stats.norm.cdf(b) - stats.norm.cdf(a) > 1e-12:
                 raise ConfigError(f"{where}: [low, high] = [{p['low']}, {p['high']}] holds no probability of the "
@@ -92,6 +92,8 @@ class Distribution:
         return dict(self.params)
 
     def _frozen(self) -> Any:
+        from scipy import stats  # here, not at import: the workers unpickle distributions but never draw
+
         p = self.p
         if self.kind == "uniform":
             return stats.uniform(loc=p["low"], scale=p["high"] - p["low"])
@@ -141,6 +143,8 @@ def uniforms(sampling: str, seed: int, run_ids: Sequence[int] | np.ndarray, d: i
         for k, i in enumerate(ids):
             out[k] = np.random.default_rng([int(seed), int(i)]).random(d)
         return out
+    from scipy.stats import qmc
+
     rng = np.random.default_rng([int(seed), 0x5AC])  # one generator for the whole design
     if sampling == "lhs":
         full = _qmc(qmc.LatinHypercube, d, rng).random(n_runs)
