@@ -30,8 +30,9 @@ from .environment import Disturbance, Environment, MeasurementNoise
 from .errors import ConfigError, SimulationError
 from .model import Robot, kinematics
 from .model.kinematics import generalized_jacobian, jacobian, jacobian_dot
-from .reference import Quintic, Reference, Sampled, Sinusoid, SumOfSines
+from .reference import Quintic, QuinticHermite, Reference, Sampled, Sinusoid, SumOfSines
 from .result import SimulationResult
+from .task_space import AttitudeProfile, CirclePath, LinePath, TaskSpaceReference, WaypointPath
 from .sim import BatchResult, SolverOptions, Status, simulate, simulate_batch
 
 __all__ = [
@@ -42,7 +43,9 @@ __all__ = [
     "PNN",
     "SMC",
     "Actuator",
+    "AttitudeProfile",
     "BatchResult",
+    "CirclePath",
     "ConfigError",
     "Controller",
     "DeadZone",
@@ -50,9 +53,11 @@ __all__ = [
     "Environment",
     "Funnel",
     "Layout",
+    "LinePath",
     "MeasurementNoise",
     "OpenLoop",
     "Quintic",
+    "QuinticHermite",
     "RBFNetwork",
     "Reference",
     "Robot",
@@ -64,6 +69,8 @@ __all__ = [
     "SolverOptions",
     "Status",
     "SumOfSines",
+    "TaskSpaceReference",
+    "WaypointPath",
     "animation",
     "controller_from_dict",
     "generalized_jacobian",

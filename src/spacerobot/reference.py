@@ -9,6 +9,9 @@ Each reference packs into one float64 array ``[kind, m, ...]`` evaluated by the 
   ``[t_start, t_end]`` with the 10-15-6 quintic, held before and after.
 * :class:`Sampled` (kind 2): a table of samples interpolated by a C2 cubic spline (SciPy's ``CubicSpline``
   coefficients evaluated in the kernel), with the spline's exact derivatives.
+* :class:`QuinticHermite` (kind 3): nodes at evenly spaced times with q, dq and ddq given at each, joined by the
+  quintic Hermite polynomial that matches all three at both ends of every interval (C2, exact derivatives of the
+  interpolant); the joint-space form of a task-space reference (:mod:`spacerobot.task_space`).
 
 Units: rad, rad/s, rad/s^2 and s.
 """
@@ -25,7 +28,7 @@ from ._jit import kernel
 from ._validate import ArrayLike, frozen, nonnegative, vector
 from .errors import ConfigError
 
-KIND_SINES, KIND_QUINTIC, KIND_SAMPLED = 0, 1, 2
+KIND_SINES, KIND_QUINTIC, KIND_SAMPLED, KIND_HERMITE = 0, 1, 2, 3
 
 
 class Reference:
@@ -227,6 +230,95 @@ class Sampled(Reference):
                 "bc_type": self.bc_type}
 
 
+@dataclass(frozen=True, eq=False)
+class QuinticHermite(Reference):
+    """Nodes ``t_k = t0 + k dt`` (k = 0..K-1) with ``q[k]`` [rad], ``dq[k]`` [rad/s] and ``ddq[k]`` [rad/s^2]
+    (each (K, m)), joined on every interval by the quintic polynomial matching q, dq and ddq at both ends.
+
+    The result is C2 and its derivatives are the interpolant's own (exact, no finite differences); before
+    ``t0`` it holds ``q[0]`` at rest and after the last node ``q[-1]`` at rest, so the nodes should start and end
+    at rest (``dq = ddq = 0``) for the reference to stay C2 there (checked: a ConfigError otherwise). Between
+    nodes the interpolation error of a smooth q(t) is ~ dt^6 |q^(6)| / 10^5.
+    """
+
+    t0: float
+    dt: float
+    q: np.ndarray
+    dq: np.ndarray
+    ddq: np.ndarray
+
+    def __init__(self, t0: float, dt: float, q: ArrayLike, dq: ArrayLike, ddq: ArrayLike) -> None:
+        start = float(vector("t0", t0)[0])
+        step = float(positive_scalar("dt", dt))
+        arrays = []
+        for name, a in (("q", q), ("dq", dq), ("ddq", ddq)):
+            x = np.asarray(a, dtype=np.float64)
+            if x.ndim != 2 or x.shape[0] < 2:
+                raise ConfigError(f"{name} must have shape (K, m) with K >= 2 nodes, got {x.shape}")
+            if not np.all(np.isfinite(x)):
+                raise ConfigError(f"{name} must be finite")
+            arrays.append(x)
+        if not (arrays[0].shape == arrays[1].shape == arrays[2].shape):
+            raise ConfigError(f"q, dq and ddq must have the same shape, got {arrays[0].shape}, {arrays[1].shape} "
+                              f"and {arrays[2].shape}")
+        scale = max(1.0, float(np.max(np.abs(arrays[1]))), float(np.max(np.abs(arrays[2]))))
+        for k, where in ((0, "first"), (-1, "last")):
+            if np.max(np.abs(arrays[1][k])) > 1e-9 * scale or np.max(np.abs(arrays[2][k])) > 1e-9 * scale:
+                raise ConfigError(f"the {where} node must be at rest (dq = ddq = 0): the reference holds it before "
+                                  "the first and after the last node")
+        object.__setattr__(self, "t0", start)
+        object.__setattr__(self, "dt", step)
+        for name, x in zip(("q", "dq", "ddq"), arrays, strict=True):
+            object.__setattr__(self, name, frozen(x))
+
+    @property
+    def times(self) -> np.ndarray:
+        """The node times [s], shape (K,)."""
+        return self.t0 + self.dt * np.arange(self.q.shape[0])
+
+    def pack(self, m: int) -> np.ndarray:
+        if self.q.shape[1] != m:
+            raise ConfigError(f"the nodes have {self.q.shape[1]} coordinates, the robot has {m}")
+        return np.concatenate([[KIND_HERMITE, m, self.q.shape[0], self.t0, self.dt],
+                               hermite_coefficients(self.dt, self.q, self.dq, self.ddq).ravel()]).astype(np.float64)
+
+    def to_dict(self) -> dict:
+        return {"type": "quintic_hermite", "t0": self.t0, "dt": self.dt, "q": self.q.tolist(),
+                "dq": self.dq.tolist(), "ddq": self.ddq.tolist()}
+
+
+def positive_scalar(name: str, value: ArrayLike) -> float:
+    """``value`` as a finite float > 0, or a ConfigError naming the parameter."""
+    try:
+        x = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise ConfigError(f"{name} must be a number > 0, got {value!r}") from None
+    if not (np.isfinite(x) and x > 0):
+        raise ConfigError(f"{name} must be a finite number > 0, got {value!r}")
+    return x
+
+
+def hermite_coefficients(dt: float, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
+    """Coefficients c[k, p, i] (p = 0..5, of x^p with x = t - t_k in [0, dt]) of the quintic on each interval k
+    matching q, dq, ddq at both of its ends; shape (K-1, 6, m)."""
+    h = dt
+    q0, q1 = q[:-1], q[1:]
+    v0, v1 = dq[:-1], dq[1:]
+    a0, a1 = ddq[:-1], ddq[1:]
+    c = np.empty((q0.shape[0], 6, q.shape[1]))
+    c[:, 0] = q0
+    c[:, 1] = v0
+    c[:, 2] = 0.5 * a0
+    # the three remaining coefficients solve the end conditions at x = h (the standard closed form)
+    d = q1 - q0 - v0 * h - 0.5 * a0 * h * h
+    e = v1 - v0 - a0 * h
+    f = a1 - a0
+    c[:, 3] = (10.0 * d - 4.0 * e * h + 0.5 * f * h * h) / h**3
+    c[:, 4] = (-15.0 * d + 7.0 * e * h - f * h * h) / h**4
+    c[:, 5] = (6.0 * d - 3.0 * e * h + 0.5 * f * h * h) / h**5
+    return c
+
+
 #: The compiled signature of a reference kernel: ``ref(rp, t, qd, dqd, ddqd) -> 0`` (rp: the packed reference)
 REFERENCE_SIGNATURE = types.int64(types.float64[::1], types.float64, types.float64[::1], types.float64[::1],
                                   types.float64[::1])
@@ -325,6 +417,46 @@ def sampled_into(rp: np.ndarray, t: float, qd: np.ndarray, dqd: np.ndarray, ddqd
 
 
 @kernel
+def hermite_into(rp: np.ndarray, t: float, qd: np.ndarray, dqd: np.ndarray, ddqd: np.ndarray) -> int:
+    """A packed :class:`QuinticHermite` at time t [s] into (q_d, dq_d, ddq_d); held at rest outside its nodes."""
+    m = int(rp[1])
+    nk = int(rp[2])
+    t0 = rp[3]
+    h = rp[4]
+    c0 = 5
+    nseg = nk - 1
+    s = (t - t0) / h
+    if s <= 0.0:
+        k = 0
+        x = 0.0
+    elif s >= nseg:
+        k = nseg - 1
+        x = h
+    else:
+        k = int(s)
+        if k > nseg - 1:
+            k = nseg - 1
+        x = t - (t0 + k * h)
+    base = c0 + k * 6 * m
+    outside = s <= 0.0 or s >= nseg
+    for i in range(m):
+        a0 = rp[base + i]
+        a1 = rp[base + m + i]
+        a2 = rp[base + 2 * m + i]
+        a3 = rp[base + 3 * m + i]
+        a4 = rp[base + 4 * m + i]
+        a5 = rp[base + 5 * m + i]
+        qd[i] = ((((a5 * x + a4) * x + a3) * x + a2) * x + a1) * x + a0
+        if outside:
+            dqd[i] = 0.0
+            ddqd[i] = 0.0
+        else:
+            dqd[i] = (((5.0 * a5 * x + 4.0 * a4) * x + 3.0 * a3) * x + 2.0 * a2) * x + a1
+            ddqd[i] = ((20.0 * a5 * x + 12.0 * a4) * x + 6.0 * a3) * x + 2.0 * a2
+    return 0
+
+
+@kernel
 def reference_into(rp: np.ndarray, t: float, qd: np.ndarray, dqd: np.ndarray, ddqd: np.ndarray) -> None:
     """Evaluate any built-in packed reference (dispatching on its kind code), for analysis outside the driver."""
     kind = int(rp[0])
@@ -332,8 +464,10 @@ def reference_into(rp: np.ndarray, t: float, qd: np.ndarray, dqd: np.ndarray, dd
         sines_into(rp, t, qd, dqd, ddqd)
     elif kind == KIND_QUINTIC:
         quintic_into(rp, t, qd, dqd, ddqd)
-    else:
+    elif kind == KIND_SAMPLED:
         sampled_into(rp, t, qd, dqd, ddqd)
+    else:
+        hermite_into(rp, t, qd, dqd, ddqd)
 
 
 @kernel
@@ -346,3 +480,4 @@ def _evaluate_many(rp: np.ndarray, ts: np.ndarray, out: np.ndarray) -> None:
 SumOfSines.kernel = staticmethod(sines_into)
 Quintic.kernel = staticmethod(quintic_into)
 Sampled.kernel = staticmethod(sampled_into)
+QuinticHermite.kernel = staticmethod(hermite_into)
