@@ -41,8 +41,9 @@ def raw(name: str) -> dict:
 
 def test_the_reproduction_runs_are_all_shipped_and_the_examples_are_not_among_them():
     assert set(PAPER) <= set(SHIPPED)
-    assert len(PAPER) == 10 and len(EXAMPLES) == 10
-    assert all(name.startswith("arm") for name in EXAMPLES)  # arm<n>_<controller>: the example robots
+    arms = [name for name in EXAMPLES if name.startswith("arm")]  # arm<n>_<controller>: the example robots
+    assert len(PAPER) == 10 and len(arms) == 10
+    assert set(EXAMPLES) - set(arms) == {"task_space_mbft_line", "free_floating_pd_drift"}  # test_task_space_scenarios
 
 
 @pytest.mark.parametrize("name", SHIPPED)

@@ -32,8 +32,8 @@ from .model import Robot, kinematics
 from .model.kinematics import generalized_jacobian, jacobian, jacobian_dot
 from .reference import Quintic, QuinticHermite, Reference, Sampled, Sinusoid, SumOfSines
 from .result import SimulationResult
-from .task_space import AttitudeProfile, CirclePath, LinePath, TaskSpaceReference, WaypointPath
 from .sim import BatchResult, SolverOptions, Status, simulate, simulate_batch
+from .task_space import AttitudeProfile, CirclePath, LinePath, TaskSpaceReference, WaypointPath
 
 __all__ = [
     "LAW_SIGNATURE",

@@ -168,10 +168,13 @@ def run(
         save_figure(torque_figure(curve, f"{sc.name}: control input", None), figs, "torque")
         if res.z.shape[1]:
             save_figure(weights_figure(curve, f"{sc.name}: controller state"), figs, "weights")
+        from .motion_figures import motion_figures
+
+        motion = motion_figures(sc, res, figs)  # hand_path (task-space reference), base_drift (free base)
         (tmp / "run.json").write_text(json.dumps({
             "scenario": sc.name, "source": sc.source, "overrides": overrides, "status": res.status,
             "message": res.message, "stats": res.stats, "wall_s": wall, "compile_load_s": compile_s,
-            "environment": environment,
+            "environment": environment, **({"motion": motion} if motion else {}),
             "notes": notes + [n for n in rm.notes if n not in notes]}, indent=1), encoding="utf-8")
         commit_folder(tmp, dest)
     except BaseException:
@@ -191,6 +194,8 @@ def run(
     Console().print(table)
     for note in rm.notes:
         print(f"n/a: {note}")
+    for key, value in motion.items():
+        print(f"{key}: {value:.4g}")
     print(f"wrote {dest}: {wall:.2f} s of simulation, {compile_s:.2f} s to compile/load the compiled code "
           "(a one-step warm-up run)")
     if not res.ok:

@@ -20,6 +20,7 @@ from ..errors import ConfigError
 from ..model import Robot
 from ..reference import Quintic, Reference, Sampled, SumOfSines
 from ..result import coordinate_names
+from ..task_space import TaskSpaceReference
 from .errors import at
 from .specs import (
     NAME_PATTERN,
@@ -35,6 +36,8 @@ from .specs import (
     ScenarioSpec,
     SinusoidSpec,
     SumOfSinesSpec,
+    TaskSpaceSpec,
+    WaypointsPathSpec,
 )
 
 __all__ = [
@@ -119,6 +122,8 @@ def check_run(spec: ScenarioSpec, m: int) -> None:
         need_per_coordinate("reference.offset", r.offset, m)
     elif isinstance(r, SampledSpec):
         _check_sampled(r, m)
+    elif isinstance(r, TaskSpaceSpec):
+        _check_task_space(r, m)
     else:
         need_per_coordinate("reference.start", r.start, m)
         need_per_coordinate("reference.goal", r.goal, m)
@@ -140,6 +145,19 @@ def _check_sampled(r: SampledSpec, m: int) -> None:
     if len(widths) > 1:
         raise ConfigError(f"reference.values: every row must have the same number of entries, got rows of "
                           f"{' and '.join(map(str, widths))} entries")
+
+
+def _check_task_space(r: TaskSpaceSpec, m: int) -> None:
+    xy = "x, y [m]"
+    if isinstance(r.path, WaypointsPathSpec):
+        for i, row in enumerate(r.path.points):
+            need_length(f"reference.path.points[{i}]", row, 2, xy)
+        need_length("reference.path.times", r.path.times, len(r.path.points), "one per point of reference.path.points")
+    else:
+        for key in ("start", "end", "center"):
+            need_length(f"reference.path.{key}", getattr(r.path, key, None), 2, xy)
+    if isinstance(r.joints_guess, list):
+        need_length("reference.joints_guess", r.joints_guess, m - 1, f"one per joint, joint1..joint{m - 1}")
 
 
 def check_environment(spec: ScenarioSpec, m: int) -> None:
@@ -240,12 +258,21 @@ def actuator(spec: ScenarioSpec, m: int) -> Actuator:
         with at("actuator.saturation", SaturationSpec.model_fields):
             sat = Saturation(upper=broadcast(spec.actuator.saturation.upper, m),
                              lower=broadcast(spec.actuator.saturation.lower, m))
-    return Actuator(dead_zone=dz, saturation=sat)
+    return Actuator(dead_zone=dz, saturation=sat, free_base=spec.actuator.free_base)
 
 
-def reference(spec: ScenarioSpec, m: int) -> Reference:
-    """The desired trajectory of ``[reference]`` (numbers given for every coordinate broadcast to m)."""
+def reference(spec: ScenarioSpec, m: int, plant: Robot | None = None) -> Reference:
+    """The desired trajectory of ``[reference]`` (numbers given for every coordinate broadcast to m); a task-space
+    reference is solved on ``plant`` (the scenario's ``[robot]``)."""
     r = spec.reference
+    if isinstance(r, TaskSpaceSpec):
+        if plant is None:
+            raise ConfigError("reference: a task-space reference needs the robot")
+        keys = [*TaskSpaceSpec.model_fields, *(f"path.{k}" for k in type(r.path).model_fields),
+                *(f"base_attitude.{k}" for k in type(r.base_attitude).model_fields)]
+        with at("reference", keys):
+            d = r.model_dump(exclude_none=True)
+            return TaskSpaceReference.from_dict(plant, d)
     with at("reference", type(r).model_fields):
         if isinstance(r, SumOfSinesSpec):
             return SumOfSines(r.amplitude, r.frequency, r.phase, broadcast(r.offset, m))

@@ -182,7 +182,11 @@ def _from_dict(raw: Mapping[str, Any], source: str) -> Scenario:
         actuator = build.actuator(spec, m)
         environment = build.environment(spec.environment, m)
         controller = build_controller(spec.controller, m, plant_dead_zone=actuator.dead_zone, plant=robot)
-        reference = build.reference(spec, m)
+        if actuator.free_base and getattr(controller, "needs_base_actuation", False):
+            raise ConfigError(f"actuator.free_base: the {spec.controller['type']} controller needs the base "
+                              "attitude actuated; a free-floating base (free_base = true) needs a joint-space "
+                              "law such as pd")
+        reference = build.reference(spec, m, plant=robot)
         solver = build.solver_settings(spec)
         build.check_reference_covers(reference, m, solver)
     except ConfigError as exc:

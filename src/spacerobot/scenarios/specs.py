@@ -8,20 +8,21 @@ sections (gains, ``[controller.nominal]``, ``[controller.funnel]``, ...) are val
 
 from __future__ import annotations
 
+import math
 from typing import Annotated, Literal
 
 from pydantic import Field
 
-from .types import Int, Levels, Mat, Num, NumOrVec, OptNum, Spec, Table, Text, Vec
+from .types import Bool, Int, Levels, Mat, Num, NumOrVec, OptNum, Spec, Table, Text, Vec
 
 __all__ = ["DISTURBANCE_KINDS", "NAME_PATTERN", "REFERENCE_TYPES", "SCHEMA_VERSION", "ActuatorSpec",
            "BandLimitedSpec", "ConstantSpec", "DeadZoneSpec", "DisturbanceSpec", "EnvironmentSpec",
            "InitialStateSpec", "NoiseSpec", "QuinticSpec", "ReferenceSpec", "RobotSpec", "SampledSpec",
-           "SaturationSpec", "ScenarioSpec", "SinusoidSpec", "SolverSpec", "SumOfSinesSpec"]
+           "SaturationSpec", "ScenarioSpec", "SinusoidSpec", "SolverSpec", "SumOfSinesSpec", "TaskSpaceSpec"]
 
 SCHEMA_VERSION = 1
 NAME_PATTERN = r"^[a-z][a-z0-9_]*$"
-REFERENCE_TYPES = ("sum_of_sines", "quintic", "sampled")
+REFERENCE_TYPES = ("sum_of_sines", "quintic", "sampled", "task_space")
 DISTURBANCE_KINDS = ("constant", "sinusoid", "band_limited")
 
 
@@ -54,8 +55,11 @@ class SaturationSpec(Spec):
 
 
 class ActuatorSpec(Spec):
+    """``free_base = true``: the base attitude has no actuator (free-floating; :class:`spacerobot.Actuator`)."""
+
     dead_zone: DeadZoneSpec
     saturation: SaturationSpec | None = None
+    free_base: Bool = False
 
 
 class SumOfSinesSpec(Spec):
@@ -87,7 +91,73 @@ class SampledSpec(Spec):
     bc_type: Literal["not-a-knot", "clamped", "natural"] = "not-a-knot"
 
 
-ReferenceSpec = Annotated[SumOfSinesSpec | QuinticSpec | SampledSpec, Field(discriminator="type")]
+class LinePathSpec(Spec):
+    """The hand along a straight line from ``start`` to ``end`` [m] in ``duration`` [s] from ``t_start`` [s]."""
+
+    kind: Literal["line"]
+    start: Vec
+    end: Vec
+    duration: Num
+    t_start: Num = 0.0
+
+
+class CirclePathSpec(Spec):
+    """An arc about ``center`` [m] of ``radius`` [m], the polar angle from ``start_angle`` by ``sweep`` [rad]."""
+
+    kind: Literal["circle"]
+    center: Vec
+    radius: Num
+    duration: Num
+    start_angle: Num = 0.0
+    sweep: Num = 2.0 * math.pi
+    t_start: Num = 0.0
+
+
+class WaypointsPathSpec(Spec):
+    """Straight segments through ``points`` ([x, y] each, [m]) reached at ``times`` [s], stopping at each."""
+
+    kind: Literal["waypoints"]
+    points: Mat
+    times: Vec
+
+
+PathSpec = Annotated[LinePathSpec | CirclePathSpec | WaypointsPathSpec, Field(discriminator="kind")]
+
+
+class HoldSpec(Spec):
+    """The base attitude held at ``angle`` [rad]."""
+
+    kind: Literal["hold"]
+    angle: Num = 0.0
+
+
+class BaseQuinticSpec(Spec):
+    """The base attitude from ``start`` to ``goal`` [rad] between ``t_start`` and ``t_end`` [s] (10-15-6 quintic)."""
+
+    kind: Literal["quintic"]
+    start: Num
+    goal: Num
+    t_end: Num
+    t_start: Num = 0.0
+
+
+BaseAttitudeSpec = Annotated[HoldSpec | BaseQuinticSpec, Field(discriminator="kind")]
+
+
+class TaskSpaceSpec(Spec):
+    """A hand path and a base-attitude profile solved into q_d by inverse kinematics on the plant ``[robot]``
+    (:class:`spacerobot.TaskSpaceReference`): ``[reference.path]``, ``[reference.base_attitude]``; optional
+    ``joints_guess`` [rad] (n joints), ``node_dt`` [s], ``min_singular_value`` [m/rad]."""
+
+    type: Literal["task_space"]
+    path: PathSpec
+    base_attitude: BaseAttitudeSpec
+    joints_guess: NumOrVec | None = None
+    node_dt: Num = 0.01
+    min_singular_value: OptNum = None
+
+
+ReferenceSpec = Annotated[SumOfSinesSpec | QuinticSpec | SampledSpec | TaskSpaceSpec, Field(discriminator="type")]
 
 
 class InitialStateSpec(Spec):

@@ -11,7 +11,7 @@ from typing import Annotated, Any
 
 from pydantic import BaseModel, BeforeValidator, ConfigDict
 
-__all__ = ["Int", "IntOrVec", "Levels", "Mat", "Num", "NumOrVec", "OptNum", "Spec", "Table", "Text", "Texts",
+__all__ = ["Bool", "Int", "IntOrVec", "Levels", "Mat", "Num", "NumOrVec", "OptNum", "Spec", "Table", "Text", "Texts",
            "Vec", "is_number", "show"]
 
 
@@ -95,6 +95,12 @@ def _integer_or_integers(x: Any) -> int | list[int]:
     raise ValueError(f"must be an integer or a list of integers, got {show(x)}")
 
 
+def _boolean(x: Any) -> bool:
+    if not isinstance(x, bool):
+        raise ValueError(f"must be true or false, got {show(x)}")
+    return x
+
+
 def _text(x: Any) -> str:
     if not isinstance(x, str):
         raise ValueError(f"must be a string, got {show(x)}")
@@ -119,6 +125,7 @@ Vec = Annotated[list[float], BeforeValidator(_numbers)]
 NumOrVec = Annotated[float | list[float], BeforeValidator(_number_or_numbers)]
 Mat = Annotated[list[list[float]], BeforeValidator(_matrix)]
 Int = Annotated[int, BeforeValidator(_integer)]
+Bool = Annotated[bool, BeforeValidator(_boolean)]
 IntOrVec = Annotated[int | list[int], BeforeValidator(_integer_or_integers)]
 Text = Annotated[str, BeforeValidator(_text)]
 Texts = Annotated[list[str], BeforeValidator(_strings)]

@@ -1,0 +1,123 @@
+"""Figures of a run in the robot's own terms, computed from its results: the hand's path against a task-space
+reference's desired path, and the drift of a free-floating base against the generalised Jacobian's prediction.
+
+:func:`hand_path_figure` draws the hand of the recorded q (forward kinematics,
+:func:`~spacerobot.model.kinematics.end_effector_position`) over the path the reference asks for
+(:meth:`TaskSpaceReference.desired_hand` at the record times) and the distance between the two [mm] against time.
+:func:`base_drift_figure` draws the recorded base attitude of a free-floating run against
+:func:`~spacerobot.model.kinematics.free_floating_base_attitude` of the recorded joint path (the line integral of
+``-H_bb^-1 H_bm dq_m`` at the run's initial angular momentum, 0 here: the prediction needs L = 0).
+:func:`motion_figures` writes whichever applies to a scenario's run (``spacerobot run``) and returns a summary.
+Figures are Matplotlib ``Figure`` objects, never pyplot.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from .errors import ConfigError
+from .model import Robot
+from .model.kinematics import end_effector_position, free_floating_base_attitude
+from .task_space import TaskSpaceReference
+
+if TYPE_CHECKING:  # pragma: no cover
+    from matplotlib.figure import Figure
+
+    from .result import SimulationResult
+
+__all__ = ["base_drift", "base_drift_figure", "hand_path_deviation", "hand_path_figure", "motion_figures"]
+
+
+def hand_path_deviation(result: SimulationResult, reference: TaskSpaceReference, robot: Robot
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(hand [m] (N, 2), desired [m] (N, 2), distance [m] (N,)) at the record times of ``result``."""
+    if not isinstance(reference, TaskSpaceReference):
+        raise ConfigError(f"reference must be a TaskSpaceReference, got {type(reference).__name__}")
+    hand = end_effector_position(robot, result.q)
+    want = reference.desired_hand(result.t)[0]
+    return hand, want, np.hypot(*(hand - want).T)
+
+
+def hand_path_figure(result: SimulationResult, reference: TaskSpaceReference, robot: Robot, title: str = ""
+                     ) -> Figure:
+    """The hand's path (x, y) against the desired one, and their distance [mm] against time [s]."""
+    from matplotlib.figure import Figure
+
+    hand, want, dist = hand_path_deviation(result, reference, robot)
+    fig = Figure(figsize=(10.0, 4.2), layout="constrained")
+    ax, ax2 = fig.subplots(1, 2, width_ratios=[1.1, 1.0])
+    ax.plot(want[:, 0], want[:, 1], color="0.55", lw=5.0, alpha=0.5, solid_capstyle="round", label="desired path")
+    ax.plot(hand[:, 0], hand[:, 1], color="tab:orange", lw=1.4, label="hand (simulated)")
+    ax.plot(*hand[0], "o", color="tab:orange", ms=5, label=f"t = {result.t[0]:g} s")
+    ax.plot(*hand[-1], "s", color="tab:orange", ms=5, label=f"t = {result.t[-1]:g} s")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x [m] (from the system CoM)")
+    ax.set_ylabel("y [m]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize="small")
+    ax.set_title("hand path", fontsize="medium")
+    ax2.plot(result.t, 1e3 * dist, color="tab:blue", lw=1.2)
+    ax2.set_xlabel("t [s]")
+    ax2.set_ylabel("|p - p_d| [mm]")
+    ax2.grid(alpha=0.3)
+    ax2.set_title(f"distance from the desired hand position (max {1e3 * dist.max():.3g} mm)", fontsize="medium")
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def base_drift(result: SimulationResult, robot: Robot) -> tuple[np.ndarray, float]:
+    """(predicted base attitude [rad] (N,), |angular momentum| at the start [kg m^2/s]) for a free-floating run:
+    :func:`free_floating_base_attitude` of the recorded joint path from the recorded initial attitude."""
+    L0 = abs(robot.angular_momentum(result.q[0], result.dq[0]))
+    return free_floating_base_attitude(robot, result.q[:, 1:], base0=float(result.q[0, 0])), L0
+
+
+def base_drift_figure(result: SimulationResult, robot: Robot, title: str = "") -> Figure:
+    """The base attitude of a free-floating run against the generalised Jacobian's prediction, and the joints."""
+    from matplotlib.figure import Figure
+
+    pred, _ = base_drift(result, robot)
+    fig = Figure(figsize=(8.0, 5.2), layout="constrained")
+    ax, ax2 = fig.subplots(2, 1, sharex=True)
+    ax.plot(result.t, result.q[:, 0], color="tab:blue", lw=2.2, label="base attitude q_0 (simulated)")
+    ax.plot(result.t, pred, color="k", lw=1.0, ls="--", label="predicted: q_0(0) + int -H_bb^-1 H_bm dq_m")
+    ax.set_ylabel("q_0 [rad]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize="small")
+    ax.set_title(f"base drift {result.q[-1, 0] - result.q[0, 0]:+.4g} rad (unactuated base); "
+                 f"max |simulated - predicted| = {np.abs(result.q[:, 0] - pred).max():.2g} rad", fontsize="medium")
+    for j in range(1, result.q.shape[1]):
+        ax2.plot(result.t, result.q[:, j], lw=1.2, label=f"joint {j}")
+    ax2.set_xlabel("t [s]")
+    ax2.set_ylabel("q_j [rad]")
+    ax2.grid(alpha=0.3)
+    ax2.legend(fontsize="small")
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def motion_figures(scenario: Any, result: SimulationResult, directory: str | os.PathLike[str]) -> dict[str, Any]:
+    """Write ``hand_path`` (task-space reference) and ``base_drift`` (free-floating base) figures of a scenario's
+    run into ``directory`` (PNG and SVG); returns their summary figures (empty when neither applies)."""
+    from .plotting import save_figure
+
+    out: dict[str, Any] = {}
+    robot = scenario.robot
+    if isinstance(scenario.reference, TaskSpaceReference):
+        _, _, dist = hand_path_deviation(result, scenario.reference, robot)
+        save_figure(hand_path_figure(result, scenario.reference, robot, f"{scenario.name}: hand path"), directory,
+                    "hand_path")
+        out["hand_path_max_deviation_m"] = float(dist.max())
+    if getattr(scenario.actuator, "free_base", False):
+        pred, L0 = base_drift(result, robot)
+        save_figure(base_drift_figure(result, robot, f"{scenario.name}: base attitude drift"), directory,
+                    "base_drift")
+        out["base_drift_rad"] = float(result.q[-1, 0] - result.q[0, 0])
+        out["base_drift_max_prediction_error_rad"] = float(np.abs(result.q[:, 0] - pred).max())
+        out["initial_angular_momentum"] = L0
+    return out
