@@ -48,7 +48,8 @@ def test_the_report_renders_with_every_figure_loaded(report, tmp_path):
     assert p.returncode == 0, p.stderr[-2000:]
     dom = p.stdout
     loaded, total = figure_check(dom)
-    assert total == 30 == len(re.findall(r"<img ", dom))
+    assert total == 32 == len(re.findall(r"<img ", dom))  # 30 figures + the MBFT and NNFT stroboscopes
+    assert len(re.findall(r'<video [^>]*src="data:video/mp4;base64,', dom)) == 2  # their clips (report/motion.py)
     assert loaded == total
     # the claims table rendered with a computed verdict in every cell
     check_claims_table(dom)

@@ -300,9 +300,15 @@ def reproduce(out: str | os.PathLike[str], *, quick: bool = False, jobs: int | N
             "timings_s": timings,
             "runs": {n: {k: v for k, v in r.items() if k != "metrics"} for n, r in runs.items()},
         }
+        from .report.motion import write_motion_media  # MBFT and NNFT moving: a stroboscope and a short clip
+
+        t1 = time.perf_counter()
+        motion = write_motion_media(runs_dir, fig_dir / "motion", {
+            "MBFT": SHARED_ROLES["mbft"], f"NNFT ({SETTINGS[0]} gains)": roles(SETTINGS[0])["nnft"]}, quick=quick)
+        timings["motion_media"] = time.perf_counter() - t1
         data = ReportData(reproduction=rep, manifest=manifest,
                           steady_torque=steady_tracking_torque(scenarios[SHARED_ROLES["mbft"]]),
-                          fig_dir=fig_dir)
+                          fig_dir=fig_dir, motion=motion)
         html_text = render_report(data)
         (tmp / "report.html").write_text(html_text, encoding="utf-8")
         timings["report"] = time.perf_counter() - t0

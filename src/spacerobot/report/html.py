@@ -43,6 +43,7 @@ from ._format import ratio as _ratio
 from ._format import table as _table
 from ._format import vec as _vec
 from .claims import NOT_EVALUABLE, NOT_REPRODUCED, PARTLY, REPRODUCED, ClaimResult
+from .motion import MotionMedia, motion_section
 
 __all__ = ["PAPER", "ReportData", "render_report", "steady_tracking_torque"]
 
@@ -57,6 +58,7 @@ class ReportData:
     manifest: dict[str, Any]
     steady_torque: np.ndarray  #: max |D qdd_d + C qd_d| + dead zone over one period, per coordinate [N m]
     fig_dir: Path
+    motion: Sequence[MotionMedia] = ()  #: stroboscopes and clips of MBFT and NNFT (report/motion.py)
 
 
 def steady_tracking_torque(sc: Scenario, samples: int = 2001) -> np.ndarray:
@@ -368,6 +370,7 @@ def render_report(data: ReportData) -> str:
             '<nav><a href="#claims">claims</a><a href="#runs">runs</a><a href="#setup">set-up</a>'
             '<a href="#choices">open choices</a>'
             + "".join(f'<a href="#{_e(ex.id)}">{_e(ex.title.split(" (")[0])}</a>' for ex in EXAMPLES)
+            + ('<a href="#motion">robot motion</a>' if data.motion else "")
             + '<a href="#steps">step size</a><a href="#definitions">definitions</a></nav>')
     defs = (f'<section id="definitions"><h2>Metric definitions</h2><pre>{_e(metrics_mod.__doc__)}</pre>'
             "<p>Files next to this report: <code>metrics.csv</code>, <code>metrics.json</code>, "
@@ -376,7 +379,7 @@ def render_report(data: ReportData) -> str:
             "<code>manifest.json</code>.</p></section>")
     foot = '<footer><p id="figure-check" data-loaded="0" data-total="0">figures loaded: (script not run)</p></footer>'
     body = (head + _claims_section(rep) + _runs_section(rep) + _setup_section(rep, data) + _choices_section(rep)
-            + _examples_section(rep) + _step_section(rep) + defs + foot)
+            + _examples_section(rep) + motion_section(tuple(data.motion)) + _step_section(rep) + defs + foot)
     return (f'<!DOCTYPE html><html lang="en"><head><meta charset="utf-8"><meta name="viewport" '
             f'content="width=device-width, initial-scale=1"><title>spacerobot reproduction report</title>'
             f"<style>{CSS}</style></head><body>{body}{CHECK_SCRIPT}</body></html>\n")
