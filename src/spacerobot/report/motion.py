@@ -18,6 +18,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from ..animation import animate, stroboscope
 from ..errors import ConfigError
 from ..result import SimulationResult
@@ -52,7 +54,9 @@ def write_motion_media(runs_dir: Path, out_dir: Path, runs: Mapping[str, str], *
     for label, name in runs.items():
         t0 = time.perf_counter()
         res = SimulationResult.load(Path(runs_dir) / f"{name}.npz")
-        fig = stroboscope(res, title=f"{label} ({name})", size=(6.0, 4.8))
+        t_end = float(res.t[-1])
+        times = np.minimum(np.round(np.linspace(float(res.t[0]), t_end, 8), 1), t_end)  # short labels
+        fig = stroboscope(res, times, title=label, size=(6.0, 4.8))
         strobe = out_dir / f"{name}_strobe.png"
         fig.savefig(strobe, dpi=90)
         video: Path | None = out_dir / f"{name}.mp4"
