@@ -95,7 +95,7 @@ def test_a_damaged_figure_is_detected_by_the_same_check(report, tmp_path):
     p = chromium(bad.as_uri(), tmp_path / "profile", "--dump-dom")
     assert p.returncode == 0, p.stderr[-2000:]
     loaded, total = figure_check(p.stdout)
-    assert (loaded, total) == (29, 30)
+    assert (loaded, total) == (31, 32)  # 30 figures + 2 stroboscopes (report/motion.py), one broken
 
 
 def test_the_report_screenshot_is_a_non_blank_page(report, tmp_path):
