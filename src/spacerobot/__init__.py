@@ -32,7 +32,7 @@ from .model import Robot, kinematics
 from .model.kinematics import generalized_jacobian, jacobian, jacobian_dot
 from .reference import Quintic, Reference, Sampled, Sinusoid, SumOfSines
 from .result import SimulationResult
-from .sim import BatchResult, SolverOptions, Status, simulate, simulate_batch
+from .sim import BatchResult, MetricsRequest, SolverOptions, Status, simulate, simulate_batch, simulate_metrics
 
 __all__ = [
     "LAW_SIGNATURE",
@@ -51,6 +51,7 @@ __all__ = [
     "Funnel",
     "Layout",
     "MeasurementNoise",
+    "MetricsRequest",
     "OpenLoop",
     "Quintic",
     "RBFNetwork",
@@ -73,6 +74,7 @@ __all__ = [
     "run_campaign",
     "simulate",
     "simulate_batch",
+    "simulate_metrics",
 ]
 from ._version import __version__ as __version__
 

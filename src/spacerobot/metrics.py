@@ -213,34 +213,40 @@ def _json_float(x: float) -> float | None:
     return None if x is None or not math.isfinite(x) else float(x)
 
 
-def weight_columns(res: SimulationResult) -> np.ndarray | None:
-    """The controller state as NN weights, shape (N, n_nodes, m), or None if the run has no weights.
+def weight_index(labels: Sequence[str], m: int, nz: int) -> np.ndarray | None:
+    """Where the NN weights are in a controller state of ``nz`` entries labelled ``labels``: the column of
+    ``W[node, joint]``, an int array (n_nodes, m); None if the state is not a full set of weights.
 
     The NN controllers label their state ``W[node,joint]`` (row-major over nodes, then joints); any other
     state layout is not treated as weights.
     """
-    labels = res.state_labels
-    m = res.n_dof
-    if not labels or res.z.shape[1] == 0 or res.z.shape[1] % m:
+    if not labels or nz == 0 or nz % m or len(labels) != nz:
         return None
     if not all(lab.startswith("W[") for lab in labels):
         return None
-    n_nodes = res.z.shape[1] // m
-    idx = []
-    for lab in labels:
+    n_nodes = nz // m
+    index = np.full((n_nodes, m), -1, dtype=np.int64)
+    for col, lab in enumerate(labels):
         try:
-            a, b = lab[2:-1].split(",")
-            idx.append((int(a), int(b)))
+            a, b = (int(x) for x in lab[2:-1].split(","))
         except ValueError:
             return None
-    W = np.full((res.z.shape[0], n_nodes, m), np.nan)
-    for col, (a, b) in enumerate(idx):
         if not (0 <= a < n_nodes and 0 <= b < m):
             return None
-        W[:, a, b] = res.z[:, col]
-    if np.isnan(W).any():
+        index[a, b] = col
+    if (index < 0).any():
         return None
-    return W
+    return index
+
+
+def weight_columns(res: SimulationResult) -> np.ndarray | None:
+    """The controller state as NN weights, shape (N, n_nodes, m), or None if the run has no weights (see
+    :func:`weight_index`) or a recorded weight is NaN."""
+    index = weight_index(res.state_labels, res.n_dof, res.z.shape[1])
+    if index is None:
+        return None
+    W = res.z[:, index]
+    return None if np.isnan(W).any() else W
 
 
 def compute_metrics(
@@ -310,17 +316,7 @@ def compute_metrics(
             settle = float(t[outside[-1] + 1])
         tau_j = res.tau[:, j]
         v_j = res.v[:, j]
-        wkw: dict[str, float] = {}
-        if wnorm is not None:
-            wj = wnorm[:, j]
-            t_end = t[-1]
-            mid = (t >= t_end / 3) & (t < 2 * t_end / 3)
-            last = t >= 2 * t_end / 3
-            mid_max = float(wj[mid].max()) if mid.any() else math.nan
-            wkw["weight_norm_max"] = float(wj.max())
-            wkw["weight_growth"] = (float(wj[last].max()) / mid_max if mid_max > 0 else
-                                    (1.0 if last.any() and wj[last].max() == 0 else math.inf))
-            wkw["weight_period_change"] = _period_change(t, wj, period)
+        wkw = weight_summaries(t, wnorm[:, j], period) if wnorm is not None else {}
         joints[name] = JointMetrics(
             rmse=rmse,
             rmse_after_ts=rmse_a,
@@ -336,16 +332,36 @@ def compute_metrics(
             **wkw,
         )
     assert len(joints) == m
-    notes: tuple[str, ...] = ()
-    if not_applicable.any():
-        which = "every joint" if not_applicable.all() else ", ".join(
-            n for n, na in zip(res.names, not_applicable, strict=True) if na)
-        notes = (f"Ts = {_seconds(Ts_j[not_applicable])} >= t_final = {t_final:g} s ({which}): the run ends "
-                 "before the funnel's fixed time, so rmse_after_ts, max_abs_error_after_ts and "
-                 "in_funnel_after_ts do not apply (n/a)",)
+    notes = not_applicable_notes(Ts_j, t_final, res.names)
     return RunMetrics(run=run, controller=str(res.meta.get("controller", {}).get("type", "?")),
                       status=res.status, status_time=float(res.status_time), t_end=float(t[-1]),
                       t_final=float(t_final), Ts=float(Ts_j.max()), joints=joints, notes=notes)
+
+
+def weight_summaries(t: np.ndarray, w: np.ndarray, period: float) -> dict[str, float]:
+    """``weight_norm_max``, ``weight_growth`` and ``weight_period_change`` of one joint's weight norm ``w`` on the
+    record times ``t`` [s] (module docstring); ``period`` [s]."""
+    t_end = t[-1]
+    mid = (t >= t_end / 3) & (t < 2 * t_end / 3)
+    last = t >= 2 * t_end / 3
+    mid_max = float(w[mid].max()) if mid.any() else math.nan
+    return {"weight_norm_max": float(w.max()),
+            "weight_growth": (float(w[last].max()) / mid_max if mid_max > 0 else
+                              (1.0 if last.any() and w[last].max() == 0 else math.inf)),
+            "weight_period_change": _period_change(t, w, period)}
+
+
+def not_applicable_notes(Ts_j: np.ndarray, t_final: float, names: Sequence[str]) -> tuple[str, ...]:
+    """The note of a run whose ``Ts`` (per joint [s]) is at or past its planned end ``t_final`` [s] (none if
+    no joint is affected)."""
+    not_applicable = Ts_j >= t_final
+    if not not_applicable.any():
+        return ()
+    which = "every joint" if not_applicable.all() else ", ".join(
+        n for n, na in zip(names, not_applicable, strict=True) if na)
+    return (f"Ts = {_seconds(Ts_j[not_applicable])} >= t_final = {t_final:g} s ({which}): the run ends "
+            "before the funnel's fixed time, so rmse_after_ts, max_abs_error_after_ts and "
+            "in_funnel_after_ts do not apply (n/a)",)
 
 
 def _seconds(x: np.ndarray) -> str:

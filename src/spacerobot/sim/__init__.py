@@ -1,7 +1,9 @@
 """The closed-loop simulator: compiled integrators and the Python entry points."""
 
 from .options import SolverOptions
-from .simulate import BatchResult, simulate, simulate_batch
+from .simulate import BatchResult, simulate, simulate_batch, simulate_metrics
 from .status import Status
+from .streaming import MetricsRequest, StreamedMetrics
 
-__all__ = ["BatchResult", "SolverOptions", "Status", "simulate", "simulate_batch"]
+__all__ = ["BatchResult", "MetricsRequest", "SolverOptions", "Status", "StreamedMetrics", "simulate",
+           "simulate_batch", "simulate_metrics"]

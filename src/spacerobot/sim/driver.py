@@ -15,6 +15,13 @@ Every array, scratch (:func:`workspace`, y starting as y0) and output, is preall
 ``T (nrec)``, ``Y (nrec, ny)``, ``V (nrec, m)``, ``TAU (nrec, m)``, ``REF (nrec, 3m)`` and ``info (8)`` =
 ``[status, t_stop, cause, n_recorded, n_steps, n_rejected, n_rhs, 0]``.
 
+**Metric mode.** With ``mp`` not empty, a record is not stored: its time goes to ``T[k]`` and the rest is folded
+into per-coordinate accumulators ``MACC (m, NACC)`` (:func:`_accumulate`; the weight norms of a network
+controller into ``WN (nrec, m)``), from which :mod:`spacerobot.sim.streaming` finishes the metrics of
+:mod:`spacerobot.metrics`. ``Y``, ``V``, ``TAU`` and ``REF`` then need one row (rk4 keeps the record waiting for
+its command there). The records, hence the metrics' grid, are the same in both modes; with ``mp`` empty
+(``MACC``, ``WN`` of size 0) the driver is the recording one, unchanged.
+
 Why one module of ~550 lines: both integrator entries share every helper here, and Numba caches per source
 file, so the compiled driver stays one cache unit (one edit, one recompile of exactly the driver).
 
@@ -50,6 +57,14 @@ CAUSE_TEXT = {
     CAUSE_ERROR_CONTROL: "error control asked for a step below dt_min",
     CAUSE_LAW_STATUS: "the controller law returned a status other than 0 (ok) or 1 (outside the funnel)",
 }
+
+#: metric mode: the accumulator columns of one coordinate, ``MACC[j, c]`` (c in this order; "c_*" are the Neumaier
+#: compensations of the sum before them; "*_prev" the previous record's values). Zero-initialised except
+#: ``inside_after`` (1).
+ACC_COLUMNS = ("n", "sum_e2", "c_e2", "n_after", "sum_e2_after", "c_e2_after", "mean_e", "m2_e", "c_m2_e",
+               "max_abs_e_after", "settle_t", "outside_last", "outside_any", "inside_after", "peak_v", "peak_tau",
+               "peak_tau_initial", "effort", "c_effort", "tv", "c_tv", "t_prev", "tau_prev", "v_prev")
+NACC = len(ACC_COLUMNS)
 
 # rhs return codes
 _R_OK, _R_FUNNEL, _R_NONFINITE_CMD, _R_SINGULAR, _R_UNKNOWN = 0, 1, 2, 3, 4
@@ -151,10 +166,85 @@ def _state_check(y, state_limit) -> int:
     return CAUSE_NONE
 
 
+@kernel(inline="always")
+def _kadd(s, c, x):
+    """Neumaier's compensated sum: (s + x, the running compensation c); the sum is s + c."""
+    t = s + x
+    if abs(s) >= abs(x):
+        c += (s - t) + x
+    else:
+        c += (x - t) + s
+    return t, c
+
+
+@kernel(inline="always")
+def _nanmax(a, b):
+    """max(a, b) that keeps a NaN once seen (as np.max does)."""
+    return a if (a != a or b <= a) else b
+
+
 @kernel
-def _store(k, t, y, m, rec0, T, Y, V, TAU, REF) -> None:
-    """Write record k: time, state and ``rec0 = [qd, dqd, ddqd, v, tau]``."""
+def _accumulate(k, t, y, m, rec0, mp, A, WN) -> None:
+    """Fold record k (time t, state y, ``rec0``) into the per-coordinate metric accumulators ``A (m, NACC)``.
+
+    ``mp = [funnel packed (10 per coordinate, control/funnel.py), initial_window, n_nodes, weight columns
+    (n_nodes x m, node-major)]``. Records arrive in order k = 0, 1, ...; sums are compensated (Neumaier), the
+    variance is Welford's with a compensated M2. The weight norms ``|W_j|`` go to ``WN[k]`` (metrics.py finds
+    their summaries from that history: their windows depend on when the run ends).
+    """
+    iw = mp[10 * m]
+    nn = np.int64(mp[10 * m + 1])
+    for j in range(m):
+        e = y[j] - rec0[j]
+        v = rec0[3 * m + j]
+        tau = rec0[4 * m + j]
+        b = 10 * j
+        s = np.sin(mp[b + 7] * t)
+        inside = (e > -(mp[b + 3] + mp[b + 4] * s)) and (e < mp[b + 5] + mp[b + 6] * s)
+        n = A[j, 0] + 1.0
+        A[j, 0] = n
+        A[j, 1], A[j, 2] = _kadd(A[j, 1], A[j, 2], e * e)
+        d = e - A[j, 6]
+        A[j, 6] += d / n
+        A[j, 7], A[j, 8] = _kadd(A[j, 7], A[j, 8], d * (e - A[j, 6]))
+        if t >= mp[b]:
+            A[j, 3] += 1.0
+            A[j, 4], A[j, 5] = _kadd(A[j, 4], A[j, 5], e * e)
+            A[j, 9] = _nanmax(A[j, 9], abs(e))
+            if not inside:
+                A[j, 13] = 0.0
+        if not inside:
+            A[j, 11] = 1.0
+            A[j, 12] = 1.0
+        elif A[j, 11] == 1.0:
+            A[j, 10] = t
+            A[j, 11] = 0.0
+        A[j, 14] = _nanmax(A[j, 14], abs(v))
+        A[j, 15] = _nanmax(A[j, 15], abs(tau))
+        if t <= iw:
+            A[j, 16] = _nanmax(A[j, 16], abs(tau))
+        if k > 0:
+            A[j, 17], A[j, 18] = _kadd(A[j, 17], A[j, 18], (t - A[j, 21]) * (tau * tau + A[j, 22] * A[j, 22]) / 2.0)
+            A[j, 19], A[j, 20] = _kadd(A[j, 19], A[j, 20], abs(v - A[j, 23]))
+        A[j, 21] = t
+        A[j, 22] = tau
+        A[j, 23] = v
+        if nn > 0:
+            acc = 0.0
+            for a in range(nn):
+                w = y[2 * m + np.int64(mp[10 * m + 2 + a * m + j])]
+                acc += w * w
+            WN[k, j] = np.sqrt(acc)
+
+
+@kernel
+def _store(k, t, y, m, rec0, T, Y, V, TAU, REF, mp, A, WN) -> None:
+    """Record k: time, state and ``rec0 = [qd, dqd, ddqd, v, tau]`` written to row k, or, in metric mode
+    (``mp`` not empty), its time to T[k] and the rest folded into the accumulators (:func:`_accumulate`)."""
     T[k] = t
+    if mp.shape[0] > 0:
+        _accumulate(k, t, y, m, rec0, mp, A, WN)
+        return
     for i in range(y.shape[0]):
         Y[k, i] = y[i]
     for i in range(3 * m):
@@ -165,8 +255,8 @@ def _store(k, t, y, m, rec0, T, Y, V, TAU, REF) -> None:
 
 
 @kernel
-def _record(k, t, y, m, ap, ref, refp, law, cp, hold, vh, dzh, T, Y, V, TAU, REF, q, dq, z, qd, dqd, ddqd, v,
-            tau, dz, ws, rec0) -> int:
+def _record(k, t, y, m, ap, ref, refp, law, cp, hold, vh, dzh, T, Y, V, TAU, REF, mp, A, WN, q, dq, z, qd, dqd,
+            ddqd, v, tau, dz, ws, rec0) -> int:
     """Store record k: the state, the reference, and the command/torque recomputed from the state.
 
     Returns the rhs code of that evaluation; a record whose command is non-finite is still stored (it shows
@@ -180,7 +270,7 @@ def _record(k, t, y, m, ap, ref, refp, law, cp, hold, vh, dzh, T, Y, V, TAU, REF
         rec0[2 * m + i] = ddqd[i]
         rec0[3 * m + i] = v[i]
         rec0[4 * m + i] = tau[i]
-    _store(k, t, y, m, rec0, T, Y, V, TAU, REF)
+    _store(k, t, y, m, rec0, T, Y, V, TAU, REF, mp, A, WN)
     return _R_OK if code == _R_NONFINITE_CMD else code
 
 
@@ -284,7 +374,7 @@ def _dopri_dense(theta, h, y0, y1, K, out) -> None:
 @kernel(nogil=True)
 def run_rk4(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min, state_limit, max_steps, rp, ap, ref,
             refp, law, cp, dist, noise, quanta, vbuf, delay, y, ynew, ytmp, K, q, dq, z, qd, dqd, ddqd, v, tau, ddq,
-            dz, Dw, ws, vh, dzh, rec0, T, Y, V, TAU, REF, info) -> None:
+            dz, Dw, ws, vh, dzh, rec0, T, Y, V, TAU, REF, mp, MACC, WN, info) -> None:
     """Integrate the closed loop from t = 0 to t_final with classical RK4 at fixed step ``dt``.
 
     Records every ``rec_every`` steps (and at t_final); zero-order hold of the command every ``zoh_every``
@@ -293,6 +383,7 @@ def run_rk4(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min, st
     ``rtol``, ``atol``, ``rec_dt`` and ``max_steps`` are unused (one signature for both entries).
     """
     ny = y.shape[0]
+    nY = Y.shape[0]  # rows of Y: one per record, or 1 in metric mode (the record waiting for its command)
     n_rej = 0
     n_rhs = 0
     status = ST_OK
@@ -316,8 +407,8 @@ def run_rk4(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min, st
         if st != _R_OK:
             status, cause = _fail_from_rhs(st)
             t_stop = 0.0
-    st = _record(i0, 0.0, y, m, ap, ref, refp, law, cp, hold, vh, dzh, T, Y, V, TAU, REF, q, dq, z, qd, dqd, ddqd,
-                 v, tau, dz, ws, rec0)
+    st = _record(i0, 0.0, y, m, ap, ref, refp, law, cp, hold, vh, dzh, T, Y, V, TAU, REF, mp, MACC, WN, q, dq, z,
+                 qd, dqd, ddqd, v, tau, dz, ws, rec0)
     k = np.int64(1)
     if status == ST_OK and st != _R_OK:
         status, cause = _fail_from_rhs(st)
@@ -342,7 +433,7 @@ def run_rk4(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min, st
             n_rhs += 4
             if code == 0:
                 if pending >= 0:  # stage 0 of the first successful (sub)step ran at the pending record
-                    _store(pending, T[pending], Y[pending], m, rec0, T, Y, V, TAU, REF)
+                    _store(pending, T[pending], Y[pending % nY], m, rec0, T, Y, V, TAU, REF, mp, MACC, WN)
                     pending = -1
                 for i in range(ny):
                     y[i] += h * (_RK4_B[0] * K[0, i] + _RK4_B[1] * K[1, i] + _RK4_B[2] * K[2, i]
@@ -377,13 +468,13 @@ def run_rk4(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min, st
         if (step + 1) % rec_every == 0 or step + 1 == nsteps_total:
             T[k] = (step + 1) * dt
             for i in range(ny):
-                Y[k, i] = y[i]
+                Y[k % nY, i] = y[i]
             pending = k
             k += 1
     n_steps = step + 1 if nsteps_total > 0 else 0
     if pending >= 0:  # the last record (or one whose next step never completed stage 0): evaluate it here
-        st = _record(pending, T[pending], Y[pending], m, ap, ref, refp, law, cp, hold, vh, dzh, T, Y, V, TAU, REF,
-                     q, dq, z, qd, dqd, ddqd, v, tau, dz, ws, rec0)
+        st = _record(pending, T[pending], Y[pending % nY], m, ap, ref, refp, law, cp, hold, vh, dzh, T, Y, V, TAU,
+                     REF, mp, MACC, WN, q, dq, z, qd, dqd, ddqd, v, tau, dz, ws, rec0)
         if st != _R_OK and status == ST_OK and not hold:
             status, cause = _fail_from_rhs(st)
             t_stop = T[pending]
@@ -393,7 +484,7 @@ def run_rk4(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min, st
 @kernel(nogil=True)
 def run_dopri5(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min, state_limit, max_steps, rp, ap,
                ref, refp, law, cp, dist, noise, quanta, vbuf, delay, y, ynew, ytmp, K, q, dq, z, qd, dqd, ddqd, v, tau,
-               ddq, dz, Dw, ws, vh, dzh, rec0, T, Y, V, TAU, REF, info) -> None:
+               ddq, dz, Dw, ws, vh, dzh, rec0, T, Y, V, TAU, REF, mp, MACC, WN, info) -> None:
     """Integrate the closed loop from t = 0 to t_final with Dormand-Prince 5(4) (FSAL, error control).
 
     ``dt`` is the first step; steps are chosen by error control alone (``rtol``, ``atol``), and records every
@@ -422,8 +513,8 @@ def run_dopri5(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min,
         status = ST_DIVERGED
         cause = c0
         t_stop = 0.0
-    st = _record(i0, 0.0, y, m, ap, ref, refp, law, cp, hold, vh, dzh, T, Y, V, TAU, REF, q, dq, z, qd, dqd, ddqd,
-                 v, tau, dz, ws, rec0)
+    st = _record(i0, 0.0, y, m, ap, ref, refp, law, cp, hold, vh, dzh, T, Y, V, TAU, REF, mp, MACC, WN, q, dq, z,
+                 qd, dqd, ddqd, v, tau, dz, ws, rec0)
     k = np.int64(1)
     if status == ST_OK and st != _R_OK:
         status, cause = _fail_from_rhs(st)
@@ -503,8 +594,8 @@ def run_dopri5(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min,
                     ytmp[i] = ynew[i]
             else:
                 _dopri_dense(theta, h, y, ynew, K, ytmp)
-            st = _record(k, t_rec, ytmp, m, ap, ref, refp, law, cp, hold, vh, dzh, T, Y, V, TAU, REF, q, dq, z, qd,
-                         dqd, ddqd, v, tau, dz, ws, rec0)
+            st = _record(k, t_rec, ytmp, m, ap, ref, refp, law, cp, hold, vh, dzh, T, Y, V, TAU, REF, mp, MACC, WN,
+                         q, dq, z, qd, dqd, ddqd, v, tau, dz, ws, rec0)
             k += 1
             if st != _R_OK:
                 status, cause = _fail_from_rhs(st)
@@ -540,7 +631,7 @@ _F8 = types.float64
 #: the one signature both entries are compiled for: the law and the reference are first-class function arguments
 RUN_SIGNATURE = types.void(_I8, _F8, _F8, _F8, _F8, _I8, _F8, _I8, _F8, _F8, _I8, _A1, _A1, REFERENCE_TYPE, _A1,
                            LAW_TYPE, _A1, _A1, _A2, _A1, _A2, _I8, *([_A1] * 3), _A2, *([_A1] * 10), _A2,
-                           *([_A1] * 4), _A1, _A2, _A2, _A2, _A2, _A1)
+                           *([_A1] * 4), _A1, _A2, _A2, _A2, _A2, _A1, _A2, _A2, _A1)
 ENTRIES = {"rk4": run_rk4, "dopri5": run_dopri5}
 
 

@@ -10,7 +10,7 @@ import os
 from collections.abc import Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, overload
 
 import numpy as np
 from numba.core.dispatcher import Dispatcher
@@ -24,9 +24,10 @@ from ..errors import ConfigError, SimulationError
 from ..model import Robot
 from ..reference import Reference, SumOfSines
 from ..result import SimulationResult, coordinate_names
-from . import driver
+from . import driver, streaming
 from .options import SolverOptions
 from .status import STATUS_BY_CODE, Status
+from .streaming import MetricsRequest, StreamedMetrics
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
@@ -80,6 +81,7 @@ def _plan(
     actuator: Actuator | None = None,
     environment: Environment | None = None,
     meta: Mapping[str, Any] | None = None,
+    with_meta: bool = True,
     **solver: Any,
 ) -> _Plan:
     if not isinstance(robot, Robot):
@@ -112,6 +114,23 @@ def _plan(
     nz = controller.state_size(m)
     z0a = controller.initial_state(m) if z0 is None else vector("z0", z0, nz, broadcast=False)
     y0 = np.concatenate([q0a, dq0a, z0a]).astype(np.float64)
+    info = _meta(robot, controller, reference, actuator, environment, opts, q0a, dq0a, meta) if with_meta else {}
+    n_samples = 0 if opts.sample_period is None else round(opts.t_final / opts.sample_period) + 1
+    return _Plan(
+        y0=y0, m=m, options=opts, rp=np.array(robot.packed), ap=actuator.pack(m), refp=reference.pack(m),
+        ref=type(reference).kernel, law=_law(controller),
+        cp=np.ascontiguousarray(controller.pack(m), dtype=np.float64), env=environment.pack(m, n_samples),
+        nws=int(controller.workspace_size(m)),
+        nz=nz, shape_key=(m, type(controller), nz, opts.n_records, opts.t_final, opts.dt, opts.method,
+                          opts.record_dt, opts.sample_period),
+        meta=info, state_labels=tuple(controller.state_labels(m)),
+    )
+
+
+def _meta(robot: Robot, controller: Controller, reference: Reference, actuator: Actuator,
+          environment: Environment, opts: SolverOptions, q0a: np.ndarray, dq0a: np.ndarray,
+          meta: Mapping[str, Any] | None) -> dict[str, Any]:
+    """The result's ``meta``: every input as plain data (a run in metric mode needs none of it)."""
     info = {
         "robot": robot.to_dict(),
         "controller": controller.to_dict(),
@@ -130,27 +149,23 @@ def _plan(
         info["environment"] = environment.to_dict()
     if meta:
         info.update(meta)
-    n_samples = 0 if opts.sample_period is None else round(opts.t_final / opts.sample_period) + 1
-    return _Plan(
-        y0=y0, m=m, options=opts, rp=np.array(robot.packed), ap=actuator.pack(m), refp=reference.pack(m),
-        ref=type(reference).kernel, law=_law(controller),
-        cp=np.ascontiguousarray(controller.pack(m), dtype=np.float64), env=environment.pack(m, n_samples),
-        nws=int(controller.workspace_size(m)),
-        nz=nz, shape_key=(m, type(controller), nz, opts.n_records, opts.t_final, opts.dt, opts.method,
-                          opts.record_dt, opts.sample_period),
-        meta=info, state_labels=tuple(controller.state_labels(m)),
-    )
+    return info
+
+
+_NO_METRICS = (np.zeros(0), np.zeros((0, 0)), np.zeros((0, 0)))  # never written: the driver's recording mode
 
 
 def _run(plan: _Plan, T: np.ndarray, Y: np.ndarray, V: np.ndarray, TAU: np.ndarray, REF: np.ndarray,
-         info: np.ndarray) -> None:
-    """One run of the driver into preallocated outputs (compiled; or interpreted when the law is Python)."""
+         info: np.ndarray, mp: np.ndarray = _NO_METRICS[0], MACC: np.ndarray = _NO_METRICS[1],
+         WN: np.ndarray = _NO_METRICS[2]) -> None:
+    """One run of the driver into preallocated outputs (compiled; or interpreted when the law is Python);
+    ``mp``, ``MACC``, ``WN``: metric mode (sim/driver.py, sim/streaming.py)."""
     o = plan.options
     entry = driver.compiled_driver(o.method) if isinstance(plan.law, Dispatcher) else \
         python_twin(driver.ENTRIES[o.method])
     entry(plan.m, o.t_final, o.dt, o.rtol, o.atol, o.rec_every, o.record_dt, o.zoh_every, o.dt_min,
           o.state_limit, o.max_steps, plan.rp, plan.ap, plan.ref, plan.refp, plan.law, plan.cp, *plan.env,
-          *driver.workspace(plan.y0, plan.m, plan.nws), T, Y, V, TAU, REF, info)
+          *driver.workspace(plan.y0, plan.m, plan.nws), T, Y, V, TAU, REF, mp, MACC, WN, info)
 
 
 def _message(status: int, cause: int, t_stop: float) -> str:
@@ -181,6 +196,20 @@ def _outputs(plan: _Plan) -> tuple[np.ndarray, ...]:
             np.zeros((n, 3 * m)), np.zeros(8))
 
 
+@overload
+def simulate(robot: Robot, controller: Controller, reference: Reference | None = None, *, q0: Any, dq0: Any = None,
+             z0: Any = None, actuator: Actuator | None = None, environment: Environment | None = None,
+             raise_on_failure: bool = False, meta: Mapping[str, Any] | None = None, metrics: None = None,
+             **solver: Any) -> SimulationResult: ...
+
+
+@overload
+def simulate(robot: Robot, controller: Controller, reference: Reference | None = None, *, q0: Any, dq0: Any = None,
+             z0: Any = None, actuator: Actuator | None = None, environment: Environment | None = None,
+             raise_on_failure: bool = False, meta: Mapping[str, Any] | None = None,
+             metrics: MetricsRequest | bool, **solver: Any) -> StreamedMetrics: ...
+
+
 def simulate(
     robot: Robot,
     controller: Controller,
@@ -193,8 +222,9 @@ def simulate(
     environment: Environment | None = None,
     raise_on_failure: bool = False,
     meta: Mapping[str, Any] | None = None,
+    metrics: MetricsRequest | bool | None = None,
     **solver: Any,
-) -> SimulationResult:
+) -> SimulationResult | StreamedMetrics:
     """Simulate the closed loop ``robot`` + ``actuator`` + ``controller`` tracking ``reference``.
 
     Args:
@@ -209,6 +239,9 @@ def simulate(
             (:class:`~spacerobot.environment.Environment`; default none). Noise and delay need ``sample_period``.
         raise_on_failure: raise SimulationError instead of returning a non-"ok" status.
         meta: extra entries for the result's ``meta`` (e.g. the scenario it came from).
+        metrics: a :class:`~spacerobot.sim.streaming.MetricsRequest` (or True for the default one): compute
+            the metrics in the compiled loop and return them instead of the trajectory (see
+            :func:`simulate_metrics`; ``meta`` is then unused).
         **solver: the :class:`~spacerobot.sim.options.SolverOptions` keywords: ``t_final`` [s] (required),
             ``dt`` [s], ``method`` ("rk4" or "dopri5"), ``rtol``, ``atol``, ``record_dt`` [s],
             ``sample_period`` [s], ``dt_min`` [s], ``state_limit``, ``max_steps``; see its docstring for the
@@ -217,13 +250,62 @@ def simulate(
     Returns:
         A :class:`~spacerobot.result.SimulationResult`; a run that diverges or leaves the funnel stops there
         and says when and why in ``status`` (a :class:`~spacerobot.sim.status.Status`), ``status_time`` and
-        ``message``.
+        ``message``. With ``metrics``: a :class:`~spacerobot.sim.streaming.StreamedMetrics`.
     """
+    if metrics is not None and metrics is not False:
+        request = MetricsRequest() if metrics is True else metrics
+        if not isinstance(request, MetricsRequest):
+            raise ConfigError(f"metrics must be a MetricsRequest, True or None, got {type(metrics).__name__}")
+        plan = _plan(robot, controller, reference, q0=q0, dq0=dq0, z0=z0, actuator=actuator,
+                     environment=environment, with_meta=False, **solver)
+        funnel = request.funnel_for(controller)
+        mp = streaming.metric_parameters(funnel, plan.m, plan.state_labels, plan.nz, request.initial_window)
+        out = streaming.buffers(mp, plan.m, plan.y0.shape[0], plan.options.n_records)
+        _run(plan, *out)
+        info = out[5]
+        msg = _message(int(info[0]), int(info[2]), float(info[1]))
+        if int(info[0]) != driver.ST_OK and raise_on_failure:
+            raise SimulationError(msg)
+        return streaming.finish(request, funnel, out, t_final=plan.options.t_final,
+                                controller=str(type(controller).type_name), message=msg)
     plan = _plan(robot, controller, reference, q0=q0, dq0=dq0, z0=z0, actuator=actuator, environment=environment,
                  meta=meta, **solver)
     out = _outputs(plan)
     _run(plan, *out)
     return _result(plan, *out, raise_on_failure)
+
+
+def simulate_metrics(
+    robot: Robot,
+    controller: Controller,
+    reference: Reference | None = None,
+    *,
+    funnel: Any = None,
+    initial_window: float = 2.0,
+    period: float = 2 * np.pi,
+    run: str = "run",
+    **kwargs: Any,
+) -> StreamedMetrics:
+    """Simulate the closed loop and return only its metrics, computed inside the compiled loop.
+
+    The same as ``compute_metrics(simulate(...), run=run, funnel=..., initial_window=..., period=...)`` (the
+    definitions and units of :mod:`spacerobot.metrics`, on the record grid ``record_dt``; equal to rounding,
+    see :mod:`spacerobot.sim.streaming`), without storing the trajectory: a run costs its simulation only.
+
+    Args:
+        robot, controller, reference, **kwargs: as for :func:`simulate` (``q0`` [rad], ``dq0`` [rad/s],
+            ``actuator``, ``environment``, ``raise_on_failure`` and the solver options).
+        funnel: the funnel the error is checked against [rad] (default: the controller's own, else the paper's).
+        initial_window: length of the "initial stage" for ``peak_torque_initial`` [s].
+        period: the reference's period for ``weight_period_change`` [s] (2 pi for q_d = sin t).
+        run: the run's name in the result.
+
+    Returns:
+        A :class:`~spacerobot.sim.streaming.StreamedMetrics`: a :class:`~spacerobot.metrics.RunMetrics` with the
+        simulator's ``message`` and step counts (``stats``).
+    """
+    request = MetricsRequest(funnel=funnel, initial_window=initial_window, period=period, run=run)
+    return simulate(robot, controller, reference, metrics=request, **kwargs)
 
 
 @dataclass(frozen=True, eq=False)
