@@ -642,8 +642,14 @@ def compiled_driver(method: str):
     Locking (``disable_compile``) makes every later call convert its law and reference to their function types
     instead of compiling a new driver specialisation per law, so one cached driver serves built-in and user laws.
     """
-    entry = ENTRIES[method]
-    if not entry.signatures:
-        entry.compile(RUN_SIGNATURE)
-        entry.disable_compile()
+    entry = _LOCKED.get(method)
+    if entry is None:  # (``signatures`` costs ~0.1 ms a call: asked once per process)
+        entry = ENTRIES[method]
+        if not entry.signatures:
+            entry.compile(RUN_SIGNATURE)
+            entry.disable_compile()
+        _LOCKED[method] = entry
     return entry
+
+
+_LOCKED: dict[str, object] = {}  # method -> its entry, compiled and locked

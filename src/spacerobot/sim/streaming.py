@@ -103,10 +103,19 @@ def metric_parameters(funnel: Any, m: int, state_labels: Sequence[str], nz: int,
     """The driver's packed metric parameters ``mp`` (sim/driver.py ``_accumulate``): the funnel packed (10
     per coordinate), ``initial_window`` [s], the number of network nodes (0: no weights) and the state column
     of each weight ``W[node, joint]`` (node-major)."""
+    key = (m, tuple(state_labels), nz, float(initial_window))
+    if funnel is paper_funnel() and key in _PAPER_MP:  # the same for every run of a campaign without a funnel
+        return _PAPER_MP[key]
     index = weight_index(state_labels, m, nz)
     tail = np.zeros(0) if index is None else index.ravel().astype(np.float64)
-    return np.concatenate([funnel.pack(m), [float(initial_window), 0.0 if index is None else index.shape[0]],
-                           tail])
+    mp = np.concatenate([funnel.pack(m), [float(initial_window), 0.0 if index is None else index.shape[0]], tail])
+    if funnel is paper_funnel():
+        _PAPER_MP[key] = mp  # shared by the runs: the driver only reads it (a read-only flag would not match
+        # the compiled signature)
+    return mp
+
+
+_PAPER_MP: dict[tuple[Any, ...], np.ndarray] = {}
 
 
 def buffers(mp: np.ndarray, m: int, ny: int, n_records: int) -> tuple[np.ndarray, ...]:
