@@ -11,13 +11,22 @@ the scenario's dead zone; dopri5, rtol 1e-6, atol 1e-8; metrics from 10 ms recor
   against the ``pd`` run on the built-in pool (2 workers); target within 10 % (both times include starting
   the workers);
 - peak memory: the largest total resident memory of this process and its children (sampled every 0.1 s with
-  psutil) over the mbft and pd campaigns; target <= 1 GB for 10,000 runs.
+  psutil) over the mbft and pd campaigns; target <= 1 GB for 10,000 runs;
+- ``breakdown``: where one run's time goes, in this process (CPU time, least of several repeats): the whole
+  per-run path (building the variant, the run in metric mode, the row), the driver alone, its accepted and
+  rejected steps, right-hand-side evaluations and records, and the cost of one law evaluation, one forward-dynamics
+  evaluation and one record (law + dense output + accumulation) measured in compiled loops over the run's own
+  recorded states.
+
+The metrics are computed inside the compiled loop (metric mode, spacerobot.sim.streaming): a run stores no
+trajectory. CPU time per run is printed besides wall times, being less sensitive to other load on the machine.
 
 Times are wall times of ``run_campaign`` (pool start, worker imports and Numba cache loads included; the
 one-off compile in this process is reported apart), with ``report=False``. ``--runs`` scales everything down;
 the targets are then scaled in proportion (runs/s), which the output says.
 
-Usage: ``python benchmarks/bench_campaigns.py [--runs 10000] [--only mbft,pd,scaling,dask] [--chunk-size 100]``
+Usage: ``python benchmarks/bench_campaigns.py [--runs 10000] [--only mbft,pd,scaling,dask,breakdown]
+[--chunk-size 100]``
 """
 
 from __future__ import annotations
@@ -35,8 +44,13 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+from numba import njit
+
 from spacerobot import campaigns
+from spacerobot.actuators import actuate_into
 from spacerobot.campaigns import run_campaign
+from spacerobot.model.kernels import forward_dynamics_into
 
 TARGETS = {"mbft": 60.0, "pd": 20.0}  # s for 10,000 runs on 2 cores
 TARGET_SCALING = 1.8
@@ -97,19 +111,125 @@ class PeakMemory:
         self._thread.join()
 
 
+def cpu_seconds() -> float:
+    """CPU time [s] of this process and its finished children (the pool's workers, once shut down)."""
+    import resource
+
+    own, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+
+
 def timed(sp: campaigns.CampaignSpec, tmp: Path, label: str, **kw: Any) -> tuple[float, float, int]:
     """(wall s, compile s, peak bytes) of one campaign run into a fresh folder."""
     out = tmp / label
     shutil.rmtree(out, ignore_errors=True)
     with PeakMemory() as mem:
+        c0 = cpu_seconds()
         t0 = time.perf_counter()
         res = run_campaign(sp, out, report=False, **kw)
         wall = time.perf_counter() - t0
+        cpu = cpu_seconds() - c0
     assert len(res.table) == sp.runs
     bad = (res.table["status"] != "ok").sum()
+    cpu_text = (f"CPU {cpu:.1f} s = {1e3 * cpu / sp.runs:.1f} ms/run with the workers' start" if "executor" not in kw
+                else "CPU of the Dask workers not counted")
     print(f"  {label}: {sp.runs} runs in {wall:.1f} s ({sp.runs / wall:.0f} runs/s; compile/load here "
-          f"{res.compile_s:.1f} s; {res.executor}); {bad} runs not ok; peak memory {mem.peak / 2**20:.0f} MiB")
+          f"{res.compile_s:.1f} s; {res.executor}); {cpu_text}; {bad} runs not ok; peak memory "
+          f"{mem.peak / 2**20:.0f} MiB")
     return wall, res.compile_s, mem.peak
+
+
+def least_cpu(fn: Any, repeat: int) -> tuple[float, Any]:
+    """(least CPU time [s] of ``repeat`` calls, the last result)."""
+    best, out = np.inf, None
+    for _ in range(repeat):
+        c0 = time.process_time()
+        out = fn()
+        best = min(best, time.process_time() - c0)
+    return best, out
+
+
+@njit
+def _law_loop(n, law, T, Q, DQ, Z, QD, DQD, DDQD, cp, v, dz, ws) -> float:
+    """n law evaluations, cycling over recorded states; returns a checksum."""
+    acc = 0.0
+    for k in range(n):
+        i = k % T.shape[0]
+        law(T[i], Q[i], DQ[i], Z[i], QD[i], DQD[i], DDQD[i], cp, v, dz, ws)
+        acc += v[0]
+    return acc
+
+
+@njit
+def _dynamics_loop(n, rp, Q, DQ, TAU, ddq, Dw) -> float:
+    """n forward-dynamics evaluations, cycling over recorded states; returns a checksum."""
+    acc = 0.0
+    for k in range(n):
+        i = k % Q.shape[0]
+        forward_dynamics_into(rp, Q[i], DQ[i], TAU[i], ddq, Dw)
+        acc += ddq[0]
+    return acc
+
+
+@njit
+def _actuator_loop(n, ap, V, tau) -> float:
+    acc = 0.0
+    for k in range(n):
+        actuate_into(ap, V[k % V.shape[0]], tau)
+        acc += tau[0]
+    return acc
+
+
+def breakdown(scenario: str) -> list[str]:
+    """Where one run of the campaign's first variant spends its time (see the module docstring)."""
+    from spacerobot.campaigns.run import evaluate_raws
+    from spacerobot.scenarios import from_dict
+
+    sp = spec(scenario, 1, 1)
+    raw = sp.variant_raw(0, sp.draws([0])[0])
+    sc = from_dict(raw)
+    evaluate_raws([raw])  # loads the compiled driver
+    t_path, _ = least_cpu(lambda: evaluate_raws([raw]), 5)
+    t_run, sm = least_cpu(lambda: sc.simulate(metrics=True), 5)
+    t_build, _ = least_cpu(lambda: from_dict(raw), 5)
+    few = sc.solver.t_final  # the same run with two records only: the records' share
+    t_norec, sm2 = least_cpu(lambda: sc.simulate(metrics=True, record_dt=few), 5)
+    res = sc.simulate()  # recorded (10 ms): the states the compiled loops below cycle over
+    c = lambda a: np.ascontiguousarray(a, dtype=np.float64)  # noqa: E731
+    ctrl = sc.controller
+    m = sc.robot.n_dof
+    cp = c(ctrl.pack(m))
+    v, dz = np.zeros(m), np.zeros(max(res.z.shape[1], 1))
+    ws = np.zeros(max(ctrl.workspace_size(m), 1))
+    Z = c(res.z if res.z.shape[1] else np.zeros((len(res.t), 1)))
+    law_args = (type(ctrl).law, c(res.t), c(res.q), c(res.dq), Z, c(res.qd), c(res.dqd), c(res.ddqd), cp, v, dz, ws)
+    n = 200_000
+    _law_loop(10, *law_args)
+    t_law, _ = least_cpu(lambda: _law_loop(n, *law_args), 3)
+    rp, ddq, Dw = np.array(sc.robot.packed), np.zeros(m), np.zeros((m, m))
+    _dynamics_loop(10, rp, c(res.q), c(res.dq), c(res.tau), ddq, Dw)
+    t_dyn, _ = least_cpu(lambda: _dynamics_loop(n, rp, c(res.q), c(res.dq), c(res.tau), ddq, Dw), 3)
+    ap = sc.actuator.pack(m)
+    _actuator_loop(10, ap, c(res.v), np.zeros(m))
+    t_act, _ = least_cpu(lambda: _actuator_loop(n, ap, c(res.v), np.zeros(m)), 3)
+    st = sm.stats
+    n_rec = len(res.t)
+    us = 1e6 / n
+    rhs_model = st["n_rhs"] * (t_law + t_act + t_dyn) / n
+    rec_cost = t_run - t_norec
+    lines = [
+        f"breakdown ({scenario}, 30 s, dopri5 rtol 1e-6, one variant, CPU): whole per-run path {1e3 * t_path:.1f} ms "
+        f"= driver {1e3 * t_run:.1f} ms + Python {1e3 * (t_path - t_run):.1f} ms (of which building the variant "
+        f"scenario {1e3 * t_build:.1f} ms)",
+        f"  steps {st['n_steps']} ({st['n_rejected']} rejected), right-hand sides {st['n_rhs']}, records {n_rec}",
+        f"  one law evaluation {us * t_law:.2f} us, actuator {us * t_act:.3f} us, forward dynamics {us * t_dyn:.2f} "
+        f"us: the right-hand sides ~ {1e3 * rhs_model:.1f} ms (law {1e3 * st['n_rhs'] * t_law / n:.1f}, dynamics "
+        f"{1e3 * st['n_rhs'] * t_dyn / n:.1f})",
+        f"  the {n_rec - 2} records (law + dense output + accumulation) {1e3 * rec_cost:.1f} ms "
+        f"({1e6 * rec_cost / max(n_rec - 2, 1):.2f} us each; run with 2 records {1e3 * t_norec:.1f} ms, "
+        f"{sm2.stats['n_steps']} steps); integrator and the rest ~ {1e3 * (t_norec - rhs_model):.1f} ms",
+    ]
+    return lines
 
 
 def verdict(ok: bool) -> str:
@@ -119,7 +239,7 @@ def verdict(ok: bool) -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=FULL, help="runs per campaign (targets scale with it)")
-    ap.add_argument("--only", default="mbft,pd,scaling,dask", help="comma-separated subset")
+    ap.add_argument("--only", default="breakdown,mbft,pd,scaling,dask", help="comma-separated subset")
     ap.add_argument("--chunk-size", type=int, default=100)
     args = ap.parse_args()
     which = set(args.only.split(","))
@@ -131,6 +251,11 @@ def main() -> None:
     lines = []
     peak = 0
     try:
+        if "breakdown" in which:
+            for name in ("pd", "mbft"):
+                for line in breakdown(name):
+                    print(line)
+                    lines.append(line)
         walls: dict[str, float] = {}
         for name in ("mbft", "pd"):
             if name not in which and not (name == "pd" and which & {"scaling", "dask"}):

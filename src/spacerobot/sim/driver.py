@@ -238,13 +238,19 @@ def _accumulate(k, t, y, m, rec0, mp, A, WN) -> None:
 
 
 @kernel
-def _store(k, t, y, m, rec0, T, Y, V, TAU, REF, mp, A, WN) -> None:
-    """Record k: time, state and ``rec0 = [qd, dqd, ddqd, v, tau]`` written to row k, or, in metric mode
-    (``mp`` not empty), its time to T[k] and the rest folded into the accumulators (:func:`_accumulate`)."""
+def _store_metrics(k, t, y, m, rec0, T, mp, A, WN) -> None:
+    """Metric mode's :func:`_store`: record k's time to T[k], the rest folded into the accumulators.
+
+    (A function of its own rather than a branch in _store: passing three more arrays through _store and
+    _record measurably slowed the recording path, about 15 % of a PD run.)"""
     T[k] = t
-    if mp.shape[0] > 0:
-        _accumulate(k, t, y, m, rec0, mp, A, WN)
-        return
+    _accumulate(k, t, y, m, rec0, mp, A, WN)
+
+
+@kernel
+def _store(k, t, y, m, rec0, T, Y, V, TAU, REF) -> None:
+    """Write record k: time, state and ``rec0 = [qd, dqd, ddqd, v, tau]``."""
+    T[k] = t
     for i in range(y.shape[0]):
         Y[k, i] = y[i]
     for i in range(3 * m):
@@ -255,8 +261,8 @@ def _store(k, t, y, m, rec0, T, Y, V, TAU, REF, mp, A, WN) -> None:
 
 
 @kernel
-def _record(k, t, y, m, ap, ref, refp, law, cp, hold, vh, dzh, T, Y, V, TAU, REF, mp, A, WN, q, dq, z, qd, dqd,
-            ddqd, v, tau, dz, ws, rec0) -> int:
+def _record(k, t, y, m, ap, ref, refp, law, cp, hold, vh, dzh, T, Y, V, TAU, REF, q, dq, z, qd, dqd, ddqd, v,
+            tau, dz, ws, rec0) -> int:
     """Store record k: the state, the reference, and the command/torque recomputed from the state.
 
     Returns the rhs code of that evaluation; a record whose command is non-finite is still stored (it shows
@@ -270,7 +276,23 @@ def _record(k, t, y, m, ap, ref, refp, law, cp, hold, vh, dzh, T, Y, V, TAU, REF
         rec0[2 * m + i] = ddqd[i]
         rec0[3 * m + i] = v[i]
         rec0[4 * m + i] = tau[i]
-    _store(k, t, y, m, rec0, T, Y, V, TAU, REF, mp, A, WN)
+    _store(k, t, y, m, rec0, T, Y, V, TAU, REF)
+    return _R_OK if code == _R_NONFINITE_CMD else code
+
+
+@kernel
+def _record_metrics(k, t, y, m, ap, ref, refp, law, cp, hold, vh, dzh, T, mp, A, WN, q, dq, z, qd, dqd, ddqd, v,
+                    tau, dz, ws, rec0) -> int:
+    """Metric mode's :func:`_record`: the same evaluation, folded into the accumulators instead of stored."""
+    code = _command(t, y, m, ref, refp, law, cp, hold, vh, dzh, q, dq, z, qd, dqd, ddqd, v, dz, ws)
+    actuate_into(ap, v, tau)
+    for i in range(m):
+        rec0[i] = qd[i]
+        rec0[m + i] = dqd[i]
+        rec0[2 * m + i] = ddqd[i]
+        rec0[3 * m + i] = v[i]
+        rec0[4 * m + i] = tau[i]
+    _store_metrics(k, t, y, m, rec0, T, mp, A, WN)
     return _R_OK if code == _R_NONFINITE_CMD else code
 
 
@@ -383,7 +405,7 @@ def run_rk4(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min, st
     ``rtol``, ``atol``, ``rec_dt`` and ``max_steps`` are unused (one signature for both entries).
     """
     ny = y.shape[0]
-    nY = Y.shape[0]  # rows of Y: one per record, or 1 in metric mode (the record waiting for its command)
+    metric = mp.shape[0] > 0  # metric mode: Y has one row, for the record waiting for its command
     n_rej = 0
     n_rhs = 0
     status = ST_OK
@@ -407,8 +429,12 @@ def run_rk4(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min, st
         if st != _R_OK:
             status, cause = _fail_from_rhs(st)
             t_stop = 0.0
-    st = _record(i0, 0.0, y, m, ap, ref, refp, law, cp, hold, vh, dzh, T, Y, V, TAU, REF, mp, MACC, WN, q, dq, z,
-                 qd, dqd, ddqd, v, tau, dz, ws, rec0)
+    if metric:
+        st = _record_metrics(i0, 0.0, y, m, ap, ref, refp, law, cp, hold, vh, dzh, T, mp, MACC, WN, q, dq, z, qd,
+                             dqd, ddqd, v, tau, dz, ws, rec0)
+    else:
+        st = _record(i0, 0.0, y, m, ap, ref, refp, law, cp, hold, vh, dzh, T, Y, V, TAU, REF, q, dq, z, qd, dqd,
+                     ddqd, v, tau, dz, ws, rec0)
     k = np.int64(1)
     if status == ST_OK and st != _R_OK:
         status, cause = _fail_from_rhs(st)
@@ -433,7 +459,10 @@ def run_rk4(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min, st
             n_rhs += 4
             if code == 0:
                 if pending >= 0:  # stage 0 of the first successful (sub)step ran at the pending record
-                    _store(pending, T[pending], Y[pending % nY], m, rec0, T, Y, V, TAU, REF, mp, MACC, WN)
+                    if metric:
+                        _store_metrics(pending, T[pending], Y[0], m, rec0, T, mp, MACC, WN)
+                    else:
+                        _store(pending, T[pending], Y[pending], m, rec0, T, Y, V, TAU, REF)
                     pending = -1
                 for i in range(ny):
                     y[i] += h * (_RK4_B[0] * K[0, i] + _RK4_B[1] * K[1, i] + _RK4_B[2] * K[2, i]
@@ -467,14 +496,19 @@ def run_rk4(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min, st
                 break
         if (step + 1) % rec_every == 0 or step + 1 == nsteps_total:
             T[k] = (step + 1) * dt
+            row = 0 if metric else k
             for i in range(ny):
-                Y[k % nY, i] = y[i]
+                Y[row, i] = y[i]
             pending = k
             k += 1
     n_steps = step + 1 if nsteps_total > 0 else 0
     if pending >= 0:  # the last record (or one whose next step never completed stage 0): evaluate it here
-        st = _record(pending, T[pending], Y[pending % nY], m, ap, ref, refp, law, cp, hold, vh, dzh, T, Y, V, TAU,
-                     REF, mp, MACC, WN, q, dq, z, qd, dqd, ddqd, v, tau, dz, ws, rec0)
+        if metric:
+            st = _record_metrics(pending, T[pending], Y[0], m, ap, ref, refp, law, cp, hold, vh, dzh, T, mp, MACC,
+                                 WN, q, dq, z, qd, dqd, ddqd, v, tau, dz, ws, rec0)
+        else:
+            st = _record(pending, T[pending], Y[pending], m, ap, ref, refp, law, cp, hold, vh, dzh, T, Y, V, TAU,
+                         REF, q, dq, z, qd, dqd, ddqd, v, tau, dz, ws, rec0)
         if st != _R_OK and status == ST_OK and not hold:
             status, cause = _fail_from_rhs(st)
             t_stop = T[pending]
@@ -495,6 +529,7 @@ def run_dopri5(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min,
     """
     ny = y.shape[0]
     nrec = T.shape[0]
+    metric = mp.shape[0] > 0
     n_steps = 0
     n_rej = 0
     n_rhs = 0
@@ -513,8 +548,12 @@ def run_dopri5(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min,
         status = ST_DIVERGED
         cause = c0
         t_stop = 0.0
-    st = _record(i0, 0.0, y, m, ap, ref, refp, law, cp, hold, vh, dzh, T, Y, V, TAU, REF, mp, MACC, WN, q, dq, z,
-                 qd, dqd, ddqd, v, tau, dz, ws, rec0)
+    if metric:
+        st = _record_metrics(i0, 0.0, y, m, ap, ref, refp, law, cp, hold, vh, dzh, T, mp, MACC, WN, q, dq, z, qd,
+                             dqd, ddqd, v, tau, dz, ws, rec0)
+    else:
+        st = _record(i0, 0.0, y, m, ap, ref, refp, law, cp, hold, vh, dzh, T, Y, V, TAU, REF, q, dq, z, qd, dqd,
+                     ddqd, v, tau, dz, ws, rec0)
     k = np.int64(1)
     if status == ST_OK and st != _R_OK:
         status, cause = _fail_from_rhs(st)
@@ -594,8 +633,12 @@ def run_dopri5(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min,
                     ytmp[i] = ynew[i]
             else:
                 _dopri_dense(theta, h, y, ynew, K, ytmp)
-            st = _record(k, t_rec, ytmp, m, ap, ref, refp, law, cp, hold, vh, dzh, T, Y, V, TAU, REF, mp, MACC, WN,
-                         q, dq, z, qd, dqd, ddqd, v, tau, dz, ws, rec0)
+            if metric:
+                st = _record_metrics(k, t_rec, ytmp, m, ap, ref, refp, law, cp, hold, vh, dzh, T, mp, MACC, WN, q,
+                                     dq, z, qd, dqd, ddqd, v, tau, dz, ws, rec0)
+            else:
+                st = _record(k, t_rec, ytmp, m, ap, ref, refp, law, cp, hold, vh, dzh, T, Y, V, TAU, REF, q, dq, z,
+                             qd, dqd, ddqd, v, tau, dz, ws, rec0)
             k += 1
             if st != _R_OK:
                 status, cause = _fail_from_rhs(st)
