@@ -32,7 +32,7 @@ from .model import Robot, kinematics
 from .model.kinematics import generalized_jacobian, jacobian, jacobian_dot
 from .reference import Quintic, QuinticHermite, Reference, Sampled, Sinusoid, SumOfSines
 from .result import SimulationResult
-from .sim import BatchResult, SolverOptions, Status, simulate, simulate_batch
+from .sim import BatchResult, MetricsRequest, SolverOptions, Status, simulate, simulate_batch, simulate_metrics
 from .task_space import AttitudeProfile, CirclePath, LinePath, TaskSpaceReference, WaypointPath
 
 __all__ = [
@@ -55,6 +55,7 @@ __all__ = [
     "Layout",
     "LinePath",
     "MeasurementNoise",
+    "MetricsRequest",
     "OpenLoop",
     "Quintic",
     "QuinticHermite",
@@ -80,6 +81,7 @@ __all__ = [
     "run_campaign",
     "simulate",
     "simulate_batch",
+    "simulate_metrics",
 ]
 from ._version import __version__ as __version__
 
