@@ -224,9 +224,8 @@ def test_run_replaces_an_existing_output_folder_whole_or_leaves_it_untouched(tmp
     assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith(".")) == []
 
 
-def test_reproduce_quick_end_to_end(tmp_path):
-    out = tmp_path / "results"
-    p = cli("reproduce", "--quick", "--out", str(out), timeout=600)
+def test_reproduce_quick_end_to_end(quick_reproduction):
+    p, out = quick_reproduction, quick_reproduction.out  # `spacerobot reproduce --quick`, run once (conftest.py)
     assert p.returncode == 0, p.stderr[-2000:]
     assert "Traceback" not in p.stderr
     assert "wrote" in p.stdout and "report.html" in p.stdout
@@ -258,7 +257,7 @@ def test_reproduce_quick_end_to_end(tmp_path):
                 for setting in (SETTINGS if spec.uses_nnft else ("paper",)):
                     assert (out / "figures" / f"{spec.stem(setting)}.png").is_file(), spec.stem(setting)
                     assert (out / "figures" / f"{spec.stem(setting)}.svg").is_file(), spec.stem(setting)
-    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
+    assert [p.name for p in out.parent.iterdir()] == ["results"]  # no temporary folder left beside it
 
 
 def _check_verdicts_follow_from_the_metrics(out: Path, claims_file: dict) -> None:

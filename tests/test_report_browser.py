@@ -28,13 +28,11 @@ def chromium(url: str, profile: Path, *extra: str) -> subprocess.CompletedProces
 
 
 @pytest.fixture(scope="module")
-def report(tmp_path_factory) -> Path:
-    from spacerobot.experiments import reproduce
-
-    out = tmp_path_factory.mktemp("browser") / "results"
-    rep = reproduce(out, quick=True)
-    assert len(rep.figures) == 30
-    return out / "report.html"
+def report(quick_reproduction) -> Path:
+    """The quick reproduction's report (made once per session, conftest.py; read-only here)."""
+    assert quick_reproduction.returncode == 0, quick_reproduction.stderr[-2000:]
+    assert len(list((quick_reproduction.out / "figures").glob("*.png"))) == 30
+    return quick_reproduction.out / "report.html"
 
 
 def figure_check(dom: str) -> tuple[int, int]:
