@@ -352,8 +352,24 @@ class FrameRenderer:
         piece = self._trail_xy[start:stop]
         self._trail_piece.set_data(piece[:, 0], piece[:, 1])
         self.figure.draw_artist(self._trail_piece)
-        np.copyto(self._trail_background, self._buffer)
+        if start == 0:
+            np.copyto(self._trail_background, self._buffer)
+        else:  # only the piece's pixels changed: keep just its box (a full-frame copy was ~15 % of a frame)
+            rows, cols = self._piece_box(piece)
+            self._trail_background[rows, cols] = self._buffer[rows, cols]
         self._baked = stop
+
+    def _piece_box(self, piece: np.ndarray) -> tuple[slice, slice]:
+        """The buffer rows and columns a trail piece (data coordinates [m]) can touch when drawn: its pixel box
+        grown by the line's half-width and two pixels of antialiasing on every side, clipped to the frame."""
+        px = self.ax.transData.transform(piece)
+        pad = int(np.ceil(self._trail_piece.get_linewidth() * self.figure.dpi / 72.0 / 2.0)) + 2
+        x0, x1 = np.floor(px[:, 0].min()) - pad, np.ceil(px[:, 0].max()) + pad
+        y0, y1 = np.floor(px[:, 1].min()) - pad, np.ceil(px[:, 1].max()) + pad
+        H, W = self._buffer.shape[:2]
+        r0, r1 = max(0, int(H - y1)), min(H, int(H - y0) + 1)  # pixel y grows upwards, buffer rows downwards
+        c0, c1 = max(0, int(x0)), min(W, int(x1) + 1)
+        return slice(r0, r1), slice(c0, c1)
 
     def set_frame(self, k: int) -> str:
         """Give the moving artists frame ``k``'s data without drawing; returns the clock's text."""
