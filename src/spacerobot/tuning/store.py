@@ -1,0 +1,140 @@
+"""A tuning folder: ``manifest.json`` and two Parquet shards per evaluated batch (one generation).
+
+Layout::
+
+    DIR/manifest.json               format, spec (as parsed), spec hash, package version, the base scenario,
+                                    the gains, the plants, one entry per session
+    DIR/runs/batch-00000.parquet    one row per (candidate, plant) of batch 0: eval, plant, and every column of
+                                    the campaign evaluation (status, integrator counts, every metric)
+    DIR/evals/batch-00000.parquet   one row per candidate of batch 0: eval, batch, restart, generation, the unit
+                                    coordinates ``u.<gain>`` (float64, exact), the gains, cost, violation,
+                                    feasible, the value told to the optimiser ``f``, worst metrics
+
+A batch's runs shard is written first and its evals shard last, each atomically, so the evals shard is the
+checkpoint: resuming replays the batches whose evals shard exists (in order, from 0) and evaluates the rest.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from .._files import atomic_write
+from ..errors import ConfigError
+from .spec import TuneSpec
+
+__all__ = ["FORMAT", "add_session", "finished_batches", "open_folder", "read_evals", "read_manifest", "read_runs",
+           "write_batch"]
+
+FORMAT = "spacerobot-tune-1"
+MANIFEST = "manifest.json"
+
+
+def _version() -> str:
+    from .._version import __version__
+
+    return __version__
+
+
+def _write_json(path: Path, data: dict[str, Any]) -> None:
+    text = json.dumps(data, indent=1, allow_nan=False)
+    atomic_write(path, lambda fh: fh.write(text.encode("utf-8")))
+
+
+def read_manifest(out: str | os.PathLike[str]) -> dict[str, Any]:
+    p = Path(out) / MANIFEST
+    if not p.is_file():
+        raise ConfigError(f"{out}: not a tuning folder (no {MANIFEST})")
+    try:
+        m = json.loads(p.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"{p}: damaged ({exc})") from None
+    if not isinstance(m, dict) or m.get("format") != FORMAT:
+        raise ConfigError(f"{p}: format {m.get('format') if isinstance(m, dict) else None!r}, expected {FORMAT!r}")
+    return m
+
+
+def open_folder(out: str | os.PathLike[str], spec: TuneSpec) -> bool:
+    """Create the folder for ``spec`` (False) or reopen it to resume (True). Another spec, another package
+    version or a non-empty folder that is not a tuning folder are refused with a one-line ConfigError."""
+    d = Path(out)
+    if d.exists() and not d.is_dir():
+        raise ConfigError(f"--out {d}: exists and is not a folder")
+    if (d / MANIFEST).exists():
+        m = read_manifest(d)
+        if m.get("spec_hash") != spec.hash:
+            raise ConfigError(f"--out {d}: holds tuning run {m.get('name')!r} with a different spec (hash "
+                              f"{str(m.get('spec_hash'))[:12]}, this one {spec.hash[:12]}); use another folder, or "
+                              "delete it to start over")
+        if m.get("package_version") != _version():
+            raise ConfigError(f"--out {d}: was started by spacerobot {m.get('package_version')}, this is "
+                              f"{_version()}; finish it with that version or start a new folder")
+        for sub in ("runs", "evals"):
+            for tmp in (d / sub).glob(".tmp-*"):
+                tmp.unlink(missing_ok=True)
+        return True
+    if d.is_dir() and any(d.iterdir()):
+        raise ConfigError(f"--out {d}: exists, is not empty and holds no tuning run; choose a new folder")
+    (d / "runs").mkdir(parents=True, exist_ok=True)
+    (d / "evals").mkdir(parents=True, exist_ok=True)
+    _write_json(d / MANIFEST, {
+        "format": FORMAT, "name": spec.name, "title": spec.title, "spec_hash": spec.hash,
+        "package_version": _version(), "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "spec": dict(spec.raw),
+        "spec_source": spec.source, "base_scenario": dict(spec.base_raw),
+        "gains": [{"name": g.name, "paths": list(g.paths), "low": g.low, "high": g.high, "scale": g.scale}
+                  for g in spec.gains],
+        "plants": [p.name for p in spec.plants], "sessions": []})
+    return False
+
+
+def add_session(out: Path, session: dict[str, Any]) -> None:
+    m = read_manifest(out)
+    m.setdefault("sessions", []).append(session)
+    _write_json(out / MANIFEST, m)
+
+
+def _path(out: Path, kind: str, batch: int) -> Path:
+    return out / kind / f"batch-{batch:05d}.parquet"
+
+
+def finished_batches(out: str | os.PathLike[str]) -> int:
+    """How many batches are stored, counting from batch 0 (a gap ends the count: later shards are ignored)."""
+    d = Path(out)
+    k = 0
+    while _path(d, "evals", k).is_file():
+        k += 1
+    return k
+
+
+def write_batch(out: Path, batch: int, runs: pd.DataFrame, evals: pd.DataFrame) -> None:
+    """Write one batch: its runs shard, then its evals shard (the checkpoint)."""
+    for kind, table in (("runs", runs), ("evals", evals)):
+        atomic_write(_path(out, kind, batch),
+                     lambda fh, t=table: t.to_parquet(fh, index=False, engine="pyarrow", compression="zstd"))
+
+
+def read_batch_evals(out: str | os.PathLike[str], batch: int) -> pd.DataFrame:
+    return pd.read_parquet(_path(Path(out), "evals", batch), engine="pyarrow")
+
+
+def _read(out: str | os.PathLike[str], kind: str) -> pd.DataFrame:
+    n = finished_batches(out)
+    if n == 0:
+        return pd.DataFrame()
+    return pd.concat([pd.read_parquet(_path(Path(out), kind, k), engine="pyarrow") for k in range(n)],
+                     ignore_index=True)
+
+
+def read_evals(out: str | os.PathLike[str]) -> pd.DataFrame:
+    """Every stored candidate (one row each, in evaluation order)."""
+    return _read(out, "evals")
+
+
+def read_runs(out: str | os.PathLike[str]) -> pd.DataFrame:
+    """Every stored run (one row per candidate and plant)."""
+    return _read(out, "runs")
