@@ -73,13 +73,18 @@ __all__ = [
     "run_campaign",
     "simulate",
     "simulate_batch",
+    "tune",
 ]
 from ._version import __version__ as __version__
 
 
-def __getattr__(name: str) -> object:  # run_campaign on first use: campaigns import pandas, scipy.stats, pyarrow
+def __getattr__(name: str) -> object:  # run_campaign, tune on first use: campaigns import pandas, scipy.stats, pyarrow
     if name == "run_campaign":
         from .campaigns.run import run_campaign
 
         return run_campaign
+    if name == "tune":  # likewise: tuning imports the campaign machinery
+        from .tuning.run import tune
+
+        return tune
     raise AttributeError(f"module 'spacerobot' has no attribute {name!r}")

@@ -253,6 +253,11 @@ from .campaigns.cli import campaign_app  # noqa: E402 (the group lives with the 
 
 app.add_typer(campaign_app, name="campaign")
 
+# -- tune ----------------------------------------------------------------------------------------------------------
+from .tuning.cli import tune_app  # noqa: E402 (the group lives with the tuning package)
+
+app.add_typer(tune_app, name="tune")
+
 
 # -- entry point ---------------------------------------------------------------------------------------------------
 class _Interrupt:

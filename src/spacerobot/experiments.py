@@ -209,6 +209,7 @@ def reproduce(out: str | os.PathLike[str], *, quick: bool = False, jobs: int | N
             {"simulate", "figures", "report"}.
     """
     from .report.html import ReportData, render_report, steady_tracking_torque
+    from .report.tuned import tuned_section
 
     t_start = time.perf_counter()
     out = Path(out).resolve()
@@ -283,6 +284,11 @@ def reproduce(out: str | os.PathLike[str], *, quick: bool = False, jobs: int | N
         claims = {s: evaluate({role: metrics[name] for role, name in roles(s).items()}, params, setting=s)
                   for s in SETTINGS}
         write_metrics([metrics[n] for n in names], tmp)
+        t1 = time.perf_counter()  # the same-limit comparison of the shipped tuned scenarios (report/tuned.py)
+        tuned_html, tuned_record = tuned_section({r: metrics[n] for r, n in roles(SETTINGS[0]).items()},
+                                                 claims[SETTINGS[0]], params, quick)
+        (tmp / "tuned.json").write_text(json.dumps(tuned_record, indent=1, default=str), encoding="utf-8")
+        timings["tuned_comparison"] = time.perf_counter() - t1
         (tmp / "claims.json").write_text(json.dumps(
             {"parameters": params.to_dict(), "claims": [c.to_dict() for s in SETTINGS for c in claims[s]]},
             indent=1, allow_nan=False), encoding="utf-8")
@@ -302,7 +308,7 @@ def reproduce(out: str | os.PathLike[str], *, quick: bool = False, jobs: int | N
         }
         data = ReportData(reproduction=rep, manifest=manifest,
                           steady_torque=steady_tracking_torque(scenarios[SHARED_ROLES["mbft"]]),
-                          fig_dir=fig_dir)
+                          fig_dir=fig_dir, tuned_html=tuned_html)
         html_text = render_report(data)
         (tmp / "report.html").write_text(html_text, encoding="utf-8")
         timings["report"] = time.perf_counter() - t0

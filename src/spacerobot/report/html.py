@@ -57,6 +57,7 @@ class ReportData:
     manifest: dict[str, Any]
     steady_torque: np.ndarray  #: max |D qdd_d + C qd_d| + dead zone over one period, per coordinate [N m]
     fig_dir: Path
+    tuned_html: str = ""  #: the same-limit comparison of the tuned controllers (report/tuned.py)
 
 
 def steady_tracking_torque(sc: Scenario, samples: int = 2001) -> np.ndarray:
@@ -375,7 +376,8 @@ def render_report(data: ReportData) -> str:
             "array; <code>SimulationResult.load</code>), <code>scenarios/*.toml</code> (the exact inputs), "
             "<code>manifest.json</code>.</p></section>")
     foot = '<footer><p id="figure-check" data-loaded="0" data-total="0">figures loaded: (script not run)</p></footer>'
-    body = (head + _claims_section(rep) + _runs_section(rep) + _setup_section(rep, data) + _choices_section(rep)
+    body = (head + _claims_section(rep) + data.tuned_html
+            + _runs_section(rep) + _setup_section(rep, data) + _choices_section(rep)
             + _examples_section(rep) + _step_section(rep) + defs + foot)
     return (f'<!DOCTYPE html><html lang="en"><head><meta charset="utf-8"><meta name="viewport" '
             f'content="width=device-width, initial-scale=1"><title>spacerobot reproduction report</title>'

@@ -1,0 +1,124 @@
+"""``spacerobot tune``: search gains under actuator limits and model uncertainty; list and show shipped specs.
+
+    spacerobot tune SPEC.toml --out DIR [--budget N] [--workers N] [--scheduler ADDRESS]
+    spacerobot tune list
+    spacerobot tune show NAME
+
+``SPEC.toml`` may also be a shipped spec's name. Errors are one line with exit status 2; Ctrl-C keeps the
+finished batches (exit 130) and the same command resumes with the same history. A search that finds no
+feasible setting still exits 0 and says so (the least-violating one is written, labelled as such).
+"""
+
+from __future__ import annotations
+
+import shutil
+import sys
+import time
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+from typer.core import TyperGroup
+
+__all__ = ["tune_app"]
+
+
+class _DefaultRun(TyperGroup):
+    def parse_args(self, ctx: Any, args: list[str]) -> list[str]:
+        if args and args[0] not in self.commands and not args[0].startswith("-"):
+            args = ["run", *args]
+        return super().parse_args(ctx, args)
+
+
+tune_app = typer.Typer(
+    cls=_DefaultRun,
+    help="Gain tuning under actuator limits and plant uncertainty: spacerobot tune SPEC.toml --out DIR "
+         "(see also list, show).",
+    no_args_is_help=True,
+    rich_markup_mode=None,
+    context_settings={"help_option_names": ["-h", "--help"]},
+)
+
+
+@tune_app.command("run")
+def run_cmd(
+    spec: Annotated[str, typer.Argument(help="a tuning TOML file, or the name of a shipped spec")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="the tuning folder (created; rerun to resume)")],
+    budget: Annotated[int | None, typer.Option("--budget", help="replaces the spec's budget (evaluations)")] = None,
+    workers: Annotated[int | None, typer.Option("--workers", "-w", min=1,
+                                                help="processes of the built-in pool (default: the cores)")] = None,
+    scheduler: Annotated[str | None, typer.Option(
+        "--scheduler", help="a Dask scheduler, e.g. tcp://host:8786 (default: $DASK_SCHEDULER_ADDRESS)")] = None,
+    no_report: Annotated[bool, typer.Option("--no-report", help="skip report.html (and its extra runs)")] = False,
+) -> None:
+    """Run (or resume) a search; write DIR/tuned.toml, top.csv, convergence.png, tradeoff.png, report.html."""
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from ..errors import ConfigError
+    from .run import effective_method, tune
+    from .spec import resolve
+
+    if budget is not None and budget < 1:
+        raise ConfigError(f"--budget: must be >= 1, got {budget}")
+    sp = resolve(spec, budget=budget)
+    _, note = effective_method(sp)
+    if note:
+        sys.stderr.write(f"spacerobot: note: {note}\n")
+    t0 = time.perf_counter()
+    bar = Progress(TextColumn("evaluations"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[info]}"),
+                   TimeElapsedColumn(), console=Console(stderr=True), transient=False)
+    with bar:
+        task = bar.add_task("tune", total=sp.budget, info="")
+
+        def progress(done: int, total: int, info: dict[str, Any]) -> None:
+            best = info["best"]
+            bar.update(task, completed=min(done, total), info=("replayed" if info["replayed"] else "") +
+                       (f" batch best {best:.4g}" if best == best else " no feasible in batch"))
+
+        try:
+            res = tune(sp, out, workers=workers, scheduler=scheduler, progress=progress, report=not no_report)
+        except KeyboardInterrupt:
+            from .store import finished_batches
+
+            bar.stop()
+            sys.stderr.write(f"spacerobot: interrupted: {finished_batches(out)} batches are kept in {out}; run the "
+                             "same command again to resume\n")
+            raise
+    n = len(res.evals)
+    print(f"{sp.name}: {n} candidates x {len(sp.plants)} plants evaluated with {res.method} "
+          f"({res.batches_run} batches run, {res.batches_replayed} replayed) in {time.perf_counter() - t0:.1f} s")
+    gains = ", ".join(f"{k} = {v:.5g}" for k, v in res.best_gains.items())
+    if res.feasible:
+        print(f"best feasible ({res.n_feasible} of {n} feasible): cost {float(res.best['cost']):.6g}, worst peak "
+              f"|tau| {float(res.best['worst_peak_torque']):.4g} N·m, worst RMSE after Ts "
+              f"{float(res.best['worst_rmse_after_ts']):.4g} rad; {gains}")
+    else:
+        print(f"NO feasible candidate among {n}; the least-violating one (violation "
+              f"{float(res.best['violation']):.4g}, NOT a solution): {gains}")
+    print(f"wrote {res.scenario}" + (f" and {res.report}" if res.report else ""))
+
+
+@tune_app.command("list")
+def list_cmd() -> None:
+    """List the tuning specs shipped with the package."""
+    from rich.console import Console
+    from rich.table import Table
+
+    from .spec import load_shipped, shipped_specs
+
+    table = Table(title="shipped tuning specs (spacerobot tune show NAME prints one)")
+    for col in ("name", "scenario", "gains", "plants", "budget", "optimiser", "title"):
+        table.add_column(col)
+    for name in shipped_specs():
+        sp = load_shipped(name)
+        table.add_row(name, sp.scenario, str(sp.dim), str(len(sp.plants)), str(sp.budget), sp.method, sp.title)
+    Console(width=max(120, shutil.get_terminal_size().columns)).print(table)
+
+
+@tune_app.command("show")
+def show_cmd(name: Annotated[str, typer.Argument(help="a shipped tuning spec (see spacerobot tune list)")]) -> None:
+    """Print a shipped tuning spec's TOML (copy it, edit it, run it)."""
+    from .spec import shipped_spec_text
+
+    sys.stdout.write(shipped_spec_text(name))
