@@ -29,6 +29,7 @@ bench: $(VENV)/.installed-test
 	$(PY) benchmarks/bench_animation.py
 	$(PY) benchmarks/bench_coldstart.py
 	$(PY) benchmarks/bench_campaigns.py
+	$(PY) benchmarks/bench_tuning.py
 
 lint: $(VENV)/.installed-test
 	$(PY) -m ruff check src tests benchmarks
