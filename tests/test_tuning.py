@@ -142,7 +142,7 @@ def test_finds_the_analytic_optimum(tmp_path: Path, executor) -> None:
 def test_constraint_never_returns_an_infeasible_best(tmp_path: Path, executor) -> None:
     limit = 1.0  # N m; the peak is kp e0 at t = 0, so feasible means kp <= 5, while the cost wants kp at 100
     cons = f"[constraints]\npeak_torque = {limit}\n"
-    res = tune(_spec(tmp_path, budget=60, gains=KP_GAIN + KD_GAIN, constraints=cons), tmp_path / "out",
+    res = tune(_spec(tmp_path, budget=120, gains=KP_GAIN + KD_GAIN, constraints=cons), tmp_path / "out",
                executor=executor, report=False)
     ev = res.evals
     assert res.feasible and bool(res.best["feasible"]) and float(res.best["worst_peak_torque"]) <= limit

@@ -4,8 +4,9 @@
   candidate was feasible, ``least_violating.toml`` instead, saying so in its title and description;
 - ``top.csv``: the best settings, feasible ones first (by cost), then the least-violating infeasible ones;
 - ``convergence.png``: the best feasible cost against the evaluations (restarts marked);
-- ``tradeoff.png``: the worst peak |tau| against the worst RMSE after Ts over every candidate whose runs all
-  completed, feasible ones in colour, the Pareto front (smaller is better in both) marked.
+- ``tradeoff.png``: the worst peak |tau| against the worst RMSE after Ts (the RMSE over the run if no run has a
+  sample after Ts) over every candidate whose runs all completed, feasible ones in colour, the Pareto front
+  (smaller is better in both) marked.
 """
 
 from __future__ import annotations
@@ -96,7 +97,13 @@ def tradeoff_figure(spec: TuneSpec, evals: pd.DataFrame) -> object:
     ax = fig.add_subplot()
     done = evals["plants_ok"].to_numpy() == len(spec.plants)
     x = np.where(done, evals["worst_peak_torque"].to_numpy(dtype=float), np.nan)
+    ymetric = "rmse_after_ts"
     y = np.where(done, evals["worst_rmse_after_ts"].to_numpy(dtype=float), np.nan)
+    if not np.isfinite(y).any():  # no sample after Ts (Ts >= t_final): the RMSE over the run instead
+        ymetric = "rmse"
+        y = np.where(done, evals["worst_rmse"].to_numpy(dtype=float), np.nan)
+    both = np.isfinite(x) & np.isfinite(y)
+    x, y = np.where(both, x, np.nan), np.where(both, y, np.nan)
     feas = evals["feasible"].to_numpy(dtype=bool)
     ax.scatter(x[~feas], y[~feas], s=8, color="tab:gray", alpha=0.5, label="infeasible")
     ax.scatter(x[feas], y[feas], s=10, color="tab:blue", label="feasible")
@@ -107,10 +114,13 @@ def tradeoff_figure(spec: TuneSpec, evals: pd.DataFrame) -> object:
         ax.axvline(spec.peak_torque, color="tab:red", ls="--", lw=1, label=f"limit {spec.peak_torque:g} N·m")
     for v, setter in ((x, ax.set_xscale), (y, ax.set_yscale)):
         pos = v[np.isfinite(v) & (v > 0)]
-        if pos.size > 1 and pos.max() / pos.min() > 20:
+        if pos.size > 1 and pos.min() > 0 and pos.max() / pos.min() > 20:
             setter("log")
     ax.set_xlabel("peak |tau| [N·m] (max over coordinates and plants)")
-    ax.set_ylabel("RMSE after Ts [rad] (max over coordinates and plants)")
+    ax.set_ylabel(f"{ymetric.replace('_', ' ').replace('rmse', 'RMSE').replace(' ts', ' Ts')} [rad] "
+                  "(max over coordinates and plants)")
+    if not both.any():
+        ax.text(0.5, 0.5, "no completed candidate", transform=ax.transAxes, ha="center", va="center", color="red")
     ax.set_title(f"{spec.name}: torque against tracking, {int(np.isfinite(x).sum())} completed candidates",
                  fontsize=10)
     ax.legend(fontsize=8)
