@@ -27,7 +27,7 @@ from spacerobot.metrics import compute_metrics
 from spacerobot.plotting import Curve, error_figure, torque_figure, tracking_figure
 from spacerobot.result import SimulationResult, coordinate_names
 
-EXAMPLES = sorted(set(scenarios.shipped_names()) - set(run_names()))
+EXAMPLES = sorted(n for n in set(scenarios.shipped_names()) - set(run_names()) if not n.startswith("tuned_"))
 LINKS = {1: ("arm1_pd", "arm1_mbft", "arm1_nnft_strong"), 4: ("arm4_pd", "arm4_mbft", "arm4_nnft_strong"),
          6: ("arm6_pd", "arm6_mbft", "arm6_nnft_strong")}
 ENV = {**os.environ, "COLUMNS": "200", "NO_COLOR": "1"}

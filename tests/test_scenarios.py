@@ -18,7 +18,7 @@ from spacerobot.scenarios.schema import control_class
 
 SHIPPED = scenarios.shipped_names()
 PAPER = sorted(run_names())  #: the reproduction's scenarios (the paper's robot)
-EXAMPLES = sorted(set(SHIPPED) - set(PAPER))  #: the example robots (tests/test_nlink_scenarios.py)
+EXAMPLES = sorted(n for n in set(SHIPPED) - set(PAPER) if not n.startswith("tuned_"))  #: the example robots
 PLANT = {"masses": [44.0, 4.8, 3.6], "inertias": [18.337, 1.8, 1.8], "lengths": [1.0, 1.0, 1.0],
          "com_offsets": [0.5, 0.55, 0.55]}
 CASES = {1: [1.5, 1.0, 1.0], 2: [1.2, 0.8, 0.8], 3: [1.0, 0.5, 0.5]}

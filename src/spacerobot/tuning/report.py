@@ -17,6 +17,7 @@ import base64
 import html
 import io
 import math
+import re
 import time
 from pathlib import Path
 from typing import Any
@@ -113,13 +114,18 @@ def _apply_any(spec: TuneSpec, raw: dict[str, Any], values: dict[str, Any]) -> d
 def comparators(spec: TuneSpec, best: pd.Series) -> dict[str, dict[str, Any]]:
     """label -> gain values: the tuned setting, the base scenario's and the reproduction's presets."""
     out: dict[str, dict[str, Any]] = {"tuned": {g.name: float(best[g.name]) for g in spec.gains}}
-    out["base scenario"] = {g.name: get_path(spec.base_raw, g.paths[0]) for g in spec.gains}
+    base = {g.name: get_path(spec.base_raw, g.paths[0]) for g in spec.gains}
+    base_label = "base scenario"
     for label, name in PRESETS.get(spec.base.controller_type, ()):
         if name in shipped_names():
             vals = preset_values(spec, name)
-            if vals is not None and vals != out["base scenario"]:
+            if vals is None:
+                continue
+            if vals == base:
+                base_label = f"base scenario = {label}"
+            else:
                 out[label] = vals
-    return out
+    return {"tuned": out.pop("tuned"), base_label: base, **out}
 
 
 def _compare_section(spec: TuneSpec, comps: dict[str, dict[str, Any]], pool: VariantPool) -> str:
@@ -178,10 +184,8 @@ def _claims_section(spec: TuneSpec, best: pd.Series, comps: dict[str, dict[str, 
     baseline, _ = run_metrics(base_scen, params)
     cols: dict[str, list[Any]] = {}
     for label, vals in comps.items():
-        if label == "base scenario" and len(comps) > 2:
-            continue
         raw = _apply_any(spec, dict(load_shipped(PRESETS[kind][0][1]).raw), vals)
-        sc = with_solver(raw, f"claims_{label.replace(' ', '_')}")
+        sc = with_solver(raw, "claims_" + re.sub(r"[^a-z0-9]+", "_", label.lower()).strip("_"))
         mets, _ = run_metrics(role_scenarios(sc), params)
         cols[label] = claims_with(baseline, mets, params, label)
     rows = []
