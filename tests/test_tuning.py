@@ -279,3 +279,41 @@ def test_pareto_mask() -> None:
     x = np.array([1.0, 2.0, 3.0, 2.5, np.nan, 1.0])
     y = np.array([3.0, 2.0, 1.0, 2.5, 0.0, 4.0])
     np.testing.assert_array_equal(pareto_mask(x, y), [True, True, True, False, False, False])
+
+
+def test_report_html_is_written_and_self_contained(tmp_path: Path, executor) -> None:
+    res = tune(_spec(tmp_path, budget=8), tmp_path / "out", executor=executor, report=True)
+    text = res.report.read_text(encoding="utf-8")
+    assert "best feasible has cost" in text and "data:image/png;base64," in text
+    assert "base scenario" in text and "rmse.joint1" in text  # the comparison on every metric
+    assert "not the reproduction's problem" in text  # a one-link arm: the paper's claims do not apply
+    assert "src=\"http" not in text and "<link" not in text
+
+
+def test_reproduction_section_uses_the_shipped_tuned_scenarios() -> None:
+    from spacerobot.paper import load_runs, report_parameters, roles
+    from spacerobot.report.claims import REPRODUCED
+    from spacerobot.report.tuned import TUNED_SCENARIOS, run_metrics, tuned_section
+    from spacerobot.scenarios import from_dict, shipped_names
+
+    assert set(TUNED_SCENARIOS.values()) <= set(shipped_names())
+    params = report_parameters(True)
+    fast = {}
+    for role, name in roles("paper").items():  # the reproduction's runs, quick, on dopri5 to keep the test short
+        raw = dict(load_runs(True)[name].raw)
+        raw["solver"] = {"method": "dopri5", "t_final": 3.0, "dt": 1e-4, "rtol": 1e-6, "atol": 1e-8,
+                         "record_dt": 0.002, "state_limit": 1e6}
+        fast[role] = from_dict(raw, source=name)
+    baseline, _ = run_metrics(fast, params, quick=True)
+    from spacerobot.report.claims import evaluate
+
+    paper = evaluate(baseline, params, setting="paper")
+    html, rec = tuned_section(baseline, paper, params, quick=True)
+    assert "Same-limit comparison" in html and "QUICK MODE" in html
+    assert {c.claim.id: c.verdict.verdict for c in paper} == {k: v["paper"] for k, v in rec["claims"].items()}
+    # an independent check of one verdict: with every controller tuned, "PD's torque is too large" holds iff the
+    # tuned PD's own run exceeds the limit somewhere
+    pd_peak = max(j["peak_torque"] for j in rec["runs"]["pd"]["joints"].values())
+    expected = pd_peak > params.actuator_limit
+    assert (rec["claims"]["pd_torque_too_large"]["all_tuned"] == REPRODUCED) == expected
+    assert set(rec["runs"]) >= {"nnft", "case1", "case2", "case3", "pd"}
