@@ -65,6 +65,17 @@ def candidate_claims(folder: Path, baseline: dict[str, RunMetrics], params: Any)
     return pd.DataFrame(out)
 
 
+def _min_peak_in_funnel(folder: Path) -> float:
+    """The lowest worst-plant peak |tau| among candidates whose runs all completed inside the funnel after Ts."""
+    runs = store.read_runs(folder)
+    inside = runs[[c for c in runs.columns if c.startswith("in_funnel_after_ts.")]].eq(1.0).all(axis=1)
+    ok = (runs["status"] == "ok") & inside
+    peak = runs[[c for c in runs.columns if c.startswith("peak_torque.")]].max(axis=1)
+    per = pd.DataFrame({"eval": runs["eval"], "ok": ok, "peak": peak}).groupby("eval").agg(ok=("ok", "all"),
+                                                                                             peak=("peak", "max"))
+    return float(per.loc[per["ok"], "peak"].min()) if per["ok"].any() else math.nan
+
+
 def summarise(folders: dict[str, Path]) -> pd.DataFrame:
     rows = []
     for kind, d in folders.items():
@@ -78,6 +89,7 @@ def summarise(folders: dict[str, Path]) -> pd.DataFrame:
                      "best_violation": float(best["violation"]),
                      "min_worst_peak_torque_completed_Nm": float(ev.loc[ev["plants_ok"] == ev["plants_ok"].max(),
                                                                         "worst_peak_torque"].min()),
+                     "min_worst_peak_torque_in_funnel_Nm": _min_peak_in_funnel(d),
                      "restarts": int(ev["restart"].max())})
     return pd.DataFrame(rows)
 
