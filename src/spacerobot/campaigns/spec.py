@@ -53,13 +53,13 @@ import re
 import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
 from pydantic import BeforeValidator, Field, ValidationError
 
+from .._toml_files import parse_toml, read_text, shipped_file, shipped_stems
 from ..errors import ConfigError
 from ..metrics import JOINT_METRICS
 from ..result import coordinate_names
@@ -553,46 +553,24 @@ def _plain(x: Any) -> Any:
 def loads(text: str, *, source: str = "<string>", base_dir: str | Path | None = None,
           runs: int | None = None) -> CampaignSpec:
     """Parse and validate campaign TOML text (see :func:`from_dict`)."""
-    prefix = f"{source}: " if source else ""
-    if not text.strip():
-        raise ConfigError(f"{prefix}the file is empty (expected a campaign in TOML)")
-    try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{prefix}not valid TOML: {exc}") from None
-    return from_dict(raw, source=source, base_dir=base_dir, runs=runs)
+    return from_dict(parse_toml(text, source, "a campaign"), source=source, base_dir=base_dir, runs=runs)
 
 
 def load(path: str | Path, *, runs: int | None = None) -> CampaignSpec:
     """Read and validate a campaign file; a relative ``scenario`` file is read from the campaign file's folder."""
     p = Path(path)
-    if not p.is_file():
-        raise ConfigError(f"{p}: no such file" if not p.exists() else f"{p}: not a file")
-    try:
-        text = p.read_bytes().decode("utf-8")
-    except OSError as exc:
-        raise ConfigError(f"{p}: cannot read ({exc.strerror})") from None
-    except UnicodeDecodeError:
-        raise ConfigError(f"{p}: not valid TOML: the file is not UTF-8 text") from None
-    return loads(text, source=p.name, base_dir=p.resolve().parent, runs=runs)
+    return loads(read_text(p), source=p.name, base_dir=p.resolve().parent, runs=runs)
 
 
 # -- shipped campaigns -----------------------------------------------------------------------------------------
-def _data_dir() -> Path:
-    return Path(str(resources.files("spacerobot.campaigns").joinpath("data")))
-
-
 def shipped_campaigns() -> list[str]:
     """Names of the campaigns shipped with the package."""
-    return sorted(p.stem for p in _data_dir().glob("*.toml"))
+    return shipped_stems("spacerobot.campaigns")
 
 
 def shipped_campaign_path(name: str) -> Path:
     """Path of a shipped campaign; an unknown name raises ConfigError listing the known ones."""
-    p = _data_dir() / f"{name}.toml"
-    if not name or "/" in name or "\\" in name or not p.is_file():
-        raise ConfigError(f"no shipped campaign named {name!r}; known: {', '.join(shipped_campaigns())}")
-    return p
+    return shipped_file("spacerobot.campaigns", name, "campaign")
 
 
 def shipped_campaign_text(name: str) -> str:

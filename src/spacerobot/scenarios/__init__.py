@@ -10,10 +10,9 @@ See :mod:`spacerobot.scenarios.schema` for the file format.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from importlib import resources
 from pathlib import Path
 
-from ..errors import ConfigError
+from .._toml_files import shipped_file, shipped_stems
 from .build import SolverSettings
 from .load import Scenario, from_dict, load, loads
 from .notes import environment_summary, scenario_notes
@@ -39,21 +38,14 @@ __all__ = [
 ]
 
 
-def _data_dir() -> Path:
-    return Path(str(resources.files(__package__).joinpath("data")))
-
-
 def shipped_names() -> list[str]:
     """Names of the scenarios shipped with the package (file stems, sorted)."""
-    return sorted(p.stem for p in _data_dir().glob("*.toml"))
+    return shipped_stems(__package__)
 
 
 def shipped_path(name: str) -> Path:
     """Path of a shipped scenario; an unknown name raises ConfigError listing the known ones."""
-    p = _data_dir() / f"{name}.toml"
-    if not name or "/" in name or "\\" in name or not p.is_file():
-        raise ConfigError(f"no shipped scenario named {name!r}; known: {', '.join(shipped_names())}")
-    return p
+    return shipped_file(__package__, name, "scenario")
 
 
 def shipped_text(name: str) -> str:

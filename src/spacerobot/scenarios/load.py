@@ -9,7 +9,6 @@ the key path.
 from __future__ import annotations
 
 import re
-import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,6 +17,7 @@ from typing import Any
 import numpy as np
 from pydantic import ValidationError
 
+from .._toml_files import parse_toml, read_text
 from ..control.base import Controller
 from ..environment import Environment
 from ..errors import ConfigError
@@ -248,14 +248,7 @@ def _in_users_words(msg: str, path: str) -> str:
 
 def loads(text: str, *, source: str = "<string>", overrides: Sequence[str] = ()) -> Scenario:
     """Parse and validate scenario TOML text (``overrides``: as for :func:`from_dict`)."""
-    prefix = f"{source}: " if source else ""
-    if not text.strip():
-        raise ConfigError(f"{prefix}the file is empty (expected a scenario in TOML)")
-    try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{prefix}not valid TOML: {exc}") from None
-    return from_dict(raw, source=source, overrides=overrides)
+    return from_dict(parse_toml(text, source, "a scenario"), source=source, overrides=overrides)
 
 
 def load(path: str | Path, *, overrides: Sequence[str] = ()) -> Scenario:
@@ -264,16 +257,4 @@ def load(path: str | Path, *, overrides: Sequence[str] = ()) -> Scenario:
     ``overrides``: ``PATH=VALUE`` strings applied before validation, as for :func:`from_dict`.
     """
     p = Path(path)
-    if not p.exists():
-        raise ConfigError(f"{p}: no such file")
-    if not p.is_file():
-        raise ConfigError(f"{p}: not a file")
-    try:
-        data = p.read_bytes()
-    except OSError as exc:
-        raise ConfigError(f"{p}: cannot read ({exc.strerror})") from None
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError:
-        raise ConfigError(f"{p}: not valid TOML: the file is not UTF-8 text") from None
-    return loads(text, source=p.name, overrides=overrides)
+    return loads(read_text(p), source=p.name, overrides=overrides)

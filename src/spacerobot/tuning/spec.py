@@ -66,16 +66,15 @@ import hashlib
 import json
 import math
 import re
-import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
 from pydantic import BeforeValidator, Field, ValidationError
 
+from .._toml_files import parse_toml, read_text, shipped_file, shipped_stems
 from ..campaigns.requirement import BOOL_METRICS, PER_COORDINATE, Requirement, parse_requirement
 from ..campaigns.spec import ParameterSpec, SolverChanges, _plain, _read_base, _solver_table
 from ..campaigns.spec import from_dict as campaign_from_dict
@@ -487,45 +486,24 @@ def _from_dict(raw: Mapping[str, Any], *, base_dir: Path | None, budget: int | N
 def loads(text: str, *, source: str = "<string>", base_dir: str | Path | None = None,
           budget: int | None = None) -> TuneSpec:
     """Parse and validate tuning TOML text (see :func:`from_dict`)."""
-    prefix = f"{source}: " if source else ""
-    if not text.strip():
-        raise ConfigError(f"{prefix}the file is empty (expected a tuning spec in TOML)")
-    try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{prefix}not valid TOML: {exc}") from None
-    return from_dict(raw, source=source, base_dir=base_dir, budget=budget)
+    return from_dict(parse_toml(text, source, "a tuning spec"), source=source, base_dir=base_dir, budget=budget)
 
 
 def load(path: str | Path, *, budget: int | None = None) -> TuneSpec:
     """Read and validate a tuning file; a relative ``scenario`` file is read from the file's folder."""
     p = Path(path)
-    if not p.is_file():
-        raise ConfigError(f"{p}: no such file" if not p.exists() else f"{p}: not a file")
-    try:
-        text = p.read_bytes().decode("utf-8")
-    except OSError as exc:
-        raise ConfigError(f"{p}: cannot read ({exc.strerror})") from None
-    except UnicodeDecodeError:
-        raise ConfigError(f"{p}: not valid TOML: the file is not UTF-8 text") from None
-    return loads(text, source=p.name, base_dir=p.resolve().parent, budget=budget)
+    return loads(read_text(p), source=p.name, base_dir=p.resolve().parent, budget=budget)
 
 
 # -- shipped specs ---------------------------------------------------------------------------------------------
-def _data_dir() -> Path:
-    return Path(str(resources.files("spacerobot.tuning").joinpath("data")))
-
-
 def shipped_specs() -> list[str]:
     """Names of the tuning specs shipped with the package."""
-    return sorted(p.stem for p in _data_dir().glob("*.toml"))
+    return shipped_stems("spacerobot.tuning")
 
 
 def shipped_spec_path(name: str) -> Path:
-    p = _data_dir() / f"{name}.toml"
-    if not name or "/" in name or "\\" in name or not p.is_file():
-        raise ConfigError(f"no shipped tuning spec named {name!r}; known: {', '.join(shipped_specs())}")
-    return p
+    """Path of a shipped tuning spec; an unknown name raises ConfigError listing the known ones."""
+    return shipped_file("spacerobot.tuning", name, "tuning spec")
 
 
 def shipped_spec_text(name: str) -> str:
