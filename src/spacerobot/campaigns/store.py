@@ -20,7 +20,6 @@ interrupted write can leave, and :func:`open_folder` removes them).
 
 from __future__ import annotations
 
-import json
 import os
 import time
 from collections.abc import Iterable
@@ -31,6 +30,8 @@ import numpy as np
 import pandas as pd
 
 from .._files import atomic_write
+from .._manifest import check_resumable, package_version, write_json
+from .._manifest import read_manifest as read_folder_manifest
 from ..errors import ConfigError
 from .spec import CampaignSpec
 
@@ -52,19 +53,8 @@ MANIFEST = "manifest.json"
 RUNS = "runs"
 
 
-def _version() -> str:
-    from .._version import __version__
-
-    return __version__
-
-
 def shard_path(out: Path, chunk: int) -> Path:
     return out / RUNS / f"chunk-{chunk:05d}.parquet"
-
-
-def _write_json(path: Path, data: dict[str, Any]) -> None:
-    text = json.dumps(data, indent=1, allow_nan=False)
-    atomic_write(path, lambda fh: fh.write(text.encode("utf-8")))
 
 
 def manifest_for(spec: CampaignSpec) -> dict[str, Any]:
@@ -78,7 +68,7 @@ def manifest_for(spec: CampaignSpec) -> dict[str, Any]:
         "runs": spec.runs,
         "chunk_size": spec.chunk_size,
         "sampling": spec.sampling,
-        "package_version": _version(),
+        "package_version": package_version(),
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
         "spec": dict(spec.raw),
         "spec_source": spec.source,
@@ -92,17 +82,7 @@ def manifest_for(spec: CampaignSpec) -> dict[str, Any]:
 
 def read_manifest(out: str | os.PathLike[str]) -> dict[str, Any]:
     """The manifest of a campaign folder (a one-line ConfigError if there is none or it is damaged)."""
-    p = Path(out) / MANIFEST
-    if not p.is_file():
-        raise ConfigError(f"{out}: not a campaign folder (no {MANIFEST})")
-    try:
-        m = json.loads(p.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as exc:
-        raise ConfigError(f"{p}: damaged ({exc})") from None
-    if not isinstance(m, dict) or m.get("format") != FORMAT:
-        found = m.get("format") if isinstance(m, dict) else None
-        raise ConfigError(f"{p}: format {found!r}, expected {FORMAT!r}")
-    return m
+    return read_folder_manifest(out, MANIFEST, FORMAT, "campaign")
 
 
 def check_folder(out: str | os.PathLike[str], spec: CampaignSpec) -> bool:
@@ -115,14 +95,7 @@ def check_folder(out: str | os.PathLike[str], spec: CampaignSpec) -> bool:
     if d.exists() and not d.is_dir():
         raise ConfigError(f"--out {d}: exists and is not a folder")
     if (d / MANIFEST).exists():
-        m = read_manifest(d)
-        if m.get("spec_hash") != spec.hash:
-            raise ConfigError(f"--out {d}: holds campaign {m.get('name')!r} with a different spec (hash "
-                              f"{str(m.get('spec_hash'))[:12]}, this one {spec.hash[:12]}); use another folder, "
-                              "or delete it to start over")
-        if m.get("package_version") != _version():
-            raise ConfigError(f"--out {d}: was started by spacerobot {m.get('package_version')}, this is "
-                              f"{_version()}; finish it with that version or start a new folder")
+        check_resumable(d, read_manifest(d), spec.hash, "campaign")
         return True
     if d.is_dir() and any(d.iterdir()):
         raise ConfigError(f"--out {d}: exists, is not empty and holds no campaign; choose a new folder")
@@ -139,7 +112,7 @@ def open_folder(out: str | os.PathLike[str], spec: CampaignSpec) -> dict[str, An
         return read_manifest(d)
     (d / RUNS).mkdir(parents=True, exist_ok=True)
     m = manifest_for(spec)
-    _write_json(d / MANIFEST, m)
+    write_json(d / MANIFEST, m)
     return m
 
 
@@ -147,7 +120,7 @@ def add_session(out: Path, session: dict[str, Any]) -> None:
     """Append one session's record (start, end, chunks run, wall time, executor) to the manifest."""
     m = read_manifest(out)
     m.setdefault("sessions", []).append(session)
-    _write_json(out / MANIFEST, m)
+    write_json(out / MANIFEST, m)
 
 
 def finished_chunks(out: str | os.PathLike[str], n_chunks: int) -> set[int]:

@@ -168,7 +168,7 @@ def tune(spec: TuneSpec | str | os.PathLike[str], out: str | os.PathLike[str], *
                           f"({note or 'a different optimiser'}); resume it where that optimiser is available")
     if not resumed:
         m["method"] = method
-        store._write_json(out_dir / store.MANIFEST, m)
+        store.write_json(out_dir / store.MANIFEST, m)
     started = time.strftime("%Y-%m-%dT%H:%M:%S%z")
     x0 = np.array([g.initial for g in sp.gains], dtype=float)
     with VariantPool(executor=executor, workers=workers, scheduler=scheduler,

@@ -16,7 +16,6 @@ checkpoint: resuming replays the batches whose evals shard exists (in order, fro
 
 from __future__ import annotations
 
-import json
 import os
 import time
 from pathlib import Path
@@ -25,6 +24,8 @@ from typing import Any
 import pandas as pd
 
 from .._files import atomic_write
+from .._manifest import check_resumable, package_version, write_json
+from .._manifest import read_manifest as read_folder_manifest
 from ..errors import ConfigError
 from .spec import TuneSpec
 
@@ -35,28 +36,9 @@ FORMAT = "spacerobot-tune-1"
 MANIFEST = "manifest.json"
 
 
-def _version() -> str:
-    from .._version import __version__
-
-    return __version__
-
-
-def _write_json(path: Path, data: dict[str, Any]) -> None:
-    text = json.dumps(data, indent=1, allow_nan=False)
-    atomic_write(path, lambda fh: fh.write(text.encode("utf-8")))
-
-
 def read_manifest(out: str | os.PathLike[str]) -> dict[str, Any]:
-    p = Path(out) / MANIFEST
-    if not p.is_file():
-        raise ConfigError(f"{out}: not a tuning folder (no {MANIFEST})")
-    try:
-        m = json.loads(p.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as exc:
-        raise ConfigError(f"{p}: damaged ({exc})") from None
-    if not isinstance(m, dict) or m.get("format") != FORMAT:
-        raise ConfigError(f"{p}: format {m.get('format') if isinstance(m, dict) else None!r}, expected {FORMAT!r}")
-    return m
+    """The manifest of a tuning folder (a one-line ConfigError if there is none or it is damaged)."""
+    return read_folder_manifest(out, MANIFEST, FORMAT, "tuning")
 
 
 def open_folder(out: str | os.PathLike[str], spec: TuneSpec) -> bool:
@@ -66,14 +48,7 @@ def open_folder(out: str | os.PathLike[str], spec: TuneSpec) -> bool:
     if d.exists() and not d.is_dir():
         raise ConfigError(f"--out {d}: exists and is not a folder")
     if (d / MANIFEST).exists():
-        m = read_manifest(d)
-        if m.get("spec_hash") != spec.hash:
-            raise ConfigError(f"--out {d}: holds tuning run {m.get('name')!r} with a different spec (hash "
-                              f"{str(m.get('spec_hash'))[:12]}, this one {spec.hash[:12]}); use another folder, or "
-                              "delete it to start over")
-        if m.get("package_version") != _version():
-            raise ConfigError(f"--out {d}: was started by spacerobot {m.get('package_version')}, this is "
-                              f"{_version()}; finish it with that version or start a new folder")
+        check_resumable(d, read_manifest(d), spec.hash, "tuning run")
         for sub in ("runs", "evals"):
             for tmp in (d / sub).glob(".tmp-*"):
                 tmp.unlink(missing_ok=True)
@@ -82,9 +57,9 @@ def open_folder(out: str | os.PathLike[str], spec: TuneSpec) -> bool:
         raise ConfigError(f"--out {d}: exists, is not empty and holds no tuning run; choose a new folder")
     (d / "runs").mkdir(parents=True, exist_ok=True)
     (d / "evals").mkdir(parents=True, exist_ok=True)
-    _write_json(d / MANIFEST, {
+    write_json(d / MANIFEST, {
         "format": FORMAT, "name": spec.name, "title": spec.title, "spec_hash": spec.hash,
-        "package_version": _version(), "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "spec": dict(spec.raw),
+        "package_version": package_version(), "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "spec": dict(spec.raw),
         "spec_source": spec.source, "base_scenario": dict(spec.base_raw),
         "gains": [{"name": g.name, "paths": list(g.paths), "low": g.low, "high": g.high, "scale": g.scale}
                   for g in spec.gains],
@@ -95,7 +70,7 @@ def open_folder(out: str | os.PathLike[str], spec: TuneSpec) -> bool:
 def add_session(out: Path, session: dict[str, Any]) -> None:
     m = read_manifest(out)
     m.setdefault("sessions", []).append(session)
-    _write_json(out / MANIFEST, m)
+    write_json(out / MANIFEST, m)
 
 
 def _path(out: Path, kind: str, batch: int) -> Path:
