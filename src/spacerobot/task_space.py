@@ -101,8 +101,19 @@ class Path:
         raise NotImplementedError
 
 
+class _TimedPath(Path):
+    """A path traversed once over ``duration`` [s] from ``t_start`` [s] (the subclass declares both fields)."""
+
+    t_start: float
+    duration: float
+
+    @property
+    def end_time(self) -> float:
+        return self.t_start + self.duration
+
+
 @dataclass(frozen=True, eq=False)
-class LinePath(Path):
+class LinePath(_TimedPath):
     """A straight line from ``start`` to ``end`` [m] over ``duration`` [s] from ``t_start`` [s] (quintic timing)."""
 
     start: np.ndarray
@@ -117,10 +128,6 @@ class LinePath(Path):
         object.__setattr__(self, "duration", positive_scalar("path.duration", duration))
         object.__setattr__(self, "t_start", _number("path.t_start", t_start, minimum=0.0))
 
-    @property
-    def end_time(self) -> float:
-        return self.t_start + self.duration
-
     def evaluate(self, t: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         s, ds, dds = quintic_timing(np.atleast_1d(t), self.t_start, self.duration)
         d = self.end - self.start
@@ -132,7 +139,7 @@ class LinePath(Path):
 
 
 @dataclass(frozen=True, eq=False)
-class CirclePath(Path):
+class CirclePath(_TimedPath):
     """An arc of the circle about ``center`` [m] of ``radius`` [m]: the polar angle runs from ``start_angle`` by
     ``sweep`` [rad] (2 pi: a full circle; negative: clockwise) over ``duration`` [s] from ``t_start`` (quintic)."""
 
@@ -152,10 +159,6 @@ class CirclePath(Path):
         object.__setattr__(self, "sweep", _number("path.sweep", sweep))
         object.__setattr__(self, "duration", positive_scalar("path.duration", duration))
         object.__setattr__(self, "t_start", _number("path.t_start", t_start, minimum=0.0))
-
-    @property
-    def end_time(self) -> float:
-        return self.t_start + self.duration
 
     def evaluate(self, t: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         s, ds, dds = quintic_timing(np.atleast_1d(t), self.t_start, self.duration)
