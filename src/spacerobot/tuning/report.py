@@ -14,7 +14,6 @@ runs made here:
 from __future__ import annotations
 
 import base64
-import html
 import io
 import math
 import re
@@ -28,6 +27,8 @@ import pandas as pd
 from .._files import atomic_write
 from ..campaigns.variants import VariantPool
 from ..metrics import JOINT_METRICS, UNITS
+from ..report._format import esc as _e
+from ..report._format import table as _table
 from ..scenarios import from_dict as scenario_from_dict
 from ..scenarios import get_path, load_shipped, set_path, shipped_names
 from .objective import score
@@ -54,10 +55,6 @@ td:first-child,th:first-child{text-align:left}.big{font-size:1.4em;font-weight:b
 """
 
 
-def _e(x: Any) -> str:
-    return html.escape(str(x), quote=True)
-
-
 def _n(x: Any, digits: int = 4) -> str:
     try:
         f = float(x)
@@ -66,12 +63,6 @@ def _n(x: Any, digits: int = 4) -> str:
     if math.isnan(f):
         return "–"
     return f"{f:.{digits}g}"
-
-
-def _table(header: list[str], rows: list[list[str]]) -> str:
-    h = "".join(f"<th>{_e(c)}</th>" for c in header)
-    body = "".join("<tr>" + "".join(f"<td>{c}</td>" for c in r) + "</tr>" for r in rows)
-    return f"<table><thead><tr>{h}</tr></thead><tbody>{body}</tbody></table>"
 
 
 def _png(fig: Any) -> str:
