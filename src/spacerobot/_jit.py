@@ -8,6 +8,8 @@
   traceback; it also removes a zero test from every division (about 15 % of a PD step).
 
 Use ``@kernel`` or ``@kernel(inline="always")`` / ``@kernel(parallel=True)``.
+
+:func:`borrow` gives a compiled caller views of its arrays that carry no reference count, for hot loops.
 """
 
 from __future__ import annotations
@@ -17,9 +19,38 @@ from functools import partial
 from typing import Any
 
 from numba import njit
+from numba import types as nbtypes
+from numba.core import cgutils
 from numba.core.dispatcher import Dispatcher
+from numba.extending import intrinsic
 
 kernel = partial(njit, cache=True, error_model="numpy")
+
+
+@intrinsic
+def borrow(typingctx: Any, arr: Any) -> Any:
+    """``borrow(a)`` in compiled code: a view of array ``a`` (same data, shape and strides) without a reference
+    count (its NRT meminfo and parent are NULL).
+
+    Why: Numba increments and decrements the reference count of every array argument of a compiled function at
+    each call (atomic operations, about 5-15 ns each), and its reference-count pruning pass cannot remove them in
+    a function that calls a first-class function (a control law, a reference). The driver's stage function takes
+    25 arrays, so those calls were about a quarter of a PD step. On a borrowed view they reduce to a NULL test.
+
+    Only for views that live no longer than the array they borrow from: the entry point borrows its own
+    arguments and passes the views down; a view is never returned, stored or boxed to Python. In plain Python
+    (the interpreted twin) it is the identity.
+    """
+    if not isinstance(arr, nbtypes.Array):
+        return None
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        ary = context.make_array(arr)(context, builder, value=args[0])
+        ary.meminfo = cgutils.get_null_value(ary.meminfo.type)
+        ary.parent = cgutils.get_null_value(ary.parent.type)
+        return ary._getvalue()
+
+    return arr(arr), codegen
 
 
 def python_twin(fn: Any) -> Any:
@@ -36,8 +67,15 @@ def python_twin(fn: Any) -> Any:
     twin = types.FunctionType(py.__code__, glb, py.__name__, py.__defaults__, py.__closure__)
     _TWINS[fn] = twin
     for name, value in py.__globals__.items():
-        glb[name] = python_twin(value) if isinstance(value, Dispatcher) else value
+        glb[name] = python_twin(value) if isinstance(value, Dispatcher) else _PY_INTRINSICS.get(id(value), value)
     return twin
+
+
+def _identity(a: Any) -> Any:
+    return a
+
+
+_PY_INTRINSICS: dict[int, Any] = {id(borrow): _identity}  # intrinsics -> what they are in interpreted code
 
 
 _TWINS: dict[Any, Any] = {}

@@ -35,7 +35,7 @@ from __future__ import annotations
 import numpy as np
 from numba import types
 
-from .._jit import kernel
+from .._jit import borrow, kernel
 from ..actuators import actuate_into
 from ..control.base import LAW_TYPE
 from ..environment import add_disturbance
@@ -80,12 +80,13 @@ def _split_state(y, m, q, dq, z) -> None:
         z[i] = y[2 * m + i]
 
 
-@kernel
+@kernel(inline="always")
 def _command(t, y, m, ref, refp, law, cp, hold, vh, dzh, q, dq, z, qd, dqd, ddqd, v, dz, ws) -> int:
     """Reference and command at (t, y): qd, dqd, ddqd, and v, dz from the law (or the held vh, dzh).
 
     Returns an rhs code: the law's status mapped (1 outside the funnel, other non-zero: unknown status), or a
-    non-finite command.
+    non-finite command. Inlined into its callers (Numba IR): as a call at every stage it cost about 25 % of a
+    PD run, in argument passing and reference counting.
     """
     _split_state(y, m, q, dq, z)
     ref(refp, t, qd, dqd, ddqd)
@@ -404,6 +405,13 @@ def run_rk4(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min, st
     stage leaves a barrier's feasible set is halved (down to ``dt_min``) and regrown: the funnel stage guard.
     ``rtol``, ``atol``, ``rec_dt`` and ``max_steps`` are unused (one signature for both entries).
     """
+    # views without reference counts for the whole run (_jit.borrow: ~25 % of a PD step otherwise)
+    rp, ap, refp, cp, dist, noise = borrow(rp), borrow(ap), borrow(refp), borrow(cp), borrow(dist), borrow(noise)
+    quanta, vbuf, y, ynew, ytmp, K = borrow(quanta), borrow(vbuf), borrow(y), borrow(ynew), borrow(ytmp), borrow(K)
+    q, dq, z, qd, dqd, ddqd = borrow(q), borrow(dq), borrow(z), borrow(qd), borrow(dqd), borrow(ddqd)
+    v, tau, ddq, dz, Dw, ws = borrow(v), borrow(tau), borrow(ddq), borrow(dz), borrow(Dw), borrow(ws)
+    vh, dzh, rec0, T, Y, V = borrow(vh), borrow(dzh), borrow(rec0), borrow(T), borrow(Y), borrow(V)
+    TAU, REF, mp, MACC, WN, info = borrow(TAU), borrow(REF), borrow(mp), borrow(MACC), borrow(WN), borrow(info)
     ny = y.shape[0]
     metric = mp.shape[0] > 0  # metric mode: Y has one row, for the record waiting for its command
     n_rej = 0
@@ -527,6 +535,13 @@ def run_dopri5(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min,
     ``vbuf`` and ``delay`` are unused (one signature for both entries; simulate() refuses a sampled controller
     with dopri5). The disturbance ``dist`` applies.
     """
+    # views without reference counts for the whole run (_jit.borrow: ~25 % of a PD step otherwise)
+    rp, ap, refp, cp, dist, noise = borrow(rp), borrow(ap), borrow(refp), borrow(cp), borrow(dist), borrow(noise)
+    quanta, vbuf, y, ynew, ytmp, K = borrow(quanta), borrow(vbuf), borrow(y), borrow(ynew), borrow(ytmp), borrow(K)
+    q, dq, z, qd, dqd, ddqd = borrow(q), borrow(dq), borrow(z), borrow(qd), borrow(dqd), borrow(ddqd)
+    v, tau, ddq, dz, Dw, ws = borrow(v), borrow(tau), borrow(ddq), borrow(dz), borrow(Dw), borrow(ws)
+    vh, dzh, rec0, T, Y, V = borrow(vh), borrow(dzh), borrow(rec0), borrow(T), borrow(Y), borrow(V)
+    TAU, REF, mp, MACC, WN, info = borrow(TAU), borrow(REF), borrow(mp), borrow(MACC), borrow(WN), borrow(info)
     ny = y.shape[0]
     nrec = T.shape[0]
     metric = mp.shape[0] > 0
