@@ -176,6 +176,27 @@ def test_mp4_frame_count_duration_and_size_read_back(runs, tmp_path: Path) -> No
     assert not list(tmp_path.glob(".tmp-*"))
 
 
+def test_mp4_decodes_to_the_drawn_colours(runs, tmp_path: Path) -> None:
+    """The frames reach x264 through our own RGBA -> yuv420p conversion: decoded, they are the drawn pixels up to
+    the codec's loss; the same frame with red and blue swapped is far off (negative control)."""
+    res = runs["fine"]
+    path = an.animate(res, tmp_path / "colours.mp4", fps=30, quality=10)
+    reader = imageio_ffmpeg.read_frames(str(path))
+    meta = next(reader)
+    W, H = meta["size"]
+    decoded = [np.frombuffer(b, dtype=np.uint8).reshape(H, W, 3) for b in reader]
+    drawn = an.FrameRenderer(res, fps=30)
+    for k in (0, 30, 60):
+        ref = drawn.draw(k)[..., :3].astype(np.int64)
+        got = decoded[k].astype(np.int64)
+        assert np.abs(got - ref).mean() < 1.5, k
+        coloured = np.abs(ref[..., 0] - ref[..., 2]) > 40  # the base, the trail: where a swap shows
+        assert coloured.sum() > 500
+        err = np.abs(got - ref)[coloured].mean()
+        assert err < 20.0, k  # ~10 here: chroma is subsampled 2 x 2 and the edges are antialiased
+        assert np.abs(got - ref[..., ::-1])[coloured].mean() > 3 * err, k
+
+
 def test_mp4_with_speed_ghost_and_errors(runs, tmp_path: Path) -> None:
     path = an.animate(runs["fine"], tmp_path / "fast.mp4", fps=20, speed=2.0, ghost=True, errors_inset=True,
                       preset="superfast")

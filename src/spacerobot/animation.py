@@ -303,6 +303,8 @@ class FrameRenderer:
             self._cursor = axe.axvline(float(result.t[0]), color="k", lw=1.0, animated=True)
             self._artists.append(self._cursor)
         self.canvas.draw()
+        # the Agg renderer, kept: Figure.draw_artist asks the canvas for it (and checks its size) at every call
+        self._renderer = self.canvas.get_renderer()
         self._background = self.canvas.copy_from_bbox(fig.bbox)
         # the hot loop restores and keeps backgrounds as plain array copies (cheaper than restore_region)
         self._buffer = np.asarray(self.canvas.buffer_rgba())
@@ -329,7 +331,7 @@ class FrameRenderer:
             np.copyto(self._buffer, self._static)
             artists = self._artists
         for a in artists:
-            self.figure.draw_artist(a)
+            a.draw(self._renderer)
         self._clock.draw(clock, self._buffer)
         return self._buffer
 
@@ -351,7 +353,7 @@ class FrameRenderer:
             start = max(0, self._baked - 1)  # overlap one point so the pieces join
         piece = self._trail_xy[start:stop]
         self._trail_piece.set_data(piece[:, 0], piece[:, 1])
-        self.figure.draw_artist(self._trail_piece)
+        self._trail_piece.draw(self._renderer)
         if start == 0:
             np.copyto(self._trail_background, self._buffer)
         else:  # only the piece's pixels changed: keep just its box (a full-frame copy was ~15 % of a frame)
@@ -521,13 +523,21 @@ def _write_mp4(renderer: FrameRenderer, path: str, quality: float, preset: str,
     ffmpeg = _ffmpeg()
     from fractions import Fraction
 
-    writer = ffmpeg.write_frames(path, (renderer.width, renderer.height), pix_fmt_in="rgba", fps=Fraction(
+    from ._yuv import rgba_to_yuv420p
+
+    # Frames go to ffmpeg already in yuv420p (_yuv.py: ffmpeg's own RGBA conversion cost ~20 % of the encode).
+    # x264 gets one core fewer than the machine has (at most 4): this process draws on the other one, and it is
+    # the slower of the two beyond ~3 cores; on 2 cores one x264 thread made the 30 s clip 15 % faster than
+    # x264's default of 3 threads competing with the drawing (benchmarks/bench_animation.py).
+    threads = max(1, min(4, (os.cpu_count() or 2) - 1))
+    writer = ffmpeg.write_frames(path, (renderer.width, renderer.height), pix_fmt_in="yuv420p", fps=Fraction(
         renderer.fps).limit_denominator(1001), codec="libx264", quality=quality, macro_block_size=2,
-        output_params=["-preset", preset, "-movflags", "+faststart"])
+        output_params=["-preset", preset, "-threads", str(threads), "-movflags", "+faststart"])
     writer.send(None)
+    yuv = np.empty(renderer.width * renderer.height * 3 // 2, dtype=np.uint8)
     try:
         for frame in _frames(renderer, progress):
-            writer.send(frame)
+            writer.send(rgba_to_yuv420p(frame, yuv))
     finally:
         writer.close()
 
