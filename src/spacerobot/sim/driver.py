@@ -239,18 +239,17 @@ def _accumulate(k, t, y, m, rec0, mp, A, WN) -> None:
 
 
 @kernel
-def _store_metrics(k, t, y, m, rec0, T, mp, A, WN) -> None:
-    """Metric mode's :func:`_store`: record k's time to T[k], the rest folded into the accumulators.
-
-    (A function of its own rather than a branch in _store: passing three more arrays through _store and
-    _record measurably slowed the recording path, about 15 % of a PD run.)"""
+def _store_metrics(k, t, y, m, rec0, T, Y, V, TAU, REF, mp, A, WN) -> None:
+    """Metric mode's :func:`_store` (the same signature, :data:`STORE_TYPE`): record k's time to T[k], the rest
+    folded into the accumulators; ``Y``, ``V``, ``TAU``, ``REF`` are not written."""
     T[k] = t
     _accumulate(k, t, y, m, rec0, mp, A, WN)
 
 
 @kernel
-def _store(k, t, y, m, rec0, T, Y, V, TAU, REF) -> None:
-    """Write record k: time, state and ``rec0 = [qd, dqd, ddqd, v, tau]``."""
+def _store(k, t, y, m, rec0, T, Y, V, TAU, REF, mp, A, WN) -> None:
+    """Write record k: time, state and ``rec0 = [qd, dqd, ddqd, v, tau]`` (``mp``, ``A``, ``WN``: unused, for the
+    one signature :data:`STORE_TYPE` that metric mode's :func:`_store_metrics` shares)."""
     T[k] = t
     for i in range(y.shape[0]):
         Y[k, i] = y[i]
@@ -262,9 +261,10 @@ def _store(k, t, y, m, rec0, T, Y, V, TAU, REF) -> None:
 
 
 @kernel
-def _record(k, t, y, m, ap, ref, refp, law, cp, hold, vh, dzh, T, Y, V, TAU, REF, q, dq, z, qd, dqd, ddqd, v,
-            tau, dz, ws, rec0) -> int:
-    """Store record k: the state, the reference, and the command/torque recomputed from the state.
+def _record(k, t, y, m, ap, ref, refp, law, cp, hold, vh, dzh, store, T, Y, V, TAU, REF, mp, A, WN, q, dq, z, qd,
+            dqd, ddqd, v, tau, dz, ws, rec0) -> int:
+    """Record k: the command and torque recomputed from the state (t, y), then ``store`` (:func:`_store`, or
+    metric mode's :func:`_store_metrics`: a first-class function, so that the driver compiles neither into itself).
 
     Returns the rhs code of that evaluation; a record whose command is non-finite is still stored (it shows
     the divergence), so only the funnel and unknown-status codes are failures here.
@@ -277,23 +277,7 @@ def _record(k, t, y, m, ap, ref, refp, law, cp, hold, vh, dzh, T, Y, V, TAU, REF
         rec0[2 * m + i] = ddqd[i]
         rec0[3 * m + i] = v[i]
         rec0[4 * m + i] = tau[i]
-    _store(k, t, y, m, rec0, T, Y, V, TAU, REF)
-    return _R_OK if code == _R_NONFINITE_CMD else code
-
-
-@kernel
-def _record_metrics(k, t, y, m, ap, ref, refp, law, cp, hold, vh, dzh, T, mp, A, WN, q, dq, z, qd, dqd, ddqd, v,
-                    tau, dz, ws, rec0) -> int:
-    """Metric mode's :func:`_record`: the same evaluation, folded into the accumulators instead of stored."""
-    code = _command(t, y, m, ref, refp, law, cp, hold, vh, dzh, q, dq, z, qd, dqd, ddqd, v, dz, ws)
-    actuate_into(ap, v, tau)
-    for i in range(m):
-        rec0[i] = qd[i]
-        rec0[m + i] = dqd[i]
-        rec0[2 * m + i] = ddqd[i]
-        rec0[3 * m + i] = v[i]
-        rec0[4 * m + i] = tau[i]
-    _store_metrics(k, t, y, m, rec0, T, mp, A, WN)
+    store(k, t, y, m, rec0, T, Y, V, TAU, REF, mp, A, WN)
     return _R_OK if code == _R_NONFINITE_CMD else code
 
 
@@ -322,6 +306,14 @@ def _sample(j, t, y, ymeas, noise, quanta, delay, vbuf, m, ref, refp, law, cp, v
     for i in range(m):
         vh[i] = vbuf[(j - delay) % (delay + 1), i] if j >= delay else 0.0
     return code
+
+
+@kernel
+def _no_sample(j, t, y, ymeas, noise, quanta, delay, vbuf, m, ref, refp, law, cp, vh, dzh, q, dq, z, qd, dqd, ddqd,
+               vnew, ws) -> int:
+    """:data:`SAMPLE_TYPE` for a run without zero-order hold (never called): so that such a run does not compile
+    :func:`_sample`."""
+    return _R_OK
 
 
 @kernel
@@ -396,12 +388,13 @@ def _dopri_dense(theta, h, y0, y1, K, out) -> None:
 
 @kernel(nogil=True)
 def run_rk4(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min, state_limit, max_steps, rp, ap, ref,
-            refp, law, cp, dist, noise, quanta, vbuf, delay, y, ynew, ytmp, K, q, dq, z, qd, dqd, ddqd, v, tau, ddq,
-            dz, Dw, ws, vh, dzh, rec0, T, Y, V, TAU, REF, mp, MACC, WN, info) -> None:
+            refp, law, cp, store, sample, dist, noise, quanta, vbuf, delay, y, ynew, ytmp, K, q, dq, z, qd, dqd,
+            ddqd, v, tau, ddq, dz, Dw, ws, vh, dzh, rec0, T, Y, V, TAU, REF, mp, MACC, WN, info) -> None:
     """Integrate the closed loop from t = 0 to t_final with classical RK4 at fixed step ``dt``.
 
     Records every ``rec_every`` steps (and at t_final); zero-order hold of the command every ``zoh_every``
-    steps if > 0, each sample through :func:`_sample` (measurement noise, quantisation, input delay). A step whose
+    steps if > 0, each sample through ``sample`` (:func:`_sample`: measurement noise, quantisation, input delay);
+    each record through ``store`` (:func:`_store` or :func:`_store_metrics`; see :func:`helpers`). A step whose
     stage leaves a barrier's feasible set is halved (down to ``dt_min``) and regrown: the funnel stage guard.
     ``rtol``, ``atol``, ``rec_dt`` and ``max_steps`` are unused (one signature for both entries).
     """
@@ -432,17 +425,13 @@ def run_rk4(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min, st
         cause = c0
         t_stop = 0.0
     if hold and status == ST_OK:
-        st = _sample(i0, 0.0, y, ynew, noise, quanta, delay, vbuf, m, ref, refp, law, cp, vh, dzh, q, dq, z, qd,
+        st = sample(i0, 0.0, y, ynew, noise, quanta, delay, vbuf, m, ref, refp, law, cp, vh, dzh, q, dq, z, qd,
                      dqd, ddqd, v, ws)
         if st != _R_OK:
             status, cause = _fail_from_rhs(st)
             t_stop = 0.0
-    if metric:
-        st = _record_metrics(i0, 0.0, y, m, ap, ref, refp, law, cp, hold, vh, dzh, T, mp, MACC, WN, q, dq, z, qd,
-                             dqd, ddqd, v, tau, dz, ws, rec0)
-    else:
-        st = _record(i0, 0.0, y, m, ap, ref, refp, law, cp, hold, vh, dzh, T, Y, V, TAU, REF, q, dq, z, qd, dqd,
-                     ddqd, v, tau, dz, ws, rec0)
+    st = _record(i0, 0.0, y, m, ap, ref, refp, law, cp, hold, vh, dzh, store, T, Y, V, TAU, REF, mp, MACC, WN, q,
+                 dq, z, qd, dqd, ddqd, v, tau, dz, ws, rec0)
     k = np.int64(1)
     if status == ST_OK and st != _R_OK:
         status, cause = _fail_from_rhs(st)
@@ -467,10 +456,8 @@ def run_rk4(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min, st
             n_rhs += 4
             if code == 0:
                 if pending >= 0:  # stage 0 of the first successful (sub)step ran at the pending record
-                    if metric:
-                        _store_metrics(pending, T[pending], Y[0], m, rec0, T, mp, MACC, WN)
-                    else:
-                        _store(pending, T[pending], Y[pending], m, rec0, T, Y, V, TAU, REF)
+                    store(pending, T[pending], Y[0 if metric else pending], m, rec0, T, Y, V, TAU, REF, mp, MACC,
+                          WN)
                     pending = -1
                 for i in range(ny):
                     y[i] += h * (_RK4_B[0] * K[0, i] + _RK4_B[1] * K[1, i] + _RK4_B[2] * K[2, i]
@@ -496,7 +483,7 @@ def run_rk4(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min, st
             t_stop = (step + 1) * dt
             break
         if hold and (step + 1) % zoh_every == 0:
-            st = _sample(np.int64((step + 1) // zoh_every), (step + 1) * dt, y, ynew, noise, quanta, delay, vbuf, m,
+            st = sample(np.int64((step + 1) // zoh_every), (step + 1) * dt, y, ynew, noise, quanta, delay, vbuf, m,
                          ref, refp, law, cp, vh, dzh, q, dq, z, qd, dqd, ddqd, v, ws)
             if st != _R_OK:
                 status, cause = _fail_from_rhs(st)
@@ -511,12 +498,9 @@ def run_rk4(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min, st
             k += 1
     n_steps = step + 1 if nsteps_total > 0 else 0
     if pending >= 0:  # the last record (or one whose next step never completed stage 0): evaluate it here
-        if metric:
-            st = _record_metrics(pending, T[pending], Y[0], m, ap, ref, refp, law, cp, hold, vh, dzh, T, mp, MACC,
-                                 WN, q, dq, z, qd, dqd, ddqd, v, tau, dz, ws, rec0)
-        else:
-            st = _record(pending, T[pending], Y[pending], m, ap, ref, refp, law, cp, hold, vh, dzh, T, Y, V, TAU,
-                         REF, q, dq, z, qd, dqd, ddqd, v, tau, dz, ws, rec0)
+        row = 0 if metric else pending
+        st = _record(pending, T[pending], Y[row], m, ap, ref, refp, law, cp, hold, vh, dzh, store, T, Y, V, TAU, REF,
+                     mp, MACC, WN, q, dq, z, qd, dqd, ddqd, v, tau, dz, ws, rec0)
         if st != _R_OK and status == ST_OK and not hold:
             status, cause = _fail_from_rhs(st)
             t_stop = T[pending]
@@ -525,8 +509,8 @@ def run_rk4(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min, st
 
 @kernel(nogil=True)
 def run_dopri5(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min, state_limit, max_steps, rp, ap,
-               ref, refp, law, cp, dist, noise, quanta, vbuf, delay, y, ynew, ytmp, K, q, dq, z, qd, dqd, ddqd, v, tau,
-               ddq, dz, Dw, ws, vh, dzh, rec0, T, Y, V, TAU, REF, mp, MACC, WN, info) -> None:
+               ref, refp, law, cp, store, sample, dist, noise, quanta, vbuf, delay, y, ynew, ytmp, K, q, dq, z, qd,
+               dqd, ddqd, v, tau, ddq, dz, Dw, ws, vh, dzh, rec0, T, Y, V, TAU, REF, mp, MACC, WN, info) -> None:
     """Integrate the closed loop from t = 0 to t_final with Dormand-Prince 5(4) (FSAL, error control).
 
     ``dt`` is the first step; steps are chosen by error control alone (``rtol``, ``atol``), and records every
@@ -544,7 +528,6 @@ def run_dopri5(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min,
     TAU, REF, mp, MACC, WN, info = borrow(TAU), borrow(REF), borrow(mp), borrow(MACC), borrow(WN), borrow(info)
     ny = y.shape[0]
     nrec = T.shape[0]
-    metric = mp.shape[0] > 0
     n_steps = 0
     n_rej = 0
     n_rhs = 0
@@ -563,12 +546,8 @@ def run_dopri5(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min,
         status = ST_DIVERGED
         cause = c0
         t_stop = 0.0
-    if metric:
-        st = _record_metrics(i0, 0.0, y, m, ap, ref, refp, law, cp, hold, vh, dzh, T, mp, MACC, WN, q, dq, z, qd,
-                             dqd, ddqd, v, tau, dz, ws, rec0)
-    else:
-        st = _record(i0, 0.0, y, m, ap, ref, refp, law, cp, hold, vh, dzh, T, Y, V, TAU, REF, q, dq, z, qd, dqd,
-                     ddqd, v, tau, dz, ws, rec0)
+    st = _record(i0, 0.0, y, m, ap, ref, refp, law, cp, hold, vh, dzh, store, T, Y, V, TAU, REF, mp, MACC, WN, q,
+                 dq, z, qd, dqd, ddqd, v, tau, dz, ws, rec0)
     k = np.int64(1)
     if status == ST_OK and st != _R_OK:
         status, cause = _fail_from_rhs(st)
@@ -648,12 +627,8 @@ def run_dopri5(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min,
                     ytmp[i] = ynew[i]
             else:
                 _dopri_dense(theta, h, y, ynew, K, ytmp)
-            if metric:
-                st = _record_metrics(k, t_rec, ytmp, m, ap, ref, refp, law, cp, hold, vh, dzh, T, mp, MACC, WN, q,
-                                     dq, z, qd, dqd, ddqd, v, tau, dz, ws, rec0)
-            else:
-                st = _record(k, t_rec, ytmp, m, ap, ref, refp, law, cp, hold, vh, dzh, T, Y, V, TAU, REF, q, dq, z,
-                             qd, dqd, ddqd, v, tau, dz, ws, rec0)
+            st = _record(k, t_rec, ytmp, m, ap, ref, refp, law, cp, hold, vh, dzh, store, T, Y, V, TAU, REF, mp,
+                         MACC, WN, q, dq, z, qd, dqd, ddqd, v, tau, dz, ws, rec0)
             k += 1
             if st != _R_OK:
                 status, cause = _fail_from_rhs(st)
@@ -686,11 +661,43 @@ _A1 = types.float64[::1]
 _A2 = types.float64[:, ::1]
 _I8 = types.int64
 _F8 = types.float64
-#: the one signature both entries are compiled for: the law and the reference are first-class function arguments
+#: ``store(k, t, y, m, rec0, T, Y, V, TAU, REF, mp, A, WN)``: :func:`_store` or :func:`_store_metrics`
+STORE_SIGNATURE = types.void(_I8, _F8, _A1, _I8, _A1, _A1, _A2, _A2, _A2, _A2, _A1, _A2, _A2)
+STORE_TYPE = types.FunctionType(STORE_SIGNATURE)
+#: ``sample(j, t, y, ymeas, noise, quanta, delay, vbuf, m, ref, refp, law, cp, vh, dzh, q, dq, z, qd, dqd, ddqd,
+#: vnew, ws) -> code``: :func:`_sample` or :func:`_no_sample`
+SAMPLE_SIGNATURE = types.int64(_I8, _F8, _A1, _A1, _A2, _A1, _I8, _A2, _I8, REFERENCE_TYPE, _A1, LAW_TYPE, _A1,
+                               *([_A1] * 10))
+SAMPLE_TYPE = types.FunctionType(SAMPLE_SIGNATURE)
+#: the one signature both entries are compiled for: the law, the reference, the record store and the ZOH sampler
+#: are first-class function arguments
 RUN_SIGNATURE = types.void(_I8, _F8, _F8, _F8, _F8, _I8, _F8, _I8, _F8, _F8, _I8, _A1, _A1, REFERENCE_TYPE, _A1,
-                           LAW_TYPE, _A1, _A1, _A2, _A1, _A2, _I8, *([_A1] * 3), _A2, *([_A1] * 10), _A2,
-                           *([_A1] * 4), _A1, _A2, _A2, _A2, _A2, _A1, _A2, _A2, _A1)
+                           LAW_TYPE, _A1, STORE_TYPE, SAMPLE_TYPE, _A1, _A2, _A1, _A2, _I8, *([_A1] * 3), _A2,
+                           *([_A1] * 10), _A2, *([_A1] * 4), _A1, _A2, _A2, _A2, _A2, _A1, _A2, _A2, _A1)
 ENTRIES = {"rk4": run_rk4, "dopri5": run_dopri5}
+_HELPERS = {"store": (_store, STORE_SIGNATURE), "store_metrics": (_store_metrics, STORE_SIGNATURE),
+            "sample": (_sample, SAMPLE_SIGNATURE), "no_sample": (_no_sample, SAMPLE_SIGNATURE)}
+
+
+def helpers(metric: bool, sampled: bool) -> tuple[object, object]:
+    """``(store, sample)`` for a run: :func:`_store_metrics` in metric mode (else :func:`_store`), :func:`_sample`
+    with zero-order hold (else :func:`_no_sample`), each compiled (or loaded from the cache) for its signature on
+    first use, then locked.
+
+    Why first-class functions: a helper the entries called directly would be compiled into both of them (and
+    optimised again with them), whether a run uses it or not; metric mode and the sampler were a quarter of the
+    first simulate()'s compile time. Now a run compiles only the helpers it uses, once for both entries."""
+    out = []
+    for name in ("store_metrics" if metric else "store", "sample" if sampled else "no_sample"):
+        fn = _LOCKED.get(name)
+        if fn is None:
+            fn, sig = _HELPERS[name]
+            if sig.args not in fn.overloads:
+                fn.compile(sig)
+            fn.disable_compile()
+            _LOCKED[name] = fn
+        out.append(fn)
+    return out[0], out[1]
 
 
 def compiled_driver(method: str):
@@ -710,4 +717,4 @@ def compiled_driver(method: str):
     return entry
 
 
-_LOCKED: dict[str, object] = {}  # method -> its entry, compiled and locked
+_LOCKED: dict[str, object] = {}  # method or helper name -> its entry, compiled and locked
