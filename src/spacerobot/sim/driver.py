@@ -9,7 +9,9 @@ recomputed from the recorded state at each output time, with the same pure funct
 arguments (:data:`~spacerobot.control.base.LAW_TYPE`, :data:`~spacerobot.reference.REFERENCE_TYPE`): each
 entry point is compiled once for :data:`RUN_SIGNATURE` (or loaded from Numba's cache) and then locked, so a new
 law, built in or a user's, costs only its own compilation, and editing one law recompiles nothing else. There is
-one entry per integrator (:func:`run_rk4`, :func:`run_dopri5`), so a process compiles only the method it uses.
+one entry per integrator (:func:`run_rk4`, :func:`run_dopri5`), so a process compiles only the method it uses. The
+record store (recording or metric mode) and the zero-order-hold sampler are first-class arguments too
+(:func:`helpers`): a run compiles only those it uses, once for both entries.
 
 Every array, scratch (:func:`workspace`, y starting as y0) and output, is preallocated by the caller:
 ``T (nrec)``, ``Y (nrec, ny)``, ``V (nrec, m)``, ``TAU (nrec, m)``, ``REF (nrec, 3m)`` and ``info (8)`` =
