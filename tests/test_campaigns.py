@@ -489,3 +489,24 @@ def test_list_and_show_the_shipped_campaigns():
     assert p.returncode == 0 and "mbft_uncertain" in p.stdout and "grid 9 x 9" in p.stdout
     p = cli("campaign", "show", "nnft_strong_uncertain")
     assert p.returncode == 0 and p.stdout == campaigns.shipped_campaign_text("nnft_strong_uncertain")
+
+
+_WARM_PROBE = """
+import sys
+from spacerobot.campaigns.run import compile_once
+from spacerobot.scenarios import load_shipped
+from spacerobot.sim import driver
+if sys.argv[1] == "warm":
+    compile_once(load_shipped("pd"))
+print(sorted(k for k in driver._LOCKED if k in ("store", "store_metrics")))
+"""
+
+
+@pytest.mark.parametrize("mode, expected", [("warm", "['store', 'store_metrics']"), ("cold", "[]")])
+def test_the_parent_compiles_both_record_stores_before_the_workers_start(mode: str, expected: str) -> None:
+    """Workers record (trajectories) or run in metric mode; both stores are first-class helpers compiled on first
+    use, so the parent must use both once, or every worker compiles one at the same time (and writes Numba's
+    cache concurrently). "cold" is the negative control: a fresh process has compiled neither."""
+    out = subprocess.run([sys.executable, "-c", _WARM_PROBE, mode], capture_output=True, text=True, timeout=300,
+                         check=True)
+    assert out.stdout.strip().splitlines()[-1] == expected

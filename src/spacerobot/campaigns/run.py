@@ -187,11 +187,13 @@ class CampaignResult:
         return binomial_interval(self.n_success, len(self.table), confidence, method)
 
 
-def _compile_once(base: Scenario) -> float:
-    """Run one step of the base scenario here, so Numba compiles (or loads) the loop before any worker starts."""
+def compile_once(base: Scenario) -> float:
+    """Run one step of the base scenario here, recorded and in metric mode (the workers use either), so that Numba
+    compiles (or loads) the loop and both record stores (sim/driver.py ``helpers``) before any worker starts."""
     t0 = time.perf_counter()
     dt = base.solver.dt
     base.simulate(t_final=dt, record_dt=dt)
+    base.simulate(t_final=dt, record_dt=dt, metrics=True)
     return time.perf_counter() - t0
 
 
@@ -249,7 +251,7 @@ def run_campaign(
         n_traj = store.trajectory_records(sp) if traj_vars else 0
         aborting = True
         try:
-            compile_s = _compile_once(sp.base)
+            compile_s = compile_once(sp.base)
             with environ(**eng.env):  # inherited by the pool's processes, started as tasks are submitted
                 for k in todo:
                     ids = list(sp.chunk_runs(k))

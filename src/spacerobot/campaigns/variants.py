@@ -26,7 +26,7 @@ from ..scenarios import from_dict
 from .engines import Engine, engine, environ, set_numba_threads
 from .evaluation import metric_columns
 from .requirement import parse_requirement
-from .run import evaluate_raws, typed
+from .run import compile_once, evaluate_raws, typed
 
 __all__ = ["VariantPool", "evaluate_variant_chunk"]
 
@@ -80,8 +80,7 @@ class VariantPool:
         first = from_dict(items[0], source="variant 0")  # a structural problem: one error now, not N rows
         key = (first.controller_type, first.robot.n_dof)
         if key not in self._compiled:  # one step here: the workers load the cache instead of compiling at once
-            dt = first.solver.dt
-            first.simulate(t_final=dt, record_dt=dt)
+            compile_once(first)
             self._compiled.add(key)
         if self._engine is None:
             self._engine = engine(*self._args)
