@@ -37,7 +37,7 @@ from __future__ import annotations
 import numpy as np
 from numba import types
 
-from .._jit import borrow, kernel
+from .._jit import borrow, kernel, python_twin
 from ..actuators import actuate_into
 from ..control.base import LAW_TYPE
 from ..environment import add_disturbance
@@ -681,25 +681,19 @@ _HELPERS = {"store": (_store, STORE_SIGNATURE), "store_metrics": (_store_metrics
             "sample": (_sample, SAMPLE_SIGNATURE), "no_sample": (_no_sample, SAMPLE_SIGNATURE)}
 
 
-def helpers(metric: bool, sampled: bool) -> tuple[object, object]:
+def helpers(metric: bool, sampled: bool, *, compiled: bool = True) -> tuple[object, object]:
     """``(store, sample)`` for a run: :func:`_store_metrics` in metric mode (else :func:`_store`), :func:`_sample`
-    with zero-order hold (else :func:`_no_sample`), each compiled (or loaded from the cache) for its signature on
-    first use, then locked.
+    with zero-order hold (else :func:`_no_sample`); compiled (or loaded from the cache) for their signatures on
+    first use and locked, or with ``compiled=False`` their interpreted twins (a run with a Python law), which
+    compile nothing.
 
     Why first-class functions: a helper the entries called directly would be compiled into both of them (and
     optimised again with them), whether a run uses it or not; metric mode and the sampler were a quarter of the
     first simulate()'s compile time. Now a run compiles only the helpers it uses, once for both entries."""
-    out = []
-    for name in ("store_metrics" if metric else "store", "sample" if sampled else "no_sample"):
-        fn = _LOCKED.get(name)
-        if fn is None:
-            fn, sig = _HELPERS[name]
-            if sig.args not in fn.overloads:
-                fn.compile(sig)
-            fn.disable_compile()
-            _LOCKED[name] = fn
-        out.append(fn)
-    return out[0], out[1]
+    names = ("store_metrics" if metric else "store", "sample" if sampled else "no_sample")
+    if not compiled:
+        return python_twin(_HELPERS[names[0]][0]), python_twin(_HELPERS[names[1]][0])
+    return _locked(names[0], *_HELPERS[names[0]]), _locked(names[1], *_HELPERS[names[1]])
 
 
 def compiled_driver(method: str):
@@ -709,14 +703,19 @@ def compiled_driver(method: str):
     Locking (``disable_compile``) makes every later call convert its law and reference to their function types
     instead of compiling a new driver specialisation per law, so one cached driver serves built-in and user laws.
     """
-    entry = _LOCKED.get(method)
-    if entry is None:  # (``signatures`` costs ~0.1 ms a call: asked once per process)
-        entry = ENTRIES[method]
-        if not entry.signatures:
-            entry.compile(RUN_SIGNATURE)
-            entry.disable_compile()
-        _LOCKED[method] = entry
-    return entry
+    return _locked(method, ENTRIES[method], RUN_SIGNATURE)
 
 
-_LOCKED: dict[str, object] = {}  # method or helper name -> its entry, compiled and locked
+def _locked(key: str, fn, sig):
+    """``fn`` compiled (or loaded from the cache) for ``sig`` and locked, once per process (``overloads`` and
+    ``signatures`` cost ~0.1 ms a call: asked only the first time)."""
+    done = _LOCKED.get(key)
+    if done is None:
+        if sig.args not in fn.overloads:
+            fn.compile(sig)
+        fn.disable_compile()
+        _LOCKED[key] = done = fn
+    return done
+
+
+_LOCKED: dict[str, object] = {}  # entry or helper name -> the dispatcher, compiled and locked

@@ -161,12 +161,9 @@ def _run(plan: _Plan, T: np.ndarray, Y: np.ndarray, V: np.ndarray, TAU: np.ndarr
     """One run of the driver into preallocated outputs (compiled; or interpreted when the law is Python);
     ``mp``, ``MACC``, ``WN``: metric mode (sim/driver.py, sim/streaming.py)."""
     o = plan.options
-    helpers = driver.helpers(mp.shape[0] > 0, o.zoh_every > 0)
-    if isinstance(plan.law, Dispatcher):
-        entry = driver.compiled_driver(o.method)
-    else:
-        entry = python_twin(driver.ENTRIES[o.method])
-        helpers = tuple(python_twin(h) for h in helpers)
+    compiled = isinstance(plan.law, Dispatcher)
+    entry = driver.compiled_driver(o.method) if compiled else python_twin(driver.ENTRIES[o.method])
+    helpers = driver.helpers(mp.shape[0] > 0, o.zoh_every > 0, compiled=compiled)
     entry(plan.m, o.t_final, o.dt, o.rtol, o.atol, o.rec_every, o.record_dt, o.zoh_every, o.dt_min,
           o.state_limit, o.max_steps, plan.rp, plan.ap, plan.ref, plan.refp, plan.law, plan.cp, *helpers, *plan.env,
           *driver.workspace(plan.y0, plan.m, plan.nws), T, Y, V, TAU, REF, mp, MACC, WN, info)
