@@ -529,10 +529,12 @@ def _write_mp4(renderer: FrameRenderer, path: str, quality: float, preset: str,
     # x264 gets one core fewer than the machine has (at most 4): this process draws on the other one, and it is
     # the slower of the two beyond ~3 cores; on 2 cores one x264 thread made the 30 s clip 15 % faster than
     # x264's default of 3 threads competing with the drawing (benchmarks/bench_animation.py).
+    # No B-frames ("-bf 0"): on the 30 s benchmark clip (mostly static background, smooth motion) they saved 1.3 %
+    # of the file at the same PSNR (44.8 dB) for 15-18 % of x264's time, the slower half of the pipeline.
     threads = max(1, min(4, (os.cpu_count() or 2) - 1))
     writer = ffmpeg.write_frames(path, (renderer.width, renderer.height), pix_fmt_in="yuv420p", fps=Fraction(
         renderer.fps).limit_denominator(1001), codec="libx264", quality=quality, macro_block_size=2,
-        output_params=["-preset", preset, "-threads", str(threads), "-movflags", "+faststart"])
+        output_params=["-preset", preset, "-bf", "0", "-threads", str(threads), "-movflags", "+faststart"])
     writer.send(None)
     yuv = np.empty(renderer.width * renderer.height * 3 // 2, dtype=np.uint8)
     try:
