@@ -10,8 +10,8 @@ arguments (:data:`~spacerobot.control.base.LAW_TYPE`, :data:`~spacerobot.referen
 entry point is compiled once for :data:`RUN_SIGNATURE` (or loaded from Numba's cache) and then locked, so a new
 law, built in or a user's, costs only its own compilation, and editing one law recompiles nothing else. There is
 one entry per integrator (:func:`run_rk4`, :func:`run_dopri5`), so a process compiles only the method it uses. The
-record store (recording or metric mode) and the zero-order-hold sampler are first-class arguments too
-(:func:`helpers`): a run compiles only those it uses, once for both entries.
+record store (recording or metric mode), the zero-order-hold sampler, the stage evaluator and the record are
+first-class arguments too (:func:`helpers`): a run compiles only those it uses, once for both entries.
 
 Every array, scratch (:func:`workspace`, y starting as y0) and output, is preallocated by the caller:
 ``T (nrec)``, ``Y (nrec, ny)``, ``V (nrec, m)``, ``TAU (nrec, m)``, ``REF (nrec, 3m)`` and ``info (8)`` =
@@ -390,8 +390,9 @@ def _dopri_dense(theta, h, y0, y1, K, out) -> None:
 
 @kernel(nogil=True)
 def run_rk4(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min, state_limit, max_steps, rp, ap, ref,
-            refp, law, cp, store, sample, dist, noise, quanta, vbuf, delay, y, ynew, ytmp, K, q, dq, z, qd, dqd,
-            ddqd, v, tau, ddq, dz, Dw, ws, vh, dzh, rec0, T, Y, V, TAU, REF, mp, MACC, WN, info) -> None:
+            refp, law, cp, store, sample, stages, record, dist, noise, quanta, vbuf, delay, y, ynew, ytmp, K, q,
+            dq, z, qd, dqd, ddqd, v, tau, ddq, dz, Dw, ws, vh, dzh, rec0, T, Y, V, TAU, REF, mp, MACC, WN,
+            info) -> None:
     """Integrate the closed loop from t = 0 to t_final with classical RK4 at fixed step ``dt``.
 
     Records every ``rec_every`` steps (and at t_final); zero-order hold of the command every ``zoh_every``
@@ -432,7 +433,7 @@ def run_rk4(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min, st
         if st != _R_OK:
             status, cause = _fail_from_rhs(st)
             t_stop = 0.0
-    st = _record(i0, 0.0, y, m, ap, ref, refp, law, cp, hold, vh, dzh, store, T, Y, V, TAU, REF, mp, MACC, WN, q,
+    st = record(i0, 0.0, y, m, ap, ref, refp, law, cp, hold, vh, dzh, store, T, Y, V, TAU, REF, mp, MACC, WN, q,
                  dq, z, qd, dqd, ddqd, v, tau, dz, ws, rec0)
     k = np.int64(1)
     if status == ST_OK and st != _R_OK:
@@ -453,7 +454,7 @@ def run_rk4(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min, st
         while dt - done > 1e-12 * dt:
             if h > dt - done:
                 h = dt - done
-            code = _rk_stages(t + done, h, y, K, ytmp, A4, C4, i0, n4, m, rp, ap, ref, refp, law, cp, dist, hold, vh,
+            code = stages(t + done, h, y, K, ytmp, A4, C4, i0, n4, m, rp, ap, ref, refp, law, cp, dist, hold, vh,
                               dzh, q, dq, z, qd, dqd, ddqd, v, tau, ddq, dz, Dw, ws, rec0)
             n_rhs += 4
             if code == 0:
@@ -501,7 +502,7 @@ def run_rk4(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min, st
     n_steps = step + 1 if nsteps_total > 0 else 0
     if pending >= 0:  # the last record (or one whose next step never completed stage 0): evaluate it here
         row = 0 if metric else pending
-        st = _record(pending, T[pending], Y[row], m, ap, ref, refp, law, cp, hold, vh, dzh, store, T, Y, V, TAU, REF,
+        st = record(pending, T[pending], Y[row], m, ap, ref, refp, law, cp, hold, vh, dzh, store, T, Y, V, TAU, REF,
                      mp, MACC, WN, q, dq, z, qd, dqd, ddqd, v, tau, dz, ws, rec0)
         if st != _R_OK and status == ST_OK and not hold:
             status, cause = _fail_from_rhs(st)
@@ -511,8 +512,9 @@ def run_rk4(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min, st
 
 @kernel(nogil=True)
 def run_dopri5(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min, state_limit, max_steps, rp, ap,
-               ref, refp, law, cp, store, sample, dist, noise, quanta, vbuf, delay, y, ynew, ytmp, K, q, dq, z, qd,
-               dqd, ddqd, v, tau, ddq, dz, Dw, ws, vh, dzh, rec0, T, Y, V, TAU, REF, mp, MACC, WN, info) -> None:
+               ref, refp, law, cp, store, sample, stages, record, dist, noise, quanta, vbuf, delay, y, ynew, ytmp,
+               K, q, dq, z, qd, dqd, ddqd, v, tau, ddq, dz, Dw, ws, vh, dzh, rec0, T, Y, V, TAU, REF, mp, MACC, WN,
+               info) -> None:
     """Integrate the closed loop from t = 0 to t_final with Dormand-Prince 5(4) (FSAL, error control).
 
     ``dt`` is the first step; steps are chosen by error control alone (``rtol``, ``atol``), and records every
@@ -548,7 +550,7 @@ def run_dopri5(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min,
         status = ST_DIVERGED
         cause = c0
         t_stop = 0.0
-    st = _record(i0, 0.0, y, m, ap, ref, refp, law, cp, hold, vh, dzh, store, T, Y, V, TAU, REF, mp, MACC, WN, q,
+    st = record(i0, 0.0, y, m, ap, ref, refp, law, cp, hold, vh, dzh, store, T, Y, V, TAU, REF, mp, MACC, WN, q,
                  dq, z, qd, dqd, ddqd, v, tau, dz, ws, rec0)
     k = np.int64(1)
     if status == ST_OK and st != _R_OK:
@@ -556,7 +558,7 @@ def run_dopri5(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min,
         t_stop = 0.0
     h = dt
     if status == ST_OK:
-        code = _rk_stages(t, 0.0, y, K, ytmp, Adp, Cdp, i0, i1, m, rp, ap, ref, refp, law, cp, dist, hold, vh, dzh, q,
+        code = stages(t, 0.0, y, K, ytmp, Adp, Cdp, i0, i1, m, rp, ap, ref, refp, law, cp, dist, hold, vh, dzh, q,
                           dq, z, qd, dqd, ddqd, v, tau, ddq, dz, Dw, ws, rec0)
         n_rhs += 1
         if code != 0:
@@ -570,7 +572,7 @@ def run_dopri5(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min,
         if h > t_final - t:
             h = t_final - t
         # stages 2..7 (stage 1 is K[0], from the last stage of the previous step: FSAL)
-        code = _rk_stages(t, h, y, K, ytmp, Adp, Cdp, i1, n7, m, rp, ap, ref, refp, law, cp, dist, hold, vh, dzh, q, dq,
+        code = stages(t, h, y, K, ytmp, Adp, Cdp, i1, n7, m, rp, ap, ref, refp, law, cp, dist, hold, vh, dzh, q, dq,
                           z, qd, dqd, ddqd, v, tau, ddq, dz, Dw, ws, rec0)
         n_rhs += 6
         n_steps += 1
@@ -629,7 +631,7 @@ def run_dopri5(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min,
                     ytmp[i] = ynew[i]
             else:
                 _dopri_dense(theta, h, y, ynew, K, ytmp)
-            st = _record(k, t_rec, ytmp, m, ap, ref, refp, law, cp, hold, vh, dzh, store, T, Y, V, TAU, REF, mp,
+            st = record(k, t_rec, ytmp, m, ap, ref, refp, law, cp, hold, vh, dzh, store, T, Y, V, TAU, REF, mp,
                          MACC, WN, q, dq, z, qd, dqd, ddqd, v, tau, dz, ws, rec0)
             k += 1
             if st != _R_OK:
@@ -671,29 +673,45 @@ STORE_TYPE = types.FunctionType(STORE_SIGNATURE)
 SAMPLE_SIGNATURE = types.int64(_I8, _F8, _A1, _A1, _A2, _A1, _I8, _A2, _I8, REFERENCE_TYPE, _A1, LAW_TYPE, _A1,
                                *([_A1] * 10))
 SAMPLE_TYPE = types.FunctionType(SAMPLE_SIGNATURE)
+_B1 = types.boolean
+#: ``stages(t, h, y, K, ytmp, A, c, s_first, ns, m, rp, ap, ref, refp, law, cp, dist, hold, vh, dzh, q, dq, z, qd,
+#: dqd, ddqd, v, tau, ddq, dz, Dw, ws, rec0) -> code``: :func:`_rk_stages`
+STAGES_SIGNATURE = types.int64(_F8, _F8, _A1, _A2, _A1, _A2, _A1, _I8, _I8, _I8, _A1, _A1, REFERENCE_TYPE, _A1,
+                               LAW_TYPE, _A1, _A1, _B1, *([_A1] * 12), _A2, _A1, _A1)
+STAGES_TYPE = types.FunctionType(STAGES_SIGNATURE)
+#: ``record(k, t, y, m, ap, ref, refp, law, cp, hold, vh, dzh, store, T, Y, V, TAU, REF, mp, A, WN, q, dq, z, qd, dqd,
+#: ddqd, v, tau, dz, ws, rec0) -> code``: :func:`_record`
+RECORD_SIGNATURE = types.int64(_I8, _F8, _A1, _I8, _A1, REFERENCE_TYPE, _A1, LAW_TYPE, _A1, _B1, _A1, _A1, STORE_TYPE,
+                               _A1, _A2, _A2, _A2, _A2, _A1, _A2, _A2, *([_A1] * 11))
+RECORD_TYPE = types.FunctionType(RECORD_SIGNATURE)
 #: the one signature both entries are compiled for: the law, the reference, the record store and the ZOH sampler
 #: are first-class function arguments
 RUN_SIGNATURE = types.void(_I8, _F8, _F8, _F8, _F8, _I8, _F8, _I8, _F8, _F8, _I8, _A1, _A1, REFERENCE_TYPE, _A1,
-                           LAW_TYPE, _A1, STORE_TYPE, SAMPLE_TYPE, _A1, _A2, _A1, _A2, _I8, *([_A1] * 3), _A2,
-                           *([_A1] * 10), _A2, *([_A1] * 4), _A1, _A2, _A2, _A2, _A2, _A1, _A2, _A2, _A1)
+                           LAW_TYPE, _A1, STORE_TYPE, SAMPLE_TYPE, STAGES_TYPE, RECORD_TYPE, _A1, _A2, _A1, _A2, _I8,
+                           *([_A1] * 3), _A2, *([_A1] * 10), _A2, *([_A1] * 4), _A1, _A2, _A2, _A2, _A2, _A1, _A2,
+                           _A2, _A1)
 ENTRIES = {"rk4": run_rk4, "dopri5": run_dopri5}
 _HELPERS = {"store": (_store, STORE_SIGNATURE), "store_metrics": (_store_metrics, STORE_SIGNATURE),
-            "sample": (_sample, SAMPLE_SIGNATURE), "no_sample": (_no_sample, SAMPLE_SIGNATURE)}
+            "sample": (_sample, SAMPLE_SIGNATURE), "no_sample": (_no_sample, SAMPLE_SIGNATURE),
+            "stages": (_rk_stages, STAGES_SIGNATURE), "record": (_record, RECORD_SIGNATURE)}
 
 
-def helpers(metric: bool, sampled: bool, *, compiled: bool = True) -> tuple[object, object]:
-    """``(store, sample)`` for a run: :func:`_store_metrics` in metric mode (else :func:`_store`), :func:`_sample`
-    with zero-order hold (else :func:`_no_sample`); compiled (or loaded from the cache) for their signatures on
-    first use and locked, or with ``compiled=False`` their interpreted twins (a run with a Python law), which
-    compile nothing.
+def helpers(metric: bool, sampled: bool, *, compiled: bool = True) -> tuple[object, object, object, object]:
+    """``(store, sample, stages, record)`` for a run: :func:`_store_metrics` in metric mode (else :func:`_store`),
+    :func:`_sample` with zero-order hold (else :func:`_no_sample`), the stage evaluator :func:`_rk_stages` and
+    the record :func:`_record`; compiled (or loaded from the cache) for their signatures on first use and locked,
+    or with ``compiled=False`` their interpreted twins (a run with a Python law), which compile nothing.
 
     Why first-class functions: a helper the entries called directly would be compiled into both of them (and
-    optimised again with them), whether a run uses it or not; metric mode and the sampler were a quarter of the
-    first simulate()'s compile time. Now a run compiles only the helpers it uses, once for both entries."""
-    names = ("store_metrics" if metric else "store", "sample" if sampled else "no_sample")
+    optimised again with each, since Numba links a callee's code into its caller's module), whether a run uses it
+    or not; metric mode and the sampler were a quarter of the first simulate()'s compile time, and the stages and
+    the record, called directly, another 10-15 %. Now a run compiles only the helpers it uses, once for both
+    entries: a run with the other integrator compiles only that entry's own code. One indirect call per step and
+    per record costs nothing measurable (a 30 s PD run: 70.7 against 70.5 ms)."""
+    names = ("store_metrics" if metric else "store", "sample" if sampled else "no_sample", "stages", "record")
     if not compiled:
-        return python_twin(_HELPERS[names[0]][0]), python_twin(_HELPERS[names[1]][0])
-    return _locked(names[0], *_HELPERS[names[0]]), _locked(names[1], *_HELPERS[names[1]])
+        return tuple(python_twin(_HELPERS[n][0]) for n in names)
+    return tuple(_locked(n, *_HELPERS[n]) for n in names)
 
 
 def compiled_driver(method: str):
