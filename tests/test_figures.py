@@ -239,3 +239,23 @@ def test_the_paper_figures_adapt_to_the_number_of_coordinates(m):
             assert len(fig.axes[0].patches) == 3 * m
         else:
             assert len(fig.axes[0].get_lines()) == m
+
+
+def test_save_figure_writes_the_svg_with_the_png_layout_and_keeps_the_engine(tmp_path):
+    """save_figure lays the figure out once: the SVG's axes sit where the PNG's are (a second constrained layout
+    for the SVG's renderer moved them by ~0.6 pt and cost ~0.3 s a figure), and the layout engine is restored."""
+    import re
+
+    fig = draw(FIGURE_SPECS[6])
+    engine = fig.get_layout_engine()
+    assert engine is not None
+    fig.savefig(tmp_path / "layout.png", dpi=110)  # what the PNG is drawn with
+    png_boxes = [ax.get_position().bounds for ax in fig.axes]
+    paths = save_figure(fig, tmp_path, "fig")
+    assert fig.get_layout_engine() is engine
+    W, H = fig.get_size_inches() * 72.0  # SVG user units are points
+    rects = [tuple(map(float, r)) for r in re.findall(
+        r'<rect x="([-\d.e]+)" y="([-\d.e]+)" width="([-\d.e]+)" height="([-\d.e]+)"', paths["svg"].read_text())]
+    for x0, y0, w, h in png_boxes:
+        want = np.array([x0 * W, (1.0 - y0 - h) * H, w * W, h * H])
+        assert min(np.max(np.abs(np.array(r) - want)) for r in rects) < 1e-2, (want, rects[:8])

@@ -179,6 +179,9 @@ def _warm_up(scenarios: Sequence[Scenario], quick: bool) -> None:
         sc.simulate(t_final=4 * sc.solver.dt, record_dt=sc.solver.dt)
     f = reference_funnel(quick)
     f.xi(np.linspace(0.0, 1.0, 3), 3)
+    from ._yuv import rgba_to_yuv420p  # the motion clips' colour conversion, drawn in two workers at once
+
+    rgba_to_yuv420p(np.zeros((2, 2, 4), dtype=np.uint8))
 
 
 def _git_commit() -> str:
@@ -237,48 +240,74 @@ def reproduce(out: str | os.PathLike[str], *, quick: bool = False, jobs: int | N
         runs: dict[str, dict[str, Any]] = {}
         metrics: dict[str, RunMetrics] = {}
         figures: list[dict[str, Any]] = []
+        # One queue for everything the workers do: the runs first, then each figure and each motion clip as soon
+        # as the runs it draws are saved, so the drawing fills the workers the last runs leave idle.
+        from .report.motion import motion_media  # MBFT and NNFT moving: a stroboscope and a short clip
+
+        motion_runs = {"MBFT": SHARED_ROLES["mbft"], f"NNFT ({SETTINGS[0]} gains)": roles(SETTINGS[0])["nnft"]}
+        jobs_ = figure_jobs()
+        waiting: list[tuple[str, Any, set[str]]] = [
+            ("figure", (spec, setting), {roles(setting)[r] for r in spec.roles}) for spec, setting in jobs_]
+        waiting += [("motion", (label, name), {name}) for label, name in motion_runs.items()]
+        motion_done: dict[str, Any] = {}
         cb("simulate", "", 0, len(names))
+        cb("figures", "", 0, len(jobs_))
         t0 = time.perf_counter()
         pool = _pool(n_jobs)
         try:
-            futs: dict[Future, str] = {}
+            futs: dict[Future, tuple[str, Any]] = {}
             for name in names:
                 sc = all_runs[name]
                 fdict = check_funnel(sc, quick).to_dict()
                 futs[pool.submit(run_task, name, sc.to_toml(), fdict, str(runs_dir), params.initial_window,
-                                 params.period)] = name
+                                 params.period)] = ("run", name)
+
+            def submit_ready() -> None:
+                for item in [w for w in waiting if w[2] <= runs.keys()]:
+                    waiting.remove(item)
+                    kind, what, _ = item
+                    if kind == "motion":
+                        futs[pool.submit(motion_media, str(runs_dir), str(fig_dir / "motion"), *what,
+                                         quick=quick)] = ("motion", what[0])
+                        continue
+                    spec, setting = what
+                    rl = roles(setting)
+                    paths = {r: str(runs_dir / f"{rl[r]}.npz") for r in spec.roles}
+                    mets = {r: metrics[rl[r]].to_dict() for r in spec.roles}
+                    futs[pool.submit(figure_task, spec.number, setting, spec.stem(setting), paths, mets,
+                                     reference_funnel(quick).to_dict(), params.actuator_limit,
+                                     labels(setting, scenarios), str(fig_dir))] = ("figure", spec.stem(setting))
+
             pending = set(futs)
             while pending:
                 done, pending = wait(pending, return_when=FIRST_COMPLETED)
                 for f in done:
-                    r = f.result()
-                    runs[r["name"]] = r
-                    metrics[r["name"]] = RunMetrics.from_dict(r["metrics"])
-                    cb("simulate", r["name"], len(runs), len(names))
-            timings["simulate"] = time.perf_counter() - t0
-            t0 = time.perf_counter()
-            jobs_ = figure_jobs()
-            cb("figures", "", 0, len(jobs_))
-            ffuts = []
-            for spec, setting in jobs_:
-                rl = roles(setting)
-                paths = {r: str(runs_dir / f"{rl[r]}.npz") for r in spec.roles}
-                mets = {r: metrics[rl[r]].to_dict() for r in spec.roles}
-                ffuts.append(pool.submit(figure_task, spec.number, setting, spec.stem(setting), paths, mets,
-                                         reference_funnel(quick).to_dict(), params.actuator_limit,
-                                         labels(setting, scenarios), str(fig_dir)))
-            pending = set(ffuts)
-            while pending:
-                done, pending = wait(pending, return_when=FIRST_COMPLETED)
-                for f in done:
-                    figures.append(f.result())
-                    cb("figures", figures[-1]["stem"], len(figures), len(jobs_))
-            timings["figures"] = time.perf_counter() - t0
+                    kind, _ = futs[f]
+                    if kind == "run":
+                        r = f.result()
+                        runs[r["name"]] = r
+                        metrics[r["name"]] = RunMetrics.from_dict(r["metrics"])
+                        cb("simulate", r["name"], len(runs), len(names))
+                        if len(runs) == len(names):
+                            timings["simulate"] = time.perf_counter() - t0
+                        n_before = len(futs)
+                        submit_ready()
+                        pending |= set(list(futs)[n_before:])
+                    elif kind == "figure":
+                        figures.append(f.result())
+                        cb("figures", figures[-1]["stem"], len(figures), len(jobs_))
+                    else:
+                        m_ = f.result()
+                        motion_done[m_.label] = m_
+            # the figures and clips overlap the last runs: these spans are measured from the first run's start
+            timings["runs_figures_and_motion"] = time.perf_counter() - t0
+            timings["motion_media_cpu"] = sum(m_.seconds for m_ in motion_done.values())
         except BaseException:
             _stop_workers(pool)  # Ctrl-C or a failure: the output is discarded, so do not wait for running tasks
             raise
         finally:
             pool.shutdown(wait=True, cancel_futures=True)
+        motion = [motion_done[label] for label in motion_runs]
         t0 = time.perf_counter()
         cb("report", "", 0, 1)
         claims = {s: evaluate({role: metrics[name] for role, name in roles(s).items()}, params, setting=s)
@@ -306,12 +335,6 @@ def reproduce(out: str | os.PathLike[str], *, quick: bool = False, jobs: int | N
             "timings_s": timings,
             "runs": {n: {k: v for k, v in r.items() if k != "metrics"} for n, r in runs.items()},
         }
-        from .report.motion import write_motion_media  # MBFT and NNFT moving: a stroboscope and a short clip
-
-        t1 = time.perf_counter()
-        motion = write_motion_media(runs_dir, fig_dir / "motion", {
-            "MBFT": SHARED_ROLES["mbft"], f"NNFT ({SETTINGS[0]} gains)": roles(SETTINGS[0])["nnft"]}, quick=quick)
-        timings["motion_media"] = time.perf_counter() - t1
         data = ReportData(reproduction=rep, manifest=manifest,
                           steady_torque=steady_tracking_torque(scenarios[SHARED_ROLES["mbft"]]),
                           fig_dir=fig_dir, motion=motion, tuned_html=tuned_html)

@@ -102,7 +102,16 @@ def save_figure(fig: Figure, directory: str | os.PathLike[str], stem: str, dpi: 
     d.mkdir(parents=True, exist_ok=True)
     out = {"png": d / f"{stem}.png", "svg": d / f"{stem}.svg"}
     fig.savefig(out["png"], dpi=dpi)
-    fig.savefig(out["svg"])
+    # The SVG keeps the layout the PNG was just drawn with: a constrained layout computed again costs ~0.3 s a
+    # figure, a fifth of the reproduction's figure time (the engine is restored afterwards).
+    engine = fig.get_layout_engine()
+    if engine is not None:
+        fig.set_layout_engine("none")
+    try:
+        fig.savefig(out["svg"])
+    finally:
+        if engine is not None:
+            fig.set_layout_engine(engine)
     return out
 
 

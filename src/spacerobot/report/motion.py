@@ -24,7 +24,8 @@ from ..animation import animate, stroboscope
 from ..errors import ConfigError
 from ..result import SimulationResult
 
-__all__ = ["CLIP_DPI", "CLIP_FPS", "CLIP_SIZE", "MotionMedia", "motion_section", "write_motion_media"]
+__all__ = ["CLIP_DPI", "CLIP_FPS", "CLIP_SIZE", "MotionMedia", "motion_media", "motion_section",
+           "write_motion_media"]
 
 CLIP_FPS = 15.0  #: frames per second of the embedded clips
 CLIP_SIZE = (4.8, 4.0)  #: inches; at CLIP_DPI: 384 x 320 px
@@ -48,30 +49,34 @@ class MotionMedia:
 def write_motion_media(runs_dir: Path, out_dir: Path, runs: Mapping[str, str], *, quick: bool
                        ) -> list[MotionMedia]:
     """Write ``NAME_strobe.png`` and ``NAME.mp4`` into ``out_dir`` for each ``label -> run name`` of ``runs``."""
+    return [motion_media(runs_dir, out_dir, label, name, quick=quick) for label, name in runs.items()]
+
+
+def motion_media(runs_dir: str | Path, out_dir: str | Path, label: str, name: str, *, quick: bool) -> MotionMedia:
+    """Write ``NAME_strobe.png`` and ``NAME.mp4`` of the saved run ``runs_dir/NAME.npz`` into ``out_dir`` (one
+    run: the reproduction draws each in its own worker, while the figures are drawn)."""
+    from ..animation import frame_times
+
+    out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     speed = 1.0 if quick else 2.0
-    media = []
-    for label, name in runs.items():
-        t0 = time.perf_counter()
-        res = SimulationResult.load(Path(runs_dir) / f"{name}.npz")
-        t_end = float(res.t[-1])
-        times = np.minimum(np.round(np.linspace(float(res.t[0]), t_end, 8), 1), t_end)  # short labels
-        fig = stroboscope(res, times, title=label, size=(6.0, 4.8))
-        strobe = out_dir / f"{name}_strobe.png"
-        fig.savefig(strobe, dpi=90)
-        video: Path | None = out_dir / f"{name}.mp4"
-        note = ""
-        try:
-            animate(res, video, fps=CLIP_FPS, speed=speed, size=CLIP_SIZE, dpi=CLIP_DPI, title=label,
-                    quality=4.0, preset="veryfast")
-        except ConfigError as exc:  # no ffmpeg: keep the figure, say why the clip is missing
-            video, note = None, str(exc)
-        from ..animation import frame_times
-
-        frames = int(frame_times(float(res.t[0]), float(res.t[-1]), CLIP_FPS, speed).shape[0])
-        media.append(MotionMedia(label=label, run=name, strobe_png=strobe, video=video, frames=frames, speed=speed,
-                                 seconds=time.perf_counter() - t0, note=note))
-    return media
+    t0 = time.perf_counter()
+    res = SimulationResult.load(Path(runs_dir) / f"{name}.npz")
+    t_end = float(res.t[-1])
+    times = np.minimum(np.round(np.linspace(float(res.t[0]), t_end, 8), 1), t_end)  # short labels
+    fig = stroboscope(res, times, title=label, size=(6.0, 4.8))
+    strobe = out_dir / f"{name}_strobe.png"
+    fig.savefig(strobe, dpi=90)
+    video: Path | None = out_dir / f"{name}.mp4"
+    note = ""
+    try:
+        animate(res, video, fps=CLIP_FPS, speed=speed, size=CLIP_SIZE, dpi=CLIP_DPI, title=label,
+                quality=4.0, preset="veryfast")
+    except ConfigError as exc:  # no ffmpeg: keep the figure, say why the clip is missing
+        video, note = None, str(exc)
+    frames = int(frame_times(float(res.t[0]), float(res.t[-1]), CLIP_FPS, speed).shape[0])
+    return MotionMedia(label=label, run=name, strobe_png=strobe, video=video, frames=frames, speed=speed,
+                       seconds=time.perf_counter() - t0, note=note)
 
 
 def _e(x: object) -> str:
