@@ -12,11 +12,16 @@ $(VENV)/.installed: pyproject.toml
 	$(PY) -m pip install --quiet -e .
 	touch $@
 
+# the reproduction's report embeds two motion clips (MP4): imageio-ffmpeg, the `animation` extra
+$(VENV)/.installed-reproduce: $(VENV)/.installed pyproject.toml
+	$(PY) -m pip install --quiet -e '.[animation]'
+	touch $@
+
 $(VENV)/.installed-test: $(VENV)/.installed pyproject.toml
 	$(PY) -m pip install --quiet -e '.[test]'
 	touch $@
 
-reproduce: $(VENV)/.installed
+reproduce: $(VENV)/.installed-reproduce
 	$(VENV)/bin/spacerobot reproduce --out $(OUT)
 
 test: $(VENV)/.installed-test
