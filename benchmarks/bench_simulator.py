@@ -4,8 +4,9 @@ The closed loop, in both implementations: the paper's robot, the paper's dead zo
 ``PD.from_inertia`` gains, q_d = sin t, q0 = (1.5, 1, 1), dq0 = 0. Everything runs in this one process
 (except the fresh-process measurement, which spawns a new interpreter on purpose).
 
-Printed: right-hand-side evaluations per second, the time of a 30 s run at dt = 1e-3 and 1e-4, a batch of
-1,000 such runs, and a fresh process's first run, each next to its target with PASS/MISS. This is a benchmark,
+Printed: right-hand-side evaluations per second, the time of a 30 s run at dt = 1e-3 and 1e-4, the per-call
+overhead of simulate() (one 1 ms step), a batch of 1,000 such runs, and a fresh process's first run, each next to
+its target with PASS/MISS (the overhead has no target). This is a benchmark,
 not a test: nothing here fails the build.
 
 Usage: ``python benchmarks/bench_simulator.py [--quick]`` (``--quick`` shortens the baseline runs).
@@ -199,6 +200,25 @@ def main() -> None:
         ("ours RK4 1e-3 vs ours RK4 1e-4 (30 s)", d_step, "(dead-zone kinks limit RK4's accuracy)"),
     ):
         print(f"    {label:<50s} {val:.1e}   {note}")
+    print()
+
+    # -- per-call overhead ----------------------------------------------------------------------------
+    # simulate() of one 1 ms step: what a campaign or a tuning run pays besides its integration (validation,
+    # packing, scratch, converting the law and helpers to function pointers); a median over 7 x 200 calls
+    print("Per-call overhead: simulate() of one 1 ms step, median of 7 x 200 calls")
+    for method in ("rk4", "dopri5"):
+        def one_step(method=method):
+            return sr.simulate(robot, pd, ref, q0=Q0, t_final=1e-3, dt=1e-3, record_dt=1e-3, actuator=act,
+                               method=method)
+
+        one_step()
+        per = []
+        for _ in range(7):
+            t0 = time.perf_counter()
+            for _ in range(200):
+                one_step()
+            per.append((time.perf_counter() - t0) / 200)
+        print(f"  {method:<8s} {np.median(per) * 1e3:6.3f} ms per call")
     print()
 
     # -- batch ----------------------------------------------------------------------------------------

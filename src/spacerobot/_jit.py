@@ -9,7 +9,8 @@
 
 Use ``@kernel`` or ``@kernel(inline="always")`` / ``@kernel(parallel=True)``.
 
-:func:`borrow` gives a compiled caller views of its arrays that carry no reference count, for hot loops.
+:func:`borrow` gives a compiled caller views of its arrays that carry no reference count, for hot loops;
+:func:`fast_function_argument` makes a dispatcher cheap to pass as a first-class function argument.
 """
 
 from __future__ import annotations
@@ -51,6 +52,35 @@ def borrow(typingctx: Any, arr: Any) -> Any:
         return ary._getvalue()
 
     return arr(arr), codegen
+
+
+def fast_function_argument(fn: Any) -> Any:
+    """``fn`` (a Numba dispatcher; anything else is returned as it is), made cheap to pass as a first-class
+    function argument: its compile-result lookup is memoised per signature object. Idempotent; returns ``fn``.
+
+    Why: at every call of a compiled function, Numba converts each dispatcher argument to the addresses of its
+    compiled code with two ``get_compile_result(sig)`` lookups, and each one hashes the whole signature (Numba's
+    types do not cache their hashes; the driver's stage and record helpers have 33 arguments, some of them
+    function types with signatures of their own). That was ~1 ms of a 1.9 ms simulate() of one step
+    (benchmarks/bench_simulator.py prints this "per-call overhead"). The signature Numba passes is the same object
+    at every call (a constant of the caller's compiled argument conversion; one for the wrapper's address, one for
+    the code's), so a lookup by its identity is exact; a miss (any other signature object) goes to Numba's own
+    lookup. Numba's ``recompile()`` of ``fn`` after this would
+    leave the memo on the old code: spacerobot never recompiles a dispatcher it runs.
+    """
+    if not isinstance(fn, Dispatcher) or "get_compile_result" in vars(fn):
+        return fn
+    lookup = fn.get_compile_result  # Numba's own (a bound method)
+    memo: dict[int, tuple[Any, Any]] = {}
+
+    def get_compile_result(sig: Any) -> Any:
+        hit = memo.get(id(sig))
+        if hit is None or hit[0] is not sig:
+            hit = memo[id(sig)] = (sig, lookup(sig))
+        return hit[1]
+
+    fn.get_compile_result = get_compile_result
+    return fn
 
 
 def python_twin(fn: Any) -> Any:

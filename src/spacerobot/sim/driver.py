@@ -37,7 +37,7 @@ from __future__ import annotations
 import numpy as np
 from numba import types
 
-from .._jit import borrow, kernel, python_twin
+from .._jit import borrow, fast_function_argument, kernel, python_twin
 from ..actuators import actuate_into
 from ..control.base import LAW_TYPE
 from ..environment import add_disturbance
@@ -732,7 +732,7 @@ def _locked(key: str, fn, sig):
         if sig.args not in fn.overloads:
             fn.compile(sig)
         fn.disable_compile()
-        _LOCKED[key] = done = fn
+        _LOCKED[key] = done = fast_function_argument(fn)
     return done
 
 

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any, overload
 import numpy as np
 from numba.core.dispatcher import Dispatcher
 
-from .._jit import python_twin
+from .._jit import fast_function_argument, python_twin
 from .._validate import vector
 from ..actuators import Actuator
 from ..control.base import LAW_SIGNATURE, Controller
@@ -118,7 +118,7 @@ def _plan(
     n_samples = 0 if opts.sample_period is None else round(opts.t_final / opts.sample_period) + 1
     return _Plan(
         y0=y0, m=m, options=opts, rp=np.array(robot.packed), ap=actuator.pack(m), refp=reference.pack(m),
-        ref=type(reference).kernel, law=_law(controller),
+        ref=fast_function_argument(type(reference).kernel), law=fast_function_argument(_law(controller)),
         cp=np.ascontiguousarray(controller.pack(m), dtype=np.float64), env=environment.pack(m, n_samples),
         nws=int(controller.workspace_size(m)),
         nz=nz, shape_key=(m, type(controller), nz, opts.n_records, opts.t_final, opts.dt, opts.method,
