@@ -312,6 +312,24 @@ def test_reproduce_leaves_an_existing_folder_untouched_when_it_fails(tmp_path, m
     assert sorted(p.name for p in tmp_path.iterdir()) == ["results"]
 
 
+def test_reproduce_refuses_a_report_without_a_figure_whose_runs_never_ran(tmp_path, monkeypatch):
+    """Figures are queued as their runs come back; one whose runs are not among the runs is an error, never a
+    report without it (and the folder stays as it was)."""
+    import dataclasses
+
+    from spacerobot import experiments
+
+    spec, setting = experiments.figure_jobs()[0]
+    orphan = dataclasses.replace(spec, roles=("no_such_role",))
+    monkeypatch.setattr(experiments, "figure_jobs", lambda: [(orphan, setting)])  # only it: a shorter test
+    real_roles = experiments.roles
+    monkeypatch.setattr(experiments, "roles", lambda s: {**real_roles(s), "no_such_role": "no_such_run"})
+    out = tmp_path / "results"
+    with pytest.raises(RuntimeError, match="no_such_run"):
+        experiments.reproduce(out, quick=True, jobs=2)
+    assert not out.exists() and list(tmp_path.iterdir()) == []
+
+
 def test_an_existing_folder_that_spacerobot_did_not_write_is_never_replaced(tmp_path):
     precious = tmp_path / "project"
     precious.mkdir()

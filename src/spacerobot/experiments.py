@@ -299,6 +299,9 @@ def reproduce(out: str | os.PathLike[str], *, quick: bool = False, jobs: int | N
                     else:
                         m_ = f.result()
                         motion_done[m_.label] = m_
+            if waiting:  # a figure or clip whose runs are not among the runs: never a report without it
+                raise RuntimeError("internal error: nothing runs what these draw: "
+                                   + ", ".join(f"{kind} {sorted(need - runs.keys())}" for kind, _, need in waiting))
             # the figures and clips overlap the last runs: these spans are measured from the first run's start
             timings["runs_figures_and_motion"] = time.perf_counter() - t0
             timings["motion_media_cpu"] = sum(m_.seconds for m_ in motion_done.values())
