@@ -65,8 +65,8 @@ def fast_function_argument(fn: Any) -> Any:
     (benchmarks/bench_simulator.py prints this "per-call overhead"). The signature Numba passes is the same object
     at every call (a constant of the caller's compiled argument conversion; one for the wrapper's address, one for
     the code's), so a lookup by its identity is exact; a miss (any other signature object) goes to Numba's own
-    lookup. Numba's ``recompile()`` of ``fn`` after this would
-    leave the memo on the old code: spacerobot never recompiles a dispatcher it runs.
+    lookup. Numba's ``recompile()`` of ``fn`` after this would leave the memo on the old code: spacerobot never
+    recompiles a dispatcher it runs.
     """
     if not isinstance(fn, Dispatcher) or "get_compile_result" in vars(fn):
         return fn

@@ -250,6 +250,7 @@ def reproduce(out: str | os.PathLike[str], *, quick: bool = False, jobs: int | N
             ("figure", (spec, setting), {roles(setting)[r] for r in spec.roles}) for spec, setting in jobs_]
         waiting += [("motion", (label, name), {name}) for label, name in motion_runs.items()]
         motion_done: dict[str, Any] = {}
+        funnel_dict = reference_funnel(quick).to_dict()
         cb("simulate", "", 0, len(names))
         cb("figures", "", 0, len(jobs_))
         t0 = time.perf_counter()
@@ -262,21 +263,25 @@ def reproduce(out: str | os.PathLike[str], *, quick: bool = False, jobs: int | N
                 futs[pool.submit(run_task, name, sc.to_toml(), fdict, str(runs_dir), params.initial_window,
                                  params.period)] = ("run", name)
 
-            def submit_ready() -> None:
+            def submit_ready() -> set[Future]:
+                """Queue every waiting figure and clip whose runs are all saved; returns their futures."""
+                new: set[Future] = set()
                 for item in [w for w in waiting if w[2] <= runs.keys()]:
                     waiting.remove(item)
                     kind, what, _ = item
                     if kind == "motion":
-                        futs[pool.submit(motion_media, str(runs_dir), str(fig_dir / "motion"), *what,
-                                         quick=quick)] = ("motion", what[0])
-                        continue
-                    spec, setting = what
-                    rl = roles(setting)
-                    paths = {r: str(runs_dir / f"{rl[r]}.npz") for r in spec.roles}
-                    mets = {r: metrics[rl[r]].to_dict() for r in spec.roles}
-                    futs[pool.submit(figure_task, spec.number, setting, spec.stem(setting), paths, mets,
-                                     reference_funnel(quick).to_dict(), params.actuator_limit,
-                                     labels(setting, scenarios), str(fig_dir))] = ("figure", spec.stem(setting))
+                        f = pool.submit(motion_media, str(runs_dir), str(fig_dir / "motion"), *what, quick=quick)
+                        futs[f] = ("motion", what[0])
+                    else:
+                        spec, setting = what
+                        rl = roles(setting)
+                        paths = {r: str(runs_dir / f"{rl[r]}.npz") for r in spec.roles}
+                        mets = {r: metrics[rl[r]].to_dict() for r in spec.roles}
+                        f = pool.submit(figure_task, spec.number, setting, spec.stem(setting), paths, mets,
+                                        funnel_dict, params.actuator_limit, labels(setting, scenarios), str(fig_dir))
+                        futs[f] = ("figure", spec.stem(setting))
+                    new.add(f)
+                return new
 
             pending = set(futs)
             while pending:
@@ -290,9 +295,7 @@ def reproduce(out: str | os.PathLike[str], *, quick: bool = False, jobs: int | N
                         cb("simulate", r["name"], len(runs), len(names))
                         if len(runs) == len(names):
                             timings["simulate"] = time.perf_counter() - t0
-                        n_before = len(futs)
-                        submit_ready()
-                        pending |= set(list(futs)[n_before:])
+                        pending |= submit_ready()
                     elif kind == "figure":
                         figures.append(f.result())
                         cb("figures", figures[-1]["stem"], len(figures), len(jobs_))

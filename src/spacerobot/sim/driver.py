@@ -684,8 +684,8 @@ STAGES_TYPE = types.FunctionType(STAGES_SIGNATURE)
 RECORD_SIGNATURE = types.int64(_I8, _F8, _A1, _I8, _A1, REFERENCE_TYPE, _A1, LAW_TYPE, _A1, _B1, _A1, _A1, STORE_TYPE,
                                _A1, _A2, _A2, _A2, _A2, _A1, _A2, _A2, *([_A1] * 11))
 RECORD_TYPE = types.FunctionType(RECORD_SIGNATURE)
-#: the one signature both entries are compiled for: the law, the reference, the record store and the ZOH sampler
-#: are first-class function arguments
+#: the one signature both entries are compiled for: the law, the reference and the helpers (record store, ZOH
+#: sampler, stage evaluator, record: :func:`helpers`) are first-class function arguments
 RUN_SIGNATURE = types.void(_I8, _F8, _F8, _F8, _F8, _I8, _F8, _I8, _F8, _F8, _I8, _A1, _A1, REFERENCE_TYPE, _A1,
                            LAW_TYPE, _A1, STORE_TYPE, SAMPLE_TYPE, STAGES_TYPE, RECORD_TYPE, _A1, _A2, _A1, _A2, _I8,
                            *([_A1] * 3), _A2, *([_A1] * 10), _A2, *([_A1] * 4), _A1, _A2, _A2, _A2, _A2, _A1, _A2,
