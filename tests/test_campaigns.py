@@ -286,6 +286,51 @@ def test_ctrl_c_keeps_finished_shards_and_a_larger_campaign_extends_a_smaller_on
     pd.testing.assert_frame_equal(table.iloc[:24], ref)
 
 
+def _abort_rounds(release, rounds: int, stop_at_first: bool) -> tuple[int, list[str]]:
+    """Start the built-in pool, keep it busy, abort it with ``release``; count the rounds in which a thread died."""
+    import threading
+    from concurrent.futures import as_completed
+
+    from spacerobot.campaigns.engines import engine
+
+    died: list[str] = []
+    hook, threading.excepthook = threading.excepthook, lambda a: died.append(f"{a.exc_type.__name__}: {a.exc_value}")
+    bad, not_done = 0, []
+    try:
+        for _ in range(rounds):
+            before = len(died)
+            eng = engine(None, 2, None, 10.0)
+            futures = [eng.executor.submit(time.sleep, 0.02) for _ in range(200)]
+            next(as_completed(futures))
+            release(eng, futures)
+            time.sleep(0.2)  # a thread that outlives release() has time to fail
+            not_done += [f for f in futures if not f.done()]
+            bad += len(died) > before
+            if bad and stop_at_first:
+                break
+    finally:
+        threading.excepthook = hook
+    return bad, died + [f"{len(not_done)} futures not done"] * bool(not_done)
+
+
+def test_aborting_the_pool_ends_every_future_and_no_thread_dies():
+    """Ctrl-C's path (Engine.release when aborting): every future is done and the pool's thread does not die with
+    CPython 3.11's InvalidStateError (cpython#107219), which printed a traceback after the one-line message.
+    Negative control: cancelling the futures before closing, as before, makes the thread die (64 % of rounds)."""
+    bad, died = _abort_rounds(lambda eng, futures: eng.release(futures, aborting=True), rounds=3,
+                              stop_at_first=False)
+    assert bad == 0 and not died, died
+
+    def cancel_then_close(eng, futures):
+        for fut in futures:
+            fut.cancel()
+        eng.close(True)
+
+    if sys.version_info < (3, 12):  # fixed upstream: the control only fails where the bug exists
+        bad, died = _abort_rounds(cancel_then_close, rounds=12, stop_at_first=True)
+        assert bad == 1 and any("InvalidStateError" in d for d in died), died
+
+
 def test_spec_hash_guard_refuses_a_different_spec(reference, tmp_path):
     _, out, _ = reference
     before = {p.name: p.stat().st_mtime_ns for p in (out / "runs").iterdir()}

@@ -12,8 +12,8 @@ import contextlib
 import os
 import re
 import signal
-from collections.abc import Callable, Iterator
-from concurrent.futures import Executor, ProcessPoolExecutor
+from collections.abc import Callable, Iterable, Iterator
+from concurrent.futures import Executor, Future, ProcessPoolExecutor
 from dataclasses import dataclass, field
 
 from ..errors import ConfigError
@@ -72,6 +72,22 @@ class Engine:
     numba_threads: int | None
     env: dict[str, str] = field(default_factory=dict)
     close: Callable[[bool], None] | None = None  #: close(aborting) for executors made here
+    #: True when ``close(aborting=True)`` itself ends every pending future (the built-in pool: its thread fails them)
+    fails_pending: bool = False
+
+    def release(self, futures: Iterable[Future], aborting: bool) -> None:
+        """End this run's ``futures`` and close what was made here; ``aborting``: do not wait for running work.
+
+        The built-in pool is not cancelled future by future when aborting: CPython <= 3.11's pool thread then
+        fails its pending futures with BrokenProcessPool and, for one the caller has just cancelled, dies with an
+        InvalidStateError traceback on stderr (python/cpython#107219, fixed in 3.12). Its ``close`` ends the
+        workers and waits for that thread instead, so every future is done when this returns.
+        """
+        if not (aborting and self.fails_pending):
+            for fut in futures:
+                fut.cancel()
+        if self.close is not None:
+            self.close(aborting)
 
 
 def _process_pool(workers: int | None) -> Engine:
@@ -86,14 +102,18 @@ def _process_pool(workers: int | None) -> Engine:
                                initargs=(threads,))
 
     def close(aborting: bool) -> None:
-        if aborting:  # do not wait for running chunks: their work is lost anyway, finished shards are kept
-            for proc in list(getattr(pool, "_processes", {}).values()):
-                with contextlib.suppress(Exception):
-                    proc.terminate()
-        pool.shutdown(wait=not aborting, cancel_futures=True)
+        if not aborting:
+            pool.shutdown(wait=True, cancel_futures=True)
+            return
+        # do not wait for running chunks: their work is lost anyway, finished shards are kept. The pool's thread
+        # sees its workers die, fails every pending future (none is cancelled: see Engine.release) and ends
+        for proc in list((getattr(pool, "_processes", None) or {}).values()):
+            with contextlib.suppress(Exception):
+                proc.terminate()
+        pool.shutdown(wait=True, cancel_futures=False)
 
     return Engine(pool, f"process pool: {n} workers (spawn) x {threads} Numba thread(s)", threads,
-                   {"NUMBA_NUM_THREADS": str(threads)}, close)
+                   {"NUMBA_NUM_THREADS": str(threads)}, close, fails_pending=True)
 
 
 def _dask(address: str, timeout: float) -> Engine:

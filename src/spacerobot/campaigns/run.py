@@ -276,10 +276,7 @@ def run_campaign(
                     progress(runs_done, sp.runs)
             aborting = False
         finally:
-            for fut in futures:
-                fut.cancel()
-            if eng.close is not None:
-                eng.close(aborting)
+            eng.release(futures, aborting)
     table = store.read_table(out_dir)
     if len(table) != sp.runs or not np.array_equal(table["run_id"].to_numpy(), np.arange(sp.runs)):
         raise RuntimeError(f"{out_dir}: the shards hold {len(table)} rows, expected runs 0..{sp.runs - 1}")
