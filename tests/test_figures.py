@@ -5,6 +5,7 @@ writes PNG and SVG; the figure follows its spec (change the spec, the figure cha
 from __future__ import annotations
 
 import dataclasses
+import itertools
 
 import numpy as np
 import pytest
@@ -205,6 +206,47 @@ def test_the_envelope_thinning_keeps_every_peak():
     assert len(tt) <= 1000
     assert yy.max() == 1e4 and yy.min() == -5e3
     assert np.all(np.diff(tt) >= 0)
+
+
+def _cases() -> list[tuple[np.ndarray, np.ndarray, int]]:
+    rng = np.random.default_rng(7)
+    t = np.linspace(0, 30, 30001)
+    ties = np.round(rng.normal(size=30001), 1)  # many equal extremes within a bucket: the first must win
+    flat = np.repeat(rng.normal(size=301), 100)[:30001]  # constant buckets: one point each
+    zeros = np.where(rng.random(30001) < 0.5, 0.0, -0.0)  # signed zeros compare equal
+    column = rng.normal(size=(30001, 3))[:, 1]  # a strided view, as the figures pass r.q[:, j]
+    odd = rng.normal(size=7777)
+    return [(t, ties, 3000), (t, flat, 3000), (t, zeros, 1000), (t, column, 3000),
+            (np.linspace(0, 1, 7777), odd, 1001), (t, np.sin(t), 2)]
+
+
+@pytest.mark.parametrize("case", range(6))
+def test_the_vectorised_envelope_equals_the_per_bucket_loop(case):
+    from spacerobot.plotting import _envelope_loop
+
+    t, y, m = _cases()[case]
+    tt, yy = envelope(t, y, max_points=m)
+    edges = np.linspace(0, t.shape[0], max(1, m // 2) + 1).astype(int)
+    rt, ry = _envelope_loop(t, y, edges)
+    assert tt.dtype == rt.dtype and yy.dtype == ry.dtype
+    np.testing.assert_array_equal(tt, rt)
+    np.testing.assert_array_equal(yy, ry)
+    assert np.array_equal(np.signbit(yy), np.signbit(ry))
+    # negative control: the last (not the first) of tied extremes gives other points, so the check can fail
+    if case == 0:
+        last = []
+        for a, b in itertools.pairwise(edges):
+            seg = y[a:b]
+            last += sorted({a + len(seg) - 1 - int(np.argmin(seg[::-1])), a + len(seg) - 1 - int(np.argmax(seg[::-1]))})
+        assert not np.array_equal(t[last], tt)
+
+
+def test_a_record_with_nan_takes_the_loop_and_keeps_its_first_nan():
+    t = np.linspace(0, 30, 30001)
+    y = np.sin(t)
+    y[5000] = np.nan
+    tt, yy = envelope(t, y, max_points=1000)
+    assert np.isnan(yy).sum() == 1 and tt[np.isnan(yy)][0] == t[5000]
 
 
 def test_the_weights_figure_draws_every_weight_and_the_column_norms():

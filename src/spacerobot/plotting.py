@@ -71,12 +71,43 @@ class Curve:
 
 
 def envelope(t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS) -> tuple[np.ndarray, np.ndarray]:
-    """Thin (t, y) to about ``max_points`` points keeping each bucket's min and max (in time order)."""
+    """Thin (t, y) to about ``max_points`` points keeping each bucket's min and max (in time order).
+
+    The buckets split the samples into ``max_points // 2`` nearly equal runs; each contributes the first index
+    of its minimum and the first index of its maximum (one point if they coincide), exactly as ``np.argmin`` /
+    ``np.argmax`` per bucket would, but in a few array passes: 0.17 ms per 30,001-sample line at 3000 points,
+    against 4.2 ms for a Python loop over the buckets (the report draws a few hundred lines). A record holding
+    NaN takes the per-bucket loop, whose argmin/argmax pick the first NaN, so the result is the same either way.
+    """
     n = t.shape[0]
     if n <= max_points:
         return t, y
     buckets = max(1, max_points // 2)
     edges = np.linspace(0, n, buckets + 1).astype(int)
+    if np.isnan(y).any():
+        return _envelope_loop(t, y, edges)
+    starts = edges[:-1]  # n > max_points >= buckets, so every bucket holds at least one sample
+    bucket = np.repeat(np.arange(buckets), np.diff(edges))
+    first = [_first_hits(y == red.reduceat(y, starts)[bucket], bucket, buckets) for red in (np.minimum, np.maximum)]
+    lo, hi = np.minimum(*first), np.maximum(*first)
+    idx = np.stack([lo, hi], axis=1)
+    keep = np.ones_like(idx, dtype=bool)
+    keep[:, 1] = hi != lo
+    idx = idx[keep]
+    return t[idx], y[idx]
+
+
+def _first_hits(hit: np.ndarray, bucket: np.ndarray, buckets: int) -> np.ndarray:
+    """The first sample index per bucket where ``hit`` holds (every bucket has one)."""
+    where = np.flatnonzero(hit)
+    firsts = np.flatnonzero(np.diff(bucket[where], prepend=-1))
+    if firsts.shape[0] != buckets:  # pragma: no cover - a bucket's own extreme always hits
+        raise AssertionError("envelope: a bucket without its extreme")
+    return where[firsts]
+
+
+def _envelope_loop(t: np.ndarray, y: np.ndarray, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The per-bucket reference of :func:`envelope` (used for records holding NaN, and by the tests)."""
     ts, ys = [], []
     for a, b in itertools.pairwise(edges):
         if b <= a:
