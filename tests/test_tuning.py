@@ -301,8 +301,9 @@ def test_reproduction_section_uses_the_shipped_tuned_scenarios() -> None:
     fast = {}
     for role, name in roles("paper").items():  # the reproduction's runs, quick, on dopri5 to keep the test short
         raw = dict(load_runs(True)[name].raw)
-        raw["solver"] = {"method": "dopri5", "t_final": 3.0, "dt": 1e-4, "rtol": 1e-6, "atol": 1e-8,
-                         "record_dt": 0.002, "state_limit": 1e6}
+        if raw["controller"]["type"] != "smc":  # SMC's sign switching makes dopri5 take 5.8e6 steps (12.7 s)
+            raw["solver"] = {"method": "dopri5", "t_final": 3.0, "dt": 1e-4, "rtol": 1e-6, "atol": 1e-8,
+                             "record_dt": 0.002, "state_limit": 1e6}
         fast[role] = from_dict(raw, source=name)
     baseline, _ = run_metrics(fast, params, quick=True)
     from spacerobot.report.claims import evaluate
