@@ -93,7 +93,7 @@ def newton_into(c: np.ndarray, q: np.ndarray, target: np.ndarray, tol: float, ma
     return -1
 
 
-@kernel(inline="always")
+@kernel
 def _rate(c: np.ndarray, q: np.ndarray, v0: float, v1: float, db: float, out: np.ndarray, J: np.ndarray,
           G: np.ndarray, y: np.ndarray) -> float:
     """out = dq (m) of the minimum-norm rate law at q; returns sigma_min(J_m)."""
@@ -102,6 +102,12 @@ def _rate(c: np.ndarray, q: np.ndarray, v0: float, v1: float, db: float, out: np
     out[0] = db
     _min_norm(J, G, v0 - J[0, 0] * db, v1 - J[1, 0] * db, out, y)
     return sig
+
+
+@kernel
+def _jacobian_dot_call(c: np.ndarray, q: np.ndarray, dq: np.ndarray, Jd: np.ndarray) -> None:
+    """``_jacobian_dot`` as a called (not inlined) kernel: ``solve_nodes`` compiles in half the time."""
+    _jacobian_dot(c, q, dq, Jd)
 
 
 @kernel
@@ -157,7 +163,8 @@ def solve_nodes(c: np.ndarray, q_start: np.ndarray, dt: float, P: np.ndarray, V:
             q[0] = B[i + 2, 0]  # the base attitude is prescribed, not integrated
             target[0] = P[i + 2, 0]
             target[1] = P[i + 2, 1]
-            if newton_into(c, q, target, tol, 20, 0.25, J, G, p, step, y) < 0:
+            # np.int64: a bare 20 types as Literal[int](20) and compiles newton_into a second time (1.3 s cold)
+            if newton_into(c, q, target, tol, np.int64(20), 0.25, J, G, p, step, y) < 0:
                 status[0] = FAIL_NEWTON
                 status[1] = k
                 return
@@ -169,7 +176,7 @@ def solve_nodes(c: np.ndarray, q_start: np.ndarray, dt: float, P: np.ndarray, V:
             status[1] = k
             return
         # exact acceleration of the rate law from J and Jdot (module docstring); y = G^-1 w from _rate
-        _jacobian_dot(c, q, dQ[k], Jd)
+        _jacobian_dot_call(c, q, dQ[k], Jd)
         db = B[n, 1]
         ddb = B[n, 2]
         jm0 = 0.0
