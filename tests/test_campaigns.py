@@ -2,6 +2,9 @@
 guard, replay to 1e-9, failed runs as rows, the report, and one-line errors with exit 2 for bad specs.
 
 CI-sized: PD on the paper's robot for 1.5 s with dopri5 (tens of milliseconds per run), a few dozen runs.
+Campaigns, Ctrl-C and the scheduler check go through the command line in subprocesses; bad specs, the hash guard
+and list/show call its ``main`` in this process (tests/cli_in_process.py; test_cli.py checks it against the
+console script).
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ import pandas as pd
 import pytest
 from scipy import stats
 
+from cli_in_process import cli as cli_here
 from spacerobot import campaigns
 from spacerobot.campaigns import run_campaign
 from spacerobot.campaigns.report import binomial_interval
@@ -337,7 +341,7 @@ def test_spec_hash_guard_refuses_a_different_spec(reference, tmp_path):
     other = write_spec(tmp_path, seed=8)
     with pytest.raises(ConfigError, match="different spec"):
         run_campaign(other, out)
-    p = cli("campaign", str(other), "--out", str(out))
+    p = cli_here("campaign", str(other), "--out", str(out))
     assert p.returncode == 2 and "holds campaign 'pd_test' with a different spec" in one_error_line(p)
     assert {p.name: p.stat().st_mtime_ns for p in (out / "runs").iterdir()} == before
     # the same spec resumes (nothing to do) and changing only the title is allowed
@@ -423,7 +427,7 @@ def test_bad_specs_are_one_line_errors_with_exit_2(tmp_path, change, message):
     bad.write_text(text.replace(change[0], change[1], 1))
     with pytest.raises(ConfigError, match=re.escape(message)):
         campaigns.load(bad)
-    p = cli("campaign", str(bad), "--out", str(tmp_path / "never"))
+    p = cli_here("campaign", str(bad), "--out", str(tmp_path / "never"))
     assert p.returncode == 2
     assert message in one_error_line(p)
     assert not (tmp_path / "never").exists()
@@ -530,9 +534,9 @@ def test_list_and_show_the_shipped_campaigns():
         assert sp.runs >= 1 and sp.columns
     grid = campaigns.load_shipped("mbft_deadzone_grid")
     assert len(grid.grid_columns) == 2 and grid.runs == 81
-    p = cli("campaign", "list")
+    p = cli_here("campaign", "list")
     assert p.returncode == 0 and "mbft_uncertain" in p.stdout and "grid 9 x 9" in p.stdout
-    p = cli("campaign", "show", "nnft_strong_uncertain")
+    p = cli_here("campaign", "show", "nnft_strong_uncertain")
     assert p.returncode == 0 and p.stdout == campaigns.shipped_campaign_text("nnft_strong_uncertain")
 
 

@@ -1,5 +1,10 @@
-"""The `spacerobot` command line, end to end in subprocesses: help, list, show, run (valid, invalid, failing runs),
-reproduce --quick, exit statuses, one-line errors without tracebacks, and whole-or-nothing output folders."""
+"""The `spacerobot` command line: help, list, show, run (valid, invalid, failing runs), reproduce --quick, exit
+statuses, one-line errors without tracebacks, and whole-or-nothing output folders.
+
+Runs and reproductions go through the installed console script in subprocesses (``cli``). Help texts, listings
+and input errors, which end before anything is simulated, call the same ``main`` in this process
+(``cli_here``, tests/cli_in_process.py: a subprocess costs ~1 s of imports per call); one of each still goes
+through the console script, so that the in-process shortcut cannot hide a difference."""
 
 from __future__ import annotations
 
@@ -13,6 +18,7 @@ from pathlib import Path
 
 import pytest
 
+from cli_in_process import cli as cli_here
 from spacerobot import scenarios
 from spacerobot.errors import ConfigError
 from spacerobot.experiments import EXAMPLES, FIGURES, SETTINGS, STEP_STUDY_DTS, roles, run_names, step_study_name
@@ -58,34 +64,42 @@ def test_exe_is_the_installed_entry_point():
 @pytest.mark.parametrize("args", [["--help"], ["reproduce", "--help"], ["run", "--help"], ["list", "--help"],
                                   ["show", "--help"], ["-h"]])
 def test_every_command_has_help_and_exits_zero(args):
-    p = cli(*args)
+    p = cli_here(*args)
     assert p.returncode == 0, p.stderr
     assert p.stdout.startswith("Usage: spacerobot")
     assert not p.stderr
 
 
 def test_top_level_help_lists_the_four_commands():
-    out = cli("--help").stdout
+    out = cli_here("--help").stdout
     for cmd in ("reproduce", "run", "list", "show"):
         assert cmd in out
 
 
+def test_the_console_script_prints_the_same_help_and_the_same_one_line_error_as_main():
+    """The in-process calls above and below stand for the console script: the same streams and exit status."""
+    for args in (["--help"], ["run", "--help"], ["show", "nosuch"], ["run", "pd", "--set", "solver.t_final"]):
+        sub, here = cli(*args), cli_here(*args)
+        assert (sub.returncode, sub.stdout, sub.stderr) == (here.returncode, here.stdout, here.stderr), args
+    assert here.returncode == 2 and one_error_line(here)
+
+
 def test_list_shows_every_shipped_scenario():
-    p = cli("list")
+    p = cli_here("list")
     assert p.returncode == 0, p.stderr
     for name in scenarios.shipped_names():
         assert name in p.stdout
 
 
 def test_show_prints_the_shipped_file_verbatim_and_it_loads():
-    p = cli("show", "mbft")
+    p = cli_here("show", "mbft")
     assert p.returncode == 0
     assert p.stdout == scenarios.shipped_text("mbft")
     assert scenarios.loads(p.stdout).name == "mbft"
 
 
 def test_show_of_an_unknown_name_is_one_error_line_and_status_2():
-    p = cli("show", "nosuch")
+    p = cli_here("show", "nosuch")
     assert p.returncode == 2
     assert "no shipped scenario named 'nosuch'" in one_error_line(p)
 
@@ -107,7 +121,7 @@ def test_run_of_an_invalid_file_exits_2_with_one_line_naming_the_key(case, tmp_p
     bad = tmp_path / f"{case}.toml"
     bad.write_text(text.replace(old, new, 1))
     out = tmp_path / "out"
-    p = cli("run", str(bad), "--out", str(out))
+    p = cli_here("run", str(bad), "--out", str(out))
     assert p.returncode == 2
     line = one_error_line(p)
     assert f"{case}.toml: " in line and fragment in line, line
@@ -118,11 +132,11 @@ def test_run_of_an_invalid_file_exits_2_with_one_line_naming_the_key(case, tmp_p
 def test_run_of_an_empty_or_missing_file_exits_2_with_one_line(tmp_path):
     empty = tmp_path / "empty.toml"
     empty.write_text("")
-    p = cli("run", str(empty))
+    p = cli_here("run", str(empty))
     assert p.returncode == 2 and "the file is empty" in one_error_line(p)
-    p = cli("run", str(tmp_path / "missing.toml"))
+    p = cli_here("run", str(tmp_path / "missing.toml"))
     assert p.returncode == 2 and "no such file" in one_error_line(p)
-    p = cli("run")  # a usage error is one line too
+    p = cli_here("run")  # a usage error is one line too
     assert p.returncode == 2 and "Missing argument" in one_error_line(p)
 
 
@@ -171,7 +185,7 @@ def test_run_with_overrides_changes_values_without_editing_the_file(tmp_path):
 ])
 def test_run_with_a_bad_override_exits_2_naming_it(args, fragment, tmp_path):
     out = tmp_path / "res"
-    p = cli("run", "pd", *args, "--out", str(out))
+    p = cli_here("run", "pd", *args, "--out", str(out))
     assert p.returncode == 2
     line = one_error_line(p)
     assert line == f"spacerobot: error: {fragment}" or line.startswith(f"spacerobot: error: {fragment}"), line
