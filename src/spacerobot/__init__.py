@@ -27,7 +27,7 @@ from .control import (
     controller_from_dict,
 )
 from .environment import Disturbance, Environment, MeasurementNoise
-from .errors import ConfigError, SimulationError
+from .errors import ChatterWarning, ConfigError, SimulationError
 from .model import Robot, kinematics
 from .model.kinematics import generalized_jacobian, jacobian, jacobian_dot
 from .reference import Quintic, QuinticHermite, Reference, Sampled, Sinusoid, SumOfSines
@@ -45,6 +45,7 @@ __all__ = [
     "Actuator",
     "AttitudeProfile",
     "BatchResult",
+    "ChatterWarning",
     "CirclePath",
     "ConfigError",
     "Controller",

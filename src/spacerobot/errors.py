@@ -17,3 +17,8 @@ class SimulationError(RuntimeError):
 
 class UnknownKeywordError(ConfigError, TypeError):
     """An unknown keyword argument (a TypeError too, as Python raises for any function's unknown keyword)."""
+
+
+class ChatterWarning(UserWarning):
+    """An adaptive integrator (dopri5) was given a law whose torque jumps (see ``Controller.discontinuity``): its
+    step control will shrink the step at every jump, so the run is very slow; use rk4."""

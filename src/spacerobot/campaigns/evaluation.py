@@ -13,11 +13,13 @@ one flat dict per run out.
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
+from ..errors import ChatterWarning
 from ..metrics import RunMetrics, compute_metrics
 from ..result import coordinate_names
 from ..scenarios import Scenario
@@ -52,28 +54,32 @@ def evaluate(variants: Sequence[Scenario], *, initial_window: float = 2.0, perio
     ``stride``-th record, (records, coordinates)}; the run's record times are ``"trajectory_t"``.
     """
     request = MetricsRequest(initial_window=initial_window, period=period)  # the funnel: each scenario's
-    rows = []
-    for sc in variants:
-        row: dict[str, Any]
-        rm: RunMetrics
-        if trajectories:
-            res = sc.simulate()
-            funnel = sc.funnel if sc.funnel is not None else paper_funnel()
-            rm = compute_metrics(res, run=sc.name, funnel=funnel, t_final=sc.solver.t_final,
-                                 initial_window=initial_window, period=period)
-            row = {"status": str(res.status), "status_time": float(res.status_time), "message": res.message,
-                   "n_steps": int(res.stats.get("n_steps", 0)), "n_rejected": int(res.stats.get("n_rejected", 0)),
-                   "trajectory": {name: np.asarray(getattr(res, name)[::stride], dtype=np.float32)
-                                  for name in trajectories},
-                   "trajectory_t": np.asarray(res.t[::stride])}
-        else:
-            sm = sc.simulate(metrics=request)
-            rm = sm
-            row = {"status": sm.status, "status_time": float(sm.status_time), "message": sm.message,
-                   "n_steps": int(sm.stats["n_steps"]), "n_rejected": int(sm.stats["n_rejected"])}
-        for coord, jm in rm.joints.items():
-            for metric in METRIC_NAMES:
-                v = getattr(jm, metric)
-                row[f"{metric}.{coord}"] = math.nan if v is None else float(v)
-        rows.append(row)
-    return rows
+    with warnings.catch_warnings():  # the spec loaders check for chatter (refuse_chatter); a row's n_steps shows it
+        warnings.simplefilter("ignore", ChatterWarning)
+        return [_evaluate_one(sc, request, initial_window, period, trajectories, stride) for sc in variants]
+
+
+def _evaluate_one(sc: Scenario, request: MetricsRequest, initial_window: float, period: float,
+                  trajectories: Sequence[str], stride: int) -> dict[str, Any]:
+    row: dict[str, Any]
+    rm: RunMetrics
+    if trajectories:
+        res = sc.simulate()
+        funnel = sc.funnel if sc.funnel is not None else paper_funnel()
+        rm = compute_metrics(res, run=sc.name, funnel=funnel, t_final=sc.solver.t_final,
+                             initial_window=initial_window, period=period)
+        row = {"status": str(res.status), "status_time": float(res.status_time), "message": res.message,
+               "n_steps": int(res.stats.get("n_steps", 0)), "n_rejected": int(res.stats.get("n_rejected", 0)),
+               "trajectory": {name: np.asarray(getattr(res, name)[::stride], dtype=np.float32)
+                              for name in trajectories},
+               "trajectory_t": np.asarray(res.t[::stride])}
+    else:
+        sm = sc.simulate(metrics=request)
+        rm = sm
+        row = {"status": sm.status, "status_time": float(sm.status_time), "message": sm.message,
+               "n_steps": int(sm.stats["n_steps"]), "n_rejected": int(sm.stats["n_rejected"])}
+    for coord, jm in rm.joints.items():
+        for metric in METRIC_NAMES:
+            v = getattr(jm, metric)
+            row[f"{metric}.{coord}"] = math.nan if v is None else float(v)
+    return row

@@ -51,7 +51,7 @@ import json
 import math
 import re
 import tomllib
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -68,6 +68,7 @@ from ..scenarios import from_dict as scenario_from_dict
 from ..scenarios.errors import format_errors, join_messages
 from ..scenarios.paths import canonical
 from ..scenarios.types import Int, OptNum, Spec, Text, Texts, Vec, is_number, show
+from ..sim.chatter import chatter_reason
 from .requirement import PER_COORDINATE, Requirement, parse_requirement
 from .sampling import Distribution, design, grid_values
 
@@ -407,7 +408,8 @@ def _read_base(scenario: str, base_dir: Path | None) -> tuple[dict[str, Any], st
 
 
 def from_dict(raw: Mapping[str, Any], *, source: str = "<string>", base_dir: str | Path | None = None,
-              runs: int | None = None, base_raw: Mapping[str, Any] | None = None) -> CampaignSpec:
+              runs: int | None = None, base_raw: Mapping[str, Any] | None = None,
+              refuse_chattering: bool = True) -> CampaignSpec:
     """Validate a parsed campaign file and build the :class:`CampaignSpec`.
 
     Args:
@@ -417,11 +419,17 @@ def from_dict(raw: Mapping[str, Any], *, source: str = "<string>", base_dir: str
         runs: replaces the file's ``runs`` (the ``--runs`` option).
         base_raw: the base scenario as run (from a campaign folder's manifest): used instead of reading
             ``scenario`` again, so a replay does not depend on the file still being there.
+        refuse_chattering: raise ConfigError if dopri5 would chatter on the base scenario or on one of 8 runs
+            spread over the design (:func:`refuse_chatter`); skipped with ``base_raw`` (a stored campaign was
+            accepted when it started). False leaves the check to the caller (gain tuning reports such plants).
     """
     prefix = f"{source}: " if source else ""
     try:
-        return _from_dict(raw, base_dir=Path(base_dir) if base_dir is not None else None, runs=runs,
-                          base_raw=base_raw, source=source)
+        out = _from_dict(raw, base_dir=Path(base_dir) if base_dir is not None else None, runs=runs,
+                         base_raw=base_raw, source=source)
+        if refuse_chattering and base_raw is None:
+            refuse_chatter(out.base, _method_given(out.raw), _sample_variants(out))
+        return out
     except ConfigError as exc:
         raise ConfigError(prefix + str(exc)) from None
 
@@ -513,11 +521,44 @@ def _from_dict(raw: Mapping[str, Any], *, base_dir: Path | None, runs: int | Non
     if spec.trajectories is not None:
         traj = _trajectories(spec.trajectories)
     data["runs"] = n_runs
-    return CampaignSpec(name=spec.name, title=spec.title, description=spec.description, scenario=spec.scenario,
-                        base=base, columns=tuple(columns), runs=n_runs, seed=spec.seed, chunk_size=spec.chunk_size,
-                        sampling=spec.sampling, requirement=req, worst_by=spec.report.worst_by,
-                        n_worst=spec.report.n_worst, raw=_plain(data), base_raw=_plain(braw), source=source,
-                        coordinates=coords, trajectories=traj)
+    out = CampaignSpec(name=spec.name, title=spec.title, description=spec.description, scenario=spec.scenario,
+                       base=base, columns=tuple(columns), runs=n_runs, seed=spec.seed, chunk_size=spec.chunk_size,
+                       sampling=spec.sampling, requirement=req, worst_by=spec.report.worst_by,
+                       n_worst=spec.report.n_worst, raw=_plain(data), base_raw=_plain(braw), source=source,
+                       coordinates=coords, trajectories=traj)
+    return out
+
+
+def _method_given(raw: Mapping[str, Any]) -> bool:
+    solver = raw.get("solver")
+    return isinstance(solver, Mapping) and solver.get("method") is not None
+
+
+#: runs, spread over the campaign (grid corners included), whose scenarios refuse_chatter checks besides the base
+CHATTER_PROBES = 8
+
+
+def _sample_variants(sp: CampaignSpec) -> Iterator[tuple[str, Scenario]]:
+    """A few of the campaign's variants (an invalid one is skipped: it becomes a row with its status)."""
+    if sp.base.solver.method != "dopri5":
+        return
+    ids = np.unique(np.linspace(0, sp.runs - 1, min(sp.runs, CHATTER_PROBES)).astype(int))
+    for run_id, row in zip(ids, sp.draws(ids), strict=True):
+        try:
+            yield f"run {run_id}", sp.variant(int(run_id), row)
+        except ConfigError:
+            continue
+
+
+def refuse_chatter(base: Scenario, method_given: bool, variants: Iterable[tuple[str, Scenario]] = ()) -> None:
+    """ConfigError if dopri5 would chatter on the base scenario or on one of ``variants`` (sim/chatter.py): a
+    campaign of such runs would take hours and end in "too many steps" rows, so it is refused before it starts."""
+    for where, sc in (("the base scenario", base), *variants):
+        reason = chatter_reason(sc.controller, sc.actuator, sc.solver.method)
+        if reason:
+            said = "" if method_given else " (the default)"
+            raise ConfigError(f"[solver] method = \"dopri5\"{said}, {where}: {reason} (the scenario's dt is "
+                              f"{sc.solver.dt:g} s)")
 
 
 #: the variables a campaign can store per run (each (records, coordinates), float32)

@@ -38,6 +38,9 @@ from numba import types
 from .._validate import ArrayLike, gain
 from ..errors import ConfigError
 
+if typing.TYPE_CHECKING:
+    from ..actuators import Actuator
+
 _F8A = types.float64[::1]
 #: The compiled signature every law has: ``law(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws) -> status``
 LAW_SIGNATURE = types.int64(types.float64, _F8A, _F8A, _F8A, _F8A, _F8A, _F8A, _F8A, _F8A, _F8A, _F8A)
@@ -138,6 +141,19 @@ class Controller:
 
     def check_compatible(self, m: int) -> None:
         """Raise ConfigError if this controller cannot drive a robot with m coordinates."""
+
+    def discontinuity(self, actuator: Actuator) -> str | None:
+        """Why the torque this law makes the plant ``actuator`` apply jumps as the state varies, or None.
+
+        A law with a jump (a sign function, a dead-zone inverse that does not match the plant's dead zone) is
+        fine at a fixed step (rk4), but an adaptive step control (dopri5) meets the jump at every crossing and
+        shrinks its step there without end: SMC with sign switching took 715,490 steps (261,437 rejected) for
+        1 s simulated. :func:`~spacerobot.simulate` warns (:class:`~spacerobot.errors.ChatterWarning`), and
+        campaigns and gain tuning refuse dopri5 for such a law (sim/chatter.py). Default: None (no jump); a
+        user's law with a jump overrides this with a short reason, e.g. ``"switching = 'sign' (v jumps by 2 k_sw
+        when s changes sign)"``.
+        """
+        return None
 
     def to_dict(self) -> dict[str, Any]:
         """Every parameter as plain data (numbers, lists, nested dicts), with ``"type"``: the scenario form.

@@ -111,6 +111,21 @@ class MBFT(FunnelLaw, Controller):
         if self.dead_zone is not None:
             self.dead_zone._per_joint(m)
 
+    def discontinuity(self, actuator: Actuator) -> str | None:
+        """The dead-zone inverse puts out b_right (u -> 0+) or b_left (u -> 0-): the applied torque jumps from
+        DZ(b_left) to DZ(b_right) when u changes sign unless the plant's dead zone DZ maps both to the same torque
+        (the same dead zone, or an inverted one inside the plant's dead band: an under-compensation)."""
+        if self.dead_zone is None:
+            return None
+        m = self.nominal.n_dof
+        plant = actuator.dead_zone if actuator.dead_zone is not None else DeadZone.none()
+        b_right, b_left, _, _ = self.dead_zone._per_joint(m)
+        jump = np.abs(plant(b_right) - plant(b_left))
+        if not jump.max() > 0.0:
+            return None
+        return (f"the dead zone MBFT inverts is not the plant's: the applied torque jumps by up to {jump.max():g} "
+                "N m whenever u changes sign")
+
     def pack(self, m: int) -> np.ndarray:
         self.check_compatible(m)
         dz = self.dead_zone if self.dead_zone is not None else DeadZone.none()

@@ -25,6 +25,7 @@ import numpy as np
 
 from .._jit import kernel
 from .._validate import ArrayLike, positive
+from ..actuators import Actuator
 from ..errors import ConfigError
 from ..model import Robot
 from ..model.kernels import inertial_product
@@ -87,6 +88,12 @@ class SMC(Controller):
             raise ConfigError(f"the SMC's nominal robot has {self.nominal.n_dof} coordinates, the plant has {m}")
         for name in ("lam", "ks", "k_sw", "boundary"):
             per_joint(name, getattr(self, name), m)
+
+    def discontinuity(self, actuator: Actuator) -> str | None:
+        """The sign switching jumps (by 2 k_sw when s changes sign); saturation and tanh are continuous."""
+        if self.switching != "sign":
+            return None
+        return "SMC's switching = 'sign' (v jumps by 2 k_sw whenever s changes sign)"
 
     def pack(self, m: int) -> np.ndarray:
         self.check_compatible(m)

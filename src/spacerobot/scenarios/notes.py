@@ -5,6 +5,7 @@
 * The funnel's fixed time is not inside the run (``Ts >= t_final``): the "after Ts" metrics do not apply.
 * A preset of a controller without a model (pd, nnft) with no ``[controller.nominal]`` is designed for the plant
   ``[robot]`` itself: its gains use the true inertia, which a real controller would not know.
+* dopri5 on a law whose torque jumps (sim/chatter.py): allowed, but the run crawls.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from ..model import Robot
+from ..sim.chatter import chatter_reason
 from .build import SolverSettings
 
 __all__ = ["environment_summary", "scenario_notes"]
@@ -73,6 +75,10 @@ def _preset_note(sc: _ScenarioLike) -> str | None:
             "[robot] itself (no [controller.nominal] given): they use the true inertia, not a model of it")
 
 
+def _chatter_note(sc: _ScenarioLike) -> str | None:
+    return chatter_reason(sc.controller, sc.actuator, sc.solver.method)
+
+
 def scenario_notes(scenario: _ScenarioLike, funnel: Any = None) -> list[str]:
     """The caveats of ``scenario`` as sentences ([] if none).
 
@@ -86,7 +92,7 @@ def scenario_notes(scenario: _ScenarioLike, funnel: Any = None) -> list[str]:
     for note in (_dead_zone_note(scenario),
                  _ts_note(scenario, own if funnel is None else funnel,
                           "controller.funnel." if funnel is None or funnel is own else "the reference funnel's "),
-                 _preset_note(scenario)):
+                 _preset_note(scenario), _chatter_note(scenario)):
         if note:
             notes.append(note)
     return notes

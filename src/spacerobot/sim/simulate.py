@@ -7,6 +7,7 @@ Python objects only describe and assemble; the loop itself is :func:`spacerobot.
 from __future__ import annotations
 
 import os
+import warnings
 from collections.abc import Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -20,11 +21,12 @@ from .._validate import vector
 from ..actuators import Actuator
 from ..control.base import LAW_SIGNATURE, Controller
 from ..environment import NO_ENVIRONMENT, Environment
-from ..errors import ConfigError, SimulationError
+from ..errors import ChatterWarning, ConfigError, SimulationError
 from ..model import Robot
 from ..reference import Reference, SumOfSines
 from ..result import SimulationResult, coordinate_names
 from . import driver, streaming
+from .chatter import chatter_reason
 from .options import SolverOptions
 from .status import STATUS_BY_CODE, Status
 from .streaming import MetricsRequest, StreamedMetrics
@@ -109,6 +111,9 @@ def _plan(
     if actuator.free_base and getattr(controller, "needs_base_actuation", False):
         raise ConfigError(f"{type(controller).__name__} needs the base attitude actuated; a free-floating base "
                           "(Actuator(free_base=True)) leaves it uncontrolled: use a joint-space law such as PD")
+    chatter = chatter_reason(controller, actuator, opts.method)
+    if chatter is not None:  # _plan <- simulate <- the caller
+        warnings.warn(chatter, ChatterWarning, stacklevel=3)
     q0a = vector("q0", q0, m, broadcast=False)
     dq0a = np.zeros(m) if dq0 is None else vector("dq0", dq0, m, broadcast=False)
     nz = controller.state_size(m)

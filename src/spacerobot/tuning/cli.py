@@ -63,8 +63,8 @@ def run_cmd(
         raise ConfigError(f"--budget: must be >= 1, got {budget}")
     sp = resolve(spec, budget=budget)
     _, note = effective_method(sp)
-    if note:
-        sys.stderr.write(f"spacerobot: note: {note}\n")
+    for n in ((note,) if note else ()) + sp.notes:
+        sys.stderr.write(f"spacerobot: note: {n}\n")
     t0 = time.perf_counter()
     bar = Progress(TextColumn("evaluations"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[info]}"),
                    TimeElapsedColumn(), console=Console(stderr=True), transient=False)

@@ -76,7 +76,7 @@ from pydantic import BeforeValidator, Field, ValidationError
 
 from .._toml_files import parse_toml, read_text, shipped_file, shipped_stems
 from ..campaigns.requirement import BOOL_METRICS, PER_COORDINATE, Requirement, parse_requirement
-from ..campaigns.spec import ParameterSpec, SolverChanges, _plain, _read_base, _solver_table
+from ..campaigns.spec import ParameterSpec, SolverChanges, _plain, _read_base, _solver_table, refuse_chatter
 from ..campaigns.spec import from_dict as campaign_from_dict
 from ..errors import ConfigError
 from ..result import coordinate_names
@@ -84,6 +84,7 @@ from ..scenarios import Scenario, get_path, set_path
 from ..scenarios import from_dict as scenario_from_dict
 from ..scenarios.errors import format_errors, join_messages
 from ..scenarios.types import Int, Num, OptNum, Spec, Text, Texts, is_number, show
+from ..sim.chatter import chatter_reason
 
 __all__ = ["COST_METRICS", "SCHEMA_VERSION", "Gain", "TuneSpec", "from_dict", "load", "load_shipped", "loads",
            "resolve", "shipped_spec_path", "shipped_spec_text", "shipped_specs"]
@@ -266,6 +267,8 @@ class TuneSpec:
     base_raw: Mapping[str, Any]
     coordinates: tuple[str, ...]
     source: str = "<string>"
+    #: caveats to print before a search starts (plants on which dopri5 chatters: sim/chatter.py)
+    notes: tuple[str, ...] = ()
 
     @property
     def dim(self) -> int:
@@ -375,7 +378,7 @@ def _plants(spec: TuneFile, braw: dict[str, Any]) -> tuple[Plant, ...]:
                 "seed": spec.seed if ps.seed is None else ps.seed, "sampling": ps.sampling,
                 "parameter": [p.model_dump(exclude_none=True) for p in ps.parameter]}
         try:
-            cs = campaign_from_dict(camp, source="", base_raw=braw)
+            cs = campaign_from_dict(camp, source="", base_raw=braw, refuse_chattering=False)
         except ConfigError as exc:
             raise ConfigError(f"plants.{exc}") from None
         rows = cs.draws(range(ps.draws))
@@ -446,6 +449,7 @@ def _from_dict(raw: Mapping[str, Any], *, base_dir: Path | None, budget: int | N
         base = scenario_from_dict(scen_raw, source=scen_source, overrides=spec.overrides)
     except ConfigError as exc:
         raise ConfigError(f"scenario {spec.scenario!r} with the spec's [solver] and overrides: {exc}") from None
+    refuse_chatter(base, spec.solver.method is not None)
     braw = _plain(base.raw)
     m = base.robot.n_dof
     coords = tuple(coordinate_names(m))
@@ -480,7 +484,18 @@ def _from_dict(raw: Mapping[str, Any], *, base_dir: Path | None, budget: int | N
             raise ConfigError(f"gain bounds: the scenario with every gain at its {which} bound is invalid: "
                               f"{exc}") from None
     plants = _plants(spec, braw)
-    return TuneSpec(**{**tmp.__dict__, "plants": plants})
+    return TuneSpec(**{**tmp.__dict__, "plants": plants, "notes": _chatter_notes(plants)})
+
+
+def _chatter_notes(plants: Sequence[Plant]) -> tuple[str, ...]:
+    """One sentence per plant on which dopri5 would chatter (the base scenario itself is refused before)."""
+    notes = []
+    for p in plants:
+        sc = scenario_from_dict(p.raw, source=p.name)
+        reason = chatter_reason(sc.controller, sc.actuator, sc.solver.method)
+        if reason:
+            notes.append(f"plant {p.name}: {reason}")
+    return tuple(notes)
 
 
 def loads(text: str, *, source: str = "<string>", base_dir: str | Path | None = None,
