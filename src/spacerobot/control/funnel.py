@@ -166,6 +166,39 @@ def barrier(e, xi, Yl, Yu):
 
 
 @kernel(inline="always")
+def funnel_time_part(p, b, t):
+    """The t-only primitives of one joint (its 10 packed numbers at ``p[b:b+10]``) at real time t:
+    ``(xi, xi_dot, xi_ddot, sin(w t), cos(w t))``."""
+    xi, dxi, ddxi = switching_jet(t, p[b], p[b + 2], p[b + 8], p[b + 9])
+    w = p[b + 7]
+    return xi, dxi, ddxi, np.sin(w * t), np.cos(w * t)
+
+
+@kernel(inline="always")
+def same_time_part(p, b, a) -> bool:
+    """True if joints at ``p[b:]`` and ``p[a:]`` have the same t-only primitives (Ts, order, frequency, t_cut,
+    kcoef equal), so that :func:`funnel_time_part` of one is that of the other, bit for bit."""
+    return (p[b] == p[a] and p[b + 2] == p[a + 2] and p[b + 7] == p[a + 7] and p[b + 8] == p[a + 8]
+            and p[b + 9] == p[a + 9])
+
+
+@kernel(inline="always")
+def funnel_point_at(p, b, xi, dxi, ddxi, sn, cs, e, de):
+    """:func:`funnel_point` with the t-only primitives given (from :func:`funnel_time_part`)."""
+    h = CS_STEP
+    w = p[b + 7]
+    la = p[b + 4]
+    ua = p[b + 6]
+    Yl = complex(p[b + 3] + la * sn, h * la * w * cs)
+    Yu = complex(p[b + 5] + ua * sn, h * ua * w * cs)
+    dYl = complex(la * w * cs, -h * la * w * w * sn)
+    dYu = complex(ua * w * cs, -h * ua * w * w * sn)
+    g, eta, rho, phi, eps, vs = barrier(complex(e, h * de), complex(xi, h * dxi), Yl, Yu)
+    drift = -phi * complex(dxi, h * ddxi) + eps * dYu - vs * dYl
+    return g, eta, rho, drift
+
+
+@kernel(inline="always")
 def funnel_point(p, b, t, e, de):
     """One joint (its 10 packed numbers at ``p[b:b+10]``) at real time t, error e and error rate de,
     complex-stepped along (1, de): returns complex (g, eta, rho, drift) evaluated at (t + i h, e + i h de).
@@ -176,20 +209,8 @@ def funnel_point(p, b, t, e, de):
     ``f(t + i h) = f(t) + i h f'(t)`` (exact to rounding for h = CS_STEP); everything after is complex
     arithmetic, so Im(.)/h is the exact directional derivative.
     """
-    h = CS_STEP
-    xi, dxi, ddxi = switching_jet(t, p[b], p[b + 2], p[b + 8], p[b + 9])
-    w = p[b + 7]
-    sn = np.sin(w * t)
-    cs = np.cos(w * t)
-    la = p[b + 4]
-    ua = p[b + 6]
-    Yl = complex(p[b + 3] + la * sn, h * la * w * cs)
-    Yu = complex(p[b + 5] + ua * sn, h * ua * w * cs)
-    dYl = complex(la * w * cs, -h * la * w * w * sn)
-    dYu = complex(ua * w * cs, -h * ua * w * w * sn)
-    g, eta, rho, phi, eps, vs = barrier(complex(e, h * de), complex(xi, h * dxi), Yl, Yu)
-    drift = -phi * complex(dxi, h * ddxi) + eps * dYu - vs * dYl
-    return g, eta, rho, drift
+    xi, dxi, ddxi, sn, cs = funnel_time_part(p, b, t)
+    return funnel_point_at(p, b, xi, dxi, ddxi, sn, cs, e, de)
 
 
 @kernel

@@ -29,7 +29,18 @@ from .._validate import ArrayLike
 from ..errors import ConfigError
 from ..model import Robot
 from .base import Layout, per_joint, validate_gain
-from .funnel import CS_STEP, FUNNEL_STRIDE, Funnel, _recip, _sqrt_cs, bounds_at, funnel_point, switching
+from .funnel import (
+    CS_STEP,
+    FUNNEL_STRIDE,
+    Funnel,
+    _recip,
+    _sqrt_cs,
+    bounds_at,
+    funnel_point_at,
+    funnel_time_part,
+    same_time_part,
+    switching,
+)
 
 #: The parameter prefix shared by the funnel laws (MBFT, NNFT): the funnel (10 m), K1..K4 (m each) and
 #: c = [c_eta, c_e2]. A funnel law's layout extends it (``Layout(*FUNNEL_LAW.names, ...)``), so the slots below
@@ -71,8 +82,12 @@ def virtual_control(cp, o_f, o_k1, o_k2, c_eta, t, q, dq, qd, dqd, ddqd, ws, o) 
     oa, oad, oe, orh, oei, ori, odr, odi = o, o + m, o + 2 * m, o + 3 * m, o + 4 * m, o + 5 * m, o + 6 * m, o + 7 * m
     status = 0
     s = complex(0.0, 0.0)
+    xi, dxi, ddxi, sn, cs = funnel_time_part(cp, o_f, t)
     for i in range(m):
-        g, et, rh, dr = funnel_point(cp, o_f + FUNNEL_STRIDE * i, t, q[i] - qd[i], dq[i] - dqd[i])
+        b = o_f + FUNNEL_STRIDE * i
+        if i > 0 and not same_time_part(cp, b, b - FUNNEL_STRIDE):  # joints usually share them: computed once
+            xi, dxi, ddxi, sn, cs = funnel_time_part(cp, b, t)
+        g, et, rh, dr = funnel_point_at(cp, b, xi, dxi, ddxi, sn, cs, q[i] - qd[i], dq[i] - dqd[i])
         if not g.real > 0.0:
             status = 1
         ws[oe + i] = et.real
