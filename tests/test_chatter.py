@@ -180,3 +180,17 @@ def test_the_shipped_mbft_tuning_spec_loads_and_names_its_chattering_plants() ->
              or max(p.raw["actuator"]["dead_zone"]["b_left"]) > -5.0 + 1e-12}
     assert named == below and named, (named, below)
     assert tune_shipped("nnft_uncertain_100nm").notes == ()  # NNFT has no dead-zone inverse
+
+
+def test_no_shipped_scenario_runs_dopri5_on_a_jump() -> None:
+    """A shipped scenario that chattered would crawl for every user who runs it (and `run` would print the
+    note); the SMC scenarios keep their RK4, the dopri5 ones have no jump."""
+    from spacerobot.scenarios import shipped_names
+    from spacerobot.sim.chatter import chatter_reason
+
+    methods = set()
+    for name in shipped_names():
+        sc = load_shipped(name)
+        methods.add(sc.solver.method)
+        assert chatter_reason(sc.controller, sc.actuator, sc.solver.method) is None, name
+    assert methods == {"rk4", "dopri5"}  # the check saw both kinds
