@@ -451,3 +451,32 @@ def test_the_toml_writer_escapes_every_control_character():
     # negative control: written raw, the carriage return alone is not valid TOML
     with pytest.raises(tomllib.TOMLDecodeError):
         tomllib.loads('d = "a\rb"')
+
+
+def test_the_listing_summary_of_every_shipped_scenario_equals_what_loading_it_gives() -> None:
+    """`spacerobot list` reads summarize() (nothing built, nothing compiled); the independent check is the full
+    load of the same file."""
+    from spacerobot.scenarios import environment_summary, shipped_path, summarize
+
+    for name in scenarios.shipped_names():
+        s, sc = summarize(shipped_path(name)), scenarios.load_shipped(name)
+        assert (s.name, s.title, s.controller_type, s.n_dof, s.t_final) == \
+            (sc.name, sc.title, sc.controller_type, sc.robot.n_dof, sc.solver.t_final), name
+        assert np.array_equal(s.q0, sc.q0), name
+        assert environment_summary(s, short=True) == environment_summary(sc, short=True), name
+
+
+def test_summarize_refuses_what_it_reads_as_load_does(tmp_path) -> None:
+    from spacerobot.scenarios import shipped_text, summarize
+
+    text = shipped_text("pd")
+    bad_key = tmp_path / "bad_key.toml"
+    bad_key.write_text(text.replace("[initial_state]", "[initial_state]\nq00 = 1.0"), encoding="utf-8")
+    bad_plant = tmp_path / "bad_plant.toml"
+    bad_plant.write_text(text.replace("inertias = [18.337, 1.8, 1.8]", "inertias = [18.337, 1.8]"), encoding="utf-8")
+    for path, what in ((bad_key, "q00"), (bad_plant, "robot.inertias")):
+        with pytest.raises(ConfigError) as e:
+            summarize(path)
+        assert what in str(e.value) and "\n" not in str(e.value)
+        with pytest.raises(ConfigError):
+            scenarios.load(path)  # the negative control of the same file: load refuses it too

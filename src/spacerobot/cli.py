@@ -235,16 +235,16 @@ def list_() -> None:
     from rich.console import Console
     from rich.table import Table
 
-    from .scenarios import environment_summary, load_shipped, shipped_names
+    from .scenarios import environment_summary, shipped_names, shipped_path, summarize
 
     table = Table(title="shipped scenarios (spacerobot show NAME prints one)")
     for col in ("name", "controller", "links", "q0 [rad]", "t_final [s]", "environment", "title"):
         table.add_column(col)
     for name in shipped_names():
-        sc = load_shipped(name)
+        sc = summarize(shipped_path(name))  # the listing's facts only: nothing compiled (tests: the same as load)
         q0 = f"{sc.q0[0]:g} (all)" if len(set(sc.q0.tolist())) == 1 else ", ".join(f"{x:g}" for x in sc.q0)
-        table.add_row(name, sc.controller_type, str(sc.robot.n_dof - 1), q0,
-                      f"{sc.solver.t_final:g}", environment_summary(sc, short=True) or "-", sc.title)
+        table.add_row(name, sc.controller_type, str(sc.n_dof - 1), q0,
+                      f"{sc.t_final:g}", environment_summary(sc, short=True) or "-", sc.title)
     Console(width=max(120, shutil.get_terminal_size().columns)).print(table)
 
 

@@ -14,13 +14,14 @@ from pathlib import Path
 
 from .._toml_files import shipped_file, shipped_stems
 from .build import SolverSettings
-from .load import Scenario, from_dict, load, loads
+from .load import Scenario, ScenarioSummary, from_dict, load, loads, summarize
 from .notes import environment_summary, scenario_notes
 from .paths import get_path, parse_override, set_path
 from .toml import dumps_toml
 
 __all__ = [
     "Scenario",
+    "ScenarioSummary",
     "SolverSettings",
     "dumps_toml",
     "environment_summary",
@@ -35,6 +36,7 @@ __all__ = [
     "shipped_names",
     "shipped_path",
     "shipped_text",
+    "summarize",
 ]
 
 

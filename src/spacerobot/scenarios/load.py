@@ -33,7 +33,7 @@ from .paths import ALIASES, canonical, parse_override, set_path
 from .specs import ScenarioSpec
 from .toml import dumps_toml
 
-__all__ = ["Scenario", "from_dict", "load", "loads"]
+__all__ = ["Scenario", "ScenarioSummary", "from_dict", "load", "loads", "summarize"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -258,3 +258,45 @@ def load(path: str | Path, *, overrides: Sequence[str] = ()) -> Scenario:
     """
     p = Path(path)
     return loads(read_text(p), source=p.name, overrides=overrides)
+
+
+@dataclass(frozen=True, eq=False)
+class ScenarioSummary:
+    """What a listing shows of a scenario file (``spacerobot list``): its name and title, the controller type,
+    the number of generalised coordinates, q0 [rad] (broadcast), t_final [s] and the ``[environment]``."""
+
+    name: str
+    title: str
+    controller_type: str
+    n_dof: int
+    q0: np.ndarray
+    t_final: float
+    environment: Environment | None
+
+
+def summarize(path: str | Path) -> ScenarioSummary:
+    """The listing facts of a scenario file, checked as far as they need: every key and type, and the plant.
+
+    Nothing is built: no controller (an NNFT's network, say) and no task-space reference (whose inverse
+    kinematics compiles on first use, about 5 s), so listing every shipped scenario costs milliseconds. A file
+    that summarizes may still fail :func:`load` (a reference that leaves the workspace, a gain the controller
+    refuses); tests/test_scenarios.py checks that each shipped one loads with the same facts.
+    """
+    p = Path(path)
+    raw = parse_toml(read_text(p), p.name, "a scenario")
+    prefix = f"{p.name}: "
+    if not isinstance(raw, Mapping) or not raw:
+        raise ConfigError(f"{prefix}the scenario is empty")
+    spec, msgs = _spec_errors(raw)
+    if spec is None:
+        raise ConfigError(join_messages(msgs, prefix))
+    try:
+        m = build.check_plant(spec)
+        environment = build.environment(spec.environment, m)
+        t_final = build.solver_settings(spec).t_final
+    except ConfigError as exc:
+        raise ConfigError(prefix + str(exc)) from None
+    q0 = np.array(build.broadcast(spec.initial_state.q0, m))
+    q0.setflags(write=False)
+    return ScenarioSummary(name=spec.name, title=spec.title, controller_type=str(raw["controller"]["type"]),
+                           n_dof=m, q0=q0, t_final=t_final, environment=environment)
