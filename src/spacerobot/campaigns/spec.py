@@ -521,12 +521,11 @@ def _from_dict(raw: Mapping[str, Any], *, base_dir: Path | None, runs: int | Non
     if spec.trajectories is not None:
         traj = _trajectories(spec.trajectories)
     data["runs"] = n_runs
-    out = CampaignSpec(name=spec.name, title=spec.title, description=spec.description, scenario=spec.scenario,
-                       base=base, columns=tuple(columns), runs=n_runs, seed=spec.seed, chunk_size=spec.chunk_size,
-                       sampling=spec.sampling, requirement=req, worst_by=spec.report.worst_by,
-                       n_worst=spec.report.n_worst, raw=_plain(data), base_raw=_plain(braw), source=source,
-                       coordinates=coords, trajectories=traj)
-    return out
+    return CampaignSpec(name=spec.name, title=spec.title, description=spec.description, scenario=spec.scenario,
+                        base=base, columns=tuple(columns), runs=n_runs, seed=spec.seed, chunk_size=spec.chunk_size,
+                        sampling=spec.sampling, requirement=req, worst_by=spec.report.worst_by,
+                        n_worst=spec.report.n_worst, raw=_plain(data), base_raw=_plain(braw), source=source,
+                        coordinates=coords, trajectories=traj)
 
 
 def _method_given(raw: Mapping[str, Any]) -> bool:
@@ -552,7 +551,9 @@ def _sample_variants(sp: CampaignSpec) -> Iterator[tuple[str, Scenario]]:
 
 def refuse_chatter(base: Scenario, method_given: bool, variants: Iterable[tuple[str, Scenario]] = ()) -> None:
     """ConfigError if dopri5 would chatter on the base scenario or on one of ``variants`` (sim/chatter.py): a
-    campaign of such runs would take hours and end in "too many steps" rows, so it is refused before it starts."""
+    campaign of such runs would crawl and end in "step size too small" or "too many steps" rows that blame the
+    controller (the shipped SMC: "step size too small" at t = 1.1 s, after 1.2 million steps), so it is refused
+    before it starts."""
     for where, sc in (("the base scenario", base), *variants):
         reason = chatter_reason(sc.controller, sc.actuator, sc.solver.method)
         if reason:
