@@ -232,3 +232,27 @@ def test_bounds_contains_and_per_joint_parameters() -> None:
         g.pack(2)
     assert Funnel.from_dict(g.to_dict()).to_dict() == g.to_dict()
     assert FUNNEL_STRIDE == 10
+
+
+def test_joints_with_other_time_parameters_get_their_own_funnel_in_the_compiled_law() -> None:
+    """The law evaluates the funnel's t-only part (xi and its rates, sin/cos of the bounds) once for joints that
+    share it (control/funnel.py same_time_part). Joints that differ must each get their own. With joint i alone in
+    error, eta and the drift of the others vanish, so alpha_i depends on joint i's funnel only: it must equal
+    alpha_i under a funnel whose every joint has joint i's parameters (where the shared evaluation is right)."""
+    per_joint = {"Ts": [15.0, 10.0, 12.0], "sigma": [0.5, 0.8, 0.3], "order": [3, 2, 3], "frequency": [1.0, 2.0, 0.5]}
+    mixed = Funnel(**per_joint)
+    ts = np.linspace(0.5, 16.0, 40)
+    for i in range(3):
+        same = Funnel(**{k: v[i] for k, v in per_joint.items()})
+        e1, de1, dqd, ddqd = _trajectory(ts)
+        keep = np.zeros(3)
+        keep[i] = 1.0
+        e1, de1 = e1 * keep, de1 * keep
+        got = sr.MBFT.paper(funnel=mixed).virtual_control(ts, e1, de1, dqd, ddqd)
+        want = sr.MBFT.paper(funnel=same).virtual_control(ts, e1, de1, dqd, ddqd)
+        for key in ("alpha", "alpha_dot"):
+            assert np.array_equal(got[key][:, i], want[key][:, i]), (i, key)
+        if i > 0:  # negative control: joint 0's funnel on joint i gives another alpha_i
+            first = Funnel(**{k: v[0] for k, v in per_joint.items()})
+            other = sr.MBFT.paper(funnel=first).virtual_control(ts, e1, de1, dqd, ddqd)
+            assert not np.allclose(other["alpha_dot"][:, i], want["alpha_dot"][:, i], rtol=1e-6, atol=0)
