@@ -11,7 +11,11 @@ entry point is compiled once for :data:`RUN_SIGNATURE` (or loaded from Numba's c
 law, built in or a user's, costs only its own compilation, and editing one law recompiles nothing else. There is
 one entry per integrator (:func:`run_rk4`, :func:`run_dopri5`), so a process compiles only the method it uses. The
 record store (recording or metric mode), the zero-order-hold sampler, the stage evaluator and the record are
-first-class arguments too (:func:`helpers`): a run compiles only those it uses, once for both entries.
+first-class arguments too (:func:`helpers`): a run compiles only those it uses, once for both entries. The
+dopri5 entry alone calls :func:`_rk_stages` and :func:`_record` directly instead (its ``stages`` and ``record``
+arguments are unused): there, with about 2.3 records per step, the first-class calls cost about 12 % of a PD
+campaign run's CPU (median of 13 interleaved pairs, ratios 0.56-1.03; MBFT about 7 %, 4 pairs), for about 1.5 s more
+compilation of that entry, once per cache. The rk4 entry, which the cold-start targets time, keeps them shared.
 
 Every array, scratch (:func:`workspace`, y starting as y0) and output, is preallocated by the caller:
 ``T (nrec)``, ``Y (nrec, ny)``, ``V (nrec, m)``, ``TAU (nrec, m)``, ``REF (nrec, 3m)`` and ``info (8)`` =
@@ -521,7 +525,8 @@ def run_dopri5(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min,
     ``rec_dt`` seconds come from the method's 4th-order continuous extension. A stage that leaves a barrier's
     feasible set halves the step (down to ``dt_min``). ``rec_every``, ``zoh_every``, ``noise``, ``quanta``,
     ``vbuf`` and ``delay`` are unused (one signature for both entries; simulate() refuses a sampled controller
-    with dopri5). The disturbance ``dist`` applies.
+    with dopri5). The disturbance ``dist`` applies. ``stages`` and ``record`` are unused too: this entry calls
+    :func:`_rk_stages` and :func:`_record` directly (see the module docstring).
     """
     # views without reference counts for the whole run (_jit.borrow: ~25 % of a PD step otherwise)
     rp, ap, refp, cp, dist, noise = borrow(rp), borrow(ap), borrow(refp), borrow(cp), borrow(dist), borrow(noise)
@@ -550,16 +555,16 @@ def run_dopri5(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min,
         status = ST_DIVERGED
         cause = c0
         t_stop = 0.0
-    st = record(i0, 0.0, y, m, ap, ref, refp, law, cp, hold, vh, dzh, store, T, Y, V, TAU, REF, mp, MACC, WN, q,
-                 dq, z, qd, dqd, ddqd, v, tau, dz, ws, rec0)
+    st = _record(i0, 0.0, y, m, ap, ref, refp, law, cp, hold, vh, dzh, store, T, Y, V, TAU, REF, mp, MACC, WN, q,
+                  dq, z, qd, dqd, ddqd, v, tau, dz, ws, rec0)
     k = np.int64(1)
     if status == ST_OK and st != _R_OK:
         status, cause = _fail_from_rhs(st)
         t_stop = 0.0
     h = dt
     if status == ST_OK:
-        code = stages(t, 0.0, y, K, ytmp, Adp, Cdp, i0, i1, m, rp, ap, ref, refp, law, cp, dist, hold, vh, dzh, q,
-                          dq, z, qd, dqd, ddqd, v, tau, ddq, dz, Dw, ws, rec0)
+        code = _rk_stages(t, 0.0, y, K, ytmp, Adp, Cdp, i0, i1, m, rp, ap, ref, refp, law, cp, dist, hold, vh,
+                          dzh, q, dq, z, qd, dqd, ddqd, v, tau, ddq, dz, Dw, ws, rec0)
         n_rhs += 1
         if code != 0:
             status, cause = _fail_from_rhs(code)
@@ -572,8 +577,8 @@ def run_dopri5(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min,
         if h > t_final - t:
             h = t_final - t
         # stages 2..7 (stage 1 is K[0], from the last stage of the previous step: FSAL)
-        code = stages(t, h, y, K, ytmp, Adp, Cdp, i1, n7, m, rp, ap, ref, refp, law, cp, dist, hold, vh, dzh, q, dq,
-                          z, qd, dqd, ddqd, v, tau, ddq, dz, Dw, ws, rec0)
+        code = _rk_stages(t, h, y, K, ytmp, Adp, Cdp, i1, n7, m, rp, ap, ref, refp, law, cp, dist, hold, vh, dzh,
+                          q, dq, z, qd, dqd, ddqd, v, tau, ddq, dz, Dw, ws, rec0)
         n_rhs += 6
         n_steps += 1
         if code == _R_FUNNEL:
@@ -631,8 +636,8 @@ def run_dopri5(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min,
                     ytmp[i] = ynew[i]
             else:
                 _dopri_dense(theta, h, y, ynew, K, ytmp)
-            st = record(k, t_rec, ytmp, m, ap, ref, refp, law, cp, hold, vh, dzh, store, T, Y, V, TAU, REF, mp,
-                         MACC, WN, q, dq, z, qd, dqd, ddqd, v, tau, dz, ws, rec0)
+            st = _record(k, t_rec, ytmp, m, ap, ref, refp, law, cp, hold, vh, dzh, store, T, Y, V, TAU, REF, mp,
+                          MACC, WN, q, dq, z, qd, dqd, ddqd, v, tau, dz, ws, rec0)
             k += 1
             if st != _R_OK:
                 status, cause = _fail_from_rhs(st)
@@ -707,7 +712,9 @@ def helpers(metric: bool, sampled: bool, *, compiled: bool = True) -> tuple[obje
     or not; metric mode and the sampler were a quarter of the first simulate()'s compile time, and the stages and
     the record, called directly, another 10-15 %. Now a run compiles only the helpers it uses, once for both
     entries: a run with the other integrator compiles only that entry's own code. One indirect call per step and
-    per record costs nothing measurable (a 30 s PD run: 70.7 against 70.5 ms)."""
+    per record costs nothing measurable in rk4 (a 30 s PD run: 70.7 against 70.5 ms); the dopri5 entry calls the
+    stages and the record directly (about 12 % of a campaign run: the module docstring), so for it ``stages``
+    and ``record`` are passed but unused."""
     names = ("store_metrics" if metric else "store", "sample" if sampled else "no_sample", "stages", "record")
     if not compiled:
         return tuple(python_twin(_HELPERS[n][0]) for n in names)
