@@ -408,8 +408,7 @@ def _read_base(scenario: str, base_dir: Path | None) -> tuple[dict[str, Any], st
 
 
 def from_dict(raw: Mapping[str, Any], *, source: str = "<string>", base_dir: str | Path | None = None,
-              runs: int | None = None, base_raw: Mapping[str, Any] | None = None,
-              refuse_chattering: bool = True) -> CampaignSpec:
+              runs: int | None = None, base_raw: Mapping[str, Any] | None = None) -> CampaignSpec:
     """Validate a parsed campaign file and build the :class:`CampaignSpec`.
 
     Args:
@@ -419,15 +418,16 @@ def from_dict(raw: Mapping[str, Any], *, source: str = "<string>", base_dir: str
         runs: replaces the file's ``runs`` (the ``--runs`` option).
         base_raw: the base scenario as run (from a campaign folder's manifest): used instead of reading
             ``scenario`` again, so a replay does not depend on the file still being there.
-        refuse_chattering: raise ConfigError if dopri5 would chatter on the base scenario or on one of 8 runs
-            spread over the design (:func:`refuse_chatter`); skipped with ``base_raw`` (a stored campaign was
-            accepted when it started). False leaves the check to the caller (gain tuning reports such plants).
+
+    Without ``base_raw``, a campaign on which dopri5 would chatter (the base scenario or one of 8 runs spread
+    over the design) is refused (:func:`refuse_chatter`). With it the check is skipped: a stored campaign was
+    accepted when it started, and gain tuning, which passes its base for the plants, reports such plants as notes.
     """
     prefix = f"{source}: " if source else ""
     try:
         out = _from_dict(raw, base_dir=Path(base_dir) if base_dir is not None else None, runs=runs,
                          base_raw=base_raw, source=source)
-        if refuse_chattering and base_raw is None:
+        if base_raw is None:
             refuse_chatter(out.base, _method_given(out.raw), _sample_variants(out))
         return out
     except ConfigError as exc:

@@ -351,9 +351,17 @@ def _gain(i: int, g: GainSpec, braw: Mapping[str, Any], m: int) -> Gain:
     return Gain(name=name, paths=gain.paths, low=gain.low, high=gain.high, scale=gain.scale, initial=gain.unit(start))
 
 
-def _plants(spec: TuneFile, braw: dict[str, Any]) -> tuple[Plant, ...]:
+def _plants(spec: TuneFile, braw: dict[str, Any]) -> tuple[tuple[Plant, ...], tuple[str, ...]]:
+    """The plants, and one note per case or drawn plant on which dopri5 would chatter (sim/chatter.py; the base
+    scenario itself was refused before if it would)."""
     ps = spec.plants
     out: list[Plant] = []
+    notes: list[str] = []
+
+    def note(name: str, sc: Scenario) -> None:
+        reason = chatter_reason(sc.controller, sc.actuator, sc.solver.method)
+        if reason:
+            notes.append(f"plant {name}: {reason}")
     if ps.include_base:
         out.append(Plant("base", braw))
     names = {"base"} if ps.include_base else set()
@@ -366,6 +374,7 @@ def _plants(spec: TuneFile, braw: dict[str, Any]) -> tuple[Plant, ...]:
             sc = scenario_from_dict(braw, source=case.name, overrides=case.overrides)
         except ConfigError as exc:
             raise ConfigError(f"{where}.overrides: {exc}") from None
+        note(case.name, sc)
         out.append(Plant(case.name, _plain(sc.raw)))
     if ps.draws < 0:
         raise ConfigError(f"plants.draws: must be >= 0, got {ps.draws}")
@@ -378,7 +387,7 @@ def _plants(spec: TuneFile, braw: dict[str, Any]) -> tuple[Plant, ...]:
                 "seed": spec.seed if ps.seed is None else ps.seed, "sampling": ps.sampling,
                 "parameter": [p.model_dump(exclude_none=True) for p in ps.parameter]}
         try:
-            cs = campaign_from_dict(camp, source="", base_raw=braw, refuse_chattering=False)
+            cs = campaign_from_dict(camp, source="", base_raw=braw)  # with base_raw: no chatter refusal
         except ConfigError as exc:
             raise ConfigError(f"plants.{exc}") from None
         rows = cs.draws(range(ps.draws))
@@ -386,13 +395,14 @@ def _plants(spec: TuneFile, braw: dict[str, Any]) -> tuple[Plant, ...]:
             r = cs.variant_raw(k, rows[k])
             r["name"], r["title"] = braw.get("name", "base"), braw.get("title", "base")
             try:
-                scenario_from_dict(r, source=f"plant draw {k}")
+                sc = scenario_from_dict(r, source=f"plant draw {k}")
             except ConfigError as exc:
                 raise ConfigError(f"plants.parameter: draw {k} makes an invalid plant: {exc}") from None
+            note(f"draw{k}", sc)
             out.append(Plant(f"draw{k}", r))
     if not out:
         raise ConfigError("plants: no plant (include_base = false and no case or draw)")
-    return tuple(out)
+    return tuple(out), tuple(notes)
 
 
 def from_dict(raw: Mapping[str, Any], *, source: str = "<string>", base_dir: str | Path | None = None,
@@ -483,19 +493,8 @@ def _from_dict(raw: Mapping[str, Any], *, base_dir: Path | None, budget: int | N
             which = "low" if u == 0.0 else "high"
             raise ConfigError(f"gain bounds: the scenario with every gain at its {which} bound is invalid: "
                               f"{exc}") from None
-    plants = _plants(spec, braw)
-    return TuneSpec(**{**tmp.__dict__, "plants": plants, "notes": _chatter_notes(plants)})
-
-
-def _chatter_notes(plants: Sequence[Plant]) -> tuple[str, ...]:
-    """One sentence per plant on which dopri5 would chatter (the base scenario itself is refused before)."""
-    notes = []
-    for p in plants:
-        sc = scenario_from_dict(p.raw, source=p.name)
-        reason = chatter_reason(sc.controller, sc.actuator, sc.solver.method)
-        if reason:
-            notes.append(f"plant {p.name}: {reason}")
-    return tuple(notes)
+    plants, notes = _plants(spec, braw)
+    return TuneSpec(**{**tmp.__dict__, "plants": plants, "notes": notes})
 
 
 def loads(text: str, *, source: str = "<string>", base_dir: str | Path | None = None,
