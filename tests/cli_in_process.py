@@ -15,10 +15,11 @@ from __future__ import annotations
 
 import contextlib
 import io
-import os
 import subprocess
 import sys
 import warnings
+
+from spacerobot.campaigns.engines import environ
 
 __all__ = ["cli"]
 
@@ -38,27 +39,18 @@ def cli(*args: str, columns: int = 160) -> subprocess.CompletedProcess:
     from spacerobot.cli import main
 
     out, err = io.StringIO(), io.StringIO()
-    env = {"COLUMNS": str(columns), "NO_COLOR": "1"}
-    saved = {k: os.environ.get(k) for k in env}
-    os.environ.update(env)
     code: int = 0
-    try:
-        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err), warnings.catch_warnings():
-            warnings.resetwarnings()
-            for action, category, module in reversed(_STARTUP_FILTERS):
-                if module is None:
-                    warnings.simplefilter(action, category)  # type: ignore[arg-type]
-                else:
-                    warnings.filterwarnings(action, category=category, module=module)  # type: ignore[arg-type]
-            warnings.showwarning = _print_warning  # not pytest's recorder: printed, as in a terminal
-            try:
-                main(list(args))
-            except SystemExit as exc:
-                code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
+    with environ(COLUMNS=str(columns), NO_COLOR="1"), contextlib.redirect_stdout(out), \
+            contextlib.redirect_stderr(err), warnings.catch_warnings():
+        warnings.resetwarnings()
+        for action, category, module in reversed(_STARTUP_FILTERS):
+            if module is None:
+                warnings.simplefilter(action, category)  # type: ignore[arg-type]
             else:
-                os.environ[k] = v
+                warnings.filterwarnings(action, category=category, module=module)  # type: ignore[arg-type]
+        warnings.showwarning = _print_warning  # not pytest's recorder: printed, as in a terminal
+        try:
+            main(list(args))
+        except SystemExit as exc:
+            code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
     return subprocess.CompletedProcess(["spacerobot", *args], code, out.getvalue(), err.getvalue())
