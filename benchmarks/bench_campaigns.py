@@ -7,9 +7,10 @@ the scenario's dead zone; dopri5, rtol 1e-6, atol 1e-8; metrics from 10 ms recor
 - ``mbft``: the shipped ``mbft`` scenario (paper gains, 30 s); target 10,000 runs in <= 60 s on 2 cores;
 - ``pd``: the shipped ``pd`` scenario (30 s); target 10,000 runs in <= 20 s;
 - ``scaling``: the PD campaign on 1 worker against the ``pd`` run (2 workers); target speed-up >= 1.8;
-- ``dask``: the PD campaign on a Dask ``LocalCluster`` (2 worker processes x 1 thread, NUMBA_NUM_THREADS=1)
-  against the ``pd`` run on the built-in pool (2 workers); target within 10 % (both times include starting
-  the workers);
+- ``dask``: the PD campaign (half the runs) on a Dask ``LocalCluster`` (2 worker processes x 1 thread,
+  NUMBA_NUM_THREADS=1) against the built-in pool (2 workers), twice each in the order pool, Dask, Dask, pool, so
+  that the host's drift cancels; target within 10 % (the sums compared; every time includes starting its
+  workers);
 - peak memory: the largest total resident memory of this process and its children (sampled every 0.1 s with
   psutil) over the mbft and pd campaigns; target <= 1 GB for 10,000 runs;
 - ``breakdown``: where one run's time goes, in this process (CPU time, least of several repeats): the whole
@@ -236,6 +237,35 @@ def verdict(ok: bool) -> str:
     return "PASS" if ok else "MISS"
 
 
+def dask_against_pool(tmp: Path, runs: int, chunk: int) -> str:
+    """The PD campaign on a Dask LocalCluster against the built-in pool, in interleaved order pool, Dask, Dask,
+    pool (ABBA: a drift of the host's speed over the four campaigns cancels to first order; one pair, run apart,
+    differed by -20 to +27 % on this machine from drift alone). Each time includes starting its workers (the pool's
+    processes; the cluster, started afresh per campaign). Returns the verdict line."""
+    from distributed import Client, LocalCluster
+
+    times: dict[str, list[float]] = {"pool": [], "dask": []}
+    for label in ("pool", "dask", "dask", "pool"):
+        if label == "pool":
+            wall, _, _ = timed(spec("pd", runs, chunk), tmp, "pd-pool", workers=2)
+        else:
+            t0 = time.perf_counter()
+            with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                              env={"NUMBA_NUM_THREADS": "1"}, silence_logs=logging.CRITICAL) as cluster, \
+                    Client(cluster) as client:
+                start = time.perf_counter() - t0
+                timed(spec("pd", runs, chunk), tmp, "pd-dask", executor=client.get_executor(pure=False))
+                wall = time.perf_counter() - t0
+            print(f"  pd-dask: {wall:.1f} s with the cluster's start ({start:.1f} s)")
+        times[label].append(wall)
+    wp, wd = sum(times["pool"]), sum(times["dask"])
+    rel = wd / wp - 1
+    each = ", ".join(f"{a:.1f}" for a in times["pool"]), ", ".join(f"{a:.1f}" for a in times["dask"])
+    return (f"Dask LocalCluster against the pool (pd, {runs} runs each, order pool-Dask-Dask-pool): Dask {wd:.1f} s "
+            f"({each[1]}) vs pool {wp:.1f} s ({each[0]}), {100 * rel:+.0f} %, target within {100 * TARGET_DASK:.0f} "
+            f"%: {verdict(abs(rel) <= TARGET_DASK)}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=FULL, help="runs per campaign (targets scale with it)")
@@ -258,7 +288,7 @@ def main() -> None:
                     lines.append(line)
         walls: dict[str, float] = {}
         for name in ("mbft", "pd"):
-            if name not in which and not (name == "pd" and which & {"scaling", "dask"}):
+            if name not in which and not (name == "pd" and "scaling" in which):
                 continue
             wall, _, mem = timed(spec(name, args.runs, args.chunk_size), tmp, name, workers=2)
             walls[name] = wall
@@ -273,23 +303,12 @@ def main() -> None:
                          f"{TARGET_SCALING}: {verdict(w1 / w2 >= TARGET_SCALING)}")
         if "dask" in which:
             try:
-                from distributed import Client, LocalCluster
+                import distributed  # noqa: F401  (dask_against_pool imports it)
             except ImportError:
                 lines.append("Dask: not installed (pip install 'spacerobot[dask]'), skipped")
                 which.discard("dask")
         if "dask" in which:
-            wp = walls["pd"]
-            t0 = time.perf_counter()  # the cluster's start counts, as the pool's start counts in its time
-            with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
-                              env={"NUMBA_NUM_THREADS": "1"}, silence_logs=logging.CRITICAL) as cluster, \
-                    Client(cluster) as client:
-                start = time.perf_counter() - t0
-                timed(spec("pd", args.runs, args.chunk_size), tmp, "pd-dask", executor=client.get_executor(pure=False))
-                wd = time.perf_counter() - t0
-            print(f"  pd-dask: {wd:.1f} s with the cluster's start ({start:.1f} s)")
-            rel = wd / wp - 1
-            lines.append(f"Dask LocalCluster against the pool (pd): {wd:.1f} s vs {wp:.1f} s ({100 * rel:+.0f} %), "
-                         f"target within {100 * TARGET_DASK:.0f} %: {verdict(abs(rel) <= TARGET_DASK)}")
+            lines.append(dask_against_pool(tmp, args.runs // 2, args.chunk_size))
         if peak:
             lines.append(f"peak memory ({args.runs} runs, no trajectories): {peak / 2**30:.2f} GB, target <= "
                          f"{TARGET_MEMORY_GB} GB: {verdict(peak <= TARGET_MEMORY_GB * 2**30)}")
