@@ -1,29 +1,30 @@
-"""Test-session set-up: each pytest-xdist worker gets its own Numba cache folder.
+"""Test-session set-up: every pytest-xdist worker, and every process a test starts, shares one Numba cache folder.
 
-Numba's cache index is not safe against two processes writing new specialisations of one function at once (both
-can claim the same data file, and a later load then runs another specialisation's code). Giving every worker its
-own ``NUMBA_CACHE_DIR`` (kept between runs under .pytest_cache, and cleared by spacerobot's source-hash check when
-a compiled source changes) makes that impossible. It must happen before spacerobot, hence Numba, is imported.
+Numba's cache index alone is not safe against two processes writing new specialisations of one function at once
+(both can claim the same data file, and a later load then runs another specialisation's code). spacerobot locks
+the cache files on import (``spacerobot._jit_cache.lock_numba_cache``; tests/test_jit_cache.py checks it, with
+an unlocked negative control), so the workers share one ``NUMBA_CACHE_DIR``, kept between runs under
+.pytest_cache and cleared by spacerobot's source-hash check when a compiled source changes: a kernel one worker
+has compiled, the other loads. It must be set before spacerobot, hence Numba, is imported (the imports
+above import neither).
 """
 
 from __future__ import annotations
 
+import fcntl
+import json
 import os
+import subprocess
+import sys
+from dataclasses import dataclass
 from pathlib import Path
 
-_worker = os.environ.get("PYTEST_XDIST_WORKER", "main")
-os.environ["NUMBA_CACHE_DIR"] = str(Path(__file__).resolve().parent.parent / ".pytest_cache" / "numba" / _worker)
+import pytest
+
+os.environ["NUMBA_CACHE_DIR"] = str(Path(__file__).resolve().parent.parent / ".pytest_cache" / "numba" / "shared")
 
 
 # --- one quick reproduction per test session, shared by every xdist worker --------------------------------------
-
-import fcntl  # noqa: E402  (after the NUMBA_CACHE_DIR set-up above, which must come first)
-import json  # noqa: E402
-import subprocess  # noqa: E402
-import sys  # noqa: E402
-from dataclasses import dataclass  # noqa: E402
-
-import pytest  # noqa: E402
 
 
 @dataclass(frozen=True)

@@ -62,3 +62,69 @@ def test_only_stale_cache_files_are_deleted(tmp_path: Path) -> None:
     p.write_text(p.read_text() + "\n# an edit\n")
     assert _jit_cache.ensure_fresh_cache(root, str(cache)) == ["control/pd.py"]
     assert [f.exists() for f in files] == [False, True, True]
+
+
+# --- the cross-process lock on Numba's cache files (_jit_cache.lock_numba_cache) -----------------------------
+
+
+def _two_writers(folder: Path, monkeypatch) -> dict:
+    """Two writers save different specialisations of one function into one empty cache folder at the same time,
+    each pausing between reading the index and writing it (as a compile in another process would); returns what
+    a fresh reader then loads for each key. Threads stand in for processes: ``flock`` locks belong to open file
+    descriptions, so two threads' separate opens exclude each other as two processes' do."""
+    import threading
+    import time
+
+    from numba.core import caching
+
+    cls = caching.IndexDataCacheFile
+    original = cls._load_index
+    writers = threading.Barrier(2)
+
+    def slow_load_index(self):
+        out = original(self)
+        if threading.current_thread().name.startswith("writer"):
+            time.sleep(0.3)  # the window between picking a data-file number and writing the index
+        return out
+
+    monkeypatch.setattr(cls, "_load_index", slow_load_index)
+    stamp = ("source stamp", 1)
+
+    def write(k: int) -> None:
+        writers.wait()
+        cls(str(folder), "f-1.py311", stamp).save(("signature", k), f"code of specialisation {k}")
+
+    threads = [threading.Thread(target=write, args=(k,), name=f"writer{k}") for k in (1, 2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    reader = cls(str(folder), "f-1.py311", stamp)
+    return {k: reader.load(("signature", k)) for k in (1, 2)}
+
+
+def test_concurrent_writers_of_one_cache_keep_every_specialisation(tmp_path: Path, monkeypatch) -> None:
+    assert _jit_cache.lock_numba_cache()  # installed on import: idempotent
+    folder = tmp_path / "locked"
+    folder.mkdir()
+    assert _two_writers(folder, monkeypatch) == {1: "code of specialisation 1", 2: "code of specialisation 2"}
+    assert (folder / _jit_cache.LOCK_NAME).exists()
+
+
+def test_without_the_lock_concurrent_writers_lose_or_mix_specialisations(tmp_path: Path, monkeypatch) -> None:
+    """Negative control: Numba's own save, unlocked, loses one writer's entry (both claim data file 1)."""
+    folder = tmp_path / "unlocked"
+    folder.mkdir()
+    _jit_cache.unlock_numba_cache()
+    try:
+        loaded = _two_writers(folder, monkeypatch)
+    finally:
+        assert _jit_cache.lock_numba_cache()
+    assert loaded != {1: "code of specialisation 1", 2: "code of specialisation 2"}
+    assert None in loaded.values()  # the index kept one key: the other writer's specialisation is gone
+
+
+def test_the_lock_is_a_no_op_where_it_cannot_be_taken(tmp_path: Path) -> None:
+    with _jit_cache.folder_lock(str(tmp_path / "not there yet"), exclusive=True):
+        pass  # nothing to lock, nothing to read: no error
+    assert not (tmp_path / "not there yet").exists()

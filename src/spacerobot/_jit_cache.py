@@ -14,9 +14,17 @@ inside it (Numba names each after its source folder and a hash of that folder's 
 milliseconds at import.
 
 Numba's cache index is not safe against two processes *writing* new specialisations of one function at the same
-time (both may pick the same data file). Parallel users should therefore either compile first and then start
-workers (as ``spacerobot reproduce`` and ``simulate_batch`` do) or give each process its own ``NUMBA_CACHE_DIR``
-(as the test suite does).
+time: ``IndexDataCacheFile.save`` reads the index, picks the first free data-file number, writes the index, then
+the data, so two writers can claim the same number and a later load runs another specialisation's code (or a
+reader sees the new index before its data file). :func:`lock_numba_cache`, installed on import, serialises those
+steps across processes with an advisory lock (``fcntl.flock``) on one file per cache folder: an exclusive lock
+around each save (and each stale-file deletion below), a shared one around each load. Processes that start on one
+cold cache, such as pytest-xdist workers or two ``spacerobot run`` at once, then share it safely; a process that
+needs a function another has already compiled loads it. The lock covers every Numba cache in the process (a
+user's laws too). Where ``fcntl`` is missing (Windows) nothing is locked, and parallel users should compile first
+and then start workers (as ``spacerobot reproduce`` and the campaigns do) or give each process its own
+``NUMBA_CACHE_DIR``. ``flock`` is local to one machine: a cache folder on a network file system shared by
+several hosts is not protected.
 
 A user's law in a user's module is cached by Numba next to that module; it is invalidated when its own file
 changes (Numba's rule). If it calls spacerobot kernels and spacerobot itself is upgraded, clear that cache.
@@ -32,9 +40,11 @@ import re
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 _ROOT = Path(__file__).resolve().parent
 _STAMP_NAME = "numba-sources.json"
+LOCK_NAME = ".numba-cache.lock"  #: the lock file in each cache folder (:func:`lock_numba_cache`)
 
 
 def _compiled(data: bytes) -> bool:
@@ -149,9 +159,13 @@ def ensure_fresh_cache(root: Path = _ROOT, cache_dir: str | None = None) -> list
     if not stale:
         return []
     for rel in stale:
-        for f in list(_cache_files(root, rel, cache_dir)):
-            with contextlib.suppress(OSError):
-                f.unlink()
+        files = list(_cache_files(root, rel, cache_dir))
+        if not files:
+            continue
+        with folder_lock(str(files[0].parent), exclusive=True):  # no other process half-way through a load
+            for f in files:
+                with contextlib.suppress(OSError):
+                    f.unlink()
     with contextlib.suppress(OSError):  # a read-only install: Numba then caches elsewhere by itself
         stamp.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=stamp.parent, prefix=".stamp-")
@@ -161,4 +175,71 @@ def ensure_fresh_cache(root: Path = _ROOT, cache_dir: str | None = None) -> list
     return stale
 
 
+@contextlib.contextmanager
+def folder_lock(folder: str, *, exclusive: bool) -> Iterator[None]:
+    """Hold an advisory lock on ``folder``'s :data:`LOCK_NAME` (exclusive, or shared) for the ``with`` block.
+
+    Does nothing where the lock cannot be taken: no ``fcntl`` (Windows), a folder that does not exist yet (nothing
+    to read there), or one this process may not write (a read-only install; Numba then caches elsewhere).
+    """
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - Windows
+        yield
+        return
+    try:
+        fd = os.open(os.path.join(folder, LOCK_NAME), os.O_RDWR | os.O_CREAT, 0o666)
+    except OSError:
+        yield
+        return
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX if exclusive else fcntl.LOCK_SH)
+        yield
+    finally:
+        os.close(fd)  # closing the descriptor releases the lock
+
+
+def lock_numba_cache() -> bool:
+    """Make Numba's cache files safe for concurrent processes (module docstring): wraps
+    ``numba.core.caching.IndexDataCacheFile``'s ``save`` and ``flush`` in an exclusive :func:`folder_lock` of
+    the cache folder and ``load`` in a shared one. Idempotent; returns False (and changes nothing) if this Numba
+    has no such class or methods (a newer layout: the cache is then as safe as Numba makes it)."""
+    try:
+        from numba.core import caching
+    except ImportError:  # pragma: no cover - numba is a dependency
+        return False
+    cls = getattr(caching, "IndexDataCacheFile", None)
+    if cls is None or not all(callable(getattr(cls, n, None)) for n in ("save", "load", "flush")):
+        return False
+    if getattr(cls, "_spacerobot_locked", False):
+        return True
+
+    def wrap(method: Any, exclusive: bool) -> Any:
+        def locked(self: Any, *args: Any) -> Any:
+            with folder_lock(self._cache_path, exclusive=exclusive):
+                return method(self, *args)
+
+        locked.__name__, locked.__doc__ = method.__name__, method.__doc__
+        locked.__wrapped__ = method  # type: ignore[attr-defined]
+        return locked
+
+    cls.save = wrap(cls.save, True)
+    cls.flush = wrap(cls.flush, True)
+    cls.load = wrap(cls.load, False)
+    cls._spacerobot_locked = True
+    return True
+
+
+def unlock_numba_cache() -> None:
+    """Undo :func:`lock_numba_cache` (for tests: the negative control of the lock)."""
+    from numba.core import caching
+
+    cls = caching.IndexDataCacheFile
+    if getattr(cls, "_spacerobot_locked", False):
+        for n in ("save", "load", "flush"):
+            setattr(cls, n, getattr(cls, n).__wrapped__)
+        cls._spacerobot_locked = False
+
+
+lock_numba_cache()  # on import, before any kernel of the package is compiled or loaded
 ensure_fresh_cache()  # on import, i.e. before any kernel of the package is imported (see spacerobot/__init__.py)
