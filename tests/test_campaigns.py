@@ -440,9 +440,30 @@ def test_unreachable_scheduler_is_a_one_line_error_with_exit_2(tmp_path):
             "--connect-timeout", "2")
     assert p.returncode == 2
     assert "--scheduler tcp://127.0.0.1:9: cannot reach the Dask scheduler" in one_error_line(p)
+    assert not (tmp_path / "never").exists()  # a malformed address: the next test (in this process)
+
+
+@pytest.mark.parametrize("address, expected", [("localhost", "'localhost' is not a Dask scheduler address"),
+                                               ("  ", "'' is not a Dask scheduler address")])
+def test_a_malformed_scheduler_address_fails_before_the_spec_is_read(tmp_path, address: str, expected: str):
+    """In this process (a spec's checks simulate, which takes seconds): the address is checked first, so a spec
+    that does not even exist is not what the error names; an empty --scheduler is refused, not taken for the pool."""
+    p = cli_here("campaign", str(tmp_path / "no such spec.toml"), "--out", str(tmp_path / "never"),
+                 "--scheduler", address)
+    assert p.returncode == 2 and expected in one_error_line(p)
+    p = cli_here("campaign", str(tmp_path / "no such spec.toml"), "--out", str(tmp_path / "never"))
+    assert p.returncode == 2 and "no such spec.toml" in one_error_line(p)  # control: then the spec is the error
     assert not (tmp_path / "never").exists()
-    p = cli("campaign", str(spec), "--out", str(tmp_path / "never"), "--scheduler", "localhost")
-    assert p.returncode == 2 and "not a Dask scheduler address" in one_error_line(p)
+
+
+def test_a_blank_dask_scheduler_address_variable_means_the_built_in_pool(monkeypatch):
+    from spacerobot.campaigns.engines import scheduler_address
+
+    monkeypatch.setenv("DASK_SCHEDULER_ADDRESS", " ")
+    assert scheduler_address(None) is None
+    monkeypatch.setenv("DASK_SCHEDULER_ADDRESS", " tcp://10.0.0.1:8786 ")
+    assert scheduler_address(None) == "tcp://10.0.0.1:8786"
+    assert scheduler_address("tcp://h:1") == "tcp://h:1"  # the option wins over the variable
 
 
 def test_variant_pool_evaluates_lists_of_scenarios_in_order(reference):

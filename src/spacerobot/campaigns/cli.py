@@ -78,11 +78,13 @@ def run_cmd(
 ) -> None:
     """Run (or resume) a campaign; write DIR/manifest.json, DIR/runs/*.parquet and DIR/report.html."""
     from ..errors import ConfigError
+    from .engines import scheduler_address
     from .run import run_campaign
     from .spec import resolve
 
     if runs is not None and runs < 1:
         raise ConfigError(f"--runs: must be >= 1, got {runs}")
+    scheduler_address(scheduler)  # a malformed address fails at once, not after the spec's checks (seconds)
     sp = resolve(spec, runs=runs)
     t0 = time.perf_counter()
     with _progress_bar() as bar:

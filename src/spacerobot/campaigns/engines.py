@@ -116,9 +116,20 @@ def _process_pool(workers: int | None) -> Engine:
                    {"NUMBA_NUM_THREADS": str(threads)}, close, fails_pending=True)
 
 
-def _dask(address: str, timeout: float) -> Engine:
-    if not re.match(r"^(tcp|tls|ws|wss|ucx|inproc)://\S+$", address):
+def scheduler_address(scheduler: str | None) -> str | None:
+    """The Dask scheduler to run on: ``scheduler`` if given, else ``$DASK_SCHEDULER_ADDRESS`` if set and not
+    blank, else None (the built-in pool); a ConfigError if it is not an address, an empty ``scheduler`` included
+    (checked before anything is loaded or started)."""
+    if scheduler is not None:  # given: an empty one is a mistake (``--scheduler "$UNSET"``), not "use the pool"
+        address: str | None = scheduler.strip()
+    else:  # the environment's, if set and not blank
+        address = os.environ.get("DASK_SCHEDULER_ADDRESS", "").strip() or None
+    if address is not None and not re.match(r"^(tcp|tls|ws|wss|ucx|inproc)://\S+$", address):
         raise ConfigError(f"--scheduler: {address!r} is not a Dask scheduler address (e.g. tcp://host:8786)")
+    return address
+
+
+def _dask(address: str, timeout: float) -> Engine:
     try:
         from distributed import Client
     except ImportError:
@@ -143,9 +154,9 @@ def engine(executor: Executor | None, workers: int | None, scheduler: str | None
         if not isinstance(executor, Executor):
             raise ConfigError(f"executor must be a concurrent.futures.Executor, got {type(executor).__name__}")
         return Engine(executor, f"{type(executor).__name__} (given)", None)
-    address = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS") or None
-    if address:
-        return _dask(address.strip(), timeout)
+    address = scheduler_address(scheduler)
+    if address is not None:
+        return _dask(address, timeout)
     return _process_pool(workers)
 
 
