@@ -217,7 +217,8 @@ def run_campaign(
         executor: any :class:`concurrent.futures.Executor` to run the chunks on (not shut down here).
         workers: processes of the built-in pool (default: the usable cores); ignored with an executor or a
             scheduler.
-        scheduler: a Dask scheduler address (``tcp://host:8786``); default ``DASK_SCHEDULER_ADDRESS``.
+        scheduler: a Dask scheduler address (``tcp://host:8786``); default ``DASK_SCHEDULER_ADDRESS`` (if set
+            and not blank), else the built-in pool. A malformed or empty one is a ConfigError.
         runs: replaces the spec's number of runs.
         progress: called as ``progress(runs_done, runs_total)`` at the start and after every chunk.
         report: write ``report.html`` at the end.
