@@ -1,10 +1,12 @@
 """The per-file cache guard: an edit invalidates the compiled code of the edited file and of the files that
-depend on it, and nothing else."""
+depend on it, and nothing else; and the lock that makes Numba's cache files safe for concurrent processes."""
 
 from __future__ import annotations
 
 import shutil
 from pathlib import Path
+
+import pytest
 
 import spacerobot
 from spacerobot import _jit_cache
@@ -128,3 +130,39 @@ def test_the_lock_is_a_no_op_where_it_cannot_be_taken(tmp_path: Path) -> None:
     with _jit_cache.folder_lock(str(tmp_path / "not there yet"), exclusive=True):
         pass  # nothing to lock, nothing to read: no error
     assert not (tmp_path / "not there yet").exists()
+
+
+_HOLD_LOCK = """
+import sys, time
+from spacerobot import _jit_cache
+with _jit_cache.folder_lock(sys.argv[1], exclusive=True):
+    print("held", flush=True)
+    time.sleep(float(sys.argv[2]))
+"""
+
+
+@pytest.mark.parametrize("locked", [True, False])
+def test_a_save_waits_while_another_process_holds_the_folder_lock(tmp_path: Path, locked: bool) -> None:
+    """The lock works between processes, not only between threads: while another process holds the folder's
+    lock, a save here waits for it; unlocked (the negative control), the save does not wait."""
+    import subprocess
+    import sys
+    import time
+
+    from numba.core import caching
+
+    folder = tmp_path / "cache"
+    folder.mkdir()
+    hold = subprocess.Popen([sys.executable, "-c", _HOLD_LOCK, str(folder), "1.5"], stdout=subprocess.PIPE,
+                            text=True)
+    try:
+        assert hold.stdout.readline().strip() == "held"
+        if not locked:
+            _jit_cache.unlock_numba_cache()
+        t0 = time.perf_counter()
+        caching.IndexDataCacheFile(str(folder), "f-1.py311", ("stamp", 1)).save(("signature", 1), "code")
+        waited = time.perf_counter() - t0
+    finally:
+        assert _jit_cache.lock_numba_cache()
+        hold.wait(timeout=60)
+    assert (waited > 0.5) if locked else (waited < 0.5), waited
