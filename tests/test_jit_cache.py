@@ -166,3 +166,21 @@ def test_a_save_waits_while_another_process_holds_the_folder_lock(tmp_path: Path
         assert _jit_cache.lock_numba_cache()
         hold.wait(timeout=60)
     assert (waited > 0.5) if locked else (waited < 0.5), waited
+
+
+def test_a_file_system_that_refuses_flock_leaves_the_cache_working(tmp_path: Path, monkeypatch) -> None:
+    """Some network mounts answer flock with ENOLCK: the save then runs unlocked (as Numba alone) instead of
+    failing the compile."""
+    import errno
+    import fcntl
+
+    from numba.core import caching
+
+    def refuse(fd, op):
+        raise OSError(errno.ENOLCK, "No locks available")
+
+    monkeypatch.setattr(fcntl, "flock", refuse)
+    folder = tmp_path / "cache"
+    folder.mkdir()
+    caching.IndexDataCacheFile(str(folder), "f-1.py311", ("stamp", 1)).save(("signature", 1), "code")
+    assert caching.IndexDataCacheFile(str(folder), "f-1.py311", ("stamp", 1)).load(("signature", 1)) == "code"

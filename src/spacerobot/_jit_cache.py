@@ -180,7 +180,8 @@ def folder_lock(folder: str, *, exclusive: bool) -> Iterator[None]:
     """Hold an advisory lock on ``folder``'s :data:`LOCK_NAME` (exclusive, or shared) for the ``with`` block.
 
     Does nothing where the lock cannot be taken: no ``fcntl`` (Windows), a folder that does not exist yet (nothing
-    to read there), or one this process may not write (a read-only install; Numba then caches elsewhere).
+    to read there), one this process may not write (a read-only install; Numba then caches elsewhere), or a file
+    system that refuses ``flock`` (some network mounts). A cache operation never fails because of the lock.
     """
     try:
         import fcntl
@@ -193,7 +194,8 @@ def folder_lock(folder: str, *, exclusive: bool) -> Iterator[None]:
         yield
         return
     try:
-        fcntl.flock(fd, fcntl.LOCK_EX if exclusive else fcntl.LOCK_SH)
+        with contextlib.suppress(OSError):  # a file system without flock (some network mounts): as Numba alone
+            fcntl.flock(fd, fcntl.LOCK_EX if exclusive else fcntl.LOCK_SH)
         yield
     finally:
         os.close(fd)  # closing the descriptor releases the lock
