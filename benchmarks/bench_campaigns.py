@@ -260,10 +260,10 @@ def dask_against_pool(tmp: Path, runs: int, chunk: int) -> str:
         times[label].append(wall)
     wp, wd = sum(times["pool"]), sum(times["dask"])
     rel = wd / wp - 1
-    each = ", ".join(f"{a:.1f}" for a in times["pool"]), ", ".join(f"{a:.1f}" for a in times["dask"])
+    each = {k: ", ".join(f"{a:.1f}" for a in v) for k, v in times.items()}
     return (f"Dask LocalCluster against the pool (pd, {runs} runs each, order pool-Dask-Dask-pool): Dask {wd:.1f} s "
-            f"({each[1]}) vs pool {wp:.1f} s ({each[0]}), {100 * rel:+.0f} %, target within {100 * TARGET_DASK:.0f} "
-            f"%: {verdict(abs(rel) <= TARGET_DASK)}")
+            f"({each['dask']}) vs pool {wp:.1f} s ({each['pool']}), {100 * rel:+.0f} %, target within "
+            f"{100 * TARGET_DASK:.0f} %: {verdict(abs(rel) <= TARGET_DASK)}")
 
 
 def main() -> None:
