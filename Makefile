@@ -6,20 +6,22 @@ OUT    ?= results
 
 .PHONY: reproduce test bench lint clean
 
-# Installs go through uv (https://docs.astral.sh/uv/), put into the venv by the venv's own pip: it downloads and
-# installs the ~65 packages in parallel, where pip takes them one after another. A fresh clone's
-# `make .venv/.installed-test` with empty caches took 27-29 s, against pip's 83-86 s (2 cores, 2026-12-21, ABBA);
-# the same versions get installed. --compile-bytecode writes the .pyc files at install, as pip does (without them
-# every import compiles from source where PYTHONDONTWRITEBYTECODE is set). If uv cannot be installed or its
-# install fails, pip does the same install.
+# Installs go through uv (https://docs.astral.sh/uv/), which the venv's own pip puts into the venv (an existing
+# venv gets it too): uv downloads and installs the ~65 packages in parallel, where pip takes them one after
+# another. A fresh clone's `make .venv/.installed-test` with empty caches took 27-29 s, against pip's 83-86 s
+# (2 cores, 2026-12-21, ABBA), and installed the same versions. --compile-bytecode writes the .pyc files at
+# install, as pip does (without them every import compiles from source where PYTHONDONTWRITEBYTECODE is set).
+# If uv cannot be installed or its install fails, pip does the same install.
 define install
-	if $(PY) -m uv --version >/dev/null 2>&1 && $(PY) -m uv pip install --quiet --python $(PY) --compile-bytecode $(1); \
-	then :; else $(PY) -m pip install --quiet --upgrade pip && $(PY) -m pip install --quiet $(1); fi
+	@echo "installing $(1) into $(VENV)"
+	@$(PY) -m uv --version >/dev/null 2>&1 || $(PY) -m pip install --quiet 'uv>=0.5' >/dev/null 2>&1 || true
+	@if $(PY) -m uv --version >/dev/null 2>&1 && $(PY) -m uv pip install --quiet --python $(PY) --compile-bytecode $(1); \
+	then :; else echo "make: installing with pip instead of uv" >&2; \
+	$(PY) -m pip install --quiet --upgrade pip && $(PY) -m pip install --quiet $(1); fi
 endef
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet 'uv>=0.5' || echo "make: uv not installed; pip installs instead" >&2
 	$(call install,-e .)
 	touch $@
 
