@@ -10,7 +10,8 @@
 Use ``@kernel`` or ``@kernel(inline="always")`` / ``@kernel(parallel=True)``.
 
 :func:`borrow` gives a compiled caller views of its arrays that carry no reference count, for hot loops;
-:func:`fast_function_argument` makes a dispatcher cheap to pass as a first-class function argument.
+:func:`fast_function_argument` makes a dispatcher cheap to pass as a first-class function argument (its
+compile-result lookup, and Numba's two code-address lookups at every call, memoised).
 """
 
 from __future__ import annotations
@@ -65,7 +66,8 @@ def fast_function_argument(fn: Any) -> Any:
     (benchmarks/bench_simulator.py prints this "per-call overhead"). The signature Numba passes is the same object
     at every call (a constant of the caller's compiled argument conversion; one for the wrapper's address, one for
     the code's), so a lookup by its identity is exact; a miss (any other signature object) goes to Numba's own
-    lookup. Numba's ``recompile()`` of ``fn`` after this would leave the memo on the old code: spacerobot never
+    lookup. The code addresses Numba then asks for at every call come from a memo too (:func:`_memoised_address`).
+    Numba's ``recompile()`` of ``fn`` after this would leave both memos on the old code: spacerobot never
     recompiles a dispatcher it runs.
     """
     if not isinstance(fn, Dispatcher) or "get_compile_result" in vars(fn):
@@ -80,7 +82,53 @@ def fast_function_argument(fn: Any) -> Any:
         return hit[1]
 
     fn.get_compile_result = get_compile_result
+    _FAST.add(id(fn))
+    _ADDRESS_OWNERS.append(fn)  # keeps the id above meaning this dispatcher
     return fn
+
+
+_FAST: set[int] = set()  #: ids of the dispatchers made fast by fast_function_argument
+_ADDRESS_OWNERS: list[Any] = []
+
+
+def _memoised_address(original: Any) -> Any:
+    """Numba's ``_get_wrapper_address`` / ``_get_jit_address`` (numba/experimental/function_type.py), memoised
+    per (dispatcher, signature object) for the dispatchers of :func:`fast_function_argument`.
+
+    Why: a compiled function's argument conversion calls these by name at every call, twice per first-class
+    function argument, and each call checks that the whole signature is precise (recursively, over its 33
+    argument types for the driver's helpers), then asks LLVM for the code's address through ctypes, inside a
+    Numba event. For the driver's six function arguments that was about a third of a short simulate()'s Python
+    cost (benchmarks/bench_simulator.py, "per-call overhead"). The answer only changes if the dispatcher is
+    recompiled, which fast_function_argument already rules out; any other function goes to Numba's own code.
+    """
+    memo: dict[tuple[int, int], tuple[Any, Any, Any]] = {}
+
+    def address(func: Any, sig: Any) -> Any:
+        if id(func) not in _FAST:
+            return original(func, sig)
+        key = (id(func), id(sig))
+        hit = memo.get(key)
+        if hit is None or hit[0] is not func or hit[1] is not sig:
+            hit = memo[key] = (func, sig, original(func, sig))
+        return hit[2]
+
+    address.__wrapped__ = original  # type: ignore[attr-defined]
+    return address
+
+
+def _install_address_memo() -> None:
+    """Replace Numba's two address lookups by their memoised versions (idempotent; a Numba without them, or with
+    another layout, is left alone)."""
+    from numba.experimental import function_type as ft
+
+    for name in ("_get_wrapper_address", "_get_jit_address"):
+        original = getattr(ft, name, None)
+        if callable(original) and not hasattr(original, "__wrapped__"):
+            setattr(ft, name, _memoised_address(original))
+
+
+_install_address_memo()
 
 
 def python_twin(fn: Any) -> Any:
