@@ -10,8 +10,9 @@ plants drawn around it: masses and inertias ±15 %, dead zones 2-8 N·m), 30 s e
 - ``loop``: the same runs, one ``Scenario.simulate()`` at a time in a Python loop in this process (1 core),
   with the metrics computed from each result as the campaign evaluation does.
 
-Each is timed ``--repeats`` times (median reported) in the same process, wall and CPU time (this process and,
-for the batch, its workers, read with psutil). Prints evaluations
+Each is timed ``--repeats`` times in the same process, interleaved (batch then loop, loop then batch, ...: this
+host's speed drifts by up to 2x within minutes), wall and CPU time (this process and, for the batch, its workers,
+read with psutil); medians are reported, and the speed-up is the median of the pairs' ratios. Prints evaluations
 (candidates on every plant) per second and runs per second; nothing here fails the build.
 
 Usage: ``python benchmarks/bench_tuning.py [--candidates 64] [--plants 8] [--repeats 3] [--workers 2]``
@@ -75,28 +76,31 @@ def main() -> None:
     batch_wall, batch_cpu, loop_wall, loop_cpu = [], [], [], []
     with VariantPool(workers=a.workers) as pool:
         pool.evaluate(raws[: 2 * a.workers])  # start the workers (imports, cache loads), untimed
-        for _ in range(a.repeats):
-            t0, c0 = time.perf_counter(), workers_cpu()
-            table = pool.evaluate(raws)
-            batch_wall.append(time.perf_counter() - t0)
-            batch_cpu.append(workers_cpu() - c0)
         desc = pool.description
+        for r in range(a.repeats):  # interleaved, batch-loop then loop-batch, so that the host's drift cancels
+            for what in (("batch", "loop") if r % 2 == 0 else ("loop", "batch")):
+                if what == "batch":
+                    t0, c0 = time.perf_counter(), workers_cpu()
+                    table = pool.evaluate(raws)
+                    batch_wall.append(time.perf_counter() - t0)
+                    batch_cpu.append(workers_cpu() - c0)
+                else:  # the pool's workers stay idle meanwhile, as between a tuner's generations
+                    t0, c0 = time.perf_counter(), time.process_time()
+                    rows = [evaluate([sc])[0] for sc in scen]
+                    loop_wall.append(time.perf_counter() - t0)
+                    loop_cpu.append(time.process_time() - c0)
     n_ok = int((table["status"] == "ok").sum())
-    for _ in range(a.repeats):
-        t0, c0 = time.perf_counter(), time.process_time()
-        rows = [evaluate([sc])[0] for sc in scen]
-        loop_wall.append(time.perf_counter() - t0)
-        loop_cpu.append(time.process_time() - c0)
     assert [r["status"] for r in rows] == list(table["status"]), "batch and loop disagree on a run's status"
     mb, ml = statistics.median(batch_wall), statistics.median(loop_wall)
+    paired = statistics.median(lw / bw for lw, bw in zip(loop_wall, batch_wall, strict=True))
     print(f"  batch ({desc}): median {mb:.1f} s wall (repeats {', '.join(f'{w:.1f}' for w in batch_wall)}), "
           f"{statistics.median(batch_cpu):.1f} s CPU (driver + workers); {a.candidates / mb:.2f} evaluations/s, "
           f"{n_runs / mb:.1f} runs/s; {n_ok} of {n_runs} runs completed")
     print(f"  loop (one simulate() at a time, 1 core): median {ml:.1f} s wall (repeats "
           f"{', '.join(f'{w:.1f}' for w in loop_wall)}), {statistics.median(loop_cpu):.1f} s CPU; "
           f"{a.candidates / ml:.2f} evaluations/s, {n_runs / ml:.1f} runs/s")
-    print(f"  speed-up of the batch over the loop: {ml / mb:.2f}x wall (on {a.workers} workers); load average "
-          f"{os.getloadavg()[0]:.2f} at the end")
+    print(f"  speed-up of the batch over the loop: {paired:.2f}x wall (median of the {a.repeats} interleaved pairs; "
+          f"on {a.workers} workers); load average {os.getloadavg()[0]:.2f} at the end")
 
 
 if __name__ == "__main__":
