@@ -6,7 +6,8 @@ the scenario's dead zone; dopri5, rtol 1e-6, atol 1e-8; metrics from 10 ms recor
 
 - ``mbft``: the shipped ``mbft`` scenario (paper gains, 30 s); target 10,000 runs in <= 60 s on 2 cores;
 - ``pd``: the shipped ``pd`` scenario (30 s); target 10,000 runs in <= 20 s;
-- ``scaling``: the PD campaign on 1 worker against the ``pd`` run (2 workers); target speed-up >= 1.8;
+- ``scaling``: the PD campaign (half the runs) on 1 worker against 2, in the order 2, 1, 1, 2 (ABBA, so that
+  the host's drift cancels); target speed-up >= 1.8 (the ratio of the sums);
 - ``dask``: the PD campaign (half the runs) on a Dask ``LocalCluster`` (2 worker processes x 1 thread,
   NUMBA_NUM_THREADS=1) against the built-in pool (2 workers), twice each in the order pool, Dask, Dask, pool, so
   that the host's drift cancels; target within 10 % (the sums compared; every time includes starting its
@@ -237,6 +238,20 @@ def verdict(ok: bool) -> str:
     return "PASS" if ok else "MISS"
 
 
+def scaling(tmp: Path, runs: int, chunk: int) -> str:
+    """The PD campaign (half the runs) on 2 workers against 1, in the order 2, 1, 1, 2 (ABBA, as for Dask: one
+    2-worker and one 1-worker campaign run one after the other gave 1.93x one night and 1.53x the next); the
+    speed-up is the ratio of the sums. Returns the verdict line."""
+    times: dict[int, list[float]] = {1: [], 2: []}
+    for w in (2, 1, 1, 2):
+        wall, _, _ = timed(spec("pd", runs, chunk), tmp, f"pd-{w}-worker", workers=w)
+        times[w].append(wall)
+    t1, t2 = sum(times[1]), sum(times[2])
+    each = {k: ", ".join(f"{a:.1f}" for a in v) for k, v in times.items()}
+    return (f"scaling 1 -> 2 workers (pd, {runs} runs each, order 2-1-1-2): {t1:.1f} s ({each[1]}) / {t2:.1f} s "
+            f"({each[2]}) = {t1 / t2:.2f}x, target >= {TARGET_SCALING}: {verdict(t1 / t2 >= TARGET_SCALING)}")
+
+
 def dask_against_pool(tmp: Path, runs: int, chunk: int) -> str:
     """The PD campaign on a Dask LocalCluster against the built-in pool, in interleaved order pool, Dask, Dask,
     pool (ABBA: a drift of the host's speed over the four campaigns cancels to first order; one pair, run apart,
@@ -286,21 +301,16 @@ def main() -> None:
                 for line in breakdown(name):
                     print(line)
                     lines.append(line)
-        walls: dict[str, float] = {}
         for name in ("mbft", "pd"):
-            if name not in which and not (name == "pd" and "scaling" in which):
+            if name not in which:
                 continue
             wall, _, mem = timed(spec(name, args.runs, args.chunk_size), tmp, name, workers=2)
-            walls[name] = wall
             peak = max(peak, mem)
             target = TARGETS[name] * scale
             lines.append(f"{name}: {args.runs} runs in {wall:.1f} s, target <= {target:.3g} s: "
                          f"{verdict(wall <= target)}")
-        if "scaling" in which:  # the pd campaign above is the 2-worker run
-            w1, _, _ = timed(spec("pd", args.runs, args.chunk_size), tmp, "pd-1-worker", workers=1)
-            w2 = walls["pd"]
-            lines.append(f"scaling 1 -> 2 workers (pd): {w1:.1f} s / {w2:.1f} s = {w1 / w2:.2f}x, target >= "
-                         f"{TARGET_SCALING}: {verdict(w1 / w2 >= TARGET_SCALING)}")
+        if "scaling" in which:
+            lines.append(scaling(tmp, args.runs // 2, args.chunk_size))
         if "dask" in which:
             try:
                 import distributed  # noqa: F401  (dask_against_pool imports it)
