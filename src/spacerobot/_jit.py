@@ -120,8 +120,10 @@ def _memoised_address(original: Any) -> Any:
 def _install_address_memo() -> None:
     """Replace Numba's two address lookups by their memoised versions (idempotent; a Numba without them, or with
     another layout, is left alone)."""
-    from numba.experimental import function_type as ft
-
+    try:
+        from numba.experimental import function_type as ft
+    except ImportError:  # pragma: no cover - a Numba that moved the module: its own lookups, unmemoised
+        return
     for name in ("_get_wrapper_address", "_get_jit_address"):
         original = getattr(ft, name, None)
         if callable(original) and not hasattr(original, "__wrapped__"):
