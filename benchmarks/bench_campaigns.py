@@ -52,6 +52,7 @@ from numba import njit
 from spacerobot import campaigns
 from spacerobot.actuators import actuate_into
 from spacerobot.campaigns import run_campaign
+from spacerobot.campaigns.run import compile_once
 from spacerobot.model.kernels import forward_dynamics_into
 
 TARGETS = {"mbft": 60.0, "pd": 20.0}  # s for 10,000 runs on 2 cores
@@ -238,18 +239,24 @@ def verdict(ok: bool) -> str:
     return "PASS" if ok else "MISS"
 
 
+def abba(a: str, b: str, run: Any) -> tuple[dict[str, list[float]], str]:
+    """Time ``run(label)`` (returns wall seconds) in the order a, b, b, a, so that a drift of the host's speed over
+    the four campaigns cancels to first order; returns the times by label and the text "x.x, y.y" of each."""
+    times: dict[str, list[float]] = {a: [], b: []}
+    for label in (a, b, b, a):
+        times[label].append(run(label))
+    return times, {k: ", ".join(f"{t:.1f}" for t in v) for k, v in times.items()}
+
+
 def scaling(tmp: Path, runs: int, chunk: int) -> str:
     """The PD campaign (half the runs) on 2 workers against 1, in the order 2, 1, 1, 2 (ABBA, as for Dask: one
     2-worker and one 1-worker campaign run one after the other gave 1.93x one night and 1.53x the next); the
     speed-up is the ratio of the sums. Returns the verdict line."""
-    times: dict[int, list[float]] = {1: [], 2: []}
-    for w in (2, 1, 1, 2):
-        wall, _, _ = timed(spec("pd", runs, chunk), tmp, f"pd-{w}-worker", workers=w)
-        times[w].append(wall)
-    t1, t2 = sum(times[1]), sum(times[2])
-    each = {k: ", ".join(f"{a:.1f}" for a in v) for k, v in times.items()}
-    return (f"scaling 1 -> 2 workers (pd, {runs} runs each, order 2-1-1-2): {t1:.1f} s ({each[1]}) / {t2:.1f} s "
-            f"({each[2]}) = {t1 / t2:.2f}x, target >= {TARGET_SCALING}: {verdict(t1 / t2 >= TARGET_SCALING)}")
+    compile_once(spec("pd", runs, chunk).base)  # with --only scaling: no compile inside the first campaign
+    times, each = abba("2", "1", lambda w: timed(spec("pd", runs, chunk), tmp, f"pd-{w}-worker", workers=int(w))[0])
+    t1, t2 = sum(times["1"]), sum(times["2"])
+    return (f"scaling 1 -> 2 workers (pd, {runs} runs each, order 2-1-1-2): {t1:.1f} s ({each['1']}) / {t2:.1f} s "
+            f"({each['2']}) = {t1 / t2:.2f}x, target >= {TARGET_SCALING}: {verdict(t1 / t2 >= TARGET_SCALING)}")
 
 
 def dask_against_pool(tmp: Path, runs: int, chunk: int) -> str:
@@ -259,23 +266,23 @@ def dask_against_pool(tmp: Path, runs: int, chunk: int) -> str:
     processes; the cluster, started afresh per campaign). Returns the verdict line."""
     from distributed import Client, LocalCluster
 
-    times: dict[str, list[float]] = {"pool": [], "dask": []}
-    for label in ("pool", "dask", "dask", "pool"):
+    def run(label: str) -> float:
         if label == "pool":
-            wall, _, _ = timed(spec("pd", runs, chunk), tmp, "pd-pool", workers=2)
-        else:
-            t0 = time.perf_counter()
-            with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
-                              env={"NUMBA_NUM_THREADS": "1"}, silence_logs=logging.CRITICAL) as cluster, \
-                    Client(cluster) as client:
-                start = time.perf_counter() - t0
-                timed(spec("pd", runs, chunk), tmp, "pd-dask", executor=client.get_executor(pure=False))
-                wall = time.perf_counter() - t0
-            print(f"  pd-dask: {wall:.1f} s with the cluster's start ({start:.1f} s)")
-        times[label].append(wall)
+            return timed(spec("pd", runs, chunk), tmp, "pd-pool", workers=2)[0]
+        t0 = time.perf_counter()
+        with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                          env={"NUMBA_NUM_THREADS": "1"}, silence_logs=logging.CRITICAL) as cluster, \
+                Client(cluster) as client:
+            start = time.perf_counter() - t0
+            timed(spec("pd", runs, chunk), tmp, "pd-dask", executor=client.get_executor(pure=False))
+            wall = time.perf_counter() - t0
+        print(f"  pd-dask: {wall:.1f} s with the cluster's start ({start:.1f} s)")
+        return wall
+
+    compile_once(spec("pd", runs, chunk).base)  # with --only dask: no compile inside the first campaign
+    times, each = abba("pool", "dask", run)
     wp, wd = sum(times["pool"]), sum(times["dask"])
     rel = wd / wp - 1
-    each = {k: ", ".join(f"{a:.1f}" for a in v) for k, v in times.items()}
     return (f"Dask LocalCluster against the pool (pd, {runs} runs each, order pool-Dask-Dask-pool): Dask {wd:.1f} s "
             f"({each['dask']}) vs pool {wp:.1f} s ({each['pool']}), {100 * rel:+.0f} %, target within "
             f"{100 * TARGET_DASK:.0f} %: {verdict(abs(rel) <= TARGET_DASK)}")

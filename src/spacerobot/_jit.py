@@ -16,6 +16,7 @@ compile-result lookup, and Numba's two code-address lookups at every call, memoi
 
 from __future__ import annotations
 
+import functools
 import types
 from functools import partial
 from typing import Any
@@ -82,13 +83,11 @@ def fast_function_argument(fn: Any) -> Any:
         return hit[1]
 
     fn.get_compile_result = get_compile_result
-    _FAST.add(id(fn))
-    _ADDRESS_OWNERS.append(fn)  # keeps the id above meaning this dispatcher
+    _FAST[id(fn)] = fn  # holding fn keeps its id meaning this dispatcher
     return fn
 
 
-_FAST: set[int] = set()  #: ids of the dispatchers made fast by fast_function_argument
-_ADDRESS_OWNERS: list[Any] = []
+_FAST: dict[int, Any] = {}  #: the dispatchers made fast by fast_function_argument, by id
 
 
 def _memoised_address(original: Any) -> Any:
@@ -102,18 +101,18 @@ def _memoised_address(original: Any) -> Any:
     cost (benchmarks/bench_simulator.py, "per-call overhead"). The answer only changes if the dispatcher is
     recompiled, which fast_function_argument already rules out; any other function goes to Numba's own code.
     """
-    memo: dict[tuple[int, int], tuple[Any, Any, Any]] = {}
+    memo: dict[tuple[int, int], tuple[Any, Any]] = {}  # (id(func), id(sig)) -> (sig, address); func is in _FAST
 
+    @functools.wraps(original)  # __wrapped__ = Numba's own: _install_address_memo's idempotence, and the tests
     def address(func: Any, sig: Any) -> Any:
         if id(func) not in _FAST:
             return original(func, sig)
         key = (id(func), id(sig))
         hit = memo.get(key)
-        if hit is None or hit[0] is not func or hit[1] is not sig:
-            hit = memo[key] = (func, sig, original(func, sig))
-        return hit[2]
+        if hit is None or hit[0] is not sig:
+            hit = memo[key] = (sig, original(func, sig))
+        return hit[1]
 
-    address.__wrapped__ = original  # type: ignore[attr-defined]
     return address
 
 

@@ -33,6 +33,7 @@ changes (Numba's rule). If it calls spacerobot kernels and spacerobot itself is 
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
 import json
 import os
@@ -217,12 +218,11 @@ def lock_numba_cache() -> bool:
         return True
 
     def wrap(method: Any, exclusive: bool) -> Any:
+        @functools.wraps(method)  # keeps Numba's name and docstring, and __wrapped__ for unlock_numba_cache
         def locked(self: Any, *args: Any) -> Any:
             with folder_lock(self._cache_path, exclusive=exclusive):
                 return method(self, *args)
 
-        locked.__name__, locked.__doc__ = method.__name__, method.__doc__
-        locked.__wrapped__ = method  # type: ignore[attr-defined]
         return locked
 
     cls.save = wrap(cls.save, True)
