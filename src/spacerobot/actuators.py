@@ -201,7 +201,7 @@ class Actuator:
         return np.concatenate([[float(m)], br, bl, hr, hl, [has], lo, up]).astype(np.float64)
 
 
-@kernel
+@kernel(refcounts=False)
 def actuate_into(ap: np.ndarray, v: np.ndarray, tau: np.ndarray) -> None:
     """tau = Saturation(DeadZone(v)) [N m] for packed actuator parameters ``ap``."""
     m = int(ap[0])
@@ -226,7 +226,7 @@ def actuate_into(ap: np.ndarray, v: np.ndarray, tau: np.ndarray) -> None:
         tau[i] = y
 
 
-@kernel
+@kernel(refcounts=False)
 def dead_zone_inverse_into(ap: np.ndarray, u: np.ndarray, v: np.ndarray) -> None:
     """v = DZinv(u): the command whose dead-zone output is exactly u [N m] (ignores the saturation).
 

@@ -218,7 +218,7 @@ class Environment:
 NO_ENVIRONMENT = Environment()
 
 
-@kernel
+@kernel(refcounts=False)
 def add_disturbance(dp: np.ndarray, t: float, tau: np.ndarray) -> None:
     """tau += d(t) for a packed :class:`Disturbance` ``dp = [K, offset (m), A, w, p]`` [N m]."""
     m = tau.shape[0]

@@ -326,7 +326,7 @@ REFERENCE_SIGNATURE = types.int64(types.float64[::1], types.float64, types.float
 REFERENCE_TYPE = types.FunctionType(REFERENCE_SIGNATURE)
 
 
-@kernel
+@kernel(refcounts=False)
 def sines_into(rp: np.ndarray, t: float, qd: np.ndarray, dqd: np.ndarray, ddqd: np.ndarray) -> int:
     """A packed :class:`SumOfSines` at time t [s] into (q_d, dq_d, ddq_d)."""
     m = int(rp[1])
@@ -360,7 +360,7 @@ def sines_into(rp: np.ndarray, t: float, qd: np.ndarray, dqd: np.ndarray, ddqd: 
     return 0
 
 
-@kernel
+@kernel(refcounts=False)
 def quintic_into(rp: np.ndarray, t: float, qd: np.ndarray, dqd: np.ndarray, ddqd: np.ndarray) -> int:
     """A packed :class:`Quintic` at time t [s] into (q_d, dq_d, ddq_d)."""
     m = int(rp[1])
@@ -384,7 +384,7 @@ def quintic_into(rp: np.ndarray, t: float, qd: np.ndarray, dqd: np.ndarray, ddqd
     return 0
 
 
-@kernel
+@kernel(refcounts=False)
 def sampled_into(rp: np.ndarray, t: float, qd: np.ndarray, dqd: np.ndarray, ddqd: np.ndarray) -> int:
     """A packed :class:`Sampled` table at time t [s] into (q_d, dq_d, ddq_d)."""
     m = int(rp[1])
@@ -416,7 +416,7 @@ def sampled_into(rp: np.ndarray, t: float, qd: np.ndarray, dqd: np.ndarray, ddqd
     return 0
 
 
-@kernel
+@kernel(refcounts=False)
 def hermite_into(rp: np.ndarray, t: float, qd: np.ndarray, dqd: np.ndarray, ddqd: np.ndarray) -> int:
     """A packed :class:`QuinticHermite` at time t [s] into (q_d, dq_d, ddq_d); held at rest outside its nodes."""
     m = int(rp[1])
@@ -456,7 +456,7 @@ def hermite_into(rp: np.ndarray, t: float, qd: np.ndarray, dqd: np.ndarray, ddqd
     return 0
 
 
-@kernel
+@kernel(refcounts=False)
 def reference_into(rp: np.ndarray, t: float, qd: np.ndarray, dqd: np.ndarray, ddqd: np.ndarray) -> None:
     """Evaluate any built-in packed reference (dispatching on its kind code), for analysis outside the driver."""
     kind = int(rp[0])

@@ -164,7 +164,7 @@ class MBFT(FunnelLaw, Controller):
         return mbft_bound(*self.gains(self.nominal.n_dof), plant)
 
 
-@kernel
+@kernel(refcounts=False)
 def mbft_law(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws) -> int:
     """The compiled MBFT law (signature of control/base.py); returns 1 if a barrier is outside its set.
 

@@ -177,7 +177,7 @@ class NNFT(NetworkWeights, FunnelLaw, Controller):
         return sig
 
 
-@kernel
+@kernel(refcounts=False)
 def nnft_law(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws) -> int:
     """The compiled NNFT law (signature of control/base.py); returns 1 if a barrier is outside its set.
 

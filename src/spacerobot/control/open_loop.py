@@ -50,7 +50,7 @@ class OpenLoop(Controller):
         return self.profile.pack(m)
 
 
-@kernel
+@kernel(refcounts=False)
 def open_loop_law(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws) -> int:
     """The compiled open-loop law: v from the packed sum of sines (its rates go to scratch)."""
     m = q.shape[0]

@@ -58,7 +58,7 @@ LAYOUT = Layout("kp", "kd")  #: packed parameters: Kp (m), Kd (m)
 _KP, _KD = LAYOUT.slot("kp"), LAYOUT.slot("kd")
 
 
-@kernel
+@kernel(refcounts=False)
 def pd_law(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws) -> int:
     """The compiled PD law (signature of control/base.py)."""
     okp = int(cp[_KP])

@@ -122,7 +122,7 @@ class PNN(NetworkWeights, Controller):
         return {"s": res.de + lam * res.e, "S": S, "W": W, "nn_output": np.einsum("kjm,kj->km", W, S)}
 
 
-@kernel
+@kernel(refcounts=False)
 def pnn_law(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws) -> int:
     """The compiled PNN law (signature of control/base.py). Scratch: Z then S."""
     m = q.shape[0]

@@ -118,7 +118,7 @@ class SMC(Controller):
         return cls(**kw)
 
 
-@kernel
+@kernel(refcounts=False)
 def smc_law(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws) -> int:
     """The compiled SMC law (signature of control/base.py). Scratch: qr_dot 0, qr_ddot m, out 2m, tmp 3m-8m."""
     m = q.shape[0]

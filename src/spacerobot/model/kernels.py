@@ -164,7 +164,7 @@ def ldl_solve_inplace(D: np.ndarray, b: np.ndarray) -> bool:
     return True
 
 
-@kernel
+@kernel(refcounts=False)
 def forward_dynamics_into(
     rp: np.ndarray, q: np.ndarray, dq: np.ndarray, tau: np.ndarray, ddq: np.ndarray, Dwork: np.ndarray
 ) -> bool:

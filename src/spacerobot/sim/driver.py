@@ -76,7 +76,7 @@ NACC = len(ACC_COLUMNS)
 _R_OK, _R_FUNNEL, _R_NONFINITE_CMD, _R_SINGULAR, _R_UNKNOWN = 0, 1, 2, 3, 4
 
 
-@kernel
+@kernel(refcounts=False)
 def _split_state(y, m, q, dq, z) -> None:
     """Copy y = [q, dq, z] into its parts (copies, not views: see _rk_stages)."""
     for i in range(m):
@@ -113,7 +113,7 @@ def _command(t, y, m, ref, refp, law, cp, hold, vh, dzh, q, dq, z, qd, dqd, ddqd
     return _R_OK
 
 
-@kernel
+@kernel(refcounts=False)
 def _rk_stages(t, h, y, K, ytmp, A, c, s_first, ns, m, rp, ap, ref, refp, law, cp, dist, hold, vh, dzh, q, dq, z,
                qd, dqd, ddqd, v, tau, ddq, dz, Dw, ws, rec0) -> int:
     """Evaluate stages ``s_first..ns-1`` of an explicit Runge-Kutta step (tableau A, c) into the rows of K.
@@ -159,7 +159,7 @@ def _rk_stages(t, h, y, K, ytmp, A, c, s_first, ns, m, rp, ap, ref, refp, law, c
     return _R_OK
 
 
-@kernel
+@kernel(refcounts=False)
 def _state_check(y, state_limit) -> int:
     worst = 0.0
     for i in range(y.shape[0]):
@@ -190,7 +190,7 @@ def _nanmax(a, b):
     return a if (a != a or b <= a) else b
 
 
-@kernel
+@kernel(refcounts=False)
 def _accumulate(k, t, y, m, rec0, mp, A, WN) -> None:
     """Fold record k (time t, state y, ``rec0``) into the per-coordinate metric accumulators ``A (m, NACC)``.
 
@@ -244,7 +244,7 @@ def _accumulate(k, t, y, m, rec0, mp, A, WN) -> None:
             WN[k, j] = np.sqrt(acc)
 
 
-@kernel
+@kernel(refcounts=False)
 def _store_metrics(k, t, y, m, rec0, T, Y, V, TAU, REF, mp, A, WN) -> None:
     """Metric mode's :func:`_store` (the same signature, :data:`STORE_TYPE`): record k's time to T[k], the rest
     folded into the accumulators; ``Y``, ``V``, ``TAU``, ``REF`` are not written."""
@@ -252,7 +252,7 @@ def _store_metrics(k, t, y, m, rec0, T, Y, V, TAU, REF, mp, A, WN) -> None:
     _accumulate(k, t, y, m, rec0, mp, A, WN)
 
 
-@kernel
+@kernel(refcounts=False)
 def _store(k, t, y, m, rec0, T, Y, V, TAU, REF, mp, A, WN) -> None:
     """Write record k: time, state and ``rec0 = [qd, dqd, ddqd, v, tau]`` (``mp``, ``A``, ``WN``: unused, for the
     one signature :data:`STORE_TYPE` that metric mode's :func:`_store_metrics` shares)."""
@@ -266,7 +266,7 @@ def _store(k, t, y, m, rec0, T, Y, V, TAU, REF, mp, A, WN) -> None:
         TAU[k, i] = rec0[4 * m + i]
 
 
-@kernel
+@kernel(refcounts=False)
 def _record(k, t, y, m, ap, ref, refp, law, cp, hold, vh, dzh, store, T, Y, V, TAU, REF, mp, A, WN, q, dq, z, qd,
             dqd, ddqd, v, tau, dz, ws, rec0) -> int:
     """Record k: the command and torque recomputed from the state (t, y), then ``store`` (:func:`_store`, or
@@ -287,7 +287,7 @@ def _record(k, t, y, m, ap, ref, refp, law, cp, hold, vh, dzh, store, T, Y, V, T
     return _R_OK if code == _R_NONFINITE_CMD else code
 
 
-@kernel
+@kernel(refcounts=False)
 def _sample(j, t, y, ymeas, noise, quanta, delay, vbuf, m, ref, refp, law, cp, vh, dzh, q, dq, z, qd, dqd, ddqd,
             vnew, ws) -> int:
     """Zero-order-hold sample j at time t: the law sees the measured state (y + noise row j, q quantised to
@@ -314,7 +314,7 @@ def _sample(j, t, y, ymeas, noise, quanta, delay, vbuf, m, ref, refp, law, cp, v
     return code
 
 
-@kernel
+@kernel(refcounts=False)
 def _no_sample(j, t, y, ymeas, noise, quanta, delay, vbuf, m, ref, refp, law, cp, vh, dzh, q, dq, z, qd, dqd, ddqd,
                vnew, ws) -> int:
     """:data:`SAMPLE_TYPE` for a run without zero-order hold (never called): so that such a run does not compile
@@ -378,7 +378,7 @@ _DP_D = np.array([-12715105075.0 / 11282082432.0, 0.0, 87487479700.0 / 327004107
                   69997945.0 / 29380423.0])
 
 
-@kernel
+@kernel(refcounts=False)
 def _dopri_dense(theta, h, y0, y1, K, out) -> None:
     """out = y(t + theta h) from an accepted Dormand-Prince step (y0 -> y1, stages K, K[6] = f(t + h, y1))."""
     for i in range(y0.shape[0]):
