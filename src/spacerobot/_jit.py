@@ -33,16 +33,16 @@ def kernel(fn: Any = None, *, refcounts: bool = True, **options: Any) -> Any:
     """``numba.njit(fn, cache=True, error_model="numpy", **options)``: ``@kernel``, ``@kernel(inline="always")``,
     ``@kernel(refcounts=False)``.
 
-    ``refcounts=False`` compiles the kernel without Numba's reference counting (its NRT, ``_nrt=False``): only for
-    hot kernels that neither allocate nor return an array (Numba refuses to compile an allocation there; an array
-    returned would miss the count its compiled caller later releases). Numba
-    increments and decrements the count of an array each time compiled code binds it to a name, a call's
-    argument or an inlined helper's parameter included, and its pruning pass leaves most of those calls in a
-    function that calls a first-class function. On the driver's borrowed arrays (:func:`borrow`) each is a call
-    that tests NULL; the inlined ``_command`` alone made 15 increments and 9 decrements per stage. Compiled
-    without them, the driver, the model, actuator and reference kernels and the built-in laws made a 30 s PD
-    campaign run 16 % faster and an MBFT run 17-19 % (docs/derivation.md section 14), with the same results bit
-    for bit: nothing else in the code changes. ``options`` may override ``cache`` (tests).
+    ``refcounts=False`` compiles the kernel without Numba's reference counting (its NRT, ``_nrt=False``): only
+    for hot kernels that neither allocate nor return an array (Numba refuses to compile an allocation there; an
+    array returned would miss the count its compiled caller later releases). Numba increments and decrements the
+    count of an array each time compiled code binds it to a name, a call's argument or an inlined helper's
+    parameter included, and its pruning pass leaves most of those calls in a function that calls a first-class
+    function. On the driver's borrowed arrays (:func:`borrow`) each is a call that tests NULL; the inlined
+    ``_command`` alone made 15 increments and 9 decrements per stage. Compiled without them, the driver, the model,
+    actuator and reference kernels and the built-in laws cut the CPU of a 30 s PD campaign run by about 16 % and
+    of an MBFT run by 14-30 % (docs/derivation.md section 14), with the same results bit for bit: nothing else in
+    the code changes. ``options`` may override ``cache`` (tests).
     """
     if fn is None:
         return partial(kernel, refcounts=refcounts, **options)
