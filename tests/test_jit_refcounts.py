@@ -13,12 +13,14 @@ import numpy as np
 import pytest
 
 import spacerobot.reference as ref
-from spacerobot._jit import kernel
+from spacerobot._jit import REFCOUNT_FREE, kernel
 from spacerobot.actuators import actuate_into, dead_zone_inverse_into
 from spacerobot.control import builtin_names, controller_class
 from spacerobot.environment import add_disturbance
 from spacerobot.model.kernels import forward_dynamics_into
 from spacerobot.sim import driver
+
+pytestmark = pytest.mark.skipif(not REFCOUNT_FREE, reason="this Numba has no _nrt option: kernels keep their counts")
 
 
 def refcount_calls(dispatcher, sig) -> int:
@@ -106,3 +108,11 @@ def test_every_reference_kernel_counts_no_references(cls):
 
 def test_every_reference_class_was_found():
     assert {c.__name__ for c in _references()} >= {"SumOfSines", "Quintic", "Sampled", "QuinticHermite"}
+
+
+def test_a_numba_without_the_option_compiles_the_kernel_with_its_counts(monkeypatch):
+    import spacerobot._jit as jit
+
+    monkeypatch.setattr(jit, "REFCOUNT_FREE", False)
+    first = kernel(lambda a: a[0], refcounts=False, cache=False)
+    assert counts_references(first) and first(np.ones(2)) == 1.0

@@ -29,6 +29,18 @@ from numba.core.dispatcher import Dispatcher
 from numba.extending import intrinsic
 
 
+def _numba_has_nrt_option() -> bool:
+    try:
+        from numba.core.cpu import CPUTargetOptions
+    except ImportError:  # pragma: no cover - a Numba that moved it
+        return False
+    return hasattr(CPUTargetOptions, "_nrt")
+
+
+#: whether this Numba can compile a kernel without reference counting (its ``_nrt`` option)
+REFCOUNT_FREE = _numba_has_nrt_option()
+
+
 def kernel(fn: Any = None, *, refcounts: bool = True, **options: Any) -> Any:
     """``numba.njit(fn, cache=True, error_model="numpy", **options)``: ``@kernel``, ``@kernel(inline="always")``,
     ``@kernel(refcounts=False)``.
@@ -42,11 +54,12 @@ def kernel(fn: Any = None, *, refcounts: bool = True, **options: Any) -> Any:
     ``_command`` alone made 15 increments and 9 decrements per stage. Compiled without them, the driver, the model,
     actuator and reference kernels and the built-in laws cut the CPU of a 30 s PD campaign run by about 16 % and
     of an MBFT run by 14-30 % (docs/derivation.md section 14), with the same results bit for bit: nothing else in
-    the code changes. ``options`` may override ``cache`` (tests).
+    the code changes. ``options`` may override ``cache`` (tests). With a Numba that no longer has the option
+    (:data:`REFCOUNT_FREE` false), ``refcounts=False`` is ignored: the same code, counted.
     """
     if fn is None:
         return partial(kernel, refcounts=refcounts, **options)
-    if not refcounts:
+    if not refcounts and REFCOUNT_FREE:
         options["_nrt"] = False
     return njit(fn, **{"cache": True, "error_model": "numpy", **options})
 
