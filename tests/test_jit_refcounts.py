@@ -73,7 +73,7 @@ def test_refcount_free_kernel_refuses_to_allocate():
 
 #: what the stage evaluator and the record call directly (linked into them), besides the law and the reference
 LINKED = [driver._split_state, driver._state_check, driver._accumulate, driver._dopri_dense, forward_dynamics_into,
-          actuate_into, dead_zone_inverse_into, add_disturbance]
+          actuate_into, dead_zone_inverse_into, add_disturbance, driver._rk_stages_inlined, driver._record_inlined]
 
 
 @pytest.mark.parametrize("name", sorted(driver._HELPERS))
@@ -116,3 +116,12 @@ def test_a_numba_without_the_option_compiles_the_kernel_with_its_counts(monkeypa
     monkeypatch.setattr(jit, "REFCOUNT_FREE", False)
     first = kernel(lambda a: a[0], refcounts=False, cache=False)
     assert counts_references(first) and first(np.ones(2)) == 1.0
+
+
+@pytest.mark.parametrize("twin, fn", [(driver._rk_stages_inlined, driver._rk_stages),
+                                      (driver._record_inlined, driver._record)], ids=["stages", "record"])
+def test_the_dopri5_entrys_inlined_twins_are_the_same_code_under_their_own_cache_name(twin, fn):
+    assert twin.py_func.__code__ is fn.py_func.__code__  # one source: the twin cannot drift from the helper
+    assert twin.py_func.__qualname__ != fn.py_func.__qualname__  # its own entry in Numba's cache
+    assert twin.targetoptions["forceinline"] and twin.targetoptions["no_cpython_wrapper"]
+    assert not fn.targetoptions.get("forceinline", False)  # the rk4 helpers keep their own compile (cold start)

@@ -15,7 +15,13 @@ first-class arguments too (:func:`helpers`): a run compiles only those it uses, 
 dopri5 entry alone calls :func:`_rk_stages` and :func:`_record` directly instead (its ``stages`` and ``record``
 arguments are unused): there, with about 2.3 records per step, the first-class calls cost about 12 % of a PD
 campaign run's CPU (median of 13 interleaved pairs, ratios 0.56-1.03; MBFT about 7 %, 4 pairs), for about 1.5 s more
-compilation of that entry, once per cache. The rk4 entry, which the cold-start targets time, keeps them shared.
+compilation of that entry, once per cache. Since 2026-12-21 it calls their *inlined twins*
+(:func:`_inlined_twin`: the same Python code compiled again under another name, which LLVM must inline): the ~30
+arguments of each stage-evaluator and record call (25 arrays of 7 machine words) are no longer moved at every
+step and record. A PD campaign run then takes 25-30 % less CPU and an MBFT run 10-15 % less, with the same results
+bit for bit, for 2-3 s more compilation of the dopri5 entry, once per cache (docs/derivation.md section 14). The
+rk4 entry, which the cold-start targets time, keeps the shared first-class helpers, and its first run compiles
+neither twin.
 
 Every array, scratch (:func:`workspace`, y starting as y0) and output, is preallocated by the caller:
 ``T (nrec)``, ``Y (nrec, ny)``, ``V (nrec, m)``, ``TAU (nrec, m)``, ``REF (nrec, 3m)`` and ``info (8)`` =
@@ -37,6 +43,8 @@ to helpers (Numba would compile one specialisation per constant), and scratch is
 """
 
 from __future__ import annotations
+
+import types as pytypes
 
 import numpy as np
 from numba import types
@@ -287,6 +295,23 @@ def _record(k, t, y, m, ap, ref, refp, law, cp, hold, vh, dzh, store, T, Y, V, T
     return _R_OK if code == _R_NONFINITE_CMD else code
 
 
+def _inlined_twin(fn, name: str):
+    """Kernel ``fn`` compiled again under ``name``, to be inlined by LLVM into its callers: the same Python code
+    (one source), its own Numba cache entry (Numba names those by the function's qualified name), no reference
+    counting and no wrappers of its own (nothing calls it from Python or as a first-class function)."""
+    py = fn.py_func
+    twin = pytypes.FunctionType(py.__code__, py.__globals__, name, py.__defaults__, py.__closure__)
+    twin.__qualname__ = name
+    twin.__doc__ = f"{py.__name__}, inlined into its callers (sim/driver.py::_inlined_twin)."
+    return kernel(twin, refcounts=False, forceinline=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+
+
+#: what the dopri5 entry calls: the stage evaluator and the record, inlined (the rk4 entry receives _rk_stages and
+#: _record themselves as first-class functions, so a run with rk4 compiles neither twin)
+_rk_stages_inlined = _inlined_twin(_rk_stages, "_rk_stages_inlined")
+_record_inlined = _inlined_twin(_record, "_record_inlined")
+
+
 @kernel(refcounts=False)
 def _sample(j, t, y, ymeas, noise, quanta, delay, vbuf, m, ref, refp, law, cp, vh, dzh, q, dq, z, qd, dqd, ddqd,
             vnew, ws) -> int:
@@ -526,7 +551,7 @@ def run_dopri5(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min,
     feasible set halves the step (down to ``dt_min``). ``rec_every``, ``zoh_every``, ``noise``, ``quanta``,
     ``vbuf`` and ``delay`` are unused (one signature for both entries; simulate() refuses a sampled controller
     with dopri5). The disturbance ``dist`` applies. ``stages`` and ``record`` are unused too: this entry calls
-    :func:`_rk_stages` and :func:`_record` directly (see the module docstring).
+    the inlined twins of :func:`_rk_stages` and :func:`_record` directly (see the module docstring).
     """
     # views without reference counts for the whole run (_jit.borrow: ~25 % of a PD step otherwise)
     rp, ap, refp, cp, dist, noise = borrow(rp), borrow(ap), borrow(refp), borrow(cp), borrow(dist), borrow(noise)
@@ -555,15 +580,15 @@ def run_dopri5(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min,
         status = ST_DIVERGED
         cause = c0
         t_stop = 0.0
-    st = _record(i0, 0.0, y, m, ap, ref, refp, law, cp, hold, vh, dzh, store, T, Y, V, TAU, REF, mp, MACC, WN, q,
-                  dq, z, qd, dqd, ddqd, v, tau, dz, ws, rec0)
+    st = _record_inlined(i0, 0.0, y, m, ap, ref, refp, law, cp, hold, vh, dzh, store, T, Y, V, TAU, REF, mp, MACC,
+                         WN, q, dq, z, qd, dqd, ddqd, v, tau, dz, ws, rec0)
     k = np.int64(1)
     if status == ST_OK and st != _R_OK:
         status, cause = _fail_from_rhs(st)
         t_stop = 0.0
     h = dt
     if status == ST_OK:
-        code = _rk_stages(t, 0.0, y, K, ytmp, Adp, Cdp, i0, i1, m, rp, ap, ref, refp, law, cp, dist, hold, vh,
+        code = _rk_stages_inlined(t, 0.0, y, K, ytmp, Adp, Cdp, i0, i1, m, rp, ap, ref, refp, law, cp, dist, hold, vh,
                           dzh, q, dq, z, qd, dqd, ddqd, v, tau, ddq, dz, Dw, ws, rec0)
         n_rhs += 1
         if code != 0:
@@ -577,8 +602,8 @@ def run_dopri5(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min,
         if h > t_final - t:
             h = t_final - t
         # stages 2..7 (stage 1 is K[0], from the last stage of the previous step: FSAL)
-        code = _rk_stages(t, h, y, K, ytmp, Adp, Cdp, i1, n7, m, rp, ap, ref, refp, law, cp, dist, hold, vh, dzh,
-                          q, dq, z, qd, dqd, ddqd, v, tau, ddq, dz, Dw, ws, rec0)
+        code = _rk_stages_inlined(t, h, y, K, ytmp, Adp, Cdp, i1, n7, m, rp, ap, ref, refp, law, cp, dist, hold, vh,
+                                  dzh, q, dq, z, qd, dqd, ddqd, v, tau, ddq, dz, Dw, ws, rec0)
         n_rhs += 6
         n_steps += 1
         if code == _R_FUNNEL:
@@ -636,7 +661,7 @@ def run_dopri5(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min,
                     ytmp[i] = ynew[i]
             else:
                 _dopri_dense(theta, h, y, ynew, K, ytmp)
-            st = _record(k, t_rec, ytmp, m, ap, ref, refp, law, cp, hold, vh, dzh, store, T, Y, V, TAU, REF, mp,
+            st = _record_inlined(k, t_rec, ytmp, m, ap, ref, refp, law, cp, hold, vh, dzh, store, T, Y, V, TAU, REF, mp,
                           MACC, WN, q, dq, z, qd, dqd, ddqd, v, tau, dz, ws, rec0)
             k += 1
             if st != _R_OK:
