@@ -12,16 +12,13 @@ law, built in or a user's, costs only its own compilation, and editing one law r
 one entry per integrator (:func:`run_rk4`, :func:`run_dopri5`), so a process compiles only the method it uses. The
 record store (recording or metric mode), the zero-order-hold sampler, the stage evaluator and the record are
 first-class arguments too (:func:`helpers`): a run compiles only those it uses, once for both entries. The
-dopri5 entry alone calls :func:`_rk_stages` and :func:`_record` directly instead (its ``stages`` and ``record``
-arguments are unused): there, with about 2.3 records per step, the first-class calls cost about 12 % of a PD
-campaign run's CPU (median of 13 interleaved pairs, ratios 0.56-1.03; MBFT about 7 %, 4 pairs), for about 1.5 s more
-compilation of that entry, once per cache. Since 2026-12-21 it calls their *inlined twins*
-(:func:`_inlined_twin`: the same Python code compiled again under another name, which LLVM must inline): the ~30
-arguments of each stage-evaluator and record call (25 arrays of 7 machine words) are no longer moved at every
-step and record. A PD campaign run then takes 25-30 % less CPU and an MBFT run 10-15 % less, with the same results
-bit for bit, for 2-3 s more compilation of the dopri5 entry, once per cache (docs/derivation.md section 14). The
-rk4 entry, which the cold-start targets time, keeps the shared first-class helpers, and its first run compiles
-neither twin.
+dopri5 entry alone calls *inlined twins* of :func:`_rk_stages` and :func:`_record` directly instead (its
+``stages`` and ``record`` arguments are unused; :func:`_inlined_twin`: the same Python code compiled again under
+another name, which LLVM must inline). With about 2.3 records per step, the first-class calls had cost about 12 % of
+a PD campaign run's CPU, and the ~30 arguments of each direct call (25 arrays of 7 machine words) another 25-30 %
+(MBFT 7 % and 10-15 %), with the same results bit for bit; the price is 3.5-4.5 s more compilation of that entry,
+once per cache (docs/derivation.md section 14). The rk4 entry, which the cold-start targets time, keeps the shared
+first-class helpers, and its first run compiles neither twin.
 
 Every array, scratch (:func:`workspace`, y starting as y0) and output, is preallocated by the caller:
 ``T (nrec)``, ``Y (nrec, ny)``, ``V (nrec, m)``, ``TAU (nrec, m)``, ``REF (nrec, 3m)`` and ``info (8)`` =
@@ -589,7 +586,7 @@ def run_dopri5(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min,
     h = dt
     if status == ST_OK:
         code = _rk_stages_inlined(t, 0.0, y, K, ytmp, Adp, Cdp, i0, i1, m, rp, ap, ref, refp, law, cp, dist, hold, vh,
-                          dzh, q, dq, z, qd, dqd, ddqd, v, tau, ddq, dz, Dw, ws, rec0)
+                                  dzh, q, dq, z, qd, dqd, ddqd, v, tau, ddq, dz, Dw, ws, rec0)
         n_rhs += 1
         if code != 0:
             status, cause = _fail_from_rhs(code)
@@ -738,7 +735,7 @@ def helpers(metric: bool, sampled: bool, *, compiled: bool = True) -> tuple[obje
     the record, called directly, another 10-15 %. Now a run compiles only the helpers it uses, once for both
     entries: a run with the other integrator compiles only that entry's own code. One indirect call per step and
     per record costs nothing measurable in rk4 (a 30 s PD run: 70.7 against 70.5 ms); the dopri5 entry calls the
-    stages and the record directly (about 12 % of a campaign run: the module docstring), so for it ``stages``
+    stages and the record directly, inlined (the module docstring), so for it ``stages``
     and ``record`` are passed but unused."""
     names = ("store_metrics" if metric else "store", "sample" if sampled else "no_sample", "stages", "record")
     if not compiled:
