@@ -90,7 +90,7 @@ def out_dir(tmp_path):
 
 def test_spacerobot_run_prints_the_note_on_stdout_and_no_python_warning(out_dir) -> None:
     p = cli("run", "smc", "--set", 'solver.method="dopri5"', "--set", "solver.rtol=1e-6", "--set",
-            "solver.atol=1e-8", "--set", "solver.t_final=0.02", "--set", "solver.record_dt=0.01", "-o",
+            "solver.atol=1e-8", "--set", "solver.t_final=0.02", "--set", "solver.record_dt=0.01", "--no-figures", "-o",
             str(out_dir))
     assert p.returncode == 0, p.stderr
     notes = [ln for ln in p.stdout.splitlines() if ln.startswith("warning: ") and "dopri5" in ln]

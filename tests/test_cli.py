@@ -16,6 +16,7 @@ import sys
 import tomllib
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from cli_in_process import cli as cli_here
@@ -28,9 +29,15 @@ EXE = Path(sys.executable).with_name("spacerobot")
 ENV = {**os.environ, "COLUMNS": "160", "NO_COLOR": "1"}
 
 
-def cli(*args: str, cwd: Path | None = None, timeout: float = 300) -> subprocess.CompletedProcess:
-    return subprocess.run([str(EXE), *args], capture_output=True, text=True, timeout=timeout, cwd=cwd, env=ENV,
-                          check=False)
+def cli(*args: str, cwd: Path | None = None, timeout: float = 300, env: dict[str, str] | None = None
+        ) -> subprocess.CompletedProcess:
+    return subprocess.run([str(EXE), *args], capture_output=True, text=True, timeout=timeout, cwd=cwd,
+                          env={**ENV, **(env or {})}, check=False)
+
+
+def imported_modules(p: subprocess.CompletedProcess) -> set[str]:
+    """The modules a process run with PYTHONPROFILEIMPORTTIME=1 imported (from its import-time lines)."""
+    return {line.rsplit("|", 1)[1].strip() for line in p.stderr.splitlines() if line.startswith("import time:")}
 
 
 def one_error_line(p: subprocess.CompletedProcess) -> str:
@@ -142,7 +149,7 @@ def test_run_of_an_empty_or_missing_file_exits_2_with_one_line(tmp_path):
 
 def test_run_of_a_valid_scenario_writes_result_metrics_and_figures(tmp_path):
     out = tmp_path / "res"
-    p = cli("run", str(short_scenario(tmp_path)), "--out", str(out))
+    p = cli("run", str(short_scenario(tmp_path)), "--out", str(out), env={"PYTHONPROFILEIMPORTTIME": "1"})
     assert p.returncode == 0, p.stderr
     assert "Traceback" not in p.stderr
     for f in ("result.npz", "metrics.csv", "metrics.json", "scenario.toml", "run.json", "figures/tracking.png",
@@ -152,6 +159,29 @@ def test_run_of_a_valid_scenario_writes_result_metrics_and_figures(tmp_path):
     assert payload["runs"]["pd"]["status"] == "ok"
     assert len((out / "metrics.csv").read_text().strip().splitlines()) == 1 + 3
     assert scenarios.load(out / "scenario.toml").solver.t_final == 0.5
+    drawn = json.loads((out / "run.json").read_text())["figures"]
+    assert drawn == ["tracking", "errors", "torque"]
+    files = sorted(f"{n}.{ext}" for n in drawn for ext in ("png", "svg"))
+    assert sorted(f.name for f in (out / "figures").iterdir()) == files
+    assert "matplotlib" in imported_modules(p)  # the negative control of the --no-figures check below
+
+    # --no-figures: the same folder without figures/, and Matplotlib is never imported
+    bare = tmp_path / "bare"
+    q = cli("run", str(short_scenario(tmp_path)), "--no-figures", "--out", str(bare),
+            env={"PYTHONPROFILEIMPORTTIME": "1"})
+    assert q.returncode == 0, q.stderr
+    assert "matplotlib" not in imported_modules(q)
+    assert sorted(f.name for f in bare.iterdir()) == sorted(f.name for f in out.iterdir() if f.name != "figures")
+    for f in ("metrics.csv", "metrics.json", "scenario.toml"):
+        assert (bare / f).read_bytes() == (out / f).read_bytes(), f
+    a, b = (json.loads((d / "run.json").read_text()) for d in (out, bare))
+    assert b.pop("figures") == [] and a.pop("figures") == drawn
+    timing = ("wall_s", "compile_load_s")
+    assert {k: v for k, v in a.items() if k not in timing} == {k: v for k, v in b.items() if k not in timing}
+    ra, rb = (np.load(d / "result.npz") for d in (out, bare))
+    assert sorted(ra.files) == sorted(rb.files)
+    for key in ra.files:
+        np.testing.assert_array_equal(ra[key], rb[key], err_msg=key)
 
 
 def test_run_that_diverges_exits_1_with_one_line_and_still_writes_its_results(tmp_path):
@@ -167,7 +197,8 @@ def test_run_that_diverges_exits_1_with_one_line_and_still_writes_its_results(tm
 
 def test_run_with_overrides_changes_values_without_editing_the_file(tmp_path):
     out = tmp_path / "res"
-    p = cli("run", "pd", "--set", "solver.t_final=0.5", "--set", "plant.masses[1]=5", "--out", str(out))
+    p = cli("run", "pd", "--set", "solver.t_final=0.5", "--set", "plant.masses[1]=5", "--no-figures", "--out",
+            str(out))
     assert p.returncode == 0, p.stderr
     sc = scenarios.load(out / "scenario.toml")  # the scenario as run
     assert sc.solver.t_final == 0.5 and sc.robot.masses.tolist() == [44.0, 5.0, 3.6]
@@ -195,7 +226,7 @@ def test_run_with_a_bad_override_exits_2_naming_it(args, fragment, tmp_path):
 def test_run_shorter_than_ts_warns_and_reports_n_a_not_false(tmp_path):
     # PD has no funnel: it is checked against the paper's (Ts = 15 s); a 0.5 s run ends long before Ts
     out = tmp_path / "res"
-    p = cli("run", str(short_scenario(tmp_path)), "--out", str(out))
+    p = cli("run", str(short_scenario(tmp_path)), "--no-figures", "--out", str(out))
     assert p.returncode == 0, p.stderr
     assert "warning: the reference funnel's Ts = 15 s is not before solver.t_final = 0.5 s" in p.stdout
     assert not p.stderr
@@ -207,7 +238,7 @@ def test_run_shorter_than_ts_warns_and_reports_n_a_not_false(tmp_path):
     assert json.loads((out / "run.json").read_text())["notes"]
     # negative control: a run past Ts gets a real verdict and no warning
     out2 = tmp_path / "res2"
-    p = cli("run", "pd", "--set", "solver.t_final=15.5", "--out", str(out2))
+    p = cli("run", "pd", "--set", "solver.t_final=15.5", "--no-figures", "--out", str(out2))
     assert p.returncode == 0 and "warning" not in p.stdout + p.stderr, p.stdout
     joints = json.loads((out2 / "metrics.json").read_text())["runs"]["pd"]["joints"]
     assert all(isinstance(j["in_funnel_after_ts"], bool) for j in joints.values())
@@ -215,7 +246,7 @@ def test_run_shorter_than_ts_warns_and_reports_n_a_not_false(tmp_path):
 
 def test_run_reports_compile_load_and_simulation_time_separately(tmp_path):
     out = tmp_path / "res"
-    p = cli("run", str(short_scenario(tmp_path)), "--out", str(out))
+    p = cli("run", str(short_scenario(tmp_path)), "--no-figures", "--out", str(out))
     assert p.returncode == 0, p.stderr
     assert "s of simulation," in p.stdout and "s to compile/load the compiled code" in p.stdout
     run_json = json.loads((out / "run.json").read_text())
@@ -232,7 +263,7 @@ def test_run_replaces_an_existing_output_folder_whole_or_leaves_it_untouched(tmp
     bad.write_text(scenarios.shipped_text("pd").replace("dt = 0.0001", "dt = -1.0"))
     assert cli("run", str(bad), "--out", str(out)).returncode == 2
     assert (out / "old_marker.txt").read_text() == "previous results"  # failure: untouched
-    assert cli("run", str(short_scenario(tmp_path)), "--out", str(out)).returncode == 0
+    assert cli("run", str(short_scenario(tmp_path)), "--no-figures", "--out", str(out)).returncode == 0
     assert not (out / "old_marker.txt").exists()  # success: replaced whole
     assert (out / "result.npz").is_file()
     assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith(".")) == []
@@ -357,7 +388,7 @@ def test_an_existing_folder_that_spacerobot_did_not_write_is_never_replaced(tmp_
     assert [f.name for f in precious.iterdir()] == ["thesis.tex"]
     empty = tmp_path / "empty"
     empty.mkdir()  # negative control: an empty folder may be replaced
-    assert cli("run", str(short_scenario(tmp_path)), "--out", str(empty)).returncode == 0
+    assert cli("run", str(short_scenario(tmp_path)), "--no-figures", "--out", str(empty)).returncode == 0
 
 
 def test_commit_folder_refuses_to_replace_a_file(tmp_path):

@@ -102,7 +102,7 @@ def test_the_nnft_examples_are_nnft_strong_sized_to_their_nominal_arm():
 
 
 # -- the CLI: figures with n + 1 panels, tables with n + 1 columns ----------------------------------------------------
-def _check_run_folder(out: Path, name: str, m: int) -> SimulationResult:
+def _check_run_folder(out: Path, name: str, m: int, figures: bool = True) -> SimulationResult:
     res = SimulationResult.load(out / "result.npz")
     assert res.n_dof == m and res.names == coordinate_names(m)
     metrics = json.loads((out / "metrics.json").read_text())["runs"][name]
@@ -110,6 +110,9 @@ def _check_run_folder(out: Path, name: str, m: int) -> SimulationResult:
     rows = (out / "metrics.csv").read_text().strip().splitlines()
     assert [r.split(",")[2] for r in rows[1:]] == coordinate_names(m)
     figs = out / "figures"
+    if not figures:  # a run with --no-figures: the rest of the folder is the same, and no figure was drawn
+        assert not figs.exists() and json.loads((out / "run.json").read_text())["figures"] == []
+        return res
     panels = {"tracking": m, "torque": m, "errors": 2 * m}  # errors: each coordinate and its zoom on the funnel
     for stem, count in panels.items():
         svg = (figs / f"{stem}.svg").read_text()
@@ -141,10 +144,10 @@ def test_a_4_and_a_6_link_scenario_run_from_the_cli_with_n_plus_1_panels_and_col
 
 def test_the_4_link_run_with_disturbance_noise_and_a_sampled_controller_runs_from_the_cli(tmp_path):
     out = tmp_path / "env"
-    p = cli_run("arm4_environment", out)
+    p = cli_run("arm4_environment", out, "--no-figures")  # arm4_mbft checks a 4-link run's figures
     assert p.returncode == 0, p.stderr[-2000:]
     assert "environment: band_limited disturbance" in p.stdout and "input delay 1 sample" in p.stdout
-    res = _check_run_folder(out, "arm4_environment", 5)
+    res = _check_run_folder(out, "arm4_environment", 5, figures=False)
     env = res.meta["environment"]
     assert env["delay_samples"] == 1 and env["noise"]["seed"] == 7 and env["disturbance"]["kind"] == "band_limited"
     assert res.meta["settings"]["sample_period"] == 0.002

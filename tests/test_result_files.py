@@ -153,7 +153,8 @@ def test_the_next_run_into_the_same_destination_removes_a_killed_runs_tmp_folder
     out = tmp_path / "res"
     stale = _plant(tmp_path, f".res.tmp-{_dead_pid()}-{_host_tag()}-zz9")
     env = {**os.environ, "PYTHONPATH": str(ROOT / "src")}
-    p = subprocess.run([sys.executable, "-m", "spacerobot.cli", "run", str(scenario), "--out", str(out)],
+    p = subprocess.run([sys.executable, "-m", "spacerobot.cli", "run", str(scenario), "--no-figures", "--out",
+                        str(out)],
                        capture_output=True, text=True, timeout=600, env=env, check=False)
     assert p.returncode == 0, p.stderr[-2000:]
     assert not stale.exists()

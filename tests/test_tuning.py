@@ -254,7 +254,7 @@ def test_cli_writes_a_tuned_scenario_that_spacerobot_run_accepts(tmp_path: Path,
     out = capsys.readouterr().out
     assert "best feasible" in out
     with pytest.raises(SystemExit) as exc:
-        main(["run", str(tmp_path / "out" / "tuned.toml"), "--out", str(tmp_path / "run")])
+        main(["run", str(tmp_path / "out" / "tuned.toml"), "--no-figures", "--out", str(tmp_path / "run")])
     assert exc.value.code == 0
 
 

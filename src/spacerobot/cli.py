@@ -126,6 +126,23 @@ def _timed_run(sc: Any) -> tuple[Any, float, float]:
     return res, t1 - t0, time.perf_counter() - t1
 
 
+def _run_figures(sc: Any, res: Any, funnel: Any, figs: Path) -> list[str]:
+    """Draw ``spacerobot run``'s figures of ``res`` into ``figs`` (PNG and SVG); returns their names."""
+    from .motion_figures import motion_figures
+    from .plotting import Curve, error_figure, save_figure, torque_figure, tracking_figure, weights_figure
+
+    curve = Curve(res, sc.controller_type.upper(), None)
+    save_figure(tracking_figure([curve], f"{sc.name}: tracking"), figs, "tracking")
+    save_figure(error_figure([curve], funnel, f"{sc.name}: errors"), figs, "errors")
+    save_figure(torque_figure(curve, f"{sc.name}: control input", None), figs, "torque")
+    names = ["tracking", "errors", "torque"]
+    if res.z.shape[1]:
+        save_figure(weights_figure(curve, f"{sc.name}: controller state"), figs, "weights")
+        names.append("weights")
+    motion_figures(sc, res, figs)  # hand_path (task-space reference), base_drift (free base)
+    return names + [n for n in ("hand_path", "base_drift") if (figs / f"{n}.svg").is_file()]
+
+
 @app.command()
 def run(
     scenario: Annotated[str, typer.Argument(help="a scenario TOML file (or the name of a shipped scenario)")],
@@ -134,11 +151,15 @@ def run(
         "--set", metavar="PATH=VALUE",
         help="change one value of the scenario, e.g. --set solver.t_final=10 --set plant.masses[1]=5 (VALUE in "
              "TOML: quote strings, --set 'solver.method=\"dopri5\"'); repeatable")] = None,
+    figures: Annotated[bool, typer.Option(
+        "--figures/--no-figures",
+        help="draw the figures (PNG and SVG) into OUT/figures; --no-figures writes everything else, the same, "
+             "without loading Matplotlib (about 4 s less per run, for scripted use)")] = True,
 ) -> None:
     """Simulate one scenario; write its result, metrics (CSV, JSON) and figures into OUT."""
     from .experiments import check_funnel, check_replaceable, commit_folder, tmp_sibling
     from .metrics import UNITS, compute_metrics, write_metrics
-    from .plotting import Curve, error_figure, save_figure, torque_figure, tracking_figure, weights_figure
+    from .motion_figures import motion_summary
     from .scenarios import environment_summary, load, load_shipped, scenario_notes, shipped_names
 
     overrides = list(set_ or [])
@@ -164,20 +185,12 @@ def run(
         (tmp / "scenario.toml").write_text(sc.to_toml(), encoding="utf-8")
         rm = compute_metrics(res, run=sc.name, funnel=funnel, t_final=sc.solver.t_final)
         write_metrics([rm], tmp)
-        figs = tmp / "figures"
-        curve = Curve(res, sc.controller_type.upper(), None)
-        save_figure(tracking_figure([curve], f"{sc.name}: tracking"), figs, "tracking")
-        save_figure(error_figure([curve], funnel, f"{sc.name}: errors"), figs, "errors")
-        save_figure(torque_figure(curve, f"{sc.name}: control input", None), figs, "torque")
-        if res.z.shape[1]:
-            save_figure(weights_figure(curve, f"{sc.name}: controller state"), figs, "weights")
-        from .motion_figures import motion_figures
-
-        motion = motion_figures(sc, res, figs)  # hand_path (task-space reference), base_drift (free base)
+        drawn = _run_figures(sc, res, funnel, tmp / "figures") if figures else []
+        motion = motion_summary(sc, res)  # hand path (task-space reference), base drift (free base)
         (tmp / "run.json").write_text(json.dumps({
             "scenario": sc.name, "source": sc.source, "overrides": overrides, "status": res.status,
             "message": res.message, "stats": res.stats, "wall_s": wall, "compile_load_s": compile_s,
-            "environment": environment, **({"motion": motion} if motion else {}),
+            "environment": environment, "figures": drawn, **({"motion": motion} if motion else {}),
             "notes": notes + [n for n in rm.notes if n not in notes]}, indent=1), encoding="utf-8")
         commit_folder(tmp, dest)
     except BaseException:

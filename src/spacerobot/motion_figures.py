@@ -7,7 +7,8 @@ reference's desired path, and the drift of a free-floating base against the gene
 :func:`base_drift_figure` draws the recorded base attitude of a free-floating run against
 :func:`~spacerobot.model.kinematics.free_floating_base_attitude` of the recorded joint path (the line integral of
 ``-H_bb^-1 H_bm dq_m`` at the run's initial angular momentum, 0 here: the prediction needs L = 0).
-:func:`motion_figures` writes whichever applies to a scenario's run (``spacerobot run``) and returns a summary.
+:func:`motion_summary` computes the summary figures of whichever applies to a scenario's run, and
+:func:`motion_figures` writes the figures too (``spacerobot run``; ``--no-figures`` computes the summary only).
 Figures are Matplotlib ``Figure`` objects, never pyplot.
 """
 
@@ -28,7 +29,8 @@ if TYPE_CHECKING:  # pragma: no cover
 
     from .result import SimulationResult
 
-__all__ = ["base_drift", "base_drift_figure", "hand_path_deviation", "hand_path_figure", "motion_figures"]
+__all__ = ["base_drift", "base_drift_figure", "hand_path_deviation", "hand_path_figure", "motion_figures",
+           "motion_summary"]
 
 
 def hand_path_deviation(result: SimulationResult, reference: TaskSpaceReference, robot: Robot
@@ -101,23 +103,34 @@ def base_drift_figure(result: SimulationResult, robot: Robot, title: str = "") -
     return fig
 
 
-def motion_figures(scenario: Any, result: SimulationResult, directory: str | os.PathLike[str]) -> dict[str, Any]:
-    """Write ``hand_path`` (task-space reference) and ``base_drift`` (free-floating base) figures of a scenario's
-    run into ``directory`` (PNG and SVG); returns their summary figures (empty when neither applies)."""
-    from .plotting import save_figure
-
-    out: dict[str, Any] = {}
+def motion_summary(scenario: Any, result: SimulationResult) -> dict[str, float]:
+    """The summary figures of a scenario's run in the robot's own terms, computed, not drawn (empty when
+    neither applies): ``hand_path_max_deviation_m`` [m] for a task-space reference; ``base_drift_rad`` [rad],
+    ``base_drift_max_prediction_error_rad`` [rad] and ``initial_angular_momentum`` [kg m^2/s] for a
+    free-floating base. ``spacerobot run`` writes them into ``run.json``, with or without figures."""
+    out: dict[str, float] = {}
     robot = scenario.robot
     if isinstance(scenario.reference, TaskSpaceReference):
         _, _, dist = hand_path_deviation(result, scenario.reference, robot)
-        save_figure(hand_path_figure(result, scenario.reference, robot, f"{scenario.name}: hand path"), directory,
-                    "hand_path")
         out["hand_path_max_deviation_m"] = float(dist.max())
     if getattr(scenario.actuator, "free_base", False):
         pred, L0 = base_drift(result, robot)
-        save_figure(base_drift_figure(result, robot, f"{scenario.name}: base attitude drift"), directory,
-                    "base_drift")
         out["base_drift_rad"] = float(result.q[-1, 0] - result.q[0, 0])
         out["base_drift_max_prediction_error_rad"] = float(np.abs(result.q[:, 0] - pred).max())
         out["initial_angular_momentum"] = L0
     return out
+
+
+def motion_figures(scenario: Any, result: SimulationResult, directory: str | os.PathLike[str]) -> dict[str, float]:
+    """Write ``hand_path`` (task-space reference) and ``base_drift`` (free-floating base) figures of a scenario's
+    run into ``directory`` (PNG and SVG); returns :func:`motion_summary` (empty when neither applies)."""
+    from .plotting import save_figure
+
+    robot = scenario.robot
+    if isinstance(scenario.reference, TaskSpaceReference):
+        save_figure(hand_path_figure(result, scenario.reference, robot, f"{scenario.name}: hand path"), directory,
+                    "hand_path")
+    if getattr(scenario.actuator, "free_base", False):
+        save_figure(base_drift_figure(result, robot, f"{scenario.name}: base attitude drift"), directory,
+                    "base_drift")
+    return motion_summary(scenario, result)
