@@ -91,6 +91,23 @@ def test_the_console_script_prints_the_same_help_and_the_same_one_line_error_as_
     assert here.returncode == 2 and one_error_line(here)
 
 
+@pytest.mark.parametrize(("args", "command"), [
+    (["--bogus"], "spacerobot"),
+    (["run", "pd", "--bogus"], "spacerobot run"),
+    (["campaign", "replay", "somewhere", "abc"], "spacerobot campaign replay"),
+    (["campaign", "spec.toml", "--out", "o", "--workers", "0"], "spacerobot campaign run"),
+    (["tune", "spec.toml", "--bogus"], "spacerobot tune run"),
+])
+def test_a_usage_error_points_to_the_help_of_the_command_as_typed(args, command):
+    """The hint names the whole command, subcommands included (it once said 'spacerobot run --help' for a
+    campaign option and 'spacerobot replay --help' for campaign replay), and that help exists."""
+    p = cli_here(*args)
+    assert p.returncode == 2
+    assert one_error_line(p).endswith(f"(see '{command} --help')")
+    helped = cli_here(*command.split()[1:], "--help")
+    assert helped.returncode == 0 and helped.stdout.startswith(f"Usage: {command}"), helped.stdout[:200]
+
+
 def test_list_shows_every_shipped_scenario():
     p = cli_here("list")
     assert p.returncode == 0, p.stderr

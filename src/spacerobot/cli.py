@@ -383,8 +383,8 @@ def _main(args: list[str]) -> None:
         if type(exc).__name__ == "NoArgsIsHelpError" and ctx is not None:
             sys.stdout.write(ctx.get_help() + "\n")
             sys.exit(EXIT_INVALID)
-        where = f" (see 'spacerobot {ctx.info_name} --help')" if ctx is not None and ctx.parent is not None \
-            else " (see 'spacerobot --help')"
+        # the command as typed, subcommands included (spacerobot campaign replay), not only the last word
+        where = f" (see '{ctx.command_path} --help')" if ctx is not None else " (see 'spacerobot --help')"
         _err(exc.format_message() + where)
         sys.exit(EXIT_INVALID)
     except ConfigError as exc:
