@@ -110,6 +110,84 @@ def test_controller_class_resolves_import_paths_and_reports_failures_in_one_line
     np.testing.assert_array_equal(back.pack(3), ComputedTorque(ROBOT, kp=[20.0, 25.0, 30.0]).pack(3))
 
 
+def _user_folder(tmp_path: Path) -> Path:
+    """A user's folder: the controller module ``my_controllers.py``, a scenario ``ct.toml`` naming it (the shipped
+    pd scenario with its [controller] table replaced, as docs/custom-controllers.md says) and a campaign on it."""
+    import tomllib
+
+    from spacerobot import scenarios
+    from spacerobot.scenarios.schema import dumps_toml
+
+    home = tmp_path / "user"
+    home.mkdir()
+    (home / "my_controllers.py").write_text((Path(__file__).parent / "user_controllers" / "computed_torque.py")
+                                            .read_text(encoding="utf-8"), encoding="utf-8")
+    raw = tomllib.loads(scenarios.shipped_text("pd"))
+    raw["controller"] = {"type": "my_controllers:ComputedTorque", "kp": 25.0, "kd": 10.0,
+                         "nominal": {"masses": [40.0, 4.0, 3.0], "inertias": [16.67, 1.5, 1.5],
+                                     "lengths": [1.0, 1.0, 1.0], "com_offsets": [0.5, 0.5, 0.5]}}
+    raw["solver"]["t_final"] = 1.0
+    (home / "ct.toml").write_text(dumps_toml(raw), encoding="utf-8")
+    (home / "camp.toml").write_text('''schema_version = 1
+name = "ct_uncertain"
+title = "computed torque under mass uncertainty"
+scenario = "ct.toml"
+runs = 4
+seed = 3
+chunk_size = 2
+
+[[parameter]]
+path = "plant.masses"
+distribution = "uniform"
+low = -0.2
+high = 0.2
+mode = "relative"
+''', encoding="utf-8")
+    return home
+
+
+def test_a_scenario_naming_a_module_of_the_working_folder_runs_through_the_cli_and_a_campaign(tmp_path, monkeypatch
+                                                                                              ) -> None:
+    """The console script, run from the folder that holds the user's module (docs/custom-controllers.md: "on
+    PYTHONPATH or in the folder you run from"), imports it for `spacerobot run` and for a campaign's spawned
+    workers. Negative control: from another folder the same file is a one-line error (exit 2)."""
+    import json
+    import os
+    import subprocess
+
+    import pandas as pd
+
+    from spacerobot import campaigns, scenarios
+
+    home = _user_folder(tmp_path)
+    exe = Path(sys.executable).with_name("spacerobot")
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+
+    def cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+        return subprocess.run([str(exe), *args], cwd=cwd, env=env, capture_output=True, text=True, timeout=600,
+                              check=False)
+
+    p = cli("run", "ct.toml", "--out", "r", cwd=home)
+    assert p.returncode == 0, p.stderr
+    assert json.loads((home / "r" / "run.json").read_text())["figures"] == ["tracking", "errors", "torque"]
+    monkeypatch.syspath_prepend(str(home))  # the same scenario in this process gives the same run, bit for bit
+    res = scenarios.load(home / "ct.toml").simulate()
+    np.testing.assert_array_equal(sr.SimulationResult.load(home / "r" / "result.npz").q, res.q)
+
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    p = cli("run", str(home / "ct.toml"), "--no-figures", "--out", "r", cwd=elsewhere)
+    assert p.returncode == 2 and not (elsewhere / "r").exists()
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and "cannot import module 'my_controllers'" in lines[0], p.stderr
+
+    p = cli("campaign", "camp.toml", "--out", "c", "--workers", "2", cwd=home)
+    assert p.returncode == 0, p.stderr
+    table = pd.read_parquet(home / "c" / "runs")
+    assert table["status"].tolist() == ["ok"] * 4 and table["run_id"].tolist() == [0, 1, 2, 3]
+    assert campaigns.replay(home / "c", 3).reproduces  # a worker's row, simulated again in this process
+
+
 def _builtin_controller_classes() -> list[type[Controller]]:
     """Every Controller subclass defined in a module of spacerobot.control (found by walking the package, not
     from any list the package keeps)."""

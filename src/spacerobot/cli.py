@@ -349,6 +349,20 @@ def _use_agg_backend() -> None:
         os.environ["MPLBACKEND"] = "Agg"
 
 
+def _working_folder_importable() -> None:
+    """Let a scenario name a controller module in the folder the command runs from (``type =
+    "my_controllers:ComputedTorque"``, docs/custom-controllers.md), as ``python -m`` would.
+
+    The ``spacerobot`` console script puts its own ``bin`` folder on ``sys.path``, not the working folder, so
+    without this such a module imported only with ``PYTHONPATH=.``. The folder is appended, as an absolute path:
+    a file there never shadows an installed package, and the campaign's spawned workers (which receive this
+    ``sys.path``) find the module from any folder. A Dask cluster's workers need the module installed.
+    """
+    cwd = os.getcwd()
+    if "" not in sys.path and cwd not in sys.path:
+        sys.path.append(cwd)
+
+
 def _interrupted() -> None:
     _err("interrupted; the output folder was left as it was")
     sys.exit(EXIT_INTERRUPTED)
@@ -358,6 +372,7 @@ def main(argv: list[str] | None = None) -> None:
     """Console entry point: run the app and turn every error into one line on stderr and an exit status."""
     args = sys.argv[1:] if argv is None else argv
     _use_agg_backend()
+    _working_folder_importable()
     previous = _Interrupt.install()
     try:
         _main(args)
