@@ -188,6 +188,42 @@ def test_a_scenario_naming_a_module_of_the_working_folder_runs_through_the_cli_a
     assert campaigns.replay(home / "c", 3).reproduces  # a worker's row, simulated again in this process
 
 
+def test_workers_that_cannot_import_the_users_module_fail_the_chunk_not_the_draws(tmp_path, monkeypatch) -> None:
+    """A worker without the user's module (a Dask worker on another host, here a spawned process whose search path
+    lacks the folder) stops the campaign with one line naming the module and the fix, and writes no shard; with the
+    module available the same call then runs every chunk. Negative control: without the worker's check, the same
+    failure made every row ``invalid``, as if the draws were at fault (evaluate_raws below)."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    from worker_setup import forget
+
+    from spacerobot import campaigns
+    from spacerobot.campaigns.run import WorkerSetupError, evaluate_raws
+    from spacerobot.campaigns.variants import VariantPool
+
+    home = _user_folder(tmp_path)
+    monkeypatch.syspath_prepend(str(home))
+    out = tmp_path / "camp"
+    spawn = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(1, mp_context=spawn, initializer=forget, initargs=(str(home),)) as blind:
+        with pytest.raises(sr.ConfigError) as info:
+            campaigns.run_campaign(home / "camp.toml", out, executor=blind, report=False)
+        msg = str(info.value)
+        assert "\n" not in msg and msg.startswith("chunk ") and "a worker on " in msg, msg
+        assert "cannot import module 'my_controllers'" in msg and "PYTHONPATH" in msg, msg
+        assert not list((out / "runs").glob("*.parquet"))
+        raw = campaigns.campaign_spec(out).base_raw
+        with pytest.raises(WorkerSetupError, match="cannot import module 'my_controllers'"):
+            VariantPool(executor=blind).evaluate([dict(raw)])
+        # the negative control: what a worker without the check made of a type it cannot import, a row
+        absent = {**raw, "controller": {**raw["controller"], "type": "no_such_user_module:ComputedTorque"}}
+        rows = evaluate_raws([absent])
+        assert rows[0]["status"] == "invalid" and "cannot import module" in rows[0]["message"]
+    res = campaigns.run_campaign(home / "camp.toml", out, workers=1, report=False)  # resumes: every chunk runs
+    assert res.chunks_run == 2 and res.table["status"].tolist() == ["ok"] * 4
+
+
 def _builtin_controller_classes() -> list[type[Controller]]:
     """Every Controller subclass defined in a module of spacerobot.control (found by walking the package, not
     from any list the package keeps)."""

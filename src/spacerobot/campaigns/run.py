@@ -47,14 +47,37 @@ from .evaluation import RUN_FIELDS, evaluate, metric_columns
 from .requirement import parse_requirement
 from .spec import CampaignSpec, Column, resolve, variant_raw
 
-__all__ = ["RUN_FIELDS", "STATUS_ERROR", "STATUS_INVALID", "CampaignResult", "ChunkTask", "evaluate_raws",
-           "run_campaign", "run_chunk", "table_columns"]
+__all__ = ["RUN_FIELDS", "STATUS_ERROR", "STATUS_INVALID", "CampaignResult", "ChunkTask", "WorkerSetupError",
+           "evaluate_raws", "require_controller_types", "run_campaign", "run_chunk", "table_columns"]
 
 #: statuses a campaign adds to the simulator's: the draws made an invalid scenario; the run raised
 STATUS_INVALID = "invalid"
 STATUS_ERROR = "error"
 _INT_FIELDS = ("run_id", "variant", "n_steps", "n_rejected")
 _STR_FIELDS = ("status", "message")
+
+
+class WorkerSetupError(ConfigError):
+    """A worker cannot run what this process validated: it cannot import a controller type that imports here
+    (typically a user's module that a Dask cluster's workers do not have). Raised by the worker task, before any
+    row, so that the chunk fails instead of filling the table with ``invalid`` rows that blame the draws (and
+    that resuming would keep)."""
+
+
+def require_controller_types(types: Sequence[str]) -> None:
+    """In a worker: import every controller type in ``types`` (validated in the parent), or raise
+    :class:`WorkerSetupError` naming the host and the fix."""
+    from ..control import controller_class
+
+    for name in dict.fromkeys(types):
+        try:
+            controller_class(name)
+        except ConfigError as exc:
+            import socket
+
+            raise WorkerSetupError(f"a worker on {socket.gethostname()} (pid {os.getpid()}) cannot use what this "
+                                   f"process validated: {exc}; the workers must be able to import it (install "
+                                   "the module where they run, or put its folder on their PYTHONPATH)") from None
 
 
 def table_columns(spec_columns: Sequence[str], n_dof: int) -> list[str]:
@@ -119,6 +142,7 @@ def run_chunk(task: ChunkTask) -> tuple[pd.DataFrame, dict[str, np.ndarray] | No
     ``invalid`` for draws that make an invalid scenario, ``error`` if the run raised) and ``message`` says why.
     """
     set_numba_threads(task.numba_threads)
+    require_controller_types([str(task.base_raw["controller"]["type"])])  # the draws change numbers only
     names = [c.name for c in task.columns]
     raws = [variant_raw(task.base_raw, task.columns, row, task.campaign, int(rid))
             for rid, row in zip(task.run_ids, task.draws, strict=True)]
@@ -265,6 +289,10 @@ def run_campaign(
                 k = futures[fut]
                 try:
                     table, traj = fut.result()
+                except WorkerSetupError as exc:  # the workers' environment, not the draws: one line, exit 2
+                    n_done = len(store.finished_chunks(out_dir, sp.n_chunks))
+                    raise ConfigError(f"chunk {k}: {exc}. The {n_done} finished shards are kept; run the same "
+                                      "command again to resume") from None
                 except Exception as exc:
                     n_done = len(store.finished_chunks(out_dir, sp.n_chunks))
                     raise RuntimeError(f"chunk {k} failed ({type(exc).__name__}: {exc}); the {n_done} finished "

@@ -26,16 +26,38 @@ from ..scenarios import from_dict
 from .engines import Engine, engine, environ, set_numba_threads
 from .evaluation import metric_columns
 from .requirement import parse_requirement
-from .run import compile_once, evaluate_raws, typed
+from .run import compile_once, evaluate_raws, require_controller_types, typed
 
 __all__ = ["VariantPool", "evaluate_variant_chunk"]
 
 
-def evaluate_variant_chunk(raws: list[dict[str, Any]], first: int, numba_threads: int | None) -> pd.DataFrame:
-    """Worker task: evaluate ``raws`` (variants ``first``, ``first + 1``, ...); their rows."""
+def evaluate_variant_chunk(raws: list[dict[str, Any]], first: int, numba_threads: int | None,
+                           controller_types: Sequence[str] = ()) -> pd.DataFrame:
+    """Worker task: evaluate ``raws`` (variants ``first``, ``first + 1``, ...); their rows.
+
+    ``controller_types`` (the types that imported in the parent) must import here too, or the task raises
+    :class:`~.run.WorkerSetupError` (a variant whose type imports nowhere is an ``invalid`` row, as before)."""
     set_numba_threads(numba_threads)
+    require_controller_types(controller_types)
     rows = evaluate_raws(raws, [f"variant {first + k}" for k in range(len(raws))])
     return pd.DataFrame([{"variant": first + k, **r} for k, r in enumerate(rows)])
+
+
+def _importable_types(items: Sequence[Mapping[str, Any]]) -> tuple[str, ...]:
+    """The distinct controller types of ``items`` that import in this process (the workers must import them)."""
+    from ..control import controller_class
+
+    found = []
+    for raw in items:
+        table = raw.get("controller")
+        name = table.get("type") if isinstance(table, Mapping) else None
+        if isinstance(name, str) and name not in found:
+            try:
+                controller_class(name)
+            except ConfigError:
+                continue
+            found.append(name)
+    return tuple(found)
 
 
 class VariantPool:
@@ -89,9 +111,10 @@ class VariantPool:
         workers = self._workers or 2
         size = self.chunk_size or max(1, -(-n // (4 * workers)))
         t0 = time.perf_counter()
+        types = _importable_types(items)
         with environ(**eng.env):
-            futures = {eng.executor.submit(evaluate_variant_chunk, items[i:i + size], i, eng.numba_threads): i
-                       for i in range(0, n, size)}
+            futures = {eng.executor.submit(evaluate_variant_chunk, items[i:i + size], i, eng.numba_threads,
+                                           types): i for i in range(0, n, size)}
         parts = [f.result() for f in as_completed(futures)]
         table = pd.concat(parts, ignore_index=True).sort_values("variant").reset_index(drop=True)
         m = first.robot.n_dof
