@@ -73,7 +73,8 @@ def run_cmd(
 
         def progress(done: int, total: int, info: dict[str, Any]) -> None:
             best = info["best"]
-            bar.update(task, completed=min(done, total), info=("replayed" if info["replayed"] else "") +
+            # the last generation is completed past the budget (docs/tuning.md): the bar then shows them all
+            bar.update(task, total=max(done, total), completed=done, info=("replayed" if info["replayed"] else "") +
                        (f" batch best {best:.4g}" if best == best else " no feasible in batch"))
 
         try:
