@@ -549,7 +549,10 @@ def test_trajectories_are_stored_at_a_stride_and_match_the_replay(tmp_path):
 
 def test_list_and_show_the_shipped_campaigns():
     names = campaigns.shipped_campaigns()
-    assert {"mbft_uncertain", "nnft_strong_uncertain", "nnft_paper_uncertain", "mbft_deadzone_grid"} <= set(names)
+    assert {"mbft_uncertain", "nnft_strong_uncertain", "nnft_paper_uncertain", "mbft_deadzone_grid",
+            "arm4_environment_realisations"} <= set(names)
+    seeds = campaigns.load_shipped("arm4_environment_realisations")
+    assert [c.name for c in seeds.columns if c.is_seed] == ["environment.disturbance.seed", "environment.noise.seed"]
     for name in names:
         sp = campaigns.load_shipped(name)
         assert sp.runs >= 1 and sp.columns

@@ -283,7 +283,6 @@ def write_report(out: str | os.PathLike[str], spec: CampaignSpec, table: pd.Data
     """Write ``out/report.html`` for the campaign's (complete or partial) table; returns its path."""
     d = Path(out)
     coords = spec.coordinates
-    params = [c.name for c in spec.columns]
     success = table["success"].to_numpy(dtype=bool)
     s = summary(table)
     metrics_max = {m: metric_max(table, m, coords) for m in KEY_METRICS}
@@ -337,10 +336,16 @@ def write_report(out: str | os.PathLike[str], spec: CampaignSpec, table: pd.Data
     parts.append(_quantile_table(table, coords))
     # sensitivity
     parts.append("<h2>Sensitivity: Spearman rank correlation of each metric with each parameter</h2>")
+    studied = [c.name for c in spec.studied_columns]  # a seed names a realisation: no rank, no scatter
     sens_metrics = {"success": success.astype(float), **metrics_max}
-    sens = sensitivity(table, params, sens_metrics)
-    parts.append(_table(["metric (max over coordinates)", *params], [
-        [f"<code>{_e(m)}</code>", *[_rho_cell(*sens[m][p]) for p in params]] for m in sens_metrics]))
+    if studied:
+        sens = sensitivity(table, studied, sens_metrics)
+        parts.append(_table(["metric (max over coordinates)", *studied], [
+            [f"<code>{_e(m)}</code>", *[_rho_cell(*sens[m][p]) for p in studied]] for m in sens_metrics]))
+    seeds = [c.name for c in spec.columns if c.is_seed]
+    if seeds:
+        parts.append(f"<p class='note'>Not ranked: {_e(', '.join(seeds))}, each run's own random-number seed (a "
+                     "realisation, not a magnitude); the spread it causes is in the quantiles above.</p>")
     parts.append("<p class='note'>rho > 0: the metric grows with the parameter. Bold: |rho| above 0.3 and above "
                  "2/sqrt(n), about twice its standard error when there is no dependence. Over the runs where both "
                  "values are finite.</p>")
@@ -349,7 +354,7 @@ def write_report(out: str | os.PathLike[str], spec: CampaignSpec, table: pd.Data
     parts.append(_img(_ecdf_figure(metrics_max, success), "ECDFs"))
     parts.append(f"<h2>Parameters against {_e(spec.worst_by)}</h2>")
     y = metric_max(table, spec.worst_by, coords)
-    parts.append(_img(_scatter_figure(table, params, y, spec.worst_by, success), "scatter"))
+    parts.append(_img(_scatter_figure(table, studied, y, spec.worst_by, success), "scatter"))
     body = "\n".join(parts)
     page = (f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>campaign {_e(spec.name)}</title>"
             f"<style>{_CSS}</style></head><body>{body}</body></html>")
@@ -371,10 +376,11 @@ def _worst_section(d: Path, spec: CampaignSpec, table: pd.DataFrame, success: np
     order = np.lexsort((table["run_id"].to_numpy(), -score, success))  # failed first, then by the metric
     rows = []
     params = [c.name for c in spec.columns]
+    digits = {c.name: 10 if c.is_seed else 6 for c in spec.columns}  # a seed in full (below 2^31: 10 digits)
     for idx in order[:n]:
         r = table.iloc[int(idx)]
         rows.append([str(int(r["run_id"])), "yes" if r["success"] else "<b>no</b>", _e(r["status"]),
-                     _n(r["status_time"]), _n(key[idx]), *[_n(r[p], 6) for p in params],
+                     _n(r["status_time"]), _n(key[idx]), *[_n(r[p], digits[p]) for p in params],
                      f"<code>spacerobot campaign replay {_e(d)} {int(r['run_id'])}</code>"])
     return ("<h2>Worst runs</h2><p class='note'>Runs that failed the requirement first, then by max "
             f"{_e(spec.worst_by)}. Each replays with the command shown: it writes the run's scenario file and "

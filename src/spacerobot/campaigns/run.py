@@ -161,15 +161,16 @@ def run_chunk(task: ChunkTask) -> tuple[pd.DataFrame, dict[str, np.ndarray] | No
     table = pd.DataFrame(rows).reindex(columns=table_columns(names, len(task.coordinates)))
     req = parse_requirement(task.requirement, task.coordinates)
     table["success"] = req.evaluate(table)
-    return typed(table), traj
+    return typed(table, [c.name for c in task.columns if c.is_seed]), traj
 
 
-def typed(table: pd.DataFrame) -> pd.DataFrame:
-    """Fix every column's type, so that all shards share one schema (-1 for a count that does not exist)."""
+def typed(table: pd.DataFrame, integers: Sequence[str] = ()) -> pd.DataFrame:
+    """Fix every column's type, so that all shards share one schema (-1 for a count that does not exist);
+    ``integers``: more int64 columns (a campaign's seed columns)."""
     out = {}
     for col in table.columns:
         s = table[col]
-        if col in _INT_FIELDS:
+        if col in _INT_FIELDS or col in integers:
             out[col] = s.fillna(-1).astype("int64")
         elif col in _STR_FIELDS:
             out[col] = s.fillna("").astype(str).astype(object)

@@ -26,7 +26,7 @@ import numpy as np
 
 from ..errors import ConfigError
 
-__all__ = ["DISTRIBUTIONS", "SAMPLINGS", "Distribution", "design", "grid_values", "uniforms"]
+__all__ = ["DISTRIBUTIONS", "SAMPLINGS", "SEED_RANGE", "Distribution", "design", "grid_values", "uniforms"]
 
 #: distribution name -> (required keys, optional keys with their defaults)
 DISTRIBUTIONS: dict[str, tuple[tuple[str, ...], dict[str, float]]] = {
@@ -34,7 +34,11 @@ DISTRIBUTIONS: dict[str, tuple[tuple[str, ...], dict[str, float]]] = {
     "normal": (("std",), {"mean": 0.0}),
     "truncnormal": (("std", "low", "high"), {"mean": 0.0}),
     "lognormal": (("sigma",), {"mu": 0.0}),
+    "seed": ((), {}),
 }
+#: a ``seed`` draw is an integer in [0, SEED_RANGE): every run gets its own random-number seed (a disturbance's or
+#: the measurement noise's realisation), exactly representable as a float64 table column
+SEED_RANGE = 2**31
 SAMPLINGS = ("random", "lhs", "sobol")
 _U_MIN = 2.0**-53  # u is kept inside (0, 1): the inverse CDF of an unbounded distribution is infinite at 0 and 1
 
@@ -44,7 +48,8 @@ class Distribution:
     """One scalar distribution (units of the value it draws).
 
     ``uniform(low, high)``; ``normal(mean, std)``; ``truncnormal(mean, std, low, high)``: a normal restricted
-    to [low, high]; ``lognormal(mu, sigma)``: exp of a normal(mu, sigma) draw (median exp(mu)).
+    to [low, high]; ``lognormal(mu, sigma)``: exp of a normal(mu, sigma) draw (median exp(mu)); ``seed``: an
+    integer uniform over 0 .. SEED_RANGE - 1, for a scenario's random-number seed (no parameters).
     """
 
     kind: str
@@ -104,8 +109,15 @@ class Distribution:
             return stats.truncnorm(a, b, loc=p["mean"], scale=p["std"])
         return stats.lognorm(s=p["sigma"], scale=math.exp(p["mu"]))
 
+    @property
+    def is_seed(self) -> bool:
+        """True for the ``seed`` distribution (integer draws that name a realisation, not a magnitude)."""
+        return self.kind == "seed"
+
     def ppf(self, u: np.ndarray) -> np.ndarray:
         """The inverse CDF at ``u`` in (0, 1) (values outside are clipped into it)."""
+        if self.is_seed:  # floor(u 2^31): whole numbers, exact in float64
+            return np.floor(np.clip(np.asarray(u, dtype=float), 0.0, 1.0 - _U_MIN) * SEED_RANGE)
         x = np.asarray(self._frozen().ppf(np.clip(np.asarray(u, dtype=float), _U_MIN, 1.0 - _U_MIN)), dtype=float)
         if self.kind in ("uniform", "truncnormal"):  # the inverse CDF may round a hair outside [low, high]
             x = np.clip(x, self.p["low"], self.p["high"])
@@ -119,6 +131,8 @@ class Distribution:
             return f"normal(mean {p['mean']:g}, std {p['std']:g})"
         if self.kind == "truncnormal":
             return f"normal(mean {p['mean']:g}, std {p['std']:g}) truncated to [{p['low']:g}, {p['high']:g}]"
+        if self.is_seed:
+            return f"a seed per run (an integer, uniform over 0 .. {SEED_RANGE - 1})"
         return f"log-normal(mu {p['mu']:g}, sigma {p['sigma']:g})"
 
 

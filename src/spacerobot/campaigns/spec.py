@@ -20,7 +20,8 @@ A campaign file::
     [[parameter]]     # a random parameter (one per table)
     path = "plant.masses"            # a value path (spacerobot.scenarios.paths), or a list of them
     distribution = "uniform"         # uniform(low, high) | normal(mean=0, std) | truncnormal(mean=0, std,
-    low = -0.2                       #   low, high) | lognormal(mu=0, sigma)
+    low = -0.2                       #   low, high) | lognormal(mu=0, sigma) | seed (an integer seed per run,
+                                     #   for a disturbance's or the noise's seed; no mode)
     high = 0.2
     mode = "relative"                # value = nominal (1 + x); "scale": nominal x; "offset": nominal + x;
                                      #   "absolute": x
@@ -120,8 +121,8 @@ Paths = Annotated[list[str], BeforeValidator(_paths)]
 class ParameterSpec(Spec):
     path: Paths
     name: Text | None = None
-    distribution: Literal["uniform", "normal", "truncnormal", "lognormal"]
-    mode: Literal["absolute", "relative", "offset", "scale"]
+    distribution: Literal["uniform", "normal", "truncnormal", "lognormal", "seed"]
+    mode: Literal["absolute", "relative", "offset", "scale"] | None = None  #: required, except for a seed
     shared: Bool = False
     low: OptNum = None
     high: OptNum = None
@@ -197,14 +198,16 @@ class Target:
         """The top-level table the path is in (aliases resolved): ``plant.masses[1]`` -> ``robot``."""
         return canonical(self.path).split(".", 1)[0].split("[", 1)[0]
 
-    def value(self, mode: str, x: float) -> float | list[float]:
+    def value(self, mode: str, x: float) -> float | int | list[float | int]:
         """The new value for the draw ``x`` (units of the target)."""
         if isinstance(self.nominal, tuple):
             return [_transform(mode, nom, x, self.negate) for nom in self.nominal]
         return _transform(mode, self.nominal, x, self.negate)
 
 
-def _transform(mode: str, nominal: float, x: float, negate: bool) -> float:
+def _transform(mode: str, nominal: float, x: float, negate: bool) -> float | int:
+    if mode == "seed":  # a seed column: the draw is the integer itself
+        return int(x)
     s = -x if negate else x
     if mode == "absolute":
         return float(s)
@@ -228,6 +231,11 @@ class Column:
     @property
     def is_grid(self) -> bool:
         return self.grid is not None
+
+    @property
+    def is_seed(self) -> bool:
+        """A ``seed`` column: each run's own random-number seed (its value names a realisation)."""
+        return self.distribution is not None and self.distribution.is_seed
 
     def describe(self) -> str:
         what = (f"grid {', '.join(f'{v:g}' for v in self.grid)}" if self.grid is not None
@@ -268,6 +276,11 @@ class CampaignSpec:
     @property
     def random_columns(self) -> tuple[Column, ...]:
         return tuple(c for c in self.columns if not c.is_grid)
+
+    @property
+    def studied_columns(self) -> tuple[Column, ...]:
+        """The columns whose value is a magnitude (not a seed): the report's sensitivity and scatter plots."""
+        return tuple(c for c in self.columns if not c.is_seed)
 
     @property
     def n_points(self) -> int:
@@ -339,12 +352,20 @@ def _numeric_at(raw: Mapping[str, Any], path: str, where: str) -> float | tuple[
     raise ConfigError(f"{where}: {path} is {show(v)}, not a number or a list of numbers")
 
 
+def _integer_at(raw: Mapping[str, Any], path: str, where: str) -> None:
+    """A seed column's target must be one integer of the base scenario (a random-number seed)."""
+    v = get_path(raw, path)
+    if isinstance(v, bool) or not isinstance(v, int):
+        raise ConfigError(f"{where}: {path} is {show(v)}; a seed distribution sets one integer, a random-number "
+                          "seed such as environment.disturbance.seed or environment.noise.seed")
+
+
 def _entries(path: str, nominal: float | tuple[float, ...]) -> list[str]:
     c = canonical(path)
     return [f"{c}[{i}]" for i in range(len(nominal))] if isinstance(nominal, tuple) else [c]
 
 
-def _columns_of(spec: ParameterSpec | GridSpec, where: str, raw: Mapping[str, Any], shared: bool,
+def _columns_of(spec: ParameterSpec | GridSpec, mode: str, where: str, raw: Mapping[str, Any], shared: bool,
                 dist: Distribution | None, grid: tuple[float, ...] | None) -> list[Column]:
     parsed: list[tuple[str, bool, float | tuple[float, ...]]] = []
     for k, text in enumerate(spec.path):
@@ -352,11 +373,13 @@ def _columns_of(spec: ParameterSpec | GridSpec, where: str, raw: Mapping[str, An
         t = text.strip()
         negate = t.startswith("-")
         p = t[1:].strip() if negate else t
-        if negate and spec.mode in ("relative", "scale"):
+        if negate and mode in ("relative", "scale", "seed"):
             raise ConfigError(f"{w}: '-{p}': a '-' target only makes sense for the absolute and offset modes "
-                              f"(mode {spec.mode} keeps the nominal's sign)")
+                              f"(mode {mode} keeps the nominal's sign)")
+        if mode == "seed":
+            _integer_at(raw, p, w)
         nominal = _numeric_at(raw, p, w)
-        if spec.mode == "relative" and any(v == 0 for v in np.atleast_1d(nominal)):
+        if mode == "relative" and any(v == 0 for v in np.atleast_1d(nominal)):
             raise ConfigError(f"{w}: {p} is 0 in the base scenario, so a relative change does nothing; use mode "
                               "absolute or offset")
         parsed.append((p, negate, nominal))
@@ -366,13 +389,13 @@ def _columns_of(spec: ParameterSpec | GridSpec, where: str, raw: Mapping[str, An
     lists = [isinstance(nom, tuple) for _, _, nom in parsed]
     if shared or not any(lists):
         targets = tuple(Target(p, neg, nom) for p, neg, nom in parsed)
-        return [Column(base_name, spec.mode, targets, dist, grid)]
+        return [Column(base_name, mode, targets, dist, grid)]
     lengths = {len(nom) for _, _, nom in parsed if isinstance(nom, tuple)}
     if not all(lists) or len(lengths) != 1:
         raise ConfigError(f"{where}.path: the paths name lists of different lengths (or a list and a number); "
                           "drawing one value per entry needs equal lists (or set shared = true)")
     n = lengths.pop()
-    return [Column(f"{base_name}[{i}]", spec.mode, tuple(Target(f"{p}[{i}]", neg, nom[i])  # type: ignore[index]
+    return [Column(f"{base_name}[{i}]", mode, tuple(Target(f"{p}[{i}]", neg, nom[i])  # type: ignore[index]
                                                          for p, neg, nom in parsed), dist, grid)
             for i in range(n)]
 
@@ -479,11 +502,17 @@ def _from_dict(raw: Mapping[str, Any], *, base_dir: Path | None, runs: int | Non
             where = f"{kind}[{i}]"
             if isinstance(item, GridSpec):
                 vals = grid_values(item.values, item.start, item.stop, item.num, where)
-                cols = _columns_of(item, where, braw, True, None, vals)
+                cols = _columns_of(item, item.mode, where, braw, True, None, vals)
             else:
                 dist = Distribution.make(item.distribution, {k: getattr(item, k) for k in
                                                              ("low", "high", "mean", "std", "mu", "sigma")}, where)
-                cols = _columns_of(item, where, braw, item.shared, dist, None)
+                if dist.is_seed and item.mode is not None:
+                    raise ConfigError(f"{where}.mode: a seed is drawn as the integer itself; leave mode out "
+                                      f"(got {item.mode!r})")
+                if not dist.is_seed and item.mode is None:
+                    raise ConfigError(f"{where}.mode: missing (required)")
+                cols = _columns_of(item, "seed" if dist.is_seed else str(item.mode), where, braw, item.shared, dist,
+                                   None)
             for col in cols:
                 if col.name in _RESERVED or col.name.split(".")[0] in PER_COORDINATE:
                     raise ConfigError(f"{where}: the column name {col.name!r} is taken by the table's own columns "
