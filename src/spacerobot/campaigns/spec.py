@@ -41,7 +41,7 @@ Each parameter is a *column* of the campaign's table: its draw ``x``, named afte
 the same draw, each transformed by the mode with its own nominal value. Every problem is one
 :class:`~spacerobot.errors.ConfigError` naming the key, like scenario files.
 
-Why ~580 lines: the whole campaign file format lives here (distributions, grids, sampling, requirement,
+Why ~670 lines: the whole campaign file format lives here (distributions, grids, sampling, requirement,
 execution settings) with its validation and one-line messages, so that a reader finds every key in one file.
 """
 
