@@ -256,12 +256,15 @@ def test_kill_mid_run_then_resume_equals_uninterrupted(reference, tmp_path):
         proc.wait()
     shards = sorted((out / "runs").glob("chunk-*.parquet"))
     assert 1 <= len(shards) < 6, "the kill came too late to test a resume"
-    p = cli("campaign", str(spec), "--out", str(out), "--workers", "1")
+    p = cli("campaign", str(spec), "--out", str(out), "--workers", "1", "--no-report")
     assert p.returncode == 0, p.stderr
     assert f"({len(shards)} already done)" in p.stdout
     table = campaigns.read_table(out)
     pd.testing.assert_frame_equal(table, ref)
     assert not list((out / "runs").glob(".tmp-*"))
+    assert "no report (--no-report)" in p.stdout and not (out / "report.html").exists()
+    p = cli_here("campaign", str(spec), "--out", str(out))  # nothing left to run: the report only
+    assert p.returncode == 0 and "(6 already done)" in p.stdout and (out / "report.html").stat().st_size > 10_000
 
 
 def test_ctrl_c_keeps_finished_shards_and_a_larger_campaign_extends_a_smaller_one(reference, tmp_path):

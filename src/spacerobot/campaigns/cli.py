@@ -1,6 +1,6 @@
 """``spacerobot campaign``: run, list, show and replay Monte Carlo campaigns.
 
-    spacerobot campaign SPEC.toml --out DIR [--runs N] [--workers N] [--scheduler ADDRESS]
+    spacerobot campaign SPEC.toml --out DIR [--runs N] [--workers N] [--scheduler ADDRESS] [--no-report]
     spacerobot campaign list
     spacerobot campaign show NAME
     spacerobot campaign replay DIR RUN_ID
@@ -75,6 +75,8 @@ def run_cmd(
                             "without either: the built-in process pool)")] = None,
     connect_timeout: Annotated[float, typer.Option("--connect-timeout", min=0.1,
                                                    help="seconds to wait for the Dask scheduler")] = 10.0,
+    no_report: Annotated[bool, typer.Option(
+        "--no-report", help="skip report.html (the same command without it writes the report later)")] = False,
 ) -> None:
     """Run (or resume) a campaign; write DIR/manifest.json, DIR/runs/*.parquet and DIR/report.html."""
     from ..errors import ConfigError
@@ -102,7 +104,7 @@ def run_cmd(
 
         try:
             res = run_campaign(sp, out, workers=workers, scheduler=scheduler, progress=progress,
-                               connect_timeout=connect_timeout)
+                               connect_timeout=connect_timeout, report=not no_report)
         except KeyboardInterrupt:
             from .store import finished_chunks
 
@@ -118,7 +120,7 @@ def run_cmd(
     print("status: " + ", ".join(f"{k} {v}" for k, v in counts.items()))
     print(f"ran {res.chunks_run} chunks ({res.chunks_skipped} already done) on {res.executor} in "
           f"{time.perf_counter() - t0:.1f} s (compile/load {res.compile_s:.1f} s)")
-    print(f"wrote {res.report}")
+    print(f"wrote {res.report}" if res.report is not None else f"no report (--no-report); the table is in {out}/runs")
 
 
 @campaign_app.command("list")
