@@ -320,6 +320,35 @@ def _abort_rounds(release, rounds: int, stop_at_first: bool) -> tuple[int, list[
     return bad, died + [f"{len(not_done)} futures not done"] * bool(not_done)
 
 
+_NO_GUARD = """
+import spacerobot as sr
+from spacerobot import campaigns
+sp = campaigns.from_dict({"schema_version": 1, "name": "x", "title": "x", "scenario": "pd", "runs": 2,
+                          "chunk_size": 1, "solver": {"method": "rk4", "t_final": 0.1},
+                          "parameter": [{"path": "plant.masses[1]", "distribution": "uniform", "low": -0.1,
+                                         "high": 0.1, "mode": "relative"}]})
+sr.run_campaign(sp, out="o", workers=1, report=False)
+"""
+
+
+def test_a_script_without_the_main_guard_is_told_why_its_pool_broke(tmp_path):
+    """The commonest mistake with a spawned pool: the error names the guard (and an out-of-memory kill), not only
+    "BrokenProcessPool"; other failures get no such sentence."""
+    from concurrent.futures.process import BrokenProcessPool
+
+    from spacerobot.campaigns.engines import failure_hint
+
+    script = tmp_path / "no_guard.py"
+    script.write_text(_NO_GUARD, encoding="utf-8")
+    p = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True, timeout=300,
+                       env=ENV, check=False)
+    assert p.returncode != 0
+    last = p.stderr.strip().splitlines()[-1]
+    assert last.startswith("RuntimeError: chunk ") and "BrokenProcessPool" in last, last
+    assert 'if __name__ == "__main__":' in last and "out of memory" in last, last
+    assert failure_hint(BrokenProcessPool("x")) and failure_hint(ValueError("x")) == ""  # the negative control
+
+
 def test_aborting_the_pool_ends_every_future_and_no_thread_dies():
     """Ctrl-C's path (Engine.release when aborting): every future is done and the pool's thread does not die with
     CPython 3.11's InvalidStateError (cpython#107219), which printed a traceback after the one-line message.

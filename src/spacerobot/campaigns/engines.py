@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 from ..errors import ConfigError
 
-__all__ = ["Engine", "engine", "environ", "set_numba_threads", "usable_cores"]
+__all__ = ["Engine", "engine", "environ", "failure_hint", "set_numba_threads", "usable_cores"]
 
 _THREADS_SET = False
 
@@ -43,6 +43,18 @@ def worker_init(threads: int) -> None:
 
 
 # -- executors --------------------------------------------------------------------------------------------------
+def failure_hint(exc: BaseException) -> str:
+    """A sentence that says what a task's failure usually means (empty if nothing useful is known): a broken
+    built-in pool is a worker process that died, and in a script the usual cause is the missing main guard."""
+    from concurrent.futures.process import BrokenProcessPool
+
+    if isinstance(exc, BrokenProcessPool):
+        return (" A worker process died: it was killed (out of memory?), or this runs from a script without the "
+                "`if __name__ == \"__main__\":` guard (the pool spawns its workers and each imports the script "
+                "again: 'Safe importing of main module' in Python's multiprocessing docs).")
+    return ""
+
+
 def usable_cores() -> int:
     try:
         return len(os.sched_getaffinity(0))

@@ -42,7 +42,7 @@ import pandas as pd
 from ..errors import ConfigError
 from ..scenarios import Scenario, from_dict
 from . import store
-from .engines import engine, environ, set_numba_threads
+from .engines import engine, environ, failure_hint, set_numba_threads
 from .evaluation import RUN_FIELDS, evaluate, metric_columns
 from .requirement import parse_requirement
 from .spec import CampaignSpec, Column, resolve, variant_raw
@@ -297,7 +297,8 @@ def run_campaign(
                 except Exception as exc:
                     n_done = len(store.finished_chunks(out_dir, sp.n_chunks))
                     raise RuntimeError(f"chunk {k} failed ({type(exc).__name__}: {exc}); the {n_done} finished "
-                                       "shards are kept, run the same command again to resume") from exc
+                                       "shards are kept, run the same command again to resume."
+                                       + failure_hint(exc)) from exc
                 if traj is not None:  # the trajectories first: the shard, written last, commits the chunk
                     store.write_trajectories(out_dir, sp, sp.chunk_runs(k).start, traj)
                 store.write_shard(out_dir, k, table)

@@ -23,7 +23,7 @@ import pandas as pd
 from ..errors import ConfigError
 from ..result import coordinate_names
 from ..scenarios import from_dict
-from .engines import Engine, engine, environ, set_numba_threads
+from .engines import Engine, engine, environ, failure_hint, set_numba_threads
 from .evaluation import metric_columns
 from .requirement import parse_requirement
 from .run import compile_once, evaluate_raws, require_controller_types, typed
@@ -115,7 +115,13 @@ class VariantPool:
         with environ(**eng.env):
             futures = {eng.executor.submit(evaluate_variant_chunk, items[i:i + size], i, eng.numba_threads,
                                            types): i for i in range(0, n, size)}
-        parts = [f.result() for f in as_completed(futures)]
+        try:
+            parts = [f.result() for f in as_completed(futures)]
+        except Exception as exc:
+            hint = failure_hint(exc)
+            if not hint:
+                raise
+            raise RuntimeError(f"{type(exc).__name__}: {exc}{hint}") from exc
         table = pd.concat(parts, ignore_index=True).sort_values("variant").reset_index(drop=True)
         m = first.robot.n_dof
         cols = ["variant", "status", "status_time", "message", "n_steps", "n_rejected", *metric_columns(m)]
