@@ -68,6 +68,32 @@ def test_user_controller_works_with_every_simulator_feature(method: str, tmp_pat
     assert bad.status == "diverged" and bad.status_time < 1.0
 
 
+@pytest.mark.parametrize("method", ["rk4", "dopri5"])
+def test_a_users_internal_state_is_integrated_with_the_plant_and_equals_the_quadrature_of_its_derivative(
+        method: str) -> None:
+    """A user's PID (tests/user_controllers/pid.py): its state z, declared with state_size, initial_state and
+    state_labels and written only as dz = e, is the integral of the recorded error from z0, to quadrature accuracy
+    (composite Simpson on the 1 ms records, independent of the simulator). Negative control: the same check without
+    z0 fails by z0."""
+    from pid import PID, PIDNumPy
+    from scipy.integrate import cumulative_simpson
+
+    z0 = np.array([0.01, -0.02, 0.03])
+    kw = {"q0": Q0, "t_final": 3.0, "dt": 1e-3, "record_dt": 1e-3, "method": method}
+    res = sr.simulate(ROBOT, PID(z0=z0), **kw)
+    assert res.ok and res.z.shape == (res.t.shape[0], 3)
+    assert res.state_labels == ("integral_e0", "integral_e1", "integral_e2")
+    np.testing.assert_array_equal(res.z[0], z0)
+    quad = cumulative_simpson(res.e, x=res.t, axis=0, initial=0.0)
+    assert np.abs(res.z - z0 - quad).max() <= 1e-8  # measured 5e-10 with either integrator (|z| up to 0.17)
+    assert np.abs(res.z - quad).max() >= 0.9 * np.abs(z0).min()  # the negative control: z0 is seen
+    assert [c for c in res.to_dataframe().columns if c.startswith("integral")] == list(res.state_labels)
+    if method == "rk4":  # the NumPy twin, state included
+        slow = sr.simulate(ROBOT, PIDNumPy(z0=z0), **{**kw, "t_final": 0.5})
+        fast = sr.simulate(ROBOT, PID(z0=z0), **{**kw, "t_final": 0.5})
+        assert np.abs(slow.z - fast.z).max() <= 1e-12 and np.abs(slow.q - fast.q).max() <= 1e-12
+
+
 def test_a_law_with_the_wrong_signature_is_a_one_line_error() -> None:
     from numba import njit
 
