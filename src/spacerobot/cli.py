@@ -139,8 +139,7 @@ def _run_figures(sc: Any, res: Any, funnel: Any, figs: Path) -> list[str]:
     if res.z.shape[1]:
         save_figure(weights_figure(curve, f"{sc.name}: controller state"), figs, "weights")
         names.append("weights")
-    motion_figures(sc, res, figs)  # hand_path (task-space reference), base_drift (free base)
-    return names + [n for n in ("hand_path", "base_drift") if (figs / f"{n}.svg").is_file()]
+    return names + motion_figures(sc, res, figs)  # hand_path (task-space reference), base_drift (free base)
 
 
 @app.command()

@@ -121,16 +121,20 @@ def motion_summary(scenario: Any, result: SimulationResult) -> dict[str, float]:
     return out
 
 
-def motion_figures(scenario: Any, result: SimulationResult, directory: str | os.PathLike[str]) -> dict[str, float]:
+def motion_figures(scenario: Any, result: SimulationResult, directory: str | os.PathLike[str]) -> list[str]:
     """Write ``hand_path`` (task-space reference) and ``base_drift`` (free-floating base) figures of a scenario's
-    run into ``directory`` (PNG and SVG); returns :func:`motion_summary` (empty when neither applies)."""
+    run into ``directory`` (PNG and SVG); returns the names of those written (empty when neither applies). Their
+    summary figures are :func:`motion_summary`'s."""
     from .plotting import save_figure
 
     robot = scenario.robot
+    written = []
     if isinstance(scenario.reference, TaskSpaceReference):
         save_figure(hand_path_figure(result, scenario.reference, robot, f"{scenario.name}: hand path"), directory,
                     "hand_path")
+        written.append("hand_path")
     if getattr(scenario.actuator, "free_base", False):
         save_figure(base_drift_figure(result, robot, f"{scenario.name}: base attitude drift"), directory,
                     "base_drift")
-    return motion_summary(scenario, result)
+        written.append("base_drift")
+    return written
