@@ -25,6 +25,8 @@ from .control import (
     OpenLoop,
     RBFNetwork,
     controller_from_dict,
+    per_joint,
+    validate_gain,
 )
 from .environment import Disturbance, Environment, MeasurementNoise
 from .errors import ChatterWarning, ConfigError, SimulationError
@@ -79,11 +81,13 @@ __all__ = [
     "jacobian",
     "jacobian_dot",
     "kinematics",
+    "per_joint",
     "run_campaign",
     "simulate",
     "simulate_batch",
     "simulate_metrics",
     "tune",
+    "validate_gain",
 ]
 from ._version import __version__ as __version__
 

@@ -80,11 +80,11 @@ def finite_scalar(name: str, value: float) -> float:
     return x
 
 
-def gain(name: str, value: ArrayLike, size: int) -> np.ndarray:
+def gain(name: str, value: ArrayLike, size: int, *, allow_zero: bool = False) -> np.ndarray:
     """A diagonal gain: a scalar, a vector of ``size`` entries, or a diagonal ``size`` x ``size`` matrix.
 
-    Gains must be positive definite; a full matrix that is not diagonal is rejected because every law here
-    uses diagonal gains (the paper's K1..K4 are diagonal).
+    Gains must be positive definite (semi-definite with ``allow_zero``); a full matrix that is not diagonal is
+    rejected because every law here uses diagonal gains (the paper's K1..K4 are diagonal).
     """
     arr = np.asarray(value, dtype=np.float64) if not isinstance(value, np.ndarray) else value.astype(np.float64)
     if arr.ndim == 2:
@@ -94,6 +94,8 @@ def gain(name: str, value: ArrayLike, size: int) -> np.ndarray:
             raise ConfigError(f"{name} must be diagonal (every gain here is diagonal), got {arr.tolist()}")
         arr = np.diag(arr)
     vec = vector(name, arr, size)
-    if np.any(vec <= 0):
+    if allow_zero and np.any(vec < 0):
+        raise ConfigError(f"{name} must be positive semi-definite (every diagonal entry >= 0), got {vec.tolist()}")
+    if not allow_zero and np.any(vec <= 0):
         raise ConfigError(f"{name} must be positive definite (every diagonal entry > 0), got {vec.tolist()}")
     return vec

@@ -128,10 +128,11 @@ def _timed_run(sc: Any) -> tuple[Any, float, float]:
 
 def _run_figures(sc: Any, res: Any, funnel: Any, figs: Path) -> list[str]:
     """Draw ``spacerobot run``'s figures of ``res`` into ``figs`` (PNG and SVG); returns their names."""
+    from .control.base import controller_label
     from .motion_figures import motion_figures
     from .plotting import Curve, error_figure, save_figure, torque_figure, tracking_figure, weights_figure
 
-    curve = Curve(res, sc.controller_type.upper(), None)
+    curve = Curve(res, controller_label(sc.controller_type), None)
     save_figure(tracking_figure([curve], f"{sc.name}: tracking"), figs, "tracking")
     save_figure(error_figure([curve], funnel, f"{sc.name}: errors"), figs, "errors")
     save_figure(torque_figure(curve, f"{sc.name}: control input", None), figs, "torque")

@@ -41,6 +41,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
+from .control.base import controller_label
 from .errors import ConfigError
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -242,7 +243,8 @@ def _draw_funnel(ax: Axes, funnel: Any, t: np.ndarray, j: int, m: int, ylim: flo
                         label=r"funnel $-Y_l<e<Y_u$ ($t\geq T_s$)" if legend else None)
         ax.plot(t[after], -lo[after, j], color=FUNNEL_COLOR, lw=0.8)
         ax.plot(t[after], hi[after, j], color=FUNNEL_COLOR, lw=0.8)
-    ax.axvline(Ts, color="0.3", lw=0.6, ls="-.")
+    if t[0] <= Ts <= t[-1]:  # a run shorter than Ts: no line past its end (it would stretch the time axis)
+        ax.axvline(Ts, color="0.3", lw=0.6, ls="-.")
 
 
 # -- the views ------------------------------------------------------------------------------------------------------
@@ -428,7 +430,9 @@ def _resolve_funnel(funnel: Any, results: Sequence[SimulationResult]) -> Any:
 
 
 def _controller(res: SimulationResult) -> str:
-    return str(res.meta.get("controller", {}).get("type", "")).upper()
+    """The run's controller label (its class's ``label``; "" if the result does not say)."""
+    name = str(res.meta.get("controller", {}).get("type", ""))
+    return controller_label(name) if name else ""
 
 
 def overlay(results: Sequence[SimulationResult], kind: str = "errors", *, labels: Sequence[str] | None = None,

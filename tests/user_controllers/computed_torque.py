@@ -48,25 +48,21 @@ class ComputedTorque(sr.Controller):
     def __init__(self, nominal: sr.Robot, kp: float | list[float] = 25.0, kd: float | list[float] = 10.0) -> None:
         if not isinstance(nominal, sr.Robot):
             raise sr.ConfigError(f"nominal must be a spacerobot.Robot, got {type(nominal).__name__}")
-        for name, val in (("kp", kp), ("kd", kd)):
-            a = np.atleast_1d(np.asarray(val, dtype=np.float64))
-            if a.ndim != 1 or not np.all(np.isfinite(a)) or np.any(a <= 0):
-                raise sr.ConfigError(f"{name} must be a positive number or list of numbers, got {val!r}")
-            object.__setattr__(self, name, a)
+        object.__setattr__(self, "kp", sr.validate_gain("kp", kp))
+        object.__setattr__(self, "kd", sr.validate_gain("kd", kd))
         object.__setattr__(self, "nominal", nominal)
 
     def check_compatible(self, m: int) -> None:
         if self.nominal.n_dof != m:
             raise sr.ConfigError(f"the nominal robot has {self.nominal.n_dof} coordinates, the plant has {m}")
         for name in ("kp", "kd"):
-            if getattr(self, name).shape[0] not in (1, m):
-                raise sr.ConfigError(f"{name} has {getattr(self, name).shape[0]} entries, the robot has {m}")
+            sr.per_joint(name, getattr(self, name), m)
 
     def workspace_size(self, m: int) -> int:
         return 8 * m
 
     def pack(self, m: int) -> np.ndarray:
-        return LAYOUT.pack(kp=np.broadcast_to(self.kp, m), kd=np.broadcast_to(self.kd, m),
+        return LAYOUT.pack(kp=sr.per_joint("kp", self.kp, m), kd=sr.per_joint("kd", self.kd, m),
                            nominal=self.nominal.packed)
 
 

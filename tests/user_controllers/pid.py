@@ -45,24 +45,25 @@ class PID(sr.Controller):
     def __init__(self, kp: float | list[float] = 400.0, kd: float | list[float] = 200.0,
                  ki: float | list[float] = 50.0, z0: float | list[float] = 0.0) -> None:
         for name, val in (("kp", kp), ("kd", kd), ("ki", ki)):
-            a = np.atleast_1d(np.asarray(val, dtype=np.float64))
-            if a.ndim != 1 or not np.all(np.isfinite(a)) or np.any(a < 0):
-                raise sr.ConfigError(f"{name} must be a number >= 0 or a list of them, got {val!r}")
-            object.__setattr__(self, name, a)
+            object.__setattr__(self, name, sr.validate_gain(name, val, allow_zero=True))
         object.__setattr__(self, "z0", np.atleast_1d(np.asarray(z0, dtype=np.float64)))
+
+    def check_compatible(self, m: int) -> None:
+        for name in ("kp", "kd", "ki", "z0"):
+            sr.per_joint(name, getattr(self, name), m)
 
     def state_size(self, m: int) -> int:
         return m
 
     def initial_state(self, m: int) -> np.ndarray:
-        return np.array(np.broadcast_to(self.z0, m))
+        return sr.per_joint("z0", self.z0, m)
 
     def state_labels(self, m: int) -> list[str]:
         return [f"integral_e{i}" for i in range(m)]
 
     def pack(self, m: int) -> np.ndarray:
-        return LAYOUT.pack(kp=np.broadcast_to(self.kp, m), kd=np.broadcast_to(self.kd, m),
-                           ki=np.broadcast_to(self.ki, m))
+        return LAYOUT.pack(kp=sr.per_joint("kp", self.kp, m), kd=sr.per_joint("kd", self.kd, m),
+                           ki=sr.per_joint("ki", self.ki, m))
 
 
 def pid_numpy(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws):

@@ -30,6 +30,8 @@ from .base import (
     builtin_names,
     controller_class,
     controller_from_dict,
+    per_joint,
+    validate_gain,
 )
 from .bounds import FixedTimeBound, max_inertia_eigenvalue
 from .funnel import BarrierValues, Funnel
@@ -65,4 +67,6 @@ __all__ = [
     "controller_class",
     "controller_from_dict",
     "max_inertia_eigenvalue",
+    "per_joint",
+    "validate_gain",
 ]

@@ -183,7 +183,7 @@ class Controller:
             hints = {}
         for k, v in kw.items():
             if isinstance(v, dict):
-                kw[k] = _config_from_table(k, hints.get(k), v)
+                kw[k] = config_from_table(k, hints.get(k), v)
         return cls(**kw)
 
     def replace(self, **changes: Any) -> Self:
@@ -204,15 +204,23 @@ class Controller:
         return type(self)(**kw)
 
 
-def _config_from_table(name: str, hint: Any, table: dict[str, Any]) -> Any:
+def config_from_table(name: str, hint: Any, table: dict[str, Any]) -> Any:
     """A configuration object of the class that ``hint`` names (``X`` or ``X | None``) from its table."""
-    for c in (hint, *typing.get_args(hint)):
-        if isinstance(c, type) and c is not type(None) and c is not dict:
-            maker = getattr(c, "from_dict", None)
-            try:
-                return maker(table) if maker is not None else c(**table)
-            except TypeError as exc:
-                raise ConfigError(f"{name}: {exc}") from None
+    wanted = [c for c in (hint, *typing.get_args(hint)) if isinstance(c, type) and c is not type(None)]
+    for c in wanted:
+        if c is dict:
+            return table
+        maker = getattr(c, "from_dict", None)
+        if maker is None and not dataclasses.is_dataclass(c):
+            continue  # not a configuration class (a number, an array): a table cannot be one
+        try:
+            return maker(table) if maker is not None else c(**table)
+        except TypeError as exc:
+            raise ConfigError(f"{name}: {exc}") from None
+    if wanted:
+        plain = {np.ndarray: "a number or a list of numbers", float: "a number", int: "an integer", str: "a string"}
+        what = " or ".join(plain.get(c, c.__name__) for c in wanted)
+        raise ConfigError(f"{name}: must be {what}, got a table {table!r}")
     return table
 
 
@@ -250,6 +258,15 @@ def controller_class(name: str) -> type[Controller]:
     return obj
 
 
+def controller_label(type_name: str) -> str:
+    """The label tables and plots show for a controller type: its class's ``label`` (e.g. "MBFT", "computed
+    torque"), else its class name ("MyCT" for ``"__main__:MyCT"``), else the type name as given."""
+    cls = _REGISTRY.get(type_name)
+    if cls is not None:
+        return cls.label if cls.label != Controller.label else cls.__name__
+    return type_name.rpartition(":")[2] or type_name
+
+
 def builtin_names() -> list[str]:
     """The scenario ``type`` names of the controllers this package ships (no list is kept: every Controller
     subclass defined in a spacerobot module registers itself by its ``type_name`` when it is imported, and
@@ -282,7 +299,9 @@ class NetworkWeights:
 
 
 def per_joint(name: str, a: np.ndarray, m: int) -> np.ndarray:
-    """Broadcast a length-1 gain to m joints, or check its length is m."""
+    """A gain vector for m coordinates: one entry broadcast to all m, or exactly m entries (a ConfigError naming
+    the parameter and both lengths otherwise). Public as ``spacerobot.per_joint``: a user's
+    ``check_compatible(m)`` and ``pack(m)`` call it on each gain :func:`validate_gain` returned."""
     if a.shape[0] == 1:
         return np.full(m, a[0])
     if a.shape[0] != m:
@@ -290,8 +309,23 @@ def per_joint(name: str, a: np.ndarray, m: int) -> np.ndarray:
     return np.asarray(a, dtype=np.float64)
 
 
-def validate_gain(name: str, value: ArrayLike) -> np.ndarray:
-    """A diagonal positive-definite gain: scalar, per-joint vector or diagonal matrix -> read-only vector."""
-    arr = np.atleast_1d(np.asarray(value, dtype=np.float64)) if not isinstance(value, np.ndarray) else value
-    arr = np.atleast_1d(arr)
-    return gain(name, arr, arr.shape[0])
+def validate_gain(name: str, value: ArrayLike, *, allow_zero: bool = False) -> np.ndarray:
+    """A diagonal gain, validated: a number, a per-joint list or a diagonal matrix -> a read-only vector.
+
+    Every entry must be finite and > 0 (>= 0 with ``allow_zero``, e.g. an integral gain that may be off). A
+    boolean, a string, a non-diagonal matrix or a non-finite entry is a one-line ConfigError naming ``name``.
+    Public as ``spacerobot.validate_gain``, for a user's controller configuration (docs/custom-controllers.md);
+    check its length against the robot with :func:`per_joint`.
+    """
+    if isinstance(value, bool | np.bool_) or (isinstance(value, list | tuple)
+                                              and any(isinstance(x, bool | np.bool_) for x in value)):
+        raise ConfigError(f"{name} must be a number or a list of numbers, got {value!r} (a boolean)")
+    if isinstance(value, np.ndarray) and value.dtype == np.bool_:
+        raise ConfigError(f"{name} must be a number or a list of numbers, got a boolean array")
+    if isinstance(value, str):
+        raise ConfigError(f"{name} must be a number or a list of numbers, got {value!r}")
+    try:
+        arr = np.atleast_1d(np.asarray(value, dtype=np.float64))
+    except (TypeError, ValueError):
+        raise ConfigError(f"{name} must be a number or a list of numbers, got {value!r}") from None
+    return gain(name, arr, arr.shape[0], allow_zero=allow_zero)

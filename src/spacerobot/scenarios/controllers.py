@@ -48,8 +48,10 @@ specs with their length checks and builders), so that the rest of the scenario m
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import inspect
+import typing
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Annotated, Any, Literal
@@ -58,7 +60,7 @@ import numpy as np
 from pydantic import Field, ValidationError, create_model
 
 from ..actuators import DeadZone
-from ..control.base import Controller
+from ..control.base import Controller, config_from_table
 from ..control.base import controller_class as controller_class_by_name
 from ..errors import ConfigError
 from ..model import Robot
@@ -388,7 +390,7 @@ def build_controller(table: Mapping[str, Any], m: int, path: str = "controller",
     Gains given as one number are broadcast to the m coordinates.
     """
     if _plugin(table):
-        return _build_plugin(table, m, path)
+        return _build_plugin(table, m, path, plant)
     spec, pre, _ = _parse_any(table, path)
     if pre is not None:
         return _build_preset(spec, pre, m, path, plant_dead_zone=plant_dead_zone, plant=plant)
@@ -502,15 +504,79 @@ def _build_preset(spec: Any, pre: _Preset, m: int, path: str, *, plant_dead_zone
     return ctrl
 
 
-def _build_plugin(table: Mapping[str, Any], m: int, path: str) -> Controller:
-    """A controller class found by import path, built by its own ``from_dict`` (its own validation)."""
-    import dataclasses
+def _robot_tables(cls: type[Controller], table: Mapping[str, Any], path: str) -> dict[str, Any]:
+    """``table`` with each sub-table of a field annotated as a Robot built as a ``[robot]`` section is (every key
+    checked and named in errors, e.g. ``controller.nominal.mass: unknown key``)."""
+    try:
+        hints = typing.get_type_hints(cls)
+    except Exception:  # unresolvable annotations: leave the tables to the class
+        hints = {}
+    out = dict(table)
+    for key, value in table.items():
+        hint = hints.get(key)
+        if isinstance(value, dict) and (hint is Robot or Robot in typing.get_args(hint)):
+            where = f"{path}.{key}"
+            wrapper = create_model("_RobotTable", __base__=Spec, section=(RobotSpec, ...))
+            try:
+                spec = wrapper.model_validate({"section": value}).section
+            except ValidationError as exc:
+                msgs = format_errors(exc, wrapper, {"section": value})
+                raise ConfigError("; ".join(where + m.removeprefix("section") for m in msgs)) from None
+            out[key] = robot(spec, where)
+    return out
 
+
+def _plugin_preset(cls: type[Controller], table: Mapping[str, Any], path: str, plant: Robot | None) -> Controller:
+    """``cls.<preset>(robot, **its parameters)`` then ``.replace(**the other keys)``: a user's class has presets
+    as the built-in ones do (the classmethods named in :data:`PRESET_CANDIDATES`). The robot passed (if the
+    method's first parameter takes one) is ``[controller.nominal]``, else the plant."""
+    name = table["preset"]
+    names = tuple(n for n in PRESET_CANDIDATES if isinstance(inspect.getattr_static(cls, n, None), classmethod))
+    choice = f"one of {', '.join(names)}" if names else f"none: {cls.__name__} has no preset, write its parameters out"
+    if not isinstance(name, str) or name not in names:
+        raise ConfigError(f"{path}.preset: {name!r} is not a preset of {cls.__name__}; choose {choice}")
+    method = getattr(cls, name)
+    ps = list(inspect.signature(method).parameters.values())
+    positional = (inspect.Parameter.POSITIONAL_ONLY, inspect.Parameter.POSITIONAL_OR_KEYWORD)
+    robot_arg = bool(ps) and ps[0].kind in positional and (ps[0].name in ("robot", "nominal")
+                                                          or ps[0].default is inspect.Parameter.empty)
+    rest = ps[1:] if robot_arg else ps
+    own = {p.name for p in rest if p.kind in (*positional, inspect.Parameter.KEYWORD_ONLY)}
+    takes_any = any(p.kind == inspect.Parameter.VAR_KEYWORD for p in rest)
+    kw = {k: v for k, v in table.items() if k not in ("type", "preset")}
+    args: tuple[Any, ...] = ()
+    if robot_arg:
+        design = kw.pop("nominal", None) if "nominal" not in own else kw.get("nominal")
+        if design is None:
+            design = plant
+        if design is None:
+            raise ConfigError(f"{path}.preset: no robot to design the gains for (give [{path}.nominal])")
+        args = (design,)
+    direct = {k: v for k, v in kw.items() if takes_any or k in own}
+    late = {k: v for k, v in kw.items() if k not in direct}
+    ctrl = method(*args, **direct)
+    if late:
+        fields = {f.name for f in dataclasses.fields(cls)} if dataclasses.is_dataclass(cls) else set()
+        unknown = sorted(set(late) - fields)
+        if unknown:
+            raise ConfigError(f"unknown {cls.__name__}.{name} parameter(s) {unknown}; expected some of "
+                              f"{sorted(own | fields)}")
+        hints = typing.get_type_hints(cls)
+        ctrl = ctrl.replace(**{k: config_from_table(k, hints.get(k), v) if isinstance(v, dict) else v
+                               for k, v in late.items()})
+    return ctrl
+
+
+def _build_plugin(table: Mapping[str, Any], m: int, path: str, plant: Robot | None = None) -> Controller:
+    """A controller class found by import path, built by its own ``from_dict`` (its own validation), or by one
+    of its presets (``preset = "default"``: :func:`_plugin_preset`)."""
     cls = _plugin_class(table, path)
     fields = [f.name for f in dataclasses.fields(cls)] if dataclasses.is_dataclass(cls) else []
 
     def located(exc: ConfigError) -> ConfigError:
         msg = str(exc)
+        if msg.startswith(path + ".") or msg.startswith(path + ":"):
+            return exc
         head = msg.replace(":", " ").split(" ", 1)[0]
         if head in fields:  # the message names a parameter: report it as that key
             rest = msg[len(head):].lstrip(" :")
@@ -518,7 +584,8 @@ def _build_plugin(table: Mapping[str, Any], m: int, path: str) -> Controller:
         return ConfigError(f"{path}: {msg}")
 
     try:
-        ctrl = cls.from_dict(dict(table))
+        table = _robot_tables(cls, table, path)
+        ctrl = _plugin_preset(cls, table, path, plant) if "preset" in table else cls.from_dict(dict(table))
         ctrl.check_compatible(m)
     except ConfigError as exc:
         raise located(exc) from None

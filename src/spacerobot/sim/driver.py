@@ -58,6 +58,7 @@ ST_OK, ST_DIVERGED, ST_LEFT_FUNNEL, ST_STEP_TOO_SMALL, ST_MAX_STEPS, ST_INTERNAL
 # cause (info[2])
 CAUSE_NONE, CAUSE_NONFINITE_STATE, CAUSE_STATE_LIMIT, CAUSE_NONFINITE_COMMAND = 0, 1, 2, 3
 CAUSE_SINGULAR_MASS, CAUSE_BARRIER, CAUSE_ERROR_CONTROL, CAUSE_LAW_STATUS = 4, 5, 6, 7
+CAUSE_NONFINITE_DERIVATIVE = 8
 CAUSE_TEXT = {
     CAUSE_NONE: "",
     CAUSE_NONFINITE_STATE: "the state became non-finite (NaN or inf)",
@@ -67,6 +68,8 @@ CAUSE_TEXT = {
     CAUSE_BARRIER: "an integrator stage left the barrier's feasible set even at the smallest step dt_min",
     CAUSE_ERROR_CONTROL: "error control asked for a step below dt_min",
     CAUSE_LAW_STATUS: "the controller law returned a status other than 0 (ok) or 1 (outside the funnel)",
+    CAUSE_NONFINITE_DERIVATIVE: "the state derivative was non-finite (NaN or inf) at every step size down to dt_min "
+                                "(the law's v or dz, or the dynamics)",
 }
 
 #: metric mode: the accumulator columns of one coordinate, ``MACC[j, c]`` (c in this order; "c_*" are the Neumaier
@@ -627,14 +630,15 @@ def run_dopri5(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min,
             sc = atol + rtol * max(abs(y[i]), abs(acc))
             err += (e / sc) ** 2
         err = np.sqrt(err / ny)
-        if not np.isfinite(err):
+        nonfinite = not np.isfinite(err)
+        if nonfinite:
             err = 1e10
         if err > 1.0:
             n_rej += 1
             h = h * max(0.2, 0.9 * err ** -0.2)
-            if h < dt_min:
-                status = ST_STEP_TOO_SMALL
-                cause = CAUSE_ERROR_CONTROL
+            if h < dt_min:  # a non-finite derivative at every step tried is a divergence, not stiffness
+                status = ST_DIVERGED if nonfinite else ST_STEP_TOO_SMALL
+                cause = CAUSE_NONFINITE_DERIVATIVE if nonfinite else CAUSE_ERROR_CONTROL
                 t_stop = t
                 break
             continue

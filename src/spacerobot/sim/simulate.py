@@ -19,13 +19,13 @@ from numba.core.dispatcher import Dispatcher
 from .._jit import fast_function_argument, python_twin
 from .._validate import vector
 from ..actuators import Actuator
-from ..control.base import LAW_SIGNATURE, Controller
+from ..control.base import Controller
 from ..environment import NO_ENVIRONMENT, Environment
 from ..errors import ChatterWarning, ConfigError, SimulationError
 from ..model import Robot
 from ..reference import Reference, SumOfSines
 from ..result import SimulationResult, coordinate_names
-from . import driver, streaming
+from . import contract, driver, streaming
 from .chatter import chatter_reason
 from .options import SolverOptions
 from .status import STATUS_BY_CODE, Status
@@ -53,23 +53,6 @@ class _Plan:
     shape_key: tuple[Any, ...]
     meta: dict[str, Any]
     state_labels: tuple[str, ...]
-
-
-def _law(controller: Controller) -> Any:
-    """The controller's law, checked: a compiled law must compile for LAW_SIGNATURE (one-line error if not)."""
-    law = type(controller).__dict__.get("law") or getattr(type(controller), "law", None)
-    law = getattr(law, "__func__", law)  # a plain function assigned without staticmethod
-    if law is None or not callable(law):
-        raise ConfigError(f"{type(controller).__name__} has no law: set the class attribute "
-                          "law = staticmethod(compiled_or_python_function)")
-    if isinstance(law, Dispatcher) and LAW_SIGNATURE.args not in law.overloads:
-        try:
-            law.compile(LAW_SIGNATURE)
-        except Exception as exc:  # a TypingError or a signature mismatch: say it in one line
-            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-            raise ConfigError(f"{type(controller).__name__}'s law does not compile for the law signature "
-                              f"law(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws) -> int: {first}") from None
-    return law
 
 
 def _plan(
@@ -107,7 +90,7 @@ def _plan(
     if opts.t_final > reference.duration_limit() * (1 + 1e-12):
         raise ConfigError(f"t_final = {opts.t_final} s runs past the end of the sampled reference "
                           f"({reference.duration_limit()} s)")
-    controller.check_compatible(m)
+    parts = contract.controller_parts(controller, m, z0)
     if actuator.free_base and getattr(controller, "needs_base_actuation", False):
         raise ConfigError(f"{type(controller).__name__} needs the base attitude actuated; a free-floating base "
                           "(Actuator(free_base=True)) leaves it uncontrolled: use a joint-space law such as PD")
@@ -116,19 +99,18 @@ def _plan(
         warnings.warn(chatter, ChatterWarning, stacklevel=3)
     q0a = vector("q0", q0, m, broadcast=False)
     dq0a = np.zeros(m) if dq0 is None else vector("dq0", dq0, m, broadcast=False)
-    nz = controller.state_size(m)
-    z0a = controller.initial_state(m) if z0 is None else vector("z0", z0, nz, broadcast=False)
-    y0 = np.concatenate([q0a, dq0a, z0a]).astype(np.float64)
+    law = contract.law_of(controller)
+    contract.dry_run(controller, law, m, parts, q0a, dq0a, reference)
+    y0 = np.concatenate([q0a, dq0a, parts.z0]).astype(np.float64)
     info = _meta(robot, controller, reference, actuator, environment, opts, q0a, dq0a, meta) if with_meta else {}
     n_samples = 0 if opts.sample_period is None else round(opts.t_final / opts.sample_period) + 1
     return _Plan(
         y0=y0, m=m, options=opts, rp=np.array(robot.packed), ap=actuator.pack(m), refp=reference.pack(m),
-        ref=fast_function_argument(type(reference).kernel), law=fast_function_argument(_law(controller)),
-        cp=np.ascontiguousarray(controller.pack(m), dtype=np.float64), env=environment.pack(m, n_samples),
-        nws=int(controller.workspace_size(m)),
-        nz=nz, shape_key=(m, type(controller), nz, opts.n_records, opts.t_final, opts.dt, opts.method,
-                          opts.record_dt, opts.sample_period),
-        meta=info, state_labels=tuple(controller.state_labels(m)),
+        ref=fast_function_argument(type(reference).kernel), law=fast_function_argument(law),
+        cp=parts.cp, env=environment.pack(m, n_samples), nws=parts.nws,
+        nz=parts.nz, shape_key=(m, type(controller), parts.nz, opts.n_records, opts.t_final, opts.dt, opts.method,
+                                opts.record_dt, opts.sample_period),
+        meta=info, state_labels=parts.labels,
     )
 
 
@@ -396,6 +378,8 @@ def simulate_batch(variants: Sequence[Mapping[str, Any]], *, keep_results: bool 
             controller = kw.pop("controller")
         except KeyError as exc:
             raise ConfigError(f"variant {i}: {exc.args[0]} is required") from None
+        if "q0" not in kw:
+            raise ConfigError(f"variant {i}: q0 is required (in the variant or as a common argument)")
         reference = kw.pop("reference", None)
         try:
             plans.append(_plan(robot, controller, reference, **kw))
