@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from spacerobot._files import OUTPUT_MARKERS, _host_tag, commit_folder, remove_stale_tmp, tmp_sibling
+from spacerobot._files import FILE_LIST, OUTPUT_MARKERS, _host_tag, commit_folder, remove_stale_tmp, tmp_sibling
 from spacerobot.result import _ARRAYS, FILE_FORMAT, SimulationResult
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -172,5 +172,7 @@ def test_commit_folder_still_replaces_a_spacerobot_folder_whole(tmp_path):
     tmp = tmp_sibling(out)
     (tmp / "run.json").write_text('{"new": 1}')
     commit_folder(tmp, out)
-    assert sorted(x.name for x in out.iterdir()) == ["run.json"]
+    assert sorted(x.name for x in out.iterdir()) == [FILE_LIST, "run.json"]
     assert sorted(x.name for x in tmp_path.iterdir()) == ["o"]
+    assert (out / FILE_LIST).read_text() == "run.json\n"
+

@@ -106,11 +106,21 @@ def tmp_sibling(out: Path) -> Path:
     return tmp
 
 
+#: the list of every file :func:`commit_folder` put into an output folder (relative paths, one per line)
+FILE_LIST = ".spacerobot-files"
+
+
+def _files_under(folder: Path) -> list[str]:
+    return sorted(str(p.relative_to(folder)) for p in folder.rglob("*") if p.is_file() or p.is_symlink())
+
+
 def check_replaceable(out: Path) -> None:
-    """Refuse to replace anything but a missing or empty folder, or one that spacerobot wrote.
+    """Refuse to replace anything but a missing or empty folder, or one that spacerobot wrote and nobody added to.
 
     Replacing ``--out .`` or a home directory whole would destroy unrelated files, so a non-empty folder must
-    hold one of :data:`OUTPUT_MARKERS`.
+    hold one of :data:`OUTPUT_MARKERS`. A folder written by :func:`commit_folder` also lists its files
+    (:data:`FILE_LIST`): a file added since (the user's notes, an animation written into it, a figure saved
+    beside the results) is never deleted by replacing the folder; the replacement is refused, naming the files.
     """
     if not out.exists():
         return
@@ -119,12 +129,21 @@ def check_replaceable(out: Path) -> None:
     if any(out.iterdir()) and not any((out / m).is_file() for m in OUTPUT_MARKERS):
         raise ConfigError(f"refusing to replace {out}: it is not empty and not a spacerobot output folder (it has "
                           f"no {' or '.join(OUTPUT_MARKERS)}); choose another --out or remove it yourself")
+    listing = out / FILE_LIST
+    if listing.is_file():
+        written = set(listing.read_text(encoding="utf-8").splitlines())
+        added = [f for f in _files_under(out) if f not in written and f != FILE_LIST]
+        if added:
+            more = f" and {len(added) - 3} more" if len(added) > 3 else ""
+            raise ConfigError(f"refusing to replace {out}: it holds files spacerobot did not write there "
+                              f"({', '.join(added[:3])}{more}); move them out, or choose another --out")
 
 
 def commit_folder(tmp: Path, out: Path) -> None:
     """Move the finished ``tmp`` folder to ``out``, replacing an existing ``out`` whole (see
     :func:`check_replaceable`)."""
     check_replaceable(out)
+    (tmp / FILE_LIST).write_text("".join(f + "\n" for f in _files_under(tmp)), encoding="utf-8")
     old = None
     if out.exists():
         old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=out.parent))
