@@ -195,3 +195,24 @@ def test_validate_gain_and_per_joint_are_public():
     assert sr.per_joint("kp", sr.validate_gain("kp", 2.0), 3).tolist() == [2.0, 2.0, 2.0]
     with pytest.raises(sr.ConfigError, match="kp has 2 entries, the robot has 3 coordinates"):
         sr.per_joint("kp", sr.validate_gain("kp", [1.0, 2.0]), 3)
+
+
+def _barrier_after(t_out: float) -> type[sr.Controller]:
+    """The correct PD whose law reports a barrier violation (status 1) from t_out on."""
+    def law(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws):
+        v[:] = -400.0 * (q - qd) - 200.0 * (dq - dqd)
+        return 1 if t >= t_out else 0
+
+    return type("Barrier", (M.RightPD,), {"law": staticmethod(law)})
+
+
+@pytest.mark.parametrize(("t_out", "solver", "says"), [
+    (0.0, {}, "the initial state is outside the barrier's feasible set"),
+    (0.0, {"method": "dopri5"}, "the initial state is outside the barrier's feasible set"),
+    (0.05, {"sample_period": 2e-3}, "the sampled controller found a barrier outside its feasible set"),
+    (0.05, {}, "even at the smallest step dt_min"),  # rk4 without a hold: the guard did halve, to dt_min
+])
+def test_a_barrier_violation_says_where_it_happened(t_out, solver, says):
+    res = sr.simulate(ROBOT, _barrier_after(t_out)(), q0=RUN["q0"], t_final=0.1, **solver)
+    assert res.status == "left the funnel" and says in res.message, res.message
+    assert res.status_time == pytest.approx(t_out, abs=2.1e-3)

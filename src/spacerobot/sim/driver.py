@@ -58,7 +58,7 @@ ST_OK, ST_DIVERGED, ST_LEFT_FUNNEL, ST_STEP_TOO_SMALL, ST_MAX_STEPS, ST_INTERNAL
 # cause (info[2])
 CAUSE_NONE, CAUSE_NONFINITE_STATE, CAUSE_STATE_LIMIT, CAUSE_NONFINITE_COMMAND = 0, 1, 2, 3
 CAUSE_SINGULAR_MASS, CAUSE_BARRIER, CAUSE_ERROR_CONTROL, CAUSE_LAW_STATUS = 4, 5, 6, 7
-CAUSE_NONFINITE_DERIVATIVE = 8
+CAUSE_NONFINITE_DERIVATIVE, CAUSE_BARRIER_SAMPLED, CAUSE_BARRIER_INITIAL = 8, 9, 10
 CAUSE_TEXT = {
     CAUSE_NONE: "",
     CAUSE_NONFINITE_STATE: "the state became non-finite (NaN or inf)",
@@ -70,6 +70,9 @@ CAUSE_TEXT = {
     CAUSE_LAW_STATUS: "the controller law returned a status other than 0 (ok) or 1 (outside the funnel)",
     CAUSE_NONFINITE_DERIVATIVE: "the state derivative was non-finite (NaN or inf) at every step size down to dt_min "
                                 "(the law's v or dz, or the dynamics)",
+    CAUSE_BARRIER_SAMPLED: "the sampled controller found a barrier outside its feasible set at a sample (a sampled "
+                           "law cannot shorten its step to stay inside)",
+    CAUSE_BARRIER_INITIAL: "the initial state is outside the barrier's feasible set",
 }
 
 #: metric mode: the accumulator columns of one coordinate, ``MACC[j, c]`` (c in this order; "c_*" are the Neumaier
@@ -348,6 +351,15 @@ def _no_sample(j, t, y, ymeas, noise, quanta, delay, vbuf, m, ref, refp, law, cp
 
 
 @kernel
+def _fail_at(code, cause_if_barrier):
+    """(status, cause) of a failing law evaluation where no step can be shortened (at t = 0, at a sample): a
+    barrier violation is ``cause_if_barrier``; anything else as :func:`_fail_from_rhs`."""
+    if code == _R_FUNNEL:
+        return ST_LEFT_FUNNEL, cause_if_barrier
+    return _fail_from_rhs(code)
+
+
+@kernel
 def _fail_from_rhs(code):
     """(status, cause) of a failing rhs code."""
     if code == _R_FUNNEL:
@@ -460,13 +472,13 @@ def run_rk4(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min, st
         st = sample(i0, 0.0, y, ynew, noise, quanta, delay, vbuf, m, ref, refp, law, cp, vh, dzh, q, dq, z, qd,
                      dqd, ddqd, v, ws)
         if st != _R_OK:
-            status, cause = _fail_from_rhs(st)
+            status, cause = _fail_at(st, CAUSE_BARRIER_INITIAL)
             t_stop = 0.0
     st = record(i0, 0.0, y, m, ap, ref, refp, law, cp, hold, vh, dzh, store, T, Y, V, TAU, REF, mp, MACC, WN, q,
                  dq, z, qd, dqd, ddqd, v, tau, dz, ws, rec0)
     k = np.int64(1)
     if status == ST_OK and st != _R_OK:
-        status, cause = _fail_from_rhs(st)
+        status, cause = _fail_at(st, CAUSE_BARRIER_INITIAL)
         t_stop = 0.0
     nsteps_total = round(t_final / dt) if status == ST_OK else 0
     # A record at the end of a step stores t and y at once; its reference, command and torque are taken from
@@ -518,7 +530,7 @@ def run_rk4(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min, st
             st = sample(np.int64((step + 1) // zoh_every), (step + 1) * dt, y, ynew, noise, quanta, delay, vbuf, m,
                          ref, refp, law, cp, vh, dzh, q, dq, z, qd, dqd, ddqd, v, ws)
             if st != _R_OK:
-                status, cause = _fail_from_rhs(st)
+                status, cause = _fail_at(st, CAUSE_BARRIER_SAMPLED)
                 t_stop = (step + 1) * dt
                 break
         if (step + 1) % rec_every == 0 or step + 1 == nsteps_total:
@@ -584,7 +596,7 @@ def run_dopri5(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min,
                          WN, q, dq, z, qd, dqd, ddqd, v, tau, dz, ws, rec0)
     k = np.int64(1)
     if status == ST_OK and st != _R_OK:
-        status, cause = _fail_from_rhs(st)
+        status, cause = _fail_at(st, CAUSE_BARRIER_INITIAL)
         t_stop = 0.0
     h = dt
     if status == ST_OK:
