@@ -6,13 +6,17 @@ message that names the parameter and the rule it broke.
 
 from __future__ import annotations
 
+import functools
+import inspect
 from collections.abc import Sequence
+from typing import Any, TypeVar
 
 import numpy as np
 
-from .errors import ConfigError
+from .errors import ConfigError, UnknownKeywordError
 
 ArrayLike = float | Sequence[float] | np.ndarray
+_T = TypeVar("_T")
 
 
 def frozen(a: np.ndarray) -> np.ndarray:
@@ -97,3 +101,39 @@ def gain(name: str, value: ArrayLike, size: int) -> np.ndarray:
     if np.any(vec <= 0):
         raise ConfigError(f"{name} must be positive definite (every diagonal entry > 0), got {vec.tolist()}")
     return vec
+
+
+def seed(name: str, value: object) -> int:
+    """A random seed: an integer >= 0 (any size; NumPy's generators refuse negative ones), never a bool."""
+    if isinstance(value, bool) or not isinstance(value, int | np.integer):
+        raise ConfigError(f"{name} must be an integer >= 0, got {value!r}")
+    if value < 0:
+        raise ConfigError(f"{name} must be an integer >= 0 (a random seed), got {int(value)}")
+    return int(value)
+
+
+def check_keywords(cls: type[_T]) -> type[_T]:
+    """Class decorator: an unknown keyword to the constructor raises :class:`UnknownKeywordError` (a ConfigError
+    and a TypeError) naming it and the constructor's keywords, instead of Python's bare TypeError.
+
+    Apply it above ``@dataclass`` so that it wraps the generated ``__init__``. The check runs only when a call
+    passes a keyword the constructor does not have, so a valid call costs one set difference.
+    """
+    init = cls.__init__
+    params = inspect.signature(init).parameters
+    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
+        raise TypeError(f"check_keywords: {cls.__name__}.__init__ takes **kwargs; nothing to check")
+    names = tuple(n for n, p in params.items() if n != "self" and p.kind in (
+        inspect.Parameter.POSITIONAL_OR_KEYWORD, inspect.Parameter.KEYWORD_ONLY))
+    allowed = frozenset(names)
+
+    @functools.wraps(init)
+    def checked_init(self: Any, *args: Any, **kwargs: Any) -> None:
+        if kwargs and not allowed.issuperset(kwargs):
+            unknown = sorted(set(kwargs) - allowed)
+            raise UnknownKeywordError(f"{cls.__name__}: unknown keyword(s) {unknown}; the keywords are "
+                                      f"{list(names)}")
+        init(self, *args, **kwargs)
+
+    cls.__init__ = checked_init  # type: ignore[method-assign]
+    return cls

@@ -19,10 +19,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._jit import kernel
-from ._validate import ArrayLike, positive, vector
+from ._validate import ArrayLike, check_keywords, positive, vector
 from .errors import ConfigError
 
 
+@check_keywords
 @dataclass(frozen=True, eq=False)
 class DeadZone:
     """Per-joint dead zone [N m]; scalars broadcast to every joint when packed.
@@ -109,15 +110,25 @@ class DeadZone:
         return {k: getattr(self, k).tolist() for k in ("b_right", "b_left", "h_right", "h_left")}
 
 
+@check_keywords
 @dataclass(frozen=True, eq=False)
 class Saturation:
-    """Per-joint torque limits ``lower <= tau <= upper`` [N m]; ``Saturation(50)`` means +-50 N m."""
+    """Per-joint torque limits ``lower <= tau <= upper`` [N m]; ``Saturation(50)`` means +-50 N m.
+
+    Without ``lower`` the limits are ``-upper .. upper``, so ``upper`` must then be > 0; with it, ``lower < upper``
+    on every joint. An unknown keyword is a ConfigError.
+    """
 
     lower: np.ndarray
     upper: np.ndarray
 
     def __init__(self, upper: ArrayLike, lower: ArrayLike | None = None) -> None:
         up = vector("upper", upper)
+        if lower is None and np.any(up <= 0):
+            i = int(np.nonzero(up <= 0)[0][0])
+            where = f" (joint {i})" if up.shape[0] > 1 else ""
+            raise ConfigError(f"upper = {up[i]}{where} must be > 0 when lower is not given (the limits are then "
+                              f"+-upper); give lower too for limits that do not contain 0")
         lo = vector("lower", -np.asarray(up) if lower is None else lower)
         if lo.shape[0] != up.shape[0] and 1 not in (lo.shape[0], up.shape[0]):
             raise ConfigError(f"lower has {lo.shape[0]} entries, upper has {up.shape[0]}")
@@ -140,6 +151,7 @@ class Saturation:
         return {"lower": self.lower.tolist(), "upper": self.upper.tolist()}
 
 
+@check_keywords
 @dataclass(frozen=True)
 class Actuator:
     """The composed actuator ``v -> DeadZone -> Saturation -> tau``; either part may be absent (None).

@@ -26,11 +26,13 @@ from typing import Any
 import numpy as np
 
 from ._jit import kernel
-from ._validate import ArrayLike, nonnegative, vector
+from ._validate import ArrayLike, check_keywords, nonnegative, vector
+from ._validate import seed as _seed
 from .errors import ConfigError
 from .reference import SumOfSines
 
 
+@check_keywords
 @dataclass(frozen=True, eq=False)
 class Disturbance:
     """External torque ``d_i(t) = offset_i + sum_k amplitude[i,k] sin(frequency[i,k] t + phase[i,k])`` [N m].
@@ -63,6 +65,11 @@ class Disturbance:
         """``amplitude_i sin(frequency_i t + phase_i)`` [N m, rad/s, rad] per coordinate."""
         a, w, p = (vector(n, x) for n, x in (("amplitude", amplitude), ("frequency", frequency), ("phase", phase)))
         size = max(a.shape[0], w.shape[0], p.shape[0])
+        lengths = {"amplitude": a.shape[0], "frequency": w.shape[0], "phase": p.shape[0]}
+        if any(n not in (1, size) for n in lengths.values()):
+            given = ", ".join(f"{k} {n}" for k, n in lengths.items())
+            raise ConfigError(f"sinusoid: amplitude, frequency and phase must each have 1 entry (for every "
+                              f"coordinate) or the same number, one per coordinate; got {given}")
         col = [np.broadcast_to(x, size)[:, None] for x in (a, w, p)]
         return cls(col[0], col[1], col[2], description={"kind": "sinusoid", "amplitude": a.tolist(),
                                                          "frequency": w.tolist(), "phase": p.tolist()})
@@ -73,16 +80,14 @@ class Disturbance:
 
         ``n_terms`` sinusoids per coordinate at frequencies drawn uniformly in (0, bandwidth] with uniform random
         phases, each of amplitude ``rms sqrt(2 / n_terms)`` (so the long-run RMS is ``rms``); reproducible from
-        ``seed``; independent between coordinates.
+        ``seed`` (an integer >= 0); independent between coordinates.
         """
         r = nonnegative("rms", rms)
         if not (isinstance(bandwidth, int | float) and bandwidth > 0 and np.isfinite(bandwidth)):
             raise ConfigError(f"bandwidth must be a positive number of Hz, got {bandwidth!r}")
         if isinstance(n_terms, bool) or not isinstance(n_terms, int) or n_terms < 1:
             raise ConfigError(f"n_terms must be a positive integer, got {n_terms!r}")
-        if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
-            raise ConfigError(f"seed must be an integer, got {seed!r}")
-        rng = np.random.default_rng(int(seed))
+        rng = np.random.default_rng(_seed("seed", seed))
         size = r.shape[0]
         w = 2.0 * np.pi * bandwidth * (1.0 - rng.random((size, n_terms)))  # in (0, 2 pi bandwidth]
         ph = rng.uniform(0.0, 2.0 * np.pi, (size, n_terms))
@@ -125,6 +130,7 @@ class Disturbance:
             raise ConfigError(f"disturbance ({kind}): {exc}") from None
 
 
+@check_keywords
 @dataclass(frozen=True, eq=False)
 class MeasurementNoise:
     """Gaussian noise on the measured q [rad] and dq [rad/s], and an encoder resolution on q [rad].
@@ -132,7 +138,7 @@ class MeasurementNoise:
     Args:
         sigma_q, sigma_dq: standard deviations (scalar or per coordinate), >= 0.
         resolution: encoder quantum of q per coordinate [rad], >= 0 (0: none).
-        seed: integer seed of the noise sequence.
+        seed: seed of the noise sequence, an integer >= 0.
     """
 
     sigma_q: np.ndarray
@@ -142,12 +148,11 @@ class MeasurementNoise:
 
     def __init__(self, sigma_q: ArrayLike = 0.0, sigma_dq: ArrayLike = 0.0, resolution: ArrayLike = 0.0,
                  seed: int = 0) -> None:
-        if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
-            raise ConfigError(f"seed must be an integer, got {seed!r}")
+        seed = _seed("seed", seed)
         object.__setattr__(self, "sigma_q", nonnegative("sigma_q", sigma_q))
         object.__setattr__(self, "sigma_dq", nonnegative("sigma_dq", sigma_dq))
         object.__setattr__(self, "resolution", nonnegative("resolution", resolution))
-        object.__setattr__(self, "seed", int(seed))
+        object.__setattr__(self, "seed", seed)
 
     def table(self, n_samples: int, m: int) -> np.ndarray:
         """(n_samples, 2m) noise added at each sample: columns q then dq."""
@@ -172,6 +177,7 @@ class MeasurementNoise:
                 "resolution": self.resolution.tolist(), "seed": self.seed}
 
 
+@check_keywords
 @dataclass(frozen=True, eq=False)
 class Environment:
     """Disturbance, measurement noise and input delay of a run (each None / 0 = off).
@@ -199,7 +205,18 @@ class Environment:
         return self.noise is not None or self.delay_samples > 0
 
     def pack(self, m: int, n_samples: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
-        """(disturbance, noise table, quanta, delay buffer, delay) for the driver; empty arrays for parts off."""
+        """(disturbance, noise table, quanta, delay buffer, delay) for the driver; empty arrays for parts off.
+
+        ``n_samples``: the run's zero-order-hold samples, ``t_final / sample_period + 1`` (t = 0 .. t_final; 0 for a
+        continuous controller). A delay of at least the run (``delay_samples >= n_samples - 1``: the command of
+        sample 0 would act at or after t_final, so no command ever reaches the actuators) is a ConfigError.
+        """
+        k = int(self.delay_samples)
+        if k > 0 and k >= n_samples - 1:
+            longest = f"use delay_samples <= {n_samples - 2}" if n_samples > 2 else "shorten the delay"
+            raise ConfigError(f"delay_samples = {k} is at least as long as the run ({max(n_samples - 1, 0)} sample "
+                              f"periods from t = 0 to t_final): no command would ever reach the actuators; {longest}"
+                              " or lengthen the run")
         dist = np.zeros(0) if self.disturbance is None else self.disturbance.pack(m)
         if self.noise is not None and self.noise.has_noise:
             noise = self.noise.table(n_samples, m)
@@ -207,7 +224,6 @@ class Environment:
             noise = np.zeros((0, 2 * m))
         quanta = np.zeros(0) if self.noise is None or not np.any(self.noise.resolution > 0) \
             else self.noise.quanta(m)
-        k = int(self.delay_samples)
         return dist, noise, quanta, np.zeros((k + 1, m)), k
 
     def to_dict(self) -> dict[str, Any]:

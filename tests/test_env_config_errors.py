@@ -1,0 +1,190 @@
+"""Bad operating-environment and actuator configurations are one-line ConfigErrors naming the key, in Python and
+through ``spacerobot run``: negative seeds, sinusoid parameters of different lengths, unknown keywords, a delay
+as long as the run, and torque limits written as a negative ``upper``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import spacerobot as sr
+from cli_in_process import cli
+from spacerobot import scenarios
+from spacerobot.actuators import Actuator, DeadZone, Saturation
+from spacerobot.environment import Disturbance, Environment, MeasurementNoise
+from spacerobot.errors import ConfigError, UnknownKeywordError
+
+ROBOT = sr.Robot.paper()
+PD = sr.PD.default(ROBOT)
+
+
+# -- seeds -------------------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("make", [lambda s: MeasurementNoise(sigma_q=1e-3, seed=s),
+                                  lambda s: Disturbance.band_limited(1.0, 2.0, s)], ids=["noise", "band_limited"])
+@pytest.mark.parametrize("bad", [-1, -4, np.int64(-2)])
+def test_a_negative_seed_is_refused_when_made_with_the_allowed_range(make, bad) -> None:
+    with pytest.raises(ConfigError, match=r"^seed must be an integer >= 0 \(a random seed\), got -\d$"):
+        make(bad)
+
+
+@pytest.mark.parametrize("bad", [True, 1.0, "3", None])
+def test_a_seed_that_is_no_integer_is_refused(bad) -> None:
+    for make in (lambda: MeasurementNoise(seed=bad), lambda: Disturbance.band_limited(1.0, 2.0, bad)):
+        with pytest.raises(ConfigError, match=r"^seed must be an integer >= 0, got "):
+            make()
+
+
+def test_valid_seeds_still_give_the_same_numbers() -> None:
+    n = MeasurementNoise(sigma_q=1.0, seed=np.int64(5))
+    assert n.seed == 5 and type(n.seed) is int
+    np.testing.assert_array_equal(n.table(3, 1), MeasurementNoise(sigma_q=1.0, seed=5).table(3, 1))
+    np.testing.assert_array_equal(n.table(3, 1)[:, :1], np.random.default_rng(5).standard_normal((3, 2))[:, :1])
+    big = Disturbance.band_limited(1.0, 2.0, 2**70)  # NumPy takes seeds of any size
+    assert big.description["seed"] == 2**70
+
+
+PD_ENV = """
+schema_version = 1
+name = "pd_env"
+title = "PD with an environment"
+[robot]
+masses = [40.0, 4.0, 3.0]
+inertias = [16.67, 1.5, 1.5]
+lengths = [1.0, 1.0, 1.0]
+com_offsets = [0.5, 0.5, 0.5]
+[actuator.dead_zone]
+b_right = [5.0, 5.0, 5.0]
+b_left = [-5.0, -5.0, -5.0]
+h_right = [1.0, 1.0, 1.0]
+h_left = [1.0, 1.0, 1.0]
+[environment]
+delay_samples = 2
+[environment.noise]
+sigma_q = 0.001
+seed = 3
+[controller]
+type = "pd"
+kp = [800.0, 250.0, 55.0]
+kd = [330.0, 100.0, 22.0]
+[reference]
+type = "sum_of_sines"
+amplitude = [[1.0]]
+frequency = [[1.0]]
+phase = [[0.0]]
+offset = [0.0, 0.0, 0.0]
+[initial_state]
+q0 = [0.1, 0.1, 0.1]
+dq0 = [0.0, 0.0, 0.0]
+[solver]
+method = "rk4"
+t_final = 0.2
+dt = 0.001
+record_dt = 0.001
+sample_period = 0.002
+state_limit = 1000000.0
+"""
+
+
+@pytest.mark.parametrize(("override", "key"), [
+    ("environment.noise.seed=-1", "environment.noise.seed"),
+    ('environment.disturbance={kind="band_limited", rms=1.0, bandwidth=2.0, seed=-4}',
+     "environment.disturbance.seed"),
+])
+def test_a_negative_seed_in_a_scenario_is_a_one_line_error_naming_the_key(tmp_path: Path, override, key) -> None:
+    f = tmp_path / "pd_env.toml"
+    f.write_text(PD_ENV, encoding="utf-8")
+    r = cli("run", str(f), "--no-figures", "--out", str(tmp_path / "out"), "--set", override)
+    assert r.returncode == 2, (r.stdout, r.stderr)
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and key + ": must be an integer >= 0" in lines[0], r.stderr
+    assert "internal error" not in r.stderr and not (tmp_path / "out").exists()
+
+
+# -- sinusoid ----------------------------------------------------------------------------------------------------
+def test_sinusoid_parameters_of_different_lengths_name_the_parameters_and_lengths() -> None:
+    with pytest.raises(ConfigError, match="amplitude 2, frequency 3, phase 1"):
+        Disturbance.sinusoid([1.0, 2.0], [1.0, 2.0, 3.0])
+    with pytest.raises(ConfigError, match="amplitude 3, frequency 1, phase 2"):
+        Disturbance.sinusoid([1.0, 2.0, 3.0], 1.0, [0.0, 0.1])
+    d = Disturbance.sinusoid([1.0, 2.0, 3.0], 2.0, 0.5)  # one entry broadcasts to every coordinate
+    np.testing.assert_array_equal(d.frequency[:, 0], [2.0, 2.0, 2.0])
+    np.testing.assert_allclose(d.evaluate([0.3], 3)[0], np.array([1.0, 2.0, 3.0]) * np.sin(0.6 + 0.5), atol=1e-15)
+
+
+def test_the_toml_sinusoid_still_reports_the_key() -> None:
+    d = scenarios.loads(PD_ENV).raw
+    d = {**d, "environment": {"disturbance": {"kind": "sinusoid", "amplitude": [1.0, 2.0],
+                                              "frequency": [1.0, 2.0, 3.0]}}}
+    with pytest.raises(ConfigError, match=r"environment\.disturbance\.amplitude"):
+        scenarios.from_dict(d)
+
+
+# -- unknown keywords --------------------------------------------------------------------------------------------
+@pytest.mark.parametrize(("make", "word", "allowed"), [
+    (lambda: Environment(delay=2), "delay", "delay_samples"),
+    (lambda: Actuator(saturaton=Saturation(5.0)), "saturaton", "saturation"),
+    (lambda: MeasurementNoise(sigma=1.0), "sigma", "sigma_q"),
+    (lambda: Disturbance(amp=1.0), "amp", "amplitude"),
+    (lambda: DeadZone(b_rigth=1.0), "b_rigth", "b_right"),
+    (lambda: Saturation(5.0, low=-1.0), "low", "lower"),
+])
+def test_an_unknown_keyword_is_a_config_error_naming_it_and_the_allowed_ones(make, word, allowed) -> None:
+    with pytest.raises(ConfigError) as info:
+        make()
+    msg = str(info.value)
+    assert isinstance(info.value, UnknownKeywordError) and isinstance(info.value, TypeError)  # as Python's own
+    assert f"unknown keyword(s) [{word!r}]" in msg and repr(allowed) in msg and "\n" not in msg
+
+
+def test_known_keywords_and_positional_arguments_still_work() -> None:
+    a = Actuator(dead_zone=DeadZone(b_right=4.0, b_left=-3.0), saturation=Saturation(upper=9.0), free_base=True)
+    assert a.saturation.upper.tolist() == [9.0] and a.dead_zone.b_left.tolist() == [-3.0]
+    assert Environment(None, MeasurementNoise(0.1, seed=2), 3).delay_samples == 3
+    dz = DeadZone.paper()
+    assert Actuator(dz) == Actuator(dead_zone=dz)  # Actuator keeps its dataclass equality
+
+
+# -- delay against the run's length ------------------------------------------------------------------------------
+def _delayed(k: int, t_final: float = 0.2):
+    return sr.simulate(ROBOT, PD, sr.SumOfSines(0.0, 0.0, offset=[0.2, 0.1, 0.0]), q0=[0.0, 0.0, 0.0],
+                       t_final=t_final, dt=1e-3, record_dt=1e-3, sample_period=2e-3,
+                       environment=Environment(delay_samples=k))
+
+
+@pytest.mark.parametrize("k", [10**6, 100, 101])
+def test_a_delay_at_least_as_long_as_the_run_is_refused(k) -> None:
+    # 0.2 s sampled every 2 ms: 101 samples, 100 sample periods; a delay of 100 would act first at t_final
+    with pytest.raises(ConfigError, match=rf"^delay_samples = {k} is at least as long as the run \(100 sample "
+                                          r"periods.*use delay_samples <= 99"):
+        _delayed(k)
+
+
+def test_the_longest_allowed_delay_reaches_the_actuators_in_the_last_period() -> None:
+    res = _delayed(99)
+    assert res.ok
+    late = res.t >= 99 * 2e-3 - 1e-12
+    assert np.all(res.tau[~late] == 0.0) and np.any(res.tau[late] != 0.0)
+
+
+def test_a_scenario_with_too_long_a_delay_is_a_one_line_error(tmp_path: Path) -> None:
+    f = tmp_path / "pd_env.toml"
+    f.write_text(PD_ENV, encoding="utf-8")
+    r = cli("run", str(f), "--no-figures", "--out", str(tmp_path / "out"), "--set",
+            "environment.delay_samples=1000000")
+    assert r.returncode == 2, (r.stdout, r.stderr)
+    assert len(r.stderr.strip().splitlines()) == 1 and "delay_samples = 1000000" in r.stderr
+
+
+# -- saturation --------------------------------------------------------------------------------------------------
+def test_a_negative_upper_without_lower_says_what_was_written_and_the_rule() -> None:
+    with pytest.raises(ConfigError, match=r"^upper = -5.0 must be > 0 when lower is not given \(the limits are "
+                                          r"then \+-upper\)"):
+        Saturation(upper=-5)
+    with pytest.raises(ConfigError, match=r"^upper = 0.0 \(joint 1\) must be > 0"):
+        Saturation(upper=[5.0, 0.0, 2.0])
+    with pytest.raises(ConfigError, match=r"joint 0: lower = -3\.0 must be below upper = -5\.0"):
+        Saturation(upper=-5, lower=-3)
+    s = Saturation(upper=-1.0, lower=-4.0)  # limits below 0, written with both bounds
+    assert s(np.array([0.0]))[0] == -1.0
