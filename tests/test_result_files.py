@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from spacerobot._files import OUTPUT_MARKERS, _host_tag, commit_folder, remove_stale_tmp, tmp_sibling
+from spacerobot.errors import ConfigError
 from spacerobot.result import _ARRAYS, FILE_FORMAT, SimulationResult
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -174,3 +175,70 @@ def test_commit_folder_still_replaces_a_spacerobot_folder_whole(tmp_path):
     commit_folder(tmp, out)
     assert sorted(x.name for x in out.iterdir()) == ["run.json"]
     assert sorted(x.name for x in tmp_path.iterdir()) == ["o"]
+
+
+# -- save and load take the same names; a file that is not a result says what to pass --------------------------
+@pytest.mark.parametrize(("given", "written"), [("noext_result", "noext_result.npz"), ("run.dat", "run.dat.npz"),
+                                                ("r.npz", "r.npz")])
+def test_load_accepts_the_name_save_accepted(tmp_path: Path, given: str, written: str) -> None:
+    res = fake(n=11)
+    out = res.save(tmp_path / given)
+    assert out == tmp_path / written and out.is_file()
+    _same(SimulationResult.load(tmp_path / given), res)
+    _same(SimulationResult.load(str(tmp_path / given)), res)
+
+
+def test_a_missing_result_names_both_names_tried(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match=r"^no result file at .*nothing \(nor .*nothing\.npz\)$"):
+        SimulationResult.load(tmp_path / "nothing")
+    with pytest.raises(ConfigError, match=r"^no result file at .*gone\.npz$"):
+        SimulationResult.load(tmp_path / "gone.npz")
+    fake(n=5).save(tmp_path / "run" / "result.npz")
+    with pytest.raises(ConfigError, match=r"run is a folder, not a result file; pass .*run/result\.npz$"):
+        SimulationResult.load(tmp_path / "run")
+
+
+SCENARIO_TEXT = 'schema_version = 1\nname = "pd_env"\n[solver]\nmethod = "rk4"\n'
+
+
+@pytest.mark.parametrize(("name", "content", "says"), [
+    ("pd_env.toml", SCENARIO_TEXT, r"is a TOML file \(a scenario\?\), not a spacerobot result: run it first with "
+                                   r"`spacerobot run .*pd_env\.toml --out DIR`, then pass DIR \(or DIR/result\.npz\)"),
+    ("scenario.txt", SCENARIO_TEXT, r"is a TOML file"),
+    ("notes.npz", "just some words\n", r"is not a spacerobot result file \(not a \.npz archive\); a result is the "
+                                       r"result\.npz that `spacerobot run` writes"),
+    ("empty.npz", "", r"is empty"),
+])
+def test_a_file_that_is_not_a_result_says_what_it_is_not_and_never_suggests_unpickling(
+        tmp_path: Path, name: str, content: str, says: str) -> None:
+    f = tmp_path / name
+    f.write_text(content, encoding="utf-8")
+    with pytest.raises(ConfigError, match=says) as info:
+        SimulationResult.load(f)
+    assert "pickle" not in str(info.value) and "\n" not in str(info.value)
+
+
+def test_foreign_archives_are_refused_without_unpickling(tmp_path: Path) -> None:
+    np.save(tmp_path / "a.npy", np.zeros(3))
+    with pytest.raises(ConfigError, match=r"a\.npy is a single NumPy array \(\.npy\)"):
+        SimulationResult.load(tmp_path / "a.npy")
+    np.savez(tmp_path / "other.npz", x=np.zeros(3))
+    with pytest.raises(ConfigError, match=r"is a NumPy \.npz archive but not a spacerobot result file"):
+        SimulationResult.load(tmp_path / "other.npz")
+    arrays = {k: np.zeros((2, 1)) for k in _ARRAYS}
+    np.savez(tmp_path / "objects.npz", header=np.array([{"format": FILE_FORMAT}], dtype=object), **arrays)
+    with pytest.raises(ConfigError) as info:
+        SimulationResult.load(tmp_path / "objects.npz")
+    msg = str(info.value)
+    assert "holds pickled Python objects, which are never loaded" in msg and "allow_pickle" not in msg
+
+
+def test_the_animate_command_on_a_scenario_file_says_to_run_it_first(tmp_path: Path) -> None:
+    from cli_in_process import cli
+
+    f = tmp_path / "pd_env.toml"
+    f.write_text(SCENARIO_TEXT, encoding="utf-8")
+    r = cli("animate", str(f), "-o", str(tmp_path / "x.mp4"))
+    assert r.returncode == 2, (r.stdout, r.stderr)
+    assert len(r.stderr.strip().splitlines()) == 1 and "run it first with `spacerobot run" in r.stderr
+    assert "pickle" not in r.stderr and not (tmp_path / "x.mp4").exists()

@@ -157,12 +157,13 @@ class SimulationResult:
     def save(self, path: str | os.PathLike[str]) -> Path:
         """Write every array and the metadata to ``path`` (.npz), losslessly, compressed and atomically.
 
+        A path that does not end in ``.npz`` gets it appended (``"run"`` -> ``run.npz``, ``"run.dat"`` ->
+        ``run.dat.npz``), as NumPy does; the path written is returned, and :meth:`load` accepts the same name.
+
         The arrays are stored bit for bit (``np.savez_compressed``: deflate, lossless). The file is written
         beside its destination and renamed into place, so an existing file is never left half-written.
         """
-        p = Path(path)
-        if p.suffix != ".npz":
-            p = p.with_suffix(p.suffix + ".npz") if p.suffix else p.with_suffix(".npz")
+        p = result_path(path)
         header = {
             "format": FILE_FORMAT,
             "status": self.status,
@@ -178,17 +179,37 @@ class SimulationResult:
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> SimulationResult:
-        """Read a file written by :meth:`save` (compressed, or uncompressed as written before 0.2); a missing or
-        foreign file raises ``ConfigError``."""
+        """Read a file written by :meth:`save` (compressed, or uncompressed as written before 0.2).
+
+        ``path`` may be given as it was to :meth:`save`: without ``.npz``, the name ``save`` wrote is read if
+        ``path`` itself does not exist. A missing file, or one that is not a result (a scenario TOML, another
+        archive), raises a one-line ``ConfigError`` saying what to pass instead. Nothing is ever unpickled.
+        """
         p = Path(path)
         if not p.is_file():
-            raise ConfigError(f"no result file at {p}")
+            written = result_path(p)
+            if written != p and written.is_file():
+                p = written
+            elif p.is_dir():
+                hint = f"; pass {p / 'result.npz'}" if (p / "result.npz").is_file() else ""
+                raise ConfigError(f"{p} is a folder, not a result file{hint}")
+            else:
+                tried = f" (nor {written})" if written != p else ""
+                raise ConfigError(f"no result file at {p}{tried}")
+        _check_is_archive(p)
         try:
             with np.load(p, allow_pickle=False) as data:
+                if "header" not in data.files:
+                    raise ConfigError(f"{p} is a NumPy .npz archive but not a spacerobot result file (it has no "
+                                      f"header; results are written by `spacerobot run` or SimulationResult.save)")
                 header = json.loads(str(data["header"]))
                 arrays = {k: np.array(data[k]) for k in _ARRAYS}
         except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:  # JSONDecodeError: ValueError
-            raise ConfigError(f"{p} is not a spacerobot result file ({exc})") from None
+            if isinstance(exc, ConfigError):
+                raise
+            # NumPy's refusal of object arrays suggests allow_pickle=True: never pass that advice on
+            detail = "it holds pickled Python objects, which are never loaded" if "pickle" in str(exc) else str(exc)
+            raise ConfigError(f"{p} is not a spacerobot result file ({detail})") from None
         if not isinstance(header, dict) or header.get("format") != FILE_FORMAT:
             found = header.get("format") if isinstance(header, dict) else None
             raise ConfigError(f"{p} has format {found!r}, expected {FILE_FORMAT!r}")
@@ -228,6 +249,45 @@ class SimulationResult:
         from .animation import animate
 
         return animate(self, path, **options)
+
+
+def result_path(path: str | os.PathLike[str]) -> Path:
+    """The file :meth:`SimulationResult.save` writes for ``path``: ``path`` itself if it ends in ``.npz``, else
+    ``path`` with ``.npz`` appended."""
+    p = Path(path)
+    if p.suffix == ".npz":
+        return p
+    return p.with_suffix(p.suffix + ".npz") if p.suffix else p.with_suffix(".npz")
+
+
+def _check_is_archive(p: Path) -> None:
+    """A one-line ConfigError unless ``p`` starts like a zip archive (every result file is one), saying what the
+    file looks like and what to pass instead."""
+    try:
+        with p.open("rb") as fh:
+            head = fh.read(4096)
+    except OSError as exc:
+        raise ConfigError(f"cannot read {p}: {exc.strerror or exc}") from None
+    if head.startswith(b"PK\x03\x04") or head.startswith(b"PK\x05\x06"):  # a zip archive (or an empty one)
+        return
+    want = "a result is the result.npz that `spacerobot run` writes (or SimulationResult.save)"
+    if not head:
+        raise ConfigError(f"{p} is empty, not a spacerobot result file; {want}")
+    if head.startswith(b"\x93NUMPY"):
+        raise ConfigError(f"{p} is a single NumPy array (.npy), not a spacerobot result file; {want}")
+    if p.suffix.lower() == ".toml" or _looks_like_toml(head):
+        raise ConfigError(f"{p} is a TOML file (a scenario?), not a spacerobot result: run it first with "
+                          f"`spacerobot run {p} --out DIR`, then pass DIR (or DIR/result.npz)")
+    raise ConfigError(f"{p} is not a spacerobot result file (not a .npz archive); {want}")
+
+
+def _looks_like_toml(head: bytes) -> bool:
+    import tomllib
+
+    try:
+        return bool(tomllib.loads(head.decode("utf-8")))
+    except (UnicodeDecodeError, tomllib.TOMLDecodeError):
+        return False
 
 
 def _read_only(a: np.ndarray) -> np.ndarray:
