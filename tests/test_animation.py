@@ -386,3 +386,47 @@ def test_the_baked_trail_matches_a_whole_trail_redraw_and_survives_seeking_back(
     img3 = baked.draw(3)
     assert int(img3[late[1], late[0], :3].sum()) > 600
     np.testing.assert_array_equal(img3, whole.draw(3))  # one piece from the static background: identical
+
+
+# -- the GIF format's longest frame ---------------------------------------------------------------------------
+def test_a_gif_slower_than_the_format_allows_is_refused_with_the_smallest_fps(runs, tmp_path: Path) -> None:
+    assert an.GIF_MAX_DELAY_MS == 10 * 0xFFFF  # GIF89a: a 16-bit delay in 1/100 s, at most 655.35 s a frame
+    with pytest.raises(ConfigError, match=r"^fps = 0\.001 is too low for a GIF: a GIF frame lasts at most 655\.35 s "
+                                          r".*fps must be >= 0\.0015259"):
+        runs["coarse"].animate(tmp_path / "slow.gif", fps=1e-3)
+    assert not list(tmp_path.iterdir())
+    # the smallest allowed rate writes frames of exactly the longest delay the format holds
+    path = an.animate(synthetic(2), tmp_path / "slowest.gif", fps=an.GIF_MIN_FPS, speed=0.003)
+    with Image.open(path) as im:
+        assert im.n_frames == 2
+        delays = [(im.seek(i), im.info["duration"])[1] for i in range(im.n_frames)]
+    assert delays == [an.GIF_MAX_DELAY_MS] * 2
+
+
+def test_gif_delays_never_exceed_the_format_at_the_lowest_rate() -> None:
+    for fps in (an.GIF_MIN_FPS, an.GIF_MIN_FPS * (1 + 1e-12), 0.0016, 0.01):
+        d = an.gif_durations(50, fps)
+        assert max(d) <= an.GIF_MAX_DELAY_MS and all(x % 10 == 0 for x in d)
+        assert abs(sum(d) - 50_000 / fps) <= 10 * 50
+
+
+def test_a_gif_whose_merged_still_frames_outlast_the_format_is_a_config_error(tmp_path: Path) -> None:
+    robot = Robot.paper()
+    t = np.arange(0.0, 0.0041, 0.001)
+    q = np.tile([0.3, 0.2, 0.1], (t.size, 1))
+    still = SimulationResult(t=t, q=q, dq=0 * q, z=np.zeros((t.size, 0)), qd=q, dqd=0 * q, ddqd=0 * q, v=0 * q,
+                             tau=0 * q, meta={"robot": robot.to_dict()})
+    # 3 frames of 500 s each showing the same picture (clock 0.00 s): Pillow merges them into one of 1500 s
+    with pytest.raises(ConfigError, match=r"one still picture for more than 655\.35 s .*raise speed"):
+        an.animate(still, tmp_path / "still.gif", fps=0.002, speed=4e-6)
+    assert not list(tmp_path.iterdir())
+
+
+def test_cli_animate_of_a_too_slow_gif_exits_2_with_one_line(runs, tmp_path: Path, capsys) -> None:
+    npz = runs["coarse"].save(tmp_path / "result.npz")
+    with pytest.raises(SystemExit) as ex:
+        cli_main(["animate", str(npz), "-o", str(tmp_path / "slow.gif"), "--fps", "0.001"])
+    assert ex.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "fps must be >= 0.0015259" in err[0]
+    assert not (tmp_path / "slow.gif").exists()

@@ -50,6 +50,11 @@ __all__ = ["FrameGeometry", "FrameRenderer", "animate", "frame_geometry", "frame
            "stroboscope"]
 
 FORMATS = (".mp4", ".gif")
+#: the longest a GIF frame can last [ms]: its delay is a 16-bit count of hundredths of a second (GIF89a,
+#: Graphic Control Extension), 65535 cs = 655.35 s
+GIF_MAX_DELAY_MS = 655_350
+#: the lowest frame rate a GIF can play [frames/s]: one frame per 655.35 s
+GIF_MIN_FPS = 1000.0 / GIF_MAX_DELAY_MS
 FFMPEG_HINT = "install it with: pip install 'spacerobot[animation]' (or write a .gif, which needs only Pillow)"
 
 _BASE_FACE, _BASE_EDGE = "#b8c9e0", "#1f3b63"
@@ -545,9 +550,13 @@ def _write_mp4(renderer: FrameRenderer, path: str, quality: float, preset: str,
 
 
 def gif_durations(n_frames: int, fps: float) -> list[int]:
-    """Per-frame GIF delays [ms], multiples of 10 ms (GIF's unit) whose running sum tracks ``k / fps``."""
+    """Per-frame GIF delays [ms], multiples of 10 ms (GIF's unit) whose running sum tracks ``k / fps``.
+
+    Each is at most :data:`GIF_MAX_DELAY_MS` (at ``fps`` = :data:`GIF_MIN_FPS` a rounding of the running sum could
+    ask for 10 ms more than the format holds).
+    """
     ends = [10 * round(100 * (k + 1) / fps) for k in range(n_frames)]
-    return [max(10, b - a) for a, b in zip([0, *ends[:-1]], ends, strict=True)]
+    return [min(GIF_MAX_DELAY_MS, max(10, b - a)) for a, b in zip([0, *ends[:-1]], ends, strict=True)]
 
 
 def _write_gif(renderer: FrameRenderer, path: str, colors: int,
@@ -563,9 +572,14 @@ def _write_gif(renderer: FrameRenderer, path: str, colors: int,
 
     it = frames()
     first = next(it)
-    first.save(path, format="GIF", save_all=True, append_images=it, duration=gif_durations(renderer.n_frames,
-                                                                                            renderer.fps),
-               loop=0, optimize=False, disposal=1)
+    try:
+        first.save(path, format="GIF", save_all=True, append_images=it,
+                   duration=gif_durations(renderer.n_frames, renderer.fps), loop=0, optimize=False, disposal=1)
+    except OverflowError:  # Pillow merged identical frames into one longer than the format's delay field holds
+        raise ConfigError(f"the GIF would show one still picture for more than {GIF_MAX_DELAY_MS / 1000:g} s "
+                          f"(Pillow merges identical consecutive frames, and a GIF frame lasts at most "
+                          f"{GIF_MAX_DELAY_MS / 1000:g} s): raise speed (now {renderer.speed:g}) or fps, or write an "
+                          ".mp4") from None
 
 
 def animate(result: SimulationResult, path: str | os.PathLike[str], fps: float = 30.0, speed: float = 1.0,
@@ -580,7 +594,8 @@ def animate(result: SimulationResult, path: str | os.PathLike[str], fps: float =
     module docstring and :class:`FrameRenderer` for what a frame shows and for the other options.
     ``quality`` (1..10) sets the MP4's compression (5: crf 25) and ``preset`` the x264 speed/size trade-off
     ("superfast": ~25 % less encoding time, files ~2.3 times larger; "medium": smaller, slower);
-    ``gif_colors`` the GIF palette size (2..256).
+    ``gif_colors`` the GIF palette size (2..256); a GIF needs ``fps >= GIF_MIN_FPS`` (0.0015259: a GIF frame lasts
+    at most 655.35 s).
     MP4 frames are streamed to ffmpeg; Pillow keeps a GIF's frames in memory until it writes the file (about
     0.36 MB a frame at the default size), and GIFs are 5-6 times larger than MP4s: prefer MP4 for long clips.
     ``progress(done, total)`` is called every 30 frames and after the last. The file is written beside ``path``
@@ -599,6 +614,10 @@ def animate(result: SimulationResult, path: str | os.PathLike[str], fps: float =
         raise ConfigError(f"preset must be one of {X264_PRESETS}, got {preset!r}")
     if isinstance(gif_colors, bool) or not isinstance(gif_colors, int) or not 2 <= gif_colors <= 256:
         raise ConfigError(f"gif_colors must be an integer in [2, 256], got {gif_colors!r}")
+    if ext == ".gif" and _positive("fps", fps) < GIF_MIN_FPS:
+        raise ConfigError(f"fps = {fps:g} is too low for a GIF: a GIF frame lasts at most "
+                          f"{GIF_MAX_DELAY_MS / 1000:g} s (its delay is a 16-bit count of 1/100 s), so fps must be "
+                          f">= {GIF_MIN_FPS:.6g} (1/{GIF_MAX_DELAY_MS / 1000:g}); write an .mp4 for a slower clip")
     if ext == ".mp4":
         _ffmpeg()  # fail before rendering
     renderer = FrameRenderer(result, robot=robot, fps=fps, speed=speed, trail=trail, ghost=ghost,
