@@ -154,27 +154,36 @@ def _delayed(k: int, t_final: float = 0.2):
 
 
 @pytest.mark.parametrize("k", [10**6, 100, 101])
-def test_a_delay_at_least_as_long_as_the_run_is_refused(k) -> None:
-    # 0.2 s sampled every 2 ms: 101 samples, 100 sample periods; a delay of 100 would act first at t_final
-    with pytest.raises(ConfigError, match=rf"^delay_samples = {k} is at least as long as the run \(100 sample "
-                                          r"periods.*use delay_samples <= 99"):
-        _delayed(k)
+def test_a_scenario_delay_at_least_as_long_as_the_run_is_refused(k) -> None:
+    # 0.2 s sampled every 2 ms: 100 sample periods; a delay of 100 would act first at t_final
+    with pytest.raises(ConfigError, match=rf"environment\.delay_samples: {k} samples \({k * 0.002:g} s at "
+                                          r"solver\.sample_period = 0\.002 s\) is at least as long as the run "
+                                          r"\(solver\.t_final = 0\.2 s, 100 sample periods\).*use delay_samples "
+                                          r"<= 99 or lengthen the run$"):
+        scenarios.loads(PD_ENV, overrides=[f"environment.delay_samples={k}"])
 
 
 def test_the_longest_allowed_delay_reaches_the_actuators_in_the_last_period() -> None:
+    sc = scenarios.loads(PD_ENV, overrides=["environment.delay_samples=99"])
+    assert sc.environment.delay_samples == 99
     res = _delayed(99)
     assert res.ok
     late = res.t >= 99 * 2e-3 - 1e-12
     assert np.all(res.tau[~late] == 0.0) and np.any(res.tau[late] != 0.0)
+    # a one-step run of a delayed configuration (as `spacerobot run` warms up the compiled code) still runs
+    assert _delayed(2, t_final=1e-3).ok
 
 
-def test_a_scenario_with_too_long_a_delay_is_a_one_line_error(tmp_path: Path) -> None:
+def test_a_scenario_with_too_long_a_delay_is_a_one_line_error_and_a_valid_one_runs(tmp_path: Path) -> None:
     f = tmp_path / "pd_env.toml"
     f.write_text(PD_ENV, encoding="utf-8")
     r = cli("run", str(f), "--no-figures", "--out", str(tmp_path / "out"), "--set",
             "environment.delay_samples=1000000")
     assert r.returncode == 2, (r.stdout, r.stderr)
-    assert len(r.stderr.strip().splitlines()) == 1 and "delay_samples = 1000000" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and "environment.delay_samples: 1000000 samples" in r.stderr
+    assert not (tmp_path / "out").exists()
+    ok = cli("run", str(f), "--no-figures", "--out", str(tmp_path / "ok"))  # delay_samples = 2: runs
+    assert ok.returncode == 0, (ok.stdout, ok.stderr)
 
 
 # -- saturation --------------------------------------------------------------------------------------------------

@@ -207,16 +207,11 @@ class Environment:
     def pack(self, m: int, n_samples: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
         """(disturbance, noise table, quanta, delay buffer, delay) for the driver; empty arrays for parts off.
 
-        ``n_samples``: the run's zero-order-hold samples, ``t_final / sample_period + 1`` (t = 0 .. t_final; 0 for a
-        continuous controller). A delay of at least the run (``delay_samples >= n_samples - 1``: the command of
-        sample 0 would act at or after t_final, so no command ever reaches the actuators) is a ConfigError.
+        No check of the delay against the run here: short warm-up runs (one step) of a delayed scenario are
+        legitimate; a scenario's delay at least as long as its run is refused when it is loaded
+        (scenarios/build.py, ``check_environment``).
         """
         k = int(self.delay_samples)
-        if k > 0 and k >= n_samples - 1:
-            longest = f"use delay_samples <= {n_samples - 2}" if n_samples > 2 else "shorten the delay"
-            raise ConfigError(f"delay_samples = {k} is at least as long as the run ({max(n_samples - 1, 0)} sample "
-                              f"periods from t = 0 to t_final): no command would ever reach the actuators; {longest}"
-                              " or lengthen the run")
         dist = np.zeros(0) if self.disturbance is None else self.disturbance.pack(m)
         if self.noise is not None and self.noise.has_noise:
             noise = self.noise.table(n_samples, m)

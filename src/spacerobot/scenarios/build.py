@@ -161,7 +161,8 @@ def _check_task_space(r: TaskSpaceSpec, m: int) -> None:
 
 
 def check_environment(spec: ScenarioSpec, m: int) -> None:
-    """Check ``[environment]``: lengths against the m coordinates; noise and delay need a sampled controller."""
+    """Check ``[environment]``: lengths against the m coordinates; noise and delay need a sampled controller, and
+    the delay must be shorter than the run (``delay_samples < t_final / sample_period``)."""
     env = spec.environment
     if env is None:
         return
@@ -182,6 +183,18 @@ def check_environment(spec: ScenarioSpec, m: int) -> None:
         if env.delay_samples > 0:
             raise ConfigError("environment.delay_samples: an input delay counts samples of a sampled controller; set "
                               "solver.sample_period (and method = \"rk4\")")
+    elif env.delay_samples > 0:
+        # the command of sample 0 acts from t = k * sample_period: at or after t_final nothing ever reaches the
+        # actuators (the run would end "ok" with zero torque throughout). Checked here, on the planned run, and
+        # not in every simulate() call: short warm-up runs of the same scenario (spacerobot run) are fine.
+        sp, tf, k = spec.solver.sample_period, spec.solver.t_final, env.delay_samples
+        periods = round(tf / sp)
+        if k >= periods:
+            fix = f"use delay_samples <= {periods - 1}" if periods > 1 else "remove the delay"
+            raise ConfigError(f"environment.delay_samples: {k} samples ({k * sp:g} s at solver.sample_period = "
+                              f"{sp:g} s) is at least as long as the run (solver.t_final = {tf:g} s, {periods} "
+                              f"sample periods): no command would ever reach the actuators; {fix} or lengthen the "
+                              "run")
 
 
 #: Default of ``solver.state_limit``: |state| beyond it counts as diverged (as :func:`spacerobot.simulate`).
