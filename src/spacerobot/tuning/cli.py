@@ -6,7 +6,8 @@
 
 ``SPEC.toml`` may also be a shipped spec's name. Errors are one line with exit status 2; Ctrl-C keeps the
 finished batches (exit 130) and the same command resumes with the same history. A search that finds no
-feasible setting still exits 0 and says so (the least-violating one is written, labelled as such).
+feasible setting exits 1 (as a run that diverged does) after writing its results: the least-violating setting
+(``least_violating.toml``, labelled NOT feasible), top.csv, the figures and the report.
 """
 
 from __future__ import annotations
@@ -87,17 +88,42 @@ def run_cmd(
                              "same command again to resume\n")
             raise
     n = len(res.evals)
+    beyond = res.n_stored - n
+    kept = (f"; the folder holds {res.n_stored} candidates, the {beyond} beyond this budget are kept for a larger "
+            "one" if beyond > 0 else "")
     print(f"{sp.name}: {n} candidates x {len(sp.plants)} plants evaluated with {res.method} "
-          f"({res.batches_run} batches run, {res.batches_replayed} replayed) in {time.perf_counter() - t0:.1f} s")
+          f"({res.batches_run} batches run, {res.batches_replayed} replayed{kept}) in "
+          f"{time.perf_counter() - t0:.1f} s")
     gains = ", ".join(f"{k} = {v:.5g}" for k, v in res.best_gains.items())
     if res.feasible:
         print(f"best feasible ({res.n_feasible} of {n} feasible): cost {float(res.best['cost']):.6g}, worst peak "
               f"|tau| {float(res.best['worst_peak_torque']):.4g} N·m, worst RMSE after Ts "
-              f"{float(res.best['worst_rmse_after_ts']):.4g} rad; {gains}")
+              f"{_after_ts(sp, float(res.best['worst_rmse_after_ts']))}; {gains}")
     else:
         print(f"NO feasible candidate among {n}; the least-violating one (violation "
               f"{float(res.best['violation']):.4g}, NOT a solution): {gains}")
     print(f"wrote {res.scenario}" + (f" and {res.report}" if res.report else ""))
+    if not res.feasible:
+        sys.stderr.write(f"spacerobot: error: {sp.name}: no feasible candidate among {n} (results written to "
+                         f"{res.out})\n")
+        raise typer.Exit(1)
+
+
+def _after_ts(spec: Any, value: float) -> str:
+    """The worst RMSE after Ts for the summary [rad], or n/a with the reason when it is not a number."""
+    if value == value:
+        return f"{value:.4g} rad"
+    import numpy as np
+
+    from ..sim.streaming import paper_funnel
+
+    base = spec.base
+    funnel = base.funnel if base.funnel is not None else paper_funnel()
+    Ts = np.broadcast_to(np.atleast_1d(np.asarray(funnel.Ts, dtype=float)), (base.robot.n_dof,))
+    if np.any(Ts >= base.solver.t_final):
+        return (f"n/a (Ts = {float(Ts.max()):g} s >= t_final = {base.solver.t_final:g} s: the runs end before the "
+                "funnel's fixed time)")
+    return "n/a (a run recorded no sample after Ts)"
 
 
 @tune_app.command("list")

@@ -51,6 +51,12 @@ class TuneResult:
         report: ``report.html`` (None if not written).
         batches_run, batches_replayed: this session's; wall_s, cpu_s: this session's wall and CPU time of this
             process [s] (the workers' CPU time is not included).
+        n_stored: the candidates stored in the folder; more than ``len(evals)`` when the folder was searched
+            further before with a larger budget (those later batches stay on disk for a larger budget again, but
+            are not part of this budget's search: ``evals`` and every output are the first ``budget``'s).
+
+    ``evals`` is exactly the history of an uninterrupted search with this spec and budget (the last generation
+    completed), whatever the folder held before.
     """
 
     out: Path
@@ -67,6 +73,7 @@ class TuneResult:
     batches_replayed: int
     wall_s: float
     cpu_s: float
+    n_stored: int = 0
 
     @property
     def best_gains(self) -> dict[str, float]:
@@ -149,7 +156,8 @@ def tune(spec: TuneSpec | str | os.PathLike[str], out: str | os.PathLike[str], *
     Args:
         spec: a :class:`~spacerobot.tuning.spec.TuneSpec`, a tuning TOML file or a shipped spec name.
         out: the folder (created; reopened to resume: another spec there is refused).
-        budget: replaces the spec's budget (candidate evaluations; a larger one continues a finished search).
+        budget: replaces the spec's budget (candidate evaluations; a larger one continues a finished search, a
+            smaller one than the folder holds replays the first batches and reports that shorter search).
         workers, scheduler, executor, connect_timeout: where the runs go (as for campaigns): the built-in process
             pool (default: the usable cores), a Dask scheduler address, or an executor the caller owns.
         progress: called as ``progress(evaluations_done, budget, info)`` after every batch.
@@ -180,7 +188,10 @@ def tune(spec: TuneSpec | str | os.PathLike[str], out: str | os.PathLike[str], *
         else:
             run_de(x0, ev, sp.budget, seed=sp.seed, popsize=sp.popsize)
         description = pool.description
-        evals = store.read_evals(out_dir)
+        # the search this budget makes: the batches the optimiser asked for (a folder searched further with a
+        # larger budget keeps its later batches on disk, for a later larger budget, but they are not this search's)
+        stored = store.read_evals(out_dir)
+        evals = stored[stored["batch"] < ev.batch].reset_index(drop=True)
         best, feasible = best_row(evals)
         n_feasible = int((evals["feasible"].to_numpy(dtype=bool) & np.isfinite(evals["cost"].to_numpy(float))).sum())
         from .outputs import write_outputs
@@ -192,9 +203,10 @@ def tune(spec: TuneSpec | str | os.PathLike[str], out: str | os.PathLike[str], *
 
             report_path = write_report(out_dir, sp, evals, best, feasible, pool, method=method, note=note)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-    store.add_session(out_dir, {"started": started, "batches_run": ev.run, "batches_replayed": ev.replayed,
-                                "evaluations": len(evals), "wall_s": round(wall, 3), "cpu_s_driver": round(cpu, 3),
-                                "executor": description, "method": method})
+    store.add_session(out_dir, {"started": started, "budget": sp.budget, "batches_run": ev.run,
+                                "batches_replayed": ev.replayed, "evaluations": len(evals),
+                                "evaluations_stored": len(stored), "wall_s": round(wall, 3),
+                                "cpu_s_driver": round(cpu, 3), "executor": description, "method": method})
     return TuneResult(out=out_dir, spec=sp, evals=evals, best=best, feasible=feasible, n_feasible=n_feasible,
                       method=method, note=note, scenario=scenario_path, report=report_path, batches_run=ev.run,
-                      batches_replayed=ev.replayed, wall_s=wall, cpu_s=cpu)
+                      batches_replayed=ev.replayed, wall_s=wall, cpu_s=cpu, n_stored=len(stored))

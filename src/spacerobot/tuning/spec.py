@@ -12,6 +12,9 @@ A tuning file::
     seed = 0
 
     [solver]          # changes to the scenario's [solver]; defaults: dopri5, rtol 1e-6, atol 1e-8, record_dt 0.01
+                      # (these replace the scenario's own unless written here: method = "rk4" keeps a fixed
+                      # step and a zero-order hold; the metrics, peak |tau| included, are judged on the
+                      # record_dt grid, so a peak between records is missed: record_dt = 0.001 to judge at 1 ms)
 
     [[gain]]          # one tuned value (one coordinate of the search space)
     path = "controller.K3[0]"         # a value path, or a list of paths that all get this value
@@ -76,7 +79,15 @@ from pydantic import BeforeValidator, Field, ValidationError
 
 from .._toml_files import parse_toml, read_text, shipped_file, shipped_stems
 from ..campaigns.requirement import BOOL_METRICS, PER_COORDINATE, Requirement, parse_requirement
-from ..campaigns.spec import ParameterSpec, SolverChanges, _plain, _read_base, _solver_table, refuse_chatter
+from ..campaigns.spec import (
+    SOLVER_DEFAULTS,
+    ParameterSpec,
+    SolverChanges,
+    _plain,
+    _read_base,
+    _solver_table,
+    refuse_chatter,
+)
 from ..campaigns.spec import from_dict as campaign_from_dict
 from ..errors import ConfigError
 from ..result import coordinate_names
@@ -454,11 +465,13 @@ def _from_dict(raw: Mapping[str, Any], *, base_dir: Path | None, budget: int | N
         raise ConfigError(f"constraints.peak_torque: must be a finite number > 0 N·m, got {c.peak_torque!r}")
     # the base scenario, with the overrides and solver changes (as campaigns do)
     scen_raw, scen_source = _read_base(spec.scenario, base_dir)
+    scen_raw_solver = scen_raw.get("solver") if isinstance(scen_raw.get("solver"), Mapping) else {}
     scen_raw["solver"] = _solver_table(scen_raw, spec.solver)
     try:
         base = scenario_from_dict(scen_raw, source=scen_source, overrides=spec.overrides)
     except ConfigError as exc:
-        raise ConfigError(f"scenario {spec.scenario!r} with the spec's [solver] and overrides: {exc}") from None
+        hint = _solver_hint(data, scen_raw, scen_raw_solver, spec)
+        raise ConfigError(f"scenario {spec.scenario!r} with the spec's [solver] and overrides: {exc}{hint}") from None
     refuse_chatter(base, spec.solver.method is not None)
     braw = _plain(base.raw)
     m = base.robot.n_dof
@@ -495,6 +508,38 @@ def _from_dict(raw: Mapping[str, Any], *, base_dir: Path | None, budget: int | N
                               f"{exc}") from None
     plants, notes = _plants(spec, braw)
     return TuneSpec(**{**tmp.__dict__, "plants": plants, "notes": notes})
+
+
+def _solver_hint(raw: Mapping[str, Any], scen_raw: dict[str, Any], scenario_solver: Mapping[str, Any],
+                 spec: TuneFile) -> str:
+    """What the spec's [solver] defaults put in place of the scenario's own settings, when that (and not the
+    user's own changes) made the scenario invalid; "" otherwise.
+
+    A tuning spec's [solver] starts from SOLVER_DEFAULTS (dopri5, rtol 1e-6, atol 1e-8, record_dt 0.01) over the
+    scenario's [solver]; a scenario that needs something else (rk4 for a zero-order hold, say) then fails with
+    the scenario's message, which names settings the user never wrote.
+    """
+    given = spec.solver
+    changed = {k: v for k, v in SOLVER_DEFAULTS.items()
+               if getattr(given, k) is None and scenario_solver.get(k, v) != v}
+    if not changed:
+        return ""
+    without = {**scen_raw, "solver": {**scenario_solver, **{k: v for k, v in given.model_dump().items()
+                                                            if v is not None}}}
+    try:
+        scenario_from_dict(without, source="", overrides=spec.overrides)
+    except ConfigError:
+        return ""  # invalid with the scenario's own solver settings too: the defaults are not the cause
+    where = "has no [solver] table" if "solver" not in raw else "does not set " + ", ".join(sorted(changed))
+    was = ", ".join(f"{k} = {_toml(scenario_solver[k])}" for k in changed)
+    now = ", ".join(f"{k} = {_toml(v)}" for k, v in changed.items())
+    return (f" (the spec {where}, so the tuning defaults replaced the scenario's {was} with {now}; to keep the "
+            f"scenario's, write them in the spec's [solver] table: {was})")
+
+
+def _toml(v: Any) -> str:
+    """``v`` as written in TOML (a string quoted, a number as short as it reads)."""
+    return json.dumps(v) if isinstance(v, str) else f"{v:g}" if is_number(v) else str(v)
 
 
 def loads(text: str, *, source: str = "<string>", base_dir: str | Path | None = None,
