@@ -20,8 +20,19 @@ Rules:
   coordinates (NaN if any coordinate is NaN), ``any(b)`` / ``all(b)`` over a true/false metric, ``abs(x)`` is
   elementwise.
 - ``in_funnel_after_ts`` (and ``ok``) are true/false; used bare, ``in_funnel_after_ts`` means "on every
-  coordinate". n/a (Ts >= t_final) counts as not holding, as a NaN does in any comparison.
+  coordinate".
 - ``and``, ``or``, ``not``, ``+ - * /``, numbers, ``true``/``false`` (also ``True``/``False``).
+- **n/a is unknown** (three-valued, Kleene logic). A metric that does not exist for a run (n/a, e.g. every
+  after-Ts metric when Ts >= t_final, or of a run that stopped before Ts) is NaN, and so is arithmetic on it
+  (and ``0 / 0``). A comparison with a NaN, and a bare true/false metric that is n/a, is *unknown*; ``not
+  unknown`` is unknown; ``false and unknown`` is false, ``true or unknown`` is true, any other ``and``/``or``
+  with an unknown is unknown. Over the coordinates, "holds on every coordinate" and ``all(b)`` are false if one
+  coordinate is false, else unknown if one is unknown; ``any(b)`` is true if one is true, else unknown if one is
+  unknown. A run meets the requirement only if the whole expression is **true**: unknown counts as not met, so
+  ``not (rmse_after_ts > 1e-9)`` and ``rmse_after_ts <= 1e-9`` agree (De Morgan's laws hold).
+
+:meth:`Requirement.evaluate` is the expression alone; a campaign's ``success`` is :meth:`Requirement.success`:
+the run completed (status "ok") **and** the expression is true, whatever the expression says about ``ok``.
 """
 
 from __future__ import annotations
@@ -53,7 +64,9 @@ _ARITH = {ast.Add: np.add, ast.Sub: np.subtract, ast.Mult: np.multiply, ast.Div:
 
 @dataclass(frozen=True)
 class _Val:
-    """A value during evaluation: ``arr`` of shape (R,) or (R, m) (``per`` true), kind "num" or "bool"."""
+    """A value during evaluation: ``arr`` (float) of shape (R,) or (R, m) (``per`` true), kind "num" or "bool".
+
+    A "bool" holds 1.0 (true), 0.0 (false) or NaN (unknown: it involves an n/a value)."""
 
     arr: np.ndarray
     per: bool
@@ -80,10 +93,21 @@ class Requirement:
 
     def evaluate(self, table: Mapping[str, Any]) -> np.ndarray:
         """True/false per run of ``table`` (a DataFrame or a dict of columns: ``status``, ``status_time`` and
-        ``<metric>.<coordinate>``)."""
+        ``<metric>.<coordinate>``): true where the expression is true; false where it is false or unknown
+        (it depends on an n/a value; see the module docstring)."""
+        return self.truth(table) == 1.0
+
+    def truth(self, table: Mapping[str, Any]) -> np.ndarray:
+        """The three-valued truth of the expression per run: 1.0 (true), 0.0 (false) or NaN (unknown)."""
         status = np.asarray(table["status"], dtype=object)
         val = _eval(self.tree.body, table, self.coordinates, len(status))
-        return _truth(val)
+        return _every(val)
+
+    def success(self, table: Mapping[str, Any]) -> np.ndarray:
+        """A campaign's ``success`` per run: the run completed (status "ok") and the expression is true. A run
+        that stopped (diverged, left the funnel, invalid, ...) is never a success, whatever the expression says."""
+        status = np.asarray(table["status"], dtype=object)
+        return (status == "ok") & self.evaluate(table)
 
 
 def _name_of(node: ast.AST) -> tuple[str, str | None] | None:
@@ -187,65 +211,76 @@ def _column(table: Mapping[str, Any], key: str, n: int) -> np.ndarray:
         raise ConfigError(f"requirement: the table has no column {key!r}") from None
 
 
+def _bools(arr: np.ndarray) -> np.ndarray:
+    """A true/false metric's column as three-valued floats: 1.0 where it is 1, NaN where n/a, else 0.0."""
+    return np.where(np.isnan(arr), np.nan, (arr == 1.0).astype(float))
+
+
+def _kleene_all(arr: np.ndarray, axis: int) -> np.ndarray:
+    """Kleene conjunction along ``axis``: false if one entry is false, else unknown if one is unknown, else true."""
+    return np.where((arr == 0.0).any(axis=axis), 0.0, np.where(np.isnan(arr).any(axis=axis), np.nan, 1.0))
+
+
+def _kleene_any(arr: np.ndarray, axis: int) -> np.ndarray:
+    """Kleene disjunction along ``axis``: true if one entry is true, else unknown if one is unknown, else false."""
+    return np.where((arr == 1.0).any(axis=axis), 1.0, np.where(np.isnan(arr).any(axis=axis), np.nan, 0.0))
+
+
 def _eval(node: ast.AST, table: Mapping[str, Any], coords: tuple[str, ...], n: int) -> _Val:
     name = _name_of(node)
     if name is not None:
         base, coord = name
         if base in ("True", "False"):
-            return _Val(np.full(n, base == "True"), False, "bool")
+            return _Val(np.full(n, float(base == "True")), False, "bool")
         if base == "ok":
-            return _Val(np.asarray(table["status"], dtype=object) == "ok", False, "bool")
+            return _Val((np.asarray(table["status"], dtype=object) == "ok").astype(float), False, "bool")
         if base == "status_time":
             return _Val(_column(table, "status_time", n), False, "num")
         kind = "bool" if base in BOOL_METRICS else "num"
         if coord is not None:
             arr = _column(table, f"{base}.{coord}", n)
-            return _Val(arr == 1.0 if kind == "bool" else arr, False, kind)
+            return _Val(_bools(arr) if kind == "bool" else arr, False, kind)
         arr = np.stack([_column(table, f"{base}.{c}", n) for c in coords], axis=1)
-        return _Val(arr == 1.0 if kind == "bool" else arr, True, kind)
+        return _Val(_bools(arr) if kind == "bool" else arr, True, kind)
     if isinstance(node, ast.Constant):
-        if isinstance(node.value, bool):
-            return _Val(np.full(n, node.value), False, "bool")
-        return _Val(np.full(n, float(node.value)), False, "num")
+        return _Val(np.full(n, float(node.value)), False, "bool" if isinstance(node.value, bool) else "num")
     if isinstance(node, ast.BoolOp):
-        vals = [_truth(_eval(v, table, coords, n)) for v in node.values]
-        out = vals[0]
-        for v in vals[1:]:
-            out = (out & v) if isinstance(node.op, ast.And) else (out | v)
+        vals = np.stack([_every(_eval(v, table, coords, n)) for v in node.values], axis=1)
+        out = _kleene_all(vals, 1) if isinstance(node.op, ast.And) else _kleene_any(vals, 1)
         return _Val(out, False, "bool")
     if isinstance(node, ast.UnaryOp):
         v = _eval(node.operand, table, coords, n)
         if isinstance(node.op, ast.Not):
-            return _Val(~_truth(v), False, "bool")
+            return _Val(1.0 - _every(v), False, "bool")  # NaN (unknown) stays unknown
         return _Val(-v.arr if isinstance(node.op, ast.USub) else v.arr, v.per, "num")
     if isinstance(node, ast.BinOp):
         a, b = _eval(node.left, table, coords, n), _eval(node.right, table, coords, n)
         x, y = _broadcast(a, b)
-        with np.errstate(divide="ignore", invalid="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             return _Val(_ARITH[type(node.op)](x, y), a.per or b.per, "num")
     if isinstance(node, ast.Compare):
-        out = np.ones(n, dtype=bool)
+        links: list[np.ndarray] = []
         left = _eval(node.left, table, coords, n)
         for op, comp in zip(node.ops, node.comparators, strict=True):
             right = _eval(comp, table, coords, n)
             x, y = _broadcast(left, right)
             with np.errstate(invalid="ignore"):
-                res = _CMP[type(op)](x, y) & ~np.isnan(x) & ~np.isnan(y)
-            out &= res.all(axis=1) if res.ndim == 2 else res
+                res = np.where(np.isnan(x) | np.isnan(y), np.nan, _CMP[type(op)](x, y).astype(float))
+            links.append(_kleene_all(res, 1) if res.ndim == 2 else res)  # on every coordinate
             left = right
-        return _Val(out, False, "bool")
+        return _Val(_kleene_all(np.stack(links, axis=1), 1), False, "bool")
     if isinstance(node, ast.Call):
         fname = node.func.id  # type: ignore[attr-defined]
         v = _eval(node.args[0], table, coords, n)
         if fname == "abs":
             return _Val(np.abs(v.arr), v.per, "num")
         if not v.per:
-            return v if fname in ("max", "min") else _Val(v.arr.astype(bool), False, "bool")
-        if fname == "max":
+            return v
+        if fname == "max":  # NaN if any coordinate is NaN: the largest value is not known
             return _Val(v.arr.max(axis=1), False, "num")
         if fname == "min":
             return _Val(v.arr.min(axis=1), False, "num")
-        return _Val(v.arr.any(axis=1) if fname == "any" else v.arr.all(axis=1), False, "bool")
+        return _Val(_kleene_any(v.arr, 1) if fname == "any" else _kleene_all(v.arr, 1), False, "bool")
     raise AssertionError(f"unchecked node {ast.dump(node)}")  # pragma: no cover - _check refused it
 
 
@@ -255,6 +290,6 @@ def _broadcast(a: _Val, b: _Val) -> tuple[np.ndarray, np.ndarray]:
     return x.astype(float), y.astype(float)
 
 
-def _truth(v: _Val) -> np.ndarray:
-    arr = np.asarray(v.arr, dtype=bool)
-    return arr.all(axis=1) if v.per else arr
+def _every(v: _Val) -> np.ndarray:
+    """A true/false value per run (three-valued): a per-coordinate one holds when it holds on every coordinate."""
+    return _kleene_all(v.arr, 1) if v.per else np.asarray(v.arr, dtype=float)
