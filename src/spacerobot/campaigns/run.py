@@ -160,7 +160,7 @@ def run_chunk(task: ChunkTask) -> tuple[pd.DataFrame, dict[str, np.ndarray] | No
             for rid, row, res in zip(task.run_ids, task.draws, results, strict=True)]
     table = pd.DataFrame(rows).reindex(columns=table_columns(names, len(task.coordinates)))
     req = parse_requirement(task.requirement, task.coordinates)
-    table["success"] = req.evaluate(table)
+    table["success"] = req.success(table)  # a stopped run is never a success, whatever the expression says
     return typed(table, [c.name for c in task.columns if c.is_seed]), traj
 
 

@@ -6,7 +6,8 @@ tuning: one population of candidates x plants per call, on the same workers call
 ...     table = pool.evaluate(more, requirement="ok and peak_torque <= 100")
 
 Each call returns one row per variant, in order (``variant``, then the columns of
-:func:`.evaluation.evaluate`, ``success`` when a requirement is given); an invalid variant or a run that fails is
+:func:`.evaluation.evaluate`, ``success`` when a requirement is given: the run completed and the requirement
+is true); an invalid variant or a run that fails is
 a row with its status, never an exception. The pool (processes, or the Dask client) is started on the first
 call and kept until :meth:`VariantPool.close`; the closed loop is compiled once in this process first.
 """
@@ -128,7 +129,7 @@ class VariantPool:
         table = table.reindex(columns=cols)
         if requirement is not None:
             req = parse_requirement(requirement, tuple(coordinate_names(m)))
-            table.insert(3, "success", req.evaluate(table))
+            table.insert(3, "success", req.success(table))  # a completed run whose expression is true
         table = typed(table)
         table.attrs["wall_s"] = time.perf_counter() - t0
         return table
