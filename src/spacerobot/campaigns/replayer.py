@@ -75,7 +75,7 @@ def replay(out: str | os.PathLike[str], run_id: int, dest: str | os.PathLike[str
         raise ConfigError(f"run {run_id}: the table's draws differ from the spec's (the folder was changed)")
     raw = spec.variant_raw(int(run_id), draws)
     path = Path(dest) if dest is not None else d / "replay" / f"run-{int(run_id):06d}.toml"
-    said = ", ".join(f"{c.name} = {int(x) if c.is_seed else x!r}" for c, x in zip(spec.columns, draws, strict=True))
+    said = ", ".join(f"{c.name} = {int(x) if c.is_integer else x!r}" for c, x in zip(spec.columns, draws, strict=True))
     text = (f"# Run {run_id} of campaign {spec.name} ({d}), written by `spacerobot campaign replay`.\n"
             f"# Draws: {said}\n" + dumps_toml(raw))
     atomic_write(path, lambda fh: fh.write(text.encode("utf-8")))

@@ -161,12 +161,12 @@ def run_chunk(task: ChunkTask) -> tuple[pd.DataFrame, dict[str, np.ndarray] | No
     table = pd.DataFrame(rows).reindex(columns=table_columns(names, len(task.coordinates)))
     req = parse_requirement(task.requirement, task.coordinates)
     table["success"] = req.success(table)  # a stopped run is never a success, whatever the expression says
-    return typed(table, [c.name for c in task.columns if c.is_seed]), traj
+    return typed(table, [c.name for c in task.columns if c.is_integer]), traj
 
 
 def typed(table: pd.DataFrame, integers: Sequence[str] = ()) -> pd.DataFrame:
     """Fix every column's type, so that all shards share one schema (-1 for a count that does not exist);
-    ``integers``: more int64 columns (a campaign's seed columns)."""
+    ``integers``: more int64 columns (a campaign's seed columns and grids over integer fields)."""
     out = {}
     for col in table.columns:
         s = table[col]

@@ -192,6 +192,8 @@ class Target:
     path: str
     negate: bool
     nominal: float | tuple[float, ...]
+    #: the scenario's schema says the value is an integer (``environment.delay_samples``, ``funnel.order``, ...)
+    integer: bool = False
 
     @property
     def table(self) -> str:
@@ -201,8 +203,12 @@ class Target:
     def value(self, mode: str, x: float) -> float | int | list[float | int]:
         """The new value for the draw ``x`` (units of the target)."""
         if isinstance(self.nominal, tuple):
-            return [_transform(mode, nom, x, self.negate) for nom in self.nominal]
-        return _transform(mode, self.nominal, x, self.negate)
+            return [self._one(mode, nom, x) for nom in self.nominal]
+        return self._one(mode, self.nominal, x)
+
+    def _one(self, mode: str, nominal: float, x: float) -> float | int:
+        v = _transform(mode, nominal, x, self.negate)
+        return int(v) if self.integer else v  # checked integer-valued at load (_check_integer_target)
 
 
 def _transform(mode: str, nominal: float, x: float, negate: bool) -> float | int:
@@ -216,6 +222,70 @@ def _transform(mode: str, nominal: float, x: float, negate: bool) -> float | int
     if mode == "relative":
         return float(nominal * (1.0 + x))
     return float(nominal * x)  # scale
+
+
+def integer_field(raw: Mapping[str, Any], path: str) -> bool:
+    """Whether the scenario's schema (:mod:`spacerobot.scenarios.specs` and, for ``[controller]``, the built-in
+    type's model in :mod:`spacerobot.scenarios.controllers`) declares the value at ``path`` an integer (``Int``
+    or ``IntOrVec``): ``environment.delay_samples``, ``environment.disturbance.n_terms``,
+    ``controller.funnel.order``, the seeds, ... False where the schema does not say (a user's controller class)."""
+    from ..scenarios.controllers import _SPECS as CONTROLLER_SPECS
+    from ..scenarios.paths import parse_path
+    from ..scenarios.specs import ScenarioSpec
+
+    keys = [k for k in parse_path(canonical(path)) if isinstance(k, str)]
+    if not keys:
+        return False
+    models: list[Any] = [ScenarioSpec]
+    if keys[0] == "controller":
+        ctrl = raw.get("controller")
+        ctype = ctrl.get("type") if isinstance(ctrl, Mapping) else None
+        if ctype not in CONTROLLER_SPECS:
+            return False
+        models, keys = [CONTROLLER_SPECS[ctype]], keys[1:]
+    for depth, key in enumerate(keys):
+        fields = [m.model_fields[key] for m in models if key in m.model_fields]
+        if not fields:
+            return False
+        if depth == len(keys) - 1:
+            return any(_is_integer_annotation(f) for f in fields)
+        models = [m for f in fields for m in _models_in(f.annotation)]
+    return False  # pragma: no cover - the loop returns
+
+
+def _is_integer_annotation(field_info: Any) -> bool:
+    from ..scenarios import types as scenario_types
+
+    funcs = {getattr(m, "func", None) for m in field_info.metadata}
+    return bool(funcs & {scenario_types._integer, scenario_types._integer_or_integers})
+
+
+def _models_in(annotation: Any) -> list[Any]:
+    """The pydantic models an annotation may hold (through Optional, unions and Annotated)."""
+    import typing
+
+    from pydantic import BaseModel
+
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return [annotation]
+    return [m for a in typing.get_args(annotation) for m in _models_in(a)]
+
+
+def _check_integer_target(where: str, path: str, mode: str, nominal: float | tuple[float, ...], negate: bool,
+                          dist: Distribution | None, grid: tuple[float, ...] | None) -> None:
+    """An integer field takes integers only: a grid whose values (after the mode) are whole numbers; a
+    continuous distribution or a value with a fraction is refused, naming the path."""
+    if dist is not None:
+        raise ConfigError(f"{where}: {path} is an integer, and a {dist.kind} distribution draws fractions; sweep "
+                          "it with a [[grid]] of integer values instead (e.g. values = [0, 1, 2], mode = "
+                          "\"absolute\")")
+    for x in grid or ():
+        for nom in np.atleast_1d(nominal):
+            v = _transform(mode, float(nom), x, negate)
+            if not (math.isfinite(v) and float(v).is_integer()):
+                said = f"the grid value {x:g}" if mode == "absolute" else f"{mode} of the grid value {x:g}"
+                raise ConfigError(f"{where}: {path} is an integer, but {said} gives {v:g}; use a grid of integer "
+                                  "values (mode = \"absolute\")")
 
 
 @dataclass(frozen=True)
@@ -236,6 +306,11 @@ class Column:
     def is_seed(self) -> bool:
         """A ``seed`` column: each run's own random-number seed (its value names a realisation)."""
         return self.distribution is not None and self.distribution.is_seed
+
+    @property
+    def is_integer(self) -> bool:
+        """An int64 column of the table: a seed, or a grid over an integer field of the scenario."""
+        return self.is_seed or (self.is_grid and any(t.integer for t in self.targets))
 
     def describe(self) -> str:
         what = (f"grid {', '.join(f'{v:g}' for v in self.grid)}" if self.grid is not None
@@ -367,7 +442,7 @@ def _entries(path: str, nominal: float | tuple[float, ...]) -> list[str]:
 
 def _columns_of(spec: ParameterSpec | GridSpec, mode: str, where: str, raw: Mapping[str, Any], shared: bool,
                 dist: Distribution | None, grid: tuple[float, ...] | None) -> list[Column]:
-    parsed: list[tuple[str, bool, float | tuple[float, ...]]] = []
+    parsed: list[tuple[str, bool, float | tuple[float, ...], bool]] = []
     for k, text in enumerate(spec.path):
         w = f"{where}.path" + (f"[{k}]" if len(spec.path) > 1 else "")
         t = text.strip()
@@ -379,24 +454,28 @@ def _columns_of(spec: ParameterSpec | GridSpec, mode: str, where: str, raw: Mapp
         if mode == "seed":
             _integer_at(raw, p, w)
         nominal = _numeric_at(raw, p, w)
-        if mode == "relative" and any(v == 0 for v in np.atleast_1d(nominal)):
-            raise ConfigError(f"{w}: {p} is 0 in the base scenario, so a relative change does nothing; use mode "
-                              "absolute or offset")
-        parsed.append((p, negate, nominal))
+        for zero_does_nothing in ("relative", "scale"):
+            if mode == zero_does_nothing and any(v == 0 for v in np.atleast_1d(nominal)):
+                raise ConfigError(f"{w}: {p} is 0 in the base scenario, so a {mode} change does nothing; use mode "
+                                  "absolute or offset")
+        integer = mode != "seed" and integer_field(raw, p)
+        if integer:
+            _check_integer_target(w, p, mode, nominal, negate, dist, grid)
+        parsed.append((p, negate, nominal, integer))
     base_name = spec.name or parsed[0][0]
     if spec.name is not None and not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_.\[\]]*", spec.name):
         raise ConfigError(f"{where}.name: letters, digits, _ . [ ] only, got {spec.name!r}")
-    lists = [isinstance(nom, tuple) for _, _, nom in parsed]
+    lists = [isinstance(nom, tuple) for _, _, nom, _ in parsed]
     if shared or not any(lists):
-        targets = tuple(Target(p, neg, nom) for p, neg, nom in parsed)
+        targets = tuple(Target(p, neg, nom, integer) for p, neg, nom, integer in parsed)
         return [Column(base_name, mode, targets, dist, grid)]
-    lengths = {len(nom) for _, _, nom in parsed if isinstance(nom, tuple)}
+    lengths = {len(nom) for _, _, nom, _ in parsed if isinstance(nom, tuple)}
     if not all(lists) or len(lengths) != 1:
         raise ConfigError(f"{where}.path: the paths name lists of different lengths (or a list and a number); "
                           "drawing one value per entry needs equal lists (or set shared = true)")
     n = lengths.pop()
-    return [Column(f"{base_name}[{i}]", mode, tuple(Target(f"{p}[{i}]", neg, nom[i])  # type: ignore[index]
-                                                         for p, neg, nom in parsed), dist, grid)
+    return [Column(f"{base_name}[{i}]", mode, tuple(Target(f"{p}[{i}]", neg, nom[i], integer)  # type: ignore[index]
+                                                         for p, neg, nom, integer in parsed), dist, grid)
             for i in range(n)]
 
 

@@ -1,0 +1,105 @@
+"""Spec checks at load: integer fields of the scenario (a grid of integers passes Python ints and gives an int64
+column; a continuous draw or a fraction is refused naming the path) and ``scale`` on a zero nominal (refused, as
+``relative`` was). Before the fix a grid over ``environment.delay_samples`` made every run ``invalid`` ("must be
+an integer, got 1.0") and ``scale`` of a zero nominal silently left every run at the nominal."""
+
+from __future__ import annotations
+
+import re
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import pytest
+
+from spacerobot import campaigns
+from spacerobot.campaigns import run_campaign
+from spacerobot.campaigns.replayer import replay
+from spacerobot.campaigns.spec import integer_field
+from spacerobot.errors import ConfigError
+from spacerobot.scenarios import shipped_text
+
+
+def _spec(scenario: str, *, grid: list[dict] | None = None, parameter: list[dict] | None = None,
+          runs: int | None = None, method: str = "rk4") -> dict:
+    d: dict = {"schema_version": 1, "name": "ints", "title": "ints", "scenario": scenario, "chunk_size": 3,
+               "solver": {"method": method, "t_final": 0.05}}
+    if grid:
+        d["grid"] = grid
+    if parameter:
+        d["parameter"] = parameter
+    if runs is not None:
+        d["runs"] = runs
+    return d
+
+
+def test_the_schema_says_which_fields_are_integers() -> None:
+    import tomllib
+
+    arm4 = tomllib.loads(shipped_text("arm4_environment"))
+    mbft = tomllib.loads(shipped_text("mbft"))
+    assert integer_field(arm4, "environment.delay_samples")
+    assert integer_field(arm4, "environment.disturbance.n_terms")
+    assert integer_field(arm4, "environment.noise.seed")
+    assert integer_field(mbft, "controller.funnel.order") and integer_field(mbft, "controller.funnel.order[1]")
+    assert not integer_field(mbft, "controller.funnel.Ts") and not integer_field(mbft, "plant.masses[1]")
+    assert not integer_field(arm4, "environment.disturbance.rms") and not integer_field(mbft, "solver.t_final")
+
+
+def test_a_grid_of_integers_on_an_integer_field_runs_stores_int64_and_replays_ints(tmp_path: Path) -> None:
+    sp = campaigns.from_dict(_spec("arm4_environment", grid=[{"path": "environment.delay_samples",
+                                                              "values": [0, 1, 2], "mode": "absolute"}]))
+    col = sp.columns[0]
+    assert col.is_integer
+    raw = sp.variant_raw(1, sp.draws([1])[0])
+    assert raw["environment"]["delay_samples"] == 1 and type(raw["environment"]["delay_samples"]) is int
+    with ThreadPoolExecutor(1) as ex:
+        res = run_campaign(sp, tmp_path / "c", executor=ex, report=False)
+    t = res.table
+    assert t["status"].tolist() == ["ok"] * 3, t["message"].tolist()
+    assert str(t["environment.delay_samples"].dtype) == "int64"
+    assert t["environment.delay_samples"].tolist() == [0, 1, 2]
+    r = replay(tmp_path / "c", 2)
+    assert r.reproduces
+    text = r.path.read_text(encoding="utf-8")
+    assert re.search(r"^delay_samples = 2$", text, re.M), text
+    assert "environment.delay_samples = 2\n" in text  # the header comment names the draw as an integer
+
+
+@pytest.mark.parametrize("scenario, path, dist", [
+    ("mbft", "controller.funnel.order", {"distribution": "uniform", "low": 1.0, "high": 3.0, "mode": "absolute"}),
+    ("arm4_environment", "environment.delay_samples", {"distribution": "uniform", "low": 0.0, "high": 2.0,
+                                                       "mode": "absolute"}),
+    ("arm4_environment", "environment.disturbance.n_terms", {"distribution": "normal", "std": 2.0,
+                                                             "mode": "offset"}),
+])
+def test_a_continuous_draw_on_an_integer_field_is_refused_naming_the_path(scenario: str, path: str,
+                                                                          dist: dict) -> None:
+    with pytest.raises(ConfigError) as exc:
+        campaigns.from_dict(_spec(scenario, parameter=[{"path": path, **dist}], runs=4))
+    msg = str(exc.value)
+    assert "\n" not in msg and path in msg and "is an integer" in msg and "[[grid]] of integer values" in msg
+
+
+@pytest.mark.parametrize("grid, said", [
+    ({"values": [0, 0.5, 1], "mode": "absolute"}, "the grid value 0.5 gives 0.5"),
+    ({"values": [0.5, 1.5], "mode": "offset"}, "offset of the grid value 0.5 gives 1.5"),
+    ({"values": [0.25, 0.5], "mode": "relative"}, "relative of the grid value 0.25 gives 1.25"),
+])
+def test_a_grid_with_fractions_on_an_integer_field_is_refused(grid: dict, said: str) -> None:
+    with pytest.raises(ConfigError, match=re.escape(said)) as exc:  # arm4_environment: delay_samples = 1
+        campaigns.from_dict(_spec("arm4_environment", grid=[{"path": "environment.delay_samples", **grid}]))
+    assert "environment.delay_samples is an integer" in str(exc.value) and "\n" not in str(exc.value)
+
+
+def test_scale_of_a_zero_nominal_is_refused_like_relative() -> None:
+    for mode in ("scale", "relative"):
+        with pytest.raises(ConfigError, match=rf"initial.dq0\[1\] is 0 in the base scenario, so a {mode} change "
+                                              "does nothing; use mode absolute or offset"):
+            campaigns.from_dict(_spec("pd", parameter=[{"path": "initial.dq0[1]", "distribution": "uniform",
+                                                        "low": 0.5, "high": 2.0, "mode": mode}], runs=4,
+                                      method="dopri5"))
+    # a non-zero nominal still scales
+    sp = campaigns.from_dict(_spec("pd", parameter=[{"path": "plant.masses[1]", "distribution": "uniform",
+                                                     "low": 0.5, "high": 2.0, "mode": "scale"}], runs=4,
+                                   method="dopri5"))
+    assert sp.variant_raw(0, [2.0])["robot"]["masses"][1] == 2.0 * sp.base_raw["robot"]["masses"][1]
