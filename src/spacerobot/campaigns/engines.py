@@ -141,17 +141,65 @@ def scheduler_address(scheduler: str | None) -> str | None:
     return address
 
 
+def _first_line(exc: BaseException) -> str:
+    return (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+
+
+def _probe_scheduler(address: str, timeout: float) -> str | None:
+    """Open one Dask connection to ``address`` (the comm layer's handshake, then close it), within ``timeout``
+    seconds whatever answers there; None if a Dask peer answered, else a short reason.
+
+    ``distributed.Client`` on a port where something else listens (an HTTP server, a dashboard) may read the
+    reply as a frame length and fail with ``MemoryError: Unable to allocate 3.07 EiB``, or hang far beyond its
+    timeout, and leave a half-made client whose ``__del__`` prints a traceback at exit. The probe runs in a
+    daemon thread on its own event loop, so neither can reach the caller: a probe that has not finished after
+    the timeout (and a second of grace) is abandoned."""
+    import asyncio
+    import threading
+
+    from distributed.comm import connect
+
+    outcome: dict[str, BaseException | None] = {}
+
+    async def handshake() -> None:
+        comm = await connect(address, timeout=timeout)
+        await comm.close()
+
+    def probe() -> None:
+        try:
+            asyncio.run(asyncio.wait_for(handshake(), timeout))
+            outcome["error"] = None
+        except BaseException as exc:  # MemoryError included: reported, never raised here
+            outcome["error"] = exc
+
+    thread = threading.Thread(target=probe, name="spacerobot-dask-probe", daemon=True)
+    thread.start()
+    thread.join(timeout + 1.0)
+    if "error" not in outcome:
+        return f"no Dask answer within {timeout:g} s; is a Dask scheduler listening there?"
+    exc = outcome["error"]
+    if exc is None:
+        return None
+    if isinstance(exc, asyncio.TimeoutError | TimeoutError):
+        return f"no Dask answer within {timeout:g} s; is a Dask scheduler listening there?"
+    if isinstance(exc, OSError):
+        return _first_line(exc)
+    return f"what answers there is not a Dask scheduler: {type(exc).__name__}: {_first_line(exc)}"
+
+
 def _dask(address: str, timeout: float) -> Engine:
     try:
         from distributed import Client
     except ImportError:
         raise ConfigError("--scheduler: running on a Dask cluster needs the dask extra: "
                           "pip install 'spacerobot[dask]'") from None
+    problem = _probe_scheduler(address, timeout)
+    if problem is not None:
+        raise ConfigError(f"--scheduler {address}: cannot reach the Dask scheduler ({problem})")
     try:
         client = Client(address, timeout=f"{timeout}s", set_as_default=False)
-    except (OSError, TimeoutError) as exc:
-        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
-        raise ConfigError(f"--scheduler {address}: cannot reach the Dask scheduler ({first})") from None
+    except Exception as exc:  # whatever the client raises, it is one line here
+        raise ConfigError(f"--scheduler {address}: cannot reach the Dask scheduler ({_first_line(exc)})") from None
     n = len(client.scheduler_info().get("workers", {}))
 
     def close(aborting: bool) -> None:
