@@ -36,10 +36,36 @@ def set_numba_threads(k: int | None) -> None:
     _THREADS_SET = True
 
 
+#: seconds between a pool worker's checks that its parent is still alive
+PARENT_POLL_S = 0.5
+
+
 def worker_init(threads: int) -> None:
-    """Process-pool initializer: Ctrl-C is the parent's business; set the Numba thread count."""
+    """Process-pool initializer: Ctrl-C is the parent's business; set the Numba thread count; exit when the
+    parent is gone (:func:`exit_with_parent`)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    exit_with_parent()
     set_numba_threads(threads)
+
+
+def exit_with_parent(poll_s: float = PARENT_POLL_S) -> None:
+    """Start a daemon thread that ends this process (``os._exit``) once its parent has died.
+
+    A ``kill -9`` of the campaign (or an out-of-memory kill) gives the pool no chance to stop its workers: they
+    were re-parented and stayed blocked on their call queue forever, holding ~300 MB each. The parent's death
+    shows as ``os.getppid()`` changing (to 1 or a subreaper)."""
+    import threading
+    import time
+
+    parent = os.getppid()
+
+    def watch() -> None:
+        while True:
+            time.sleep(poll_s)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="spacerobot-exit-with-parent", daemon=True).start()
 
 
 # -- executors --------------------------------------------------------------------------------------------------
