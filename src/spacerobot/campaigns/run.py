@@ -27,6 +27,7 @@ so the table is the same, row for row, whatever the executor, the number of work
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import time
@@ -255,9 +256,8 @@ def run_campaign(
     t_start = time.perf_counter()
     sp = resolve(spec, runs=runs)
     out_dir = Path(out)
-    done = store.finished_chunks(out_dir, sp.n_chunks) if store.check_folder(out_dir, sp) else set()
+    done = store.done_chunks(out_dir, sp) if store.check_folder(out_dir, sp) else set()
     todo = [k for k in range(sp.n_chunks) if k not in done]
-    compile_s = 0.0
     description = "nothing to run"
     started = time.strftime("%Y-%m-%dT%H:%M:%S%z")
     eng = engine(executor, workers, scheduler, connect_timeout) if todo else None  # a bad address: before any file
@@ -268,52 +268,28 @@ def run_campaign(
             eng.close(True)
         raise
     runs_done = sum(len(sp.chunk_runs(k)) for k in done)
-    if progress is not None:
-        progress(runs_done, sp.runs)
+    written: list[int] = []  # the chunks this session wrote
+    timing = {"compile_s": 0.0}
     if eng is not None:
         description = eng.description
-        futures: dict[Future[Any], int] = {}
-        traj_vars, stride = sp.trajectories or ((), 1)
-        n_traj = store.trajectory_records(sp) if traj_vars else 0
-        aborting = True
-        try:
-            compile_s = compile_once(sp.base)
-            with environ(**eng.env):  # inherited by the pool's processes, started as tasks are submitted
-                for k in todo:
-                    ids = list(sp.chunk_runs(k))
-                    task = ChunkTask(chunk=k, run_ids=tuple(ids), draws=sp.draws(ids), columns=sp.columns,
-                                     base_raw=dict(sp.base_raw), campaign=sp.name, requirement=sp.requirement.text,
-                                     coordinates=sp.coordinates, numba_threads=eng.numba_threads,
-                                     trajectories=traj_vars, stride=stride, n_records=n_traj)
-                    futures[eng.executor.submit(run_chunk, task)] = k
-            for fut in as_completed(futures):
-                k = futures[fut]
-                try:
-                    table, traj = fut.result()
-                except WorkerSetupError as exc:  # the workers' environment, not the draws: one line, exit 2
-                    n_done = len(store.finished_chunks(out_dir, sp.n_chunks))
-                    raise ConfigError(f"chunk {k}: {exc}. The {n_done} finished shards are kept; run the same "
-                                      "command again to resume") from None
-                except Exception as exc:
-                    n_done = len(store.finished_chunks(out_dir, sp.n_chunks))
-                    raise RuntimeError(f"chunk {k} failed ({type(exc).__name__}: {exc}); the {n_done} finished "
-                                       "shards are kept, run the same command again to resume."
-                                       + failure_hint(exc)) from exc
-                if traj is not None:  # the trajectories first: the shard, written last, commits the chunk
-                    store.write_trajectories(out_dir, sp, sp.chunk_runs(k).start, traj)
-                store.write_shard(out_dir, k, table)
-                runs_done += len(table)
-                if progress is not None:
-                    progress(runs_done, sp.runs)
-            aborting = False
-        finally:
-            eng.release(futures, aborting)
+    try:
+        _run_chunks(sp, out_dir, eng, todo, runs_done, progress, written, timing)
+    except BaseException as exc:  # the session is recorded, then the error goes on (Ctrl-C, a failed chunk)
+        outcome = "interrupted" if isinstance(exc, KeyboardInterrupt) else f"failed ({type(exc).__name__})"
+        with contextlib.suppress(Exception):  # recording it must not hide the error
+            store.add_session(out_dir, {"started": started, "chunks_run": len(written), "chunks_skipped": len(done),
+                                        "wall_s": round(time.perf_counter() - t_start, 3),
+                                        "compile_s": round(timing["compile_s"], 3), "executor": description,
+                                        "outcome": outcome})
+        raise
+    compile_s = timing["compile_s"]
     table = store.read_table(out_dir)
     if len(table) != sp.runs or not np.array_equal(table["run_id"].to_numpy(), np.arange(sp.runs)):
         raise RuntimeError(f"{out_dir}: the shards hold {len(table)} rows, expected runs 0..{sp.runs - 1}")
     wall = time.perf_counter() - t_start
     store.add_session(out_dir, {"started": started, "chunks_run": len(todo), "chunks_skipped": len(done),
-                                "wall_s": round(wall, 3), "compile_s": round(compile_s, 3), "executor": description})
+                                "wall_s": round(wall, 3), "compile_s": round(compile_s, 3), "executor": description,
+                                "outcome": "completed"})
     report_path = None
     if report:
         from .report import write_report
@@ -321,4 +297,54 @@ def run_campaign(
         report_path = write_report(out_dir, sp, table)
     return CampaignResult(out=out_dir, spec=sp, table=table, report=report_path, chunks_run=len(todo),
                           chunks_skipped=len(done), wall_s=wall, compile_s=compile_s, executor=description)
+
+
+def _run_chunks(sp: CampaignSpec, out_dir: Path, eng: Any, todo: Sequence[int], runs_done: int,
+                progress: Callable[[int, int], None] | None, written: list[int], timing: dict[str, float]) -> None:
+    """Run the chunks ``todo`` on the engine (None: nothing to run) and write each shard as it finishes
+    (appending its id to ``written``); ``timing["compile_s"]``: the compile time [s]. The engine is released
+    whatever happens (aborting its running work on an error or Ctrl-C)."""
+    futures: dict[Future[Any], int] = {}
+    aborting = True
+    try:
+        if progress is not None:
+            progress(runs_done, sp.runs)
+        if eng is None:
+            aborting = False
+            return
+        traj_vars, stride = sp.trajectories or ((), 1)
+        n_traj = store.trajectory_records(sp) if traj_vars else 0
+        timing["compile_s"] = compile_once(sp.base)
+        with environ(**eng.env):  # inherited by the pool's processes, started as tasks are submitted
+            for k in todo:
+                ids = list(sp.chunk_runs(k))
+                task = ChunkTask(chunk=k, run_ids=tuple(ids), draws=sp.draws(ids), columns=sp.columns,
+                                 base_raw=dict(sp.base_raw), campaign=sp.name, requirement=sp.requirement.text,
+                                 coordinates=sp.coordinates, numba_threads=eng.numba_threads,
+                                 trajectories=traj_vars, stride=stride, n_records=n_traj)
+                futures[eng.executor.submit(run_chunk, task)] = k
+        for fut in as_completed(futures):
+            k = futures[fut]
+            try:
+                table, traj = fut.result()
+            except WorkerSetupError as exc:  # the workers' environment, not the draws: one line, exit 2
+                n_done = len(store.finished_chunks(out_dir, sp.n_chunks))
+                raise ConfigError(f"chunk {k}: {exc}. The {n_done} finished shards are kept; run the same "
+                                  "command again to resume") from None
+            except Exception as exc:
+                n_done = len(store.finished_chunks(out_dir, sp.n_chunks))
+                raise RuntimeError(f"chunk {k} failed ({type(exc).__name__}: {exc}); the {n_done} finished "
+                                   "shards are kept, run the same command again to resume."
+                                   + failure_hint(exc)) from exc
+            if traj is not None:  # the trajectories first: the shard, written last, commits the chunk
+                store.write_trajectories(out_dir, sp, sp.chunk_runs(k).start, traj)
+            store.write_shard(out_dir, k, table)
+            written.append(k)
+            runs_done += len(table)
+            if progress is not None:
+                progress(runs_done, sp.runs)
+        aborting = False
+    finally:
+        if eng is not None:
+            eng.release(futures, aborting)
 

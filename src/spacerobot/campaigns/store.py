@@ -13,16 +13,19 @@ Layout::
 
 Every file is written beside its destination and renamed into place, so a shard exists whole or not at all
 and *is* the checkpoint of its chunk (a chunk's trajectories are written before its shard): resuming runs the
-chunks whose shard is missing, nothing else.
+chunks whose shard is missing, nothing else (and, after a larger run count extended the folder, a last chunk
+that was shorter; :func:`done_chunks`). A shard that cannot be read is a one-line error naming it.
 ``pandas.read_parquet(DIR / "runs")`` reads the whole table (Parquet readers skip the ``.tmp-*`` files an
 interrupted write can leave, and :func:`open_folder` removes them).
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 import os
 import time
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -30,15 +33,17 @@ import numpy as np
 import pandas as pd
 
 from .._files import atomic_write
-from .._manifest import check_resumable, package_version, write_json
+from .._manifest import package_version, write_json
 from .._manifest import read_manifest as read_folder_manifest
 from ..errors import ConfigError
-from .spec import CampaignSpec
+from .spec import _NOT_HASHED, CampaignSpec
 
 __all__ = [
     "FORMAT",
     "check_folder",
+    "done_chunks",
     "finished_chunks",
+    "folder_state",
     "open_folder",
     "read_manifest",
     "read_table",
@@ -85,42 +90,150 @@ def read_manifest(out: str | os.PathLike[str]) -> dict[str, Any]:
     return read_folder_manifest(out, MANIFEST, FORMAT, "campaign")
 
 
-def check_folder(out: str | os.PathLike[str], spec: CampaignSpec) -> bool:
-    """Whether ``out`` already holds this campaign (True: resume), or is free for it (False: missing or empty).
+def runs_free_hash(raw: Mapping[str, Any], base_raw: Mapping[str, Any]) -> str:
+    """sha256 of a spec without its run count (nor title, description, report) and its base scenario: equal
+    for two campaigns that differ at most in ``runs`` (``--runs``)."""
+    core = {k: v for k, v in raw.items() if k not in _NOT_HASHED and k != "runs"}
+    text = json.dumps({"spec": core, "base_scenario": base_raw}, sort_keys=True, allow_nan=False)
+    return hashlib.sha256(text.encode()).hexdigest()
 
-    A folder that holds another campaign, the same campaign with a different spec or another package version,
-    or anything that is not a campaign is refused with a one-line ConfigError (nothing in it is touched).
+
+def why_runs_matter(spec: CampaignSpec) -> str | None:
+    """None when the first N runs of this campaign are the same whatever its run count (so a larger campaign
+    extends a smaller one in its folder); else why they are not."""
+    if spec.grid_columns:
+        return ("with a [[grid]], run i sits at grid point i // (runs / points), so another run count moves the "
+                "runs over the grid")
+    if spec.sampling == "lhs" and spec.random_columns:
+        return ("a Latin hypercube (sampling = \"lhs\") is drawn over all its runs at once, so another run count "
+                "is another design, not more runs of this one")
+    return None  # random: each run's draw depends on (seed, run id); a scrambled Sobol sequence: its prefix
+
+
+def folder_state(out: str | os.PathLike[str], spec: CampaignSpec) -> str:
+    """What ``out`` is for ``spec``: "new" (missing or empty), "resume" (it holds this campaign) or "extend" (it
+    holds the same campaign with fewer runs, and the design makes its runs the first runs of this one).
+
+    Anything else is refused with a one-line ConfigError and nothing in the folder is touched: a folder that holds
+    another campaign, the same campaign with a different spec, another run count where that changes the runs
+    (a grid, a Latin hypercube) or a smaller one, another package version, or anything that is not a campaign.
     """
     d = Path(out)
     if d.exists() and not d.is_dir():
-        raise ConfigError(f"--out {d}: exists and is not a folder")
-    if (d / MANIFEST).exists():
-        check_resumable(d, read_manifest(d), spec.hash, "campaign")
-        return True
-    if d.is_dir() and any(d.iterdir()):
-        raise ConfigError(f"--out {d}: exists, is not empty and holds no campaign; choose a new folder")
-    return False
+        raise ConfigError(f"out folder {d}: exists and is not a folder")
+    if not (d / MANIFEST).exists():
+        if d.is_dir() and any(d.iterdir()):
+            raise ConfigError(f"out folder {d}: exists, is not empty and holds no campaign; choose a new folder")
+        return "new"
+    m = read_manifest(d)
+    state = "resume"
+    if m.get("spec_hash") != spec.hash:
+        old_runs = m.get("runs")
+        same_but_runs = (isinstance(m.get("spec"), dict) and isinstance(m.get("base_scenario"), dict)
+                         and runs_free_hash(m["spec"], m["base_scenario"]) == runs_free_hash(spec.raw, spec.base_raw))
+        if not same_but_runs or not isinstance(old_runs, int):
+            raise ConfigError(f"out folder {d} holds campaign {m.get('name')!r} with a different spec (hash "
+                              f"{str(m.get('spec_hash'))[:12]}, this one {spec.hash[:12]}); use another folder, "
+                              "or delete it to start over")
+        said = (f"out folder {d} holds campaign {m.get('name')!r} with {old_runs} runs and this one has "
+                f"{spec.runs} (the spec's runs or --runs); the run count is all that differs")
+        reason = why_runs_matter(spec)
+        if reason is not None:
+            raise ConfigError(f"{said}, and {reason}: use another folder, or runs = {old_runs} to resume this one")
+        if spec.runs < old_runs:
+            raise ConfigError(f"{said}: a smaller count would drop finished runs; its first {spec.runs} runs are "
+                              f"run_id 0..{spec.runs - 1} of the folder's table (or resume it with runs = "
+                              f"{old_runs})")
+        if spec.trajectories is not None:
+            raise ConfigError(f"{said}, but its stored trajectories (trajectories.zarr) are sized for {old_runs} "
+                              "runs: use another folder")
+        state = "extend"
+    if m.get("package_version") != package_version():
+        raise ConfigError(f"out folder {d}: was started by spacerobot {m.get('package_version')}, this is "
+                          f"{package_version()}; finish it with that version or start a new folder")
+    return state
+
+
+def check_folder(out: str | os.PathLike[str], spec: CampaignSpec) -> bool:
+    """Whether ``out`` already holds this campaign, or a smaller one it extends (True), or is free for it (False:
+    missing or empty); anything else is a one-line ConfigError (:func:`folder_state`)."""
+    return folder_state(out, spec) != "new"
 
 
 def open_folder(out: str | os.PathLike[str], spec: CampaignSpec) -> dict[str, Any]:
-    """Create the campaign folder for ``spec``, or reopen it to resume (checked by :func:`check_folder`);
-    returns the manifest. Leftover ``.tmp-*`` files of an interrupted write are removed."""
+    """Create the campaign folder for ``spec``, or reopen it to resume or extend (checked by
+    :func:`folder_state`); returns the manifest. Leftover ``.tmp-*`` files of an interrupted write are removed.
+
+    On reopening, the manifest takes this spec's title, description and [report] (they do not change the table,
+    so they may change between sessions: the manifest and the report always show the latest); extending also
+    records the new run count, spec, hash and chunk list (the finished shards stay: their runs are the same)."""
     d = Path(out)
-    if check_folder(d, spec):
-        for tmp in (d / RUNS).glob(".tmp-*"):
-            tmp.unlink(missing_ok=True)
-        return read_manifest(d)
-    (d / RUNS).mkdir(parents=True, exist_ok=True)
-    m = manifest_for(spec)
-    write_json(d / MANIFEST, m)
-    return m
+    state = folder_state(d, spec)
+    if state == "new":
+        (d / RUNS).mkdir(parents=True, exist_ok=True)
+        m = manifest_for(spec)
+        write_json(d / MANIFEST, m)
+        return m
+    for tmp in (d / RUNS).glob(".tmp-*"):
+        tmp.unlink(missing_ok=True)
+    m = read_manifest(d)
+    new = dict(m)
+    if state == "extend":
+        fresh = manifest_for(spec)
+        new.update({k: fresh[k] for k in ("spec_hash", "runs", "spec", "chunks")})
+        new.setdefault("extended", []).append({"from_runs": m.get("runs"), "to_runs": spec.runs,
+                                               "at": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
+    spec_now = dict(new.get("spec") or {})
+    for key in _NOT_HASHED:
+        if key in spec.raw:
+            spec_now[key] = spec.raw[key]
+        else:
+            spec_now.pop(key, None)
+    new["spec"] = spec_now
+    new["title"] = spec.title
+    if new != m:
+        write_json(d / MANIFEST, new)
+    return new
 
 
 def add_session(out: Path, session: dict[str, Any]) -> None:
-    """Append one session's record (start, end, chunks run, wall time, executor) to the manifest."""
+    """Append one session's record (start, chunks run, wall time, executor, outcome) to the manifest."""
     m = read_manifest(out)
     m.setdefault("sessions", []).append(session)
     write_json(out / MANIFEST, m)
+
+
+def shard_rows(path: Path) -> int:
+    """The number of rows a shard holds (from its Parquet footer); a damaged shard is a one-line ConfigError
+    that names it and says how to recover (:func:`damaged_shard`)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    try:
+        return int(pq.ParquetFile(path).metadata.num_rows)
+    except (OSError, pa.ArrowException) as exc:
+        raise damaged_shard(path, exc) from None
+
+
+def damaged_shard(path: Path, exc: BaseException) -> ConfigError:
+    """The one-line error for a shard that cannot be read (truncated, overwritten, not Parquet)."""
+    first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+    chunk = path.stem.removeprefix("chunk-").lstrip("0") or "0"
+    return ConfigError(f"{path}: damaged shard, not readable as Parquet ({first}); delete it and run the same "
+                       f"command again: the resume runs chunk {chunk} again")
+
+
+def done_chunks(out: str | os.PathLike[str], spec: CampaignSpec) -> set[int]:
+    """The chunks of ``spec`` whose shard exists and holds the chunk's runs (a shard of a smaller campaign's
+    last, shorter chunk is not done: it is run again, whole, and replaced). Every shard's footer is read, so a
+    damaged one is a one-line ConfigError naming it, before anything runs."""
+    d = Path(out)
+    done = set()
+    for k in range(spec.n_chunks):
+        p = shard_path(d, k)
+        if p.is_file() and shard_rows(p) == len(spec.chunk_runs(k)):
+            done.add(k)
+    return done
 
 
 def finished_chunks(out: str | os.PathLike[str], n_chunks: int) -> set[int]:
@@ -142,8 +255,17 @@ def read_table(out: str | os.PathLike[str], chunks: Iterable[int] | None = None)
         [shard_path(d, k) for k in sorted(chunks)]
     if not files:
         return pd.DataFrame()
-    table = pd.concat([pd.read_parquet(f, engine="pyarrow") for f in files], ignore_index=True)
+    table = pd.concat([_read_shard(f) for f in files], ignore_index=True)
     return table.sort_values("run_id", kind="stable").reset_index(drop=True)
+
+
+def _read_shard(path: Path) -> pd.DataFrame:
+    import pyarrow as pa
+
+    try:
+        return pd.read_parquet(path, engine="pyarrow")
+    except (OSError, pa.ArrowException) as exc:
+        raise damaged_shard(path, exc) from None
 
 
 # -- trajectories (Zarr) ---------------------------------------------------------------------------------------
