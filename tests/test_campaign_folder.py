@@ -148,3 +148,20 @@ def test_a_retitled_resume_updates_the_manifest_title_and_python_errors_name_the
     with pytest.raises(ConfigError, match=r"^out folder .*junk: exists, is not empty and holds no campaign"):
         _run(tmp_path / "junk")
     json.loads((tmp_path / "c" / "manifest.json").read_text())  # still valid JSON
+
+
+def test_a_resume_with_nothing_to_run_says_so_and_the_rk4_report_shows_no_tolerances(tmp_path: Path) -> None:
+    spec = _spec_file(tmp_path)
+    _run(tmp_path / "c")
+    p = cli_here("campaign", *spec, "--out", str(tmp_path / "c"))  # nothing to run: no pool is started
+    assert p.returncode == 0, p.stderr
+    assert "nothing to run: all 2 chunks were already done" in p.stdout and "ran 0 chunks" not in p.stdout
+    page = (tmp_path / "c" / "report.html").read_text(encoding="utf-8")
+    line = page.split("<td>integrator</td><td>", 1)[1].split("</td>", 1)[0]
+    assert line.startswith("rk4, dt ") and "rtol" not in line and "None" not in line, line
+    res = _run(tmp_path / "d", solver={"method": "dopri5", "t_final": 0.1})
+    from spacerobot.campaigns.report import write_report
+
+    page = write_report(tmp_path / "d", res.spec, res.table).read_text(encoding="utf-8")
+    line = page.split("<td>integrator</td><td>", 1)[1].split("</td>", 1)[0]
+    assert line.startswith("dopri5, rtol 1e-06, atol 1e-08, t_final 0.1 s"), line

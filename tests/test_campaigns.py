@@ -264,7 +264,8 @@ def test_kill_mid_run_then_resume_equals_uninterrupted(reference, tmp_path):
     assert not list((out / "runs").glob(".tmp-*"))
     assert "no report (--no-report)" in p.stdout and not (out / "report.html").exists()
     p = cli_here("campaign", str(spec), "--out", str(out))  # nothing left to run: the report only
-    assert p.returncode == 0 and "(6 already done)" in p.stdout and (out / "report.html").stat().st_size > 10_000
+    assert p.returncode == 0 and (out / "report.html").stat().st_size > 10_000
+    assert "nothing to run: all 6 chunks were already done" in p.stdout and "ran 0 chunks" not in p.stdout
 
 
 def test_ctrl_c_keeps_finished_shards_and_a_larger_campaign_extends_a_smaller_one(reference, tmp_path):

@@ -118,8 +118,12 @@ def run_cmd(
     print(f"{sp.name}: {res.n_success} of {len(res.table)} runs met '{sp.requirement.text}': "
           f"{100 * res.success_probability:.3g} % (95 % Wilson interval {100 * lo:.3g}-{100 * hi:.3g} %)")
     print("status: " + ", ".join(f"{k} {v}" for k, v in counts.items()))
-    print(f"ran {res.chunks_run} chunks ({res.chunks_skipped} already done) on {res.executor} in "
-          f"{time.perf_counter() - t0:.1f} s (compile/load {res.compile_s:.1f} s)")
+    if res.chunks_run:
+        print(f"ran {res.chunks_run} chunks ({res.chunks_skipped} already done) on {res.executor} in "
+              f"{time.perf_counter() - t0:.1f} s (compile/load {res.compile_s:.1f} s)")
+    else:
+        print(f"nothing to run: all {res.chunks_skipped} chunks were already done "
+              f"({time.perf_counter() - t0:.1f} s)")
     print(f"wrote {res.report}" if res.report is not None else f"no report (--no-report); the table is in {out}/runs")
 
 

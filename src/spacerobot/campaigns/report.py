@@ -295,8 +295,7 @@ def write_report(out: str | os.PathLike[str], spec: CampaignSpec, table: pd.Data
     parts.append(_table(["", ""], [
         ["base scenario", f"<code>{_e(spec.scenario)}</code> ({_e(base.title)}), controller "
                           f"{_e(base.controller_type)}"],
-        ["integrator", _e(f"{solver.method}, rtol {solver.rtol}, atol {solver.atol}, t_final {solver.t_final:g} s, "
-                          f"metrics from records every {solver.record_dt:g} s")],
+        ["integrator", _e(_integrator(solver))],
         ["runs", f"{spec.runs} ({len(table)} in the table), seed {spec.seed}, sampling {_e(spec.sampling)}, "
                  f"chunks of {spec.chunk_size}"],
         ["requirement", f"<code>{_e(spec.requirement.text)}</code>"],
@@ -361,6 +360,16 @@ def write_report(out: str | os.PathLike[str], spec: CampaignSpec, table: pd.Data
     path = d / "report.html"
     atomic_write(path, lambda fh: fh.write(page.encode("utf-8")))
     return path
+
+
+def _integrator(solver: Any) -> str:
+    """The integrator line: the method, its tolerances (dopri5; RK4 has none, its step is dt), the horizon and
+    the record grid."""
+    if solver.method == "rk4":
+        what = f"rk4, dt {solver.dt:g} s"
+    else:
+        what = f"{solver.method}, rtol {solver.rtol:g}, atol {solver.atol:g}"
+    return f"{what}, t_final {solver.t_final:g} s, metrics from records every {solver.record_dt:g} s"
 
 
 def _nominal(nom: float | tuple[float, ...]) -> str:
