@@ -285,6 +285,8 @@ def test_ctrl_c_keeps_finished_shards_and_a_larger_campaign_extends_a_smaller_on
     assert proc.returncode == 130, err
     assert "Traceback" not in err
     assert "chunks are finished and kept in" in err and "run the same command again to resume" in err
+    assert [ln for ln in err.splitlines() if ln.startswith("spacerobot:")] == [  # that line only: not also
+        next(ln for ln in err.splitlines() if "chunks are finished" in ln)]     # "the folder was left as it was"
     kept = len(list((out / "runs").glob("chunk-*.parquet")))
     assert 1 <= kept < 12
     p = cli(*args)

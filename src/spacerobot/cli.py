@@ -24,7 +24,7 @@ from typing import Annotated, Any
 
 import typer
 
-from .errors import ChatterWarning, ConfigError, SimulationError
+from .errors import ChatterWarning, ConfigError, Interrupted, SimulationError
 
 EXIT_OK, EXIT_RUN_FAILED, EXIT_INVALID, EXIT_INTERNAL = 0, 1, 2, 3
 EXIT_INTERRUPTED = 130  #: 128 + SIGINT, the shell's convention
@@ -363,7 +363,20 @@ def _working_folder_importable() -> None:
         sys.path.append(cwd)
 
 
-def _interrupted() -> None:
+def _interrupted(exc: BaseException | None = None) -> None:
+    """Exit 130 with one line: what the interrupted command kept (an :class:`Interrupted` among ``exc``'s causes
+    says it), else that the output folder was left as it was."""
+    seen: set[int] = set()
+    e = exc
+    while e is not None and id(e) not in seen:
+        if isinstance(e, Interrupted) and str(e):
+            _err(str(e))
+            sys.exit(EXIT_INTERRUPTED)
+        seen.add(id(e))
+        e = e.__cause__ or e.__context__
+    if Interrupted.last:  # typer caught it and returned 130: the message it carried
+        _err(Interrupted.last)
+        sys.exit(EXIT_INTERRUPTED)
     _err("interrupted; the output folder was left as it was")
     sys.exit(EXIT_INTERRUPTED)
 
@@ -374,6 +387,7 @@ def main(argv: list[str] | None = None) -> None:
     _use_agg_backend()
     _working_folder_importable()
     previous = _Interrupt.install()
+    Interrupted.last = ""
     try:
         _main(args)
     finally:
@@ -388,11 +402,11 @@ def _main(args: list[str]) -> None:
         sys.exit(exc.exit_code)
     except typer.Abort as exc:  # click turns a KeyboardInterrupt (or EOF at a prompt) into Abort
         if _Interrupt.caused(exc):
-            _interrupted()
+            _interrupted(exc)
         _err("aborted")
         sys.exit(EXIT_INTERRUPTED)
-    except KeyboardInterrupt:
-        _interrupted()
+    except KeyboardInterrupt as exc:
+        _interrupted(exc)
     except typer.TyperException as exc:  # click's usage errors (typer vendors click)
         ctx = getattr(exc, "ctx", None)
         if type(exc).__name__ == "NoArgsIsHelpError" and ctx is not None:

@@ -6,6 +6,8 @@ the rule it broke, so that a user never has to read a traceback to learn what wa
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 
 class ConfigError(ValueError):
     """A configuration value broke a rule; the message names the parameter and the rule."""
@@ -17,6 +19,21 @@ class SimulationError(RuntimeError):
 
 class UnknownKeywordError(ConfigError, TypeError):
     """An unknown keyword argument (a TypeError too, as Python raises for any function's unknown keyword)."""
+
+
+class Interrupted(KeyboardInterrupt):
+    """Ctrl-C, raised by a command that has already saved what it could: its message says what was kept and how
+    to resume, and the command line prints it instead of its generic "the output folder was left as it was".
+
+    The message is also kept in :attr:`last` (the command line clears it when it starts), because the CLI
+    framework (typer) catches a KeyboardInterrupt itself and returns exit status 130 without the exception.
+    """
+
+    last: ClassVar[str] = ""
+
+    def __init__(self, message: str) -> None:
+        super().__init__(message)
+        Interrupted.last = message
 
 
 class ChatterWarning(UserWarning):

@@ -22,6 +22,8 @@ from typing import Annotated, Any
 import typer
 from typer.core import TyperGroup
 
+from ..errors import Interrupted
+
 __all__ = ["campaign_app"]
 
 
@@ -110,9 +112,8 @@ def run_cmd(
 
             n = len(finished_chunks(out, sp.n_chunks))
             bar.stop()
-            sys.stderr.write(f"spacerobot: interrupted: {n} of {sp.n_chunks} chunks are finished and kept in {out}; "
-                             "run the same command again to resume\n")
-            raise
+            raise Interrupted(f"interrupted: {n} of {sp.n_chunks} chunks are finished and kept in {out}; run the "
+                              "same command again to resume") from None
     lo, hi = res.success_interval()
     counts = res.table["status"].value_counts().to_dict()
     print(f"{sp.name}: {res.n_success} of {len(res.table)} runs met '{sp.requirement.text}': "

@@ -21,6 +21,8 @@ from typing import Annotated, Any
 import typer
 from typer.core import TyperGroup
 
+from ..errors import Interrupted
+
 __all__ = ["tune_app"]
 
 
@@ -84,9 +86,8 @@ def run_cmd(
             from .store import finished_batches
 
             bar.stop()
-            sys.stderr.write(f"spacerobot: interrupted: {finished_batches(out)} batches are kept in {out}; run the "
-                             "same command again to resume\n")
-            raise
+            raise Interrupted(f"interrupted: {finished_batches(out)} batches are kept in {out}; run the same "
+                              "command again to resume") from None
     n = len(res.evals)
     beyond = res.n_stored - n
     kept = (f"; the folder holds {res.n_stored} candidates, the {beyond} beyond this budget are kept for a larger "
