@@ -191,10 +191,26 @@ class _Preset:
         return f"{self.cls.__name__}.{self.name}"
 
 
+def _class_presets(cls: type) -> tuple[str, ...]:
+    """The :data:`PRESET_CANDIDATES` a controller class has as classmethods."""
+    return tuple(n for n in PRESET_CANDIDATES if isinstance(inspect.getattr_static(cls, n, None), classmethod))
+
+
+def _preset_signature(fn: Any) -> tuple[bool, list[str], bool]:
+    """A preset classmethod's parameters: (its first one takes the robot the gains are designed for, the names of
+    the others, it takes ``**changes``)."""
+    ps = list(inspect.signature(fn).parameters.values())
+    positional = (inspect.Parameter.POSITIONAL_ONLY, inspect.Parameter.POSITIONAL_OR_KEYWORD)
+    robot_arg = bool(ps) and ps[0].kind in positional and (ps[0].name in ("robot", "nominal")
+                                                          or ps[0].default is inspect.Parameter.empty)
+    rest = ps[1:] if robot_arg else ps
+    named = [p.name for p in rest if p.kind in (*positional, inspect.Parameter.KEYWORD_ONLY)]
+    return robot_arg, named, any(p.kind == inspect.Parameter.VAR_KEYWORD for p in rest)
+
+
 def preset_names(ctype: str) -> tuple[str, ...]:
     """The presets of a built-in controller type: the :data:`PRESET_CANDIDATES` its class has as classmethods."""
-    cls = control_class(_CLASSES[ctype])
-    return tuple(n for n in PRESET_CANDIDATES if isinstance(inspect.getattr_static(cls, n, None), classmethod))
+    return _class_presets(control_class(_CLASSES[ctype]))
 
 
 def _is_preset(table: Mapping[str, Any]) -> bool:
@@ -211,17 +227,10 @@ def _preset(table: Mapping[str, Any], path: str) -> _Preset:
     if name not in names:
         raise ConfigError(f"{path}.preset: {name!r} is not a preset of {ctype}; choose {choice}")
     cls = control_class(_CLASSES[ctype])
-    fn = getattr(cls, name)
-    ps = list(inspect.signature(fn).parameters.values())
-    positional = (inspect.Parameter.POSITIONAL_ONLY, inspect.Parameter.POSITIONAL_OR_KEYWORD)
-    robot_arg = bool(ps) and ps[0].kind in positional and (ps[0].name in ("robot", "nominal")
-                                                          or ps[0].default is inspect.Parameter.empty)
-    rest = ps[1:] if robot_arg else ps
-    named = [p.name for p in rest if p.kind in (*positional, inspect.Parameter.KEYWORD_ONLY)]
+    robot_arg, named, takes_changes = _preset_signature(getattr(cls, name))
     fields = set(_SPECS[ctype].model_fields)
     return _Preset(cls=cls, name=name, robot_arg=robot_arg, params=tuple(n for n in named if n not in fields),
-                   field_params=tuple(n for n in named if n in fields),
-                   takes_changes=any(p.kind == inspect.Parameter.VAR_KEYWORD for p in rest))
+                   field_params=tuple(n for n in named if n in fields), takes_changes=takes_changes)
 
 
 @functools.cache
@@ -531,18 +540,13 @@ def _plugin_preset(cls: type[Controller], table: Mapping[str, Any], path: str, p
     as the built-in ones do (the classmethods named in :data:`PRESET_CANDIDATES`). The robot passed (if the
     method's first parameter takes one) is ``[controller.nominal]``, else the plant."""
     name = table["preset"]
-    names = tuple(n for n in PRESET_CANDIDATES if isinstance(inspect.getattr_static(cls, n, None), classmethod))
+    names = _class_presets(cls)
     choice = f"one of {', '.join(names)}" if names else f"none: {cls.__name__} has no preset, write its parameters out"
     if not isinstance(name, str) or name not in names:
         raise ConfigError(f"{path}.preset: {name!r} is not a preset of {cls.__name__}; choose {choice}")
     method = getattr(cls, name)
-    ps = list(inspect.signature(method).parameters.values())
-    positional = (inspect.Parameter.POSITIONAL_ONLY, inspect.Parameter.POSITIONAL_OR_KEYWORD)
-    robot_arg = bool(ps) and ps[0].kind in positional and (ps[0].name in ("robot", "nominal")
-                                                          or ps[0].default is inspect.Parameter.empty)
-    rest = ps[1:] if robot_arg else ps
-    own = {p.name for p in rest if p.kind in (*positional, inspect.Parameter.KEYWORD_ONLY)}
-    takes_any = any(p.kind == inspect.Parameter.VAR_KEYWORD for p in rest)
+    robot_arg, named, takes_any = _preset_signature(method)
+    own = set(named)
     kw = {k: v for k, v in table.items() if k not in ("type", "preset")}
     args: tuple[Any, ...] = ()
     if robot_arg:
