@@ -215,7 +215,8 @@ def dry_run(controller: Controller, law: Any, m: int, parts: ControllerParts, q0
                               "that changes from run to run") from None
         except Exception as exc:
             if compiled:
-                return  # not valid Python, say: the compiled run is the judge
+                _CHECKED.add(key)  # not valid Python, say: the compiled run is the judge (and this is not retried)
+                return
             raise ConfigError(f"{name}'s law raised {type(exc).__name__} at t = 0: {_one_line(exc)}") from None
         outs.append((status, v))
     status = outs[0][0]
