@@ -129,3 +129,21 @@ def test_a_spec_whose_solver_defaults_break_an_rk4_scenario_says_so(tmp_path: Pa
         loads(NO_SOLVER.format(overrides='overrides = ["solver.sample_period=0.0015"]', solver=""),
               base_dir=tmp_path)
     assert "tuning defaults" not in str(info.value)
+
+
+@pytest.mark.parametrize(("change", "names"), [
+    ("weights = { rmse_after_ts = 1.0 }", "cost.weights.rmse_after_ts"),
+    ("weights = { rmse = 1.0 }\n[constraints]\nin_funnel_after_ts = true", "constraints.in_funnel_after_ts"),
+])
+def test_a_cost_on_a_metric_after_ts_of_runs_that_end_before_ts_is_refused_at_load(tmp_path: Path, change: str,
+                                                                                    names: str) -> None:
+    """Every candidate's cost would be NaN (nothing feasible, after the whole budget): one line at load instead.
+    Negative control: the same spec on runs that last past Ts loads."""
+    (tmp_path / "link.toml").write_text(LINK, encoding="utf-8")
+    text = SPEC.format(budget=4, method="cma", gains=KD_GAIN, constraints="").replace(
+        "weights = { rmse = 1.0 }", change)
+    with pytest.raises(ConfigError, match=rf"{names}: n/a for every candidate: the runs end at solver.t_final = 8 s, "
+                                          r"before the funnel's Ts = 15 s"):
+        loads(text, source="spec.toml", base_dir=tmp_path)
+    (tmp_path / "link.toml").write_text(LINK.replace("t_final = 8.0", "t_final = 16.0"), encoding="utf-8")
+    assert loads(text.replace("t_final = 8.0", "t_final = 16.0"), source="spec.toml", base_dir=tmp_path).budget == 4

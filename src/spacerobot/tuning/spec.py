@@ -473,6 +473,7 @@ def _from_dict(raw: Mapping[str, Any], *, base_dir: Path | None, budget: int | N
         hint = _solver_hint(data, scen_raw, scen_raw_solver, spec)
         raise ConfigError(f"scenario {spec.scenario!r} with the spec's [solver] and overrides: {exc}{hint}") from None
     refuse_chatter(base, spec.solver.method is not None)
+    _refuse_unmeasurable(spec, base)
     braw = _plain(base.raw)
     m = base.robot.n_dof
     coords = tuple(coordinate_names(m))
@@ -508,6 +509,25 @@ def _from_dict(raw: Mapping[str, Any], *, base_dir: Path | None, budget: int | N
                               f"{exc}") from None
     plants, notes = _plants(spec, braw)
     return TuneSpec(**{**tmp.__dict__, "plants": plants, "notes": notes})
+
+
+def _refuse_unmeasurable(spec: TuneFile, base: Scenario) -> None:
+    """A cost weight or constraint on a metric after the funnel's Ts, when every run ends before Ts: that metric is
+    n/a for every candidate, so every cost would be NaN and nothing feasible; say so at load, in one line."""
+    after = [f"cost.weights.{k}" for k in spec.cost.weights if k.endswith("_after_ts")]
+    if spec.constraints.in_funnel_after_ts:
+        after.append("constraints.in_funnel_after_ts")
+    if not after:
+        return
+    from ..sim.streaming import paper_funnel
+
+    funnel = base.funnel if base.funnel is not None else paper_funnel()
+    ts = float(np.max(np.asarray(funnel.Ts, dtype=float)))
+    tf = base.solver.t_final
+    if ts >= tf:
+        raise ConfigError(f"{after[0]}: n/a for every candidate: the runs end at solver.t_final = {tf:g} s, before "
+                          f"the funnel's Ts = {ts:g} s (after-Ts metrics need t_final > Ts); lengthen the run "
+                          "(overrides: solver.t_final) or weight a metric of the whole run")
 
 
 def _solver_hint(raw: Mapping[str, Any], scen_raw: dict[str, Any], scenario_solver: Mapping[str, Any],
