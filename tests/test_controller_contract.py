@@ -49,14 +49,10 @@ def test_a_law_reading_past_its_packed_parameters_is_refused_before_it_runs():
     _refused(M.ShortPack(), "ShortPack's law indexes past the end", "cp has 4 entries (pack(3))")
 
 
-def test_the_compiled_run_alone_cannot_see_that_mistake():
+def test_the_compiled_run_alone_cannot_see_that_mistake(monkeypatch):
     """Why the dry run exists: bypass it and the compiled law reads whatever lies past cp, with status ok."""
-    key = (M.ShortPack.law, 3, 4, 0, 0)
-    contract._CHECKED.add(key)
-    try:
-        res = sr.simulate(ROBOT, M.ShortPack(), **RUN)
-    finally:
-        contract._CHECKED.discard(key)
+    monkeypatch.setattr(contract, "dry_run", lambda *a, **k: None)
+    res = sr.simulate(ROBOT, M.ShortPack(), **RUN)
     assert res.status != "internal error"  # no check inside the compiled run says anything about it
 
 
@@ -216,3 +212,21 @@ def test_a_barrier_violation_says_where_it_happened(t_out, solver, says):
     res = sr.simulate(ROBOT, _barrier_after(t_out)(), q0=RUN["q0"], t_final=0.1, **solver)
     assert res.status == "left the funnel" and says in res.message, res.message
     assert res.status_time == pytest.approx(t_out, abs=2.1e-3)
+
+
+def test_a_law_writing_into_its_inputs_is_refused():
+    """q -= qd inside the law changed the plant (0.02 rad after 0.3 s) with status ok; qd = ... corrupted the
+    recorded reference and so every metric. The correct law next to them runs (test above)."""
+    _refused(M.WritesQ(), "writes into its input q")
+    _refused(M.WritesQd(), "writes into its input qd")
+
+
+def test_the_verdict_does_not_depend_on_what_ran_before():
+    """The dry run is remembered per parameter vector too: Terms(50) is refused after Terms(4) ran, as alone."""
+    assert sr.simulate(ROBOT, M.Terms(4), **RUN).status == "ok"
+    _refused(M.Terms(50), "indexes past the end", "ws 4 (workspace_size(3))")
+
+
+def test_from_dict_without_a_required_parameter_is_a_config_error():
+    with pytest.raises(sr.ConfigError, match="missing 1 required positional argument: 'n'"):
+        M.Terms.from_dict({})

@@ -26,8 +26,30 @@ def frozen(a: np.ndarray) -> np.ndarray:
     return out
 
 
+def _not_a_number(value: Any) -> str | None:
+    """Why ``value`` is not plain numeric input (a boolean or a string, which NumPy and ``float`` would silently
+    turn into numbers: ``True`` -> 1.0, ``"40"`` -> 40.0), or None. Scenario files refuse both; so does Python."""
+    if isinstance(value, bool | np.bool_):
+        return "a boolean"
+    if isinstance(value, str | bytes):
+        return "a string"
+    if isinstance(value, np.ndarray):
+        return {"b": "a boolean array", "U": "an array of strings", "S": "an array of strings"}.get(value.dtype.kind)
+    if isinstance(value, list | tuple):
+        return next((f"{why} entry" for why in map(_not_a_number, value) if why is not None), None)
+    return None
+
+
+def number_check(name: str, value: Any, what: str = "a number or a list of numbers") -> None:
+    """A one-line ConfigError if ``value`` is a boolean or a string (or holds one): see :func:`_not_a_number`."""
+    why = _not_a_number(value)
+    if why is not None:
+        raise ConfigError(f"{name} must be {what}, got {value!r} ({why})")
+
+
 def vector(name: str, value: ArrayLike, size: int | None = None, *, broadcast: bool = True) -> np.ndarray:
     """Validate ``value`` as a finite real vector of length ``size`` (a scalar is broadcast if allowed)."""
+    number_check(name, value)
     try:
         arr = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError):
@@ -64,6 +86,7 @@ def nonnegative(name: str, value: ArrayLike, size: int | None = None) -> np.ndar
 
 def positive_scalar(name: str, value: float) -> float:
     """A finite number > 0."""
+    number_check(name, value, "a number")
     try:
         x = float(value)
     except (TypeError, ValueError):
@@ -75,6 +98,7 @@ def positive_scalar(name: str, value: float) -> float:
 
 def finite_scalar(name: str, value: float) -> float:
     """A finite number."""
+    number_check(name, value, "a number")
     try:
         x = float(value)
     except (TypeError, ValueError):

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._equality import ByValue
 from ._jit import kernel
 from ._validate import ArrayLike, check_keywords, positive, vector
 from .errors import ConfigError
@@ -25,7 +26,7 @@ from .errors import ConfigError
 
 @check_keywords
 @dataclass(frozen=True, eq=False)
-class DeadZone:
+class DeadZone(ByValue):
     """Per-joint dead zone [N m]; scalars broadcast to every joint when packed.
 
     Args:
@@ -112,7 +113,7 @@ class DeadZone:
 
 @check_keywords
 @dataclass(frozen=True, eq=False)
-class Saturation:
+class Saturation(ByValue):
     """Per-joint torque limits ``lower <= tau <= upper`` [N m]; ``Saturation(50)`` means +-50 N m.
 
     Without ``lower`` the limits are ``-upper .. upper``, so ``upper`` must then be > 0; with it, ``lower < upper``

@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from ._equality import ByValue
 from ._jit import kernel
 from ._validate import ArrayLike, check_keywords, nonnegative, vector
 from ._validate import seed as _seed
@@ -34,7 +35,7 @@ from .reference import SumOfSines
 
 @check_keywords
 @dataclass(frozen=True, eq=False)
-class Disturbance:
+class Disturbance(ByValue):
     """External torque ``d_i(t) = offset_i + sum_k amplitude[i,k] sin(frequency[i,k] t + phase[i,k])`` [N m].
 
     Arrays are (m, K) or (K,) (the same terms on every coordinate); ``offset`` is (m,) or a scalar. Frequencies
@@ -132,7 +133,7 @@ class Disturbance:
 
 @check_keywords
 @dataclass(frozen=True, eq=False)
-class MeasurementNoise:
+class MeasurementNoise(ByValue):
     """Gaussian noise on the measured q [rad] and dq [rad/s], and an encoder resolution on q [rad].
 
     Args:
@@ -179,7 +180,7 @@ class MeasurementNoise:
 
 @check_keywords
 @dataclass(frozen=True, eq=False)
-class Environment:
+class Environment(ByValue):
     """Disturbance, measurement noise and input delay of a run (each None / 0 = off).
 
     ``delay_samples`` is the controller's input delay in whole samples of ``sample_period`` (a solver option):

@@ -24,6 +24,7 @@ from typing import Any, ClassVar
 import numpy as np
 from numba import types
 
+from ._equality import ByValue
 from ._jit import kernel
 from ._validate import ArrayLike, frozen, nonnegative, vector
 from .errors import ConfigError
@@ -31,7 +32,7 @@ from .errors import ConfigError
 KIND_SINES, KIND_QUINTIC, KIND_SAMPLED, KIND_HERMITE = 0, 1, 2, 3
 
 
-class Reference:
+class Reference(ByValue):
     """Base class: a reference knows its size (or broadcasts) and packs itself for its compiled kernel.
 
     A subclass sets ``kernel``, a compiled function with :data:`REFERENCE_SIGNATURE` that evaluates the packed

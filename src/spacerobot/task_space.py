@@ -36,6 +36,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from ._equality import ByValue
 from ._validate import ArrayLike, frozen
 from .errors import ConfigError
 from .model import Robot
@@ -84,7 +85,7 @@ def _number(name: str, value: Any, *, minimum: float | None = None) -> float:
     return x
 
 
-class Path:
+class Path(ByValue):
     """A hand path p_d(t) [m] with its exact velocity [m/s] and acceleration [m/s^2]; at rest after ``end_time``."""
 
     kind: ClassVar[str]
@@ -235,7 +236,7 @@ def path_from_dict(d: Any) -> Path:
 
 
 @dataclass(frozen=True, eq=False)
-class AttitudeProfile:
+class AttitudeProfile(ByValue):
     """The base attitude q_0(t) [rad]: from ``start`` to ``goal`` between ``t_start`` and ``t_end`` [s] by the
     10-15-6 quintic, held outside; :meth:`hold` keeps one attitude throughout."""
 

@@ -70,6 +70,34 @@ def pd_numpy_raises(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws):
 
 
 @njit(cache=True)
+def pd_law_writing_q(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws):
+    okp, okd = int(cp[KP]), int(cp[KD])
+    for i in range(q.shape[0]):
+        q[i] -= qd[i]  # the mistake: q is the simulator's state
+        v[i] = -cp[okp + i] * q[i] - cp[okd + i] * (dq[i] - dqd[i])
+    return 0
+
+
+@njit(cache=True)
+def pd_law_writing_qd(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws):
+    okp, okd = int(cp[KP]), int(cp[KD])
+    for i in range(q.shape[0]):
+        qd[i] = q[i] - qd[i]  # the mistake: qd is the recorded reference
+        v[i] = -cp[okp + i] * qd[i] - cp[okd + i] * (dq[i] - dqd[i])
+    return 0
+
+
+@njit(cache=True)
+def terms_law(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws):
+    n = int(cp[0])  # the number of scratch terms comes from the parameters
+    for j in range(n):
+        ws[j] = 0.0
+    for i in range(q.shape[0]):
+        v[i] = -(q[i] - qd[i])
+    return 0
+
+
+@njit(cache=True)
 def law_with_a_typo(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws):
     for i in range(q.shape[0]):
         v[i] = -(q[i] - qdd[i])  # noqa: F821 - the mistake: qdd is not defined
@@ -207,3 +235,25 @@ class ReturnsInt32(RightPD):
 
 class ReturnsAHalf(RightPD):
     law = staticmethod(law_returning_a_half)
+
+
+class WritesQ(RightPD):
+    law = staticmethod(pd_law_writing_q)
+
+
+class WritesQd(RightPD):
+    law = staticmethod(pd_law_writing_qd)
+
+
+@dataclass(frozen=True, eq=False)
+class Terms(sr.Controller):
+    """Uses cp[0] scratch entries but declares 4: fine for n <= 4 only."""
+
+    law = staticmethod(terms_law)
+    n: int
+
+    def pack(self, m: int) -> np.ndarray:
+        return np.array([float(self.n)])
+
+    def workspace_size(self, m: int) -> int:
+        return 4

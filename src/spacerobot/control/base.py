@@ -16,9 +16,11 @@ derivative, and an output. Its *configuration* is an immutable, validated object
 
   that writes the command ``v`` [N m] (length m) and the state derivative ``dz`` (length max(nz, 1)) and
   returns 0, or :data:`OUTSIDE_FUNNEL` when a barrier is evaluated outside its feasible set (any other value
-  stops the run with status "internal error"). ``cp`` is :meth:`Controller.pack`'s array, ``ws`` scratch.
-  ``law`` may instead be a plain Python/NumPy function with the same meaning: :func:`~spacerobot.simulate` then
-  runs the same driver source interpreted (slow, for prototyping; docs/custom-controllers.md).
+  stops the run with status "internal error"). ``cp`` is :meth:`Controller.pack`'s array, ``ws`` scratch. The
+  inputs (``q``, ``dq``, ``z``, ``qd``, ``dqd``, ``ddqd``, ``cp``) are the simulator's own buffers: read-only
+  (sim/contract.py refuses a law that writes into one). ``law`` may instead be a plain Python/NumPy function
+  with the same meaning: :func:`~spacerobot.simulate` then runs the same driver source interpreted (slow, for
+  prototyping; docs/custom-controllers.md).
 
 There is no list of controllers anywhere: the simulator calls ``type(controller).law`` through one compiled
 driver (sim/driver.py), and scenario files find a class by its ``type_name`` (built-ins: "pd", "mbft", ...) or by
@@ -35,6 +37,7 @@ from typing import Any, ClassVar, Self
 import numpy as np
 from numba import types
 
+from .._equality import ByValue
 from .._validate import ArrayLike, gain
 from ..errors import ConfigError
 
@@ -97,7 +100,7 @@ class Layout:
         return f"Layout{self.names}"
 
 
-class Controller:
+class Controller(ByValue):
     """Base of every controller configuration (see the module docstring for the interface).
 
     Subclasses are frozen dataclasses whose fields are exactly their constructor's parameters, set ``label``
@@ -184,7 +187,12 @@ class Controller:
         for k, v in kw.items():
             if isinstance(v, dict):
                 kw[k] = config_from_table(k, hints.get(k), v)
-        return cls(**kw)
+        try:
+            return cls(**kw)
+        except TypeError as exc:  # a required parameter left out: one line naming it
+            if "required" not in str(exc):
+                raise
+            raise ConfigError(f"{cls.__name__}: {exc}".replace("__init__() ", "")) from None
 
     def replace(self, **changes: Any) -> Self:
         """A copy with some parameters changed (validated again); an unknown name raises ConfigError.

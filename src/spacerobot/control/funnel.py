@@ -36,6 +36,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from .._equality import ByValue
 from .._jit import kernel
 from .._validate import ArrayLike, frozen, vector
 from ..errors import ConfigError
@@ -263,7 +264,7 @@ _FIELDS = ("Ts", "sigma", "order", "lower_offset", "lower_amplitude", "upper_off
 
 
 @dataclass(frozen=True, eq=False)
-class Funnel:
+class Funnel(ByValue):
     """The prescribed-performance funnel of the paper: switching function xi(t) and sinusoidal bounds.
 
     Every parameter is a scalar (all joints) or a per-joint vector. After ``Ts`` the error must satisfy

@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from .._equality import ByValue, value_key
 from .._jit import kernel
 from .._validate import ArrayLike, frozen, positive
 from ..errors import ConfigError
@@ -37,7 +38,7 @@ INPUT_CODES = {"q": 0, "dq": 1, "e": 2, "de": 3, "qd": 4, "dqd": 5, "ddqd": 6}
 
 
 @dataclass(frozen=True, eq=False)
-class RBFNetwork:
+class RBFNetwork(ByValue):
     """RBF network structure (the weights are controller state, not part of this object).
 
     Args:
@@ -140,6 +141,12 @@ class RBFNetwork:
         """The default diagonal centre levels: -1 + 2 (j - 1)/(N - 1), i.e. -1, -0.5, 0, 0.5, 1 for N = 5."""
         N = self.n_nodes
         return np.zeros(1) if N == 1 else -1.0 + 2.0 * np.arange(N) / (N - 1)
+
+    def _value_key(self) -> tuple[Any, ...]:
+        """Equality by value (:class:`~spacerobot._equality.ByValue`): default centres count as their explicit
+        levels, the same network (so a ``to_dict``/``from_dict`` round trip compares equal)."""
+        return (type(self).__qualname__, value_key(self.levels() if self.centres is None else self.centres),
+                value_key(self.width), self.n_nodes, tuple(self.inputs))
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able description; default centres are written as their explicit levels (same network)."""

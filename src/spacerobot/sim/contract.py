@@ -13,16 +13,20 @@ Two checks stand between such a mistake and a result:
 * :func:`dry_run` evaluates the law once, interpreted (the same source, run by Python with every compiled callee
   replaced by its own interpreted twin, :func:`spacerobot._jit.python_twin`), at the run's initial state, on
   arrays of exactly the declared sizes. NumPy checks every index, so an out-of-bounds read or write is an
-  ``IndexError`` here, reported with the sizes the controller declared. Its return value must be an integer
+  ``IndexError`` here, reported with the sizes the controller declared. A write into an input (q, dq, z, the
+  reference, cp: the simulator's own buffers, so such a write changes the plant or the record) is refused too.
+  Its return value must be an integer
   status, and with status 0 it must have written every entry of ``v`` in place; a plain Python law (the
   prototyping path) is also checked for its call signature and for any exception it raises. Only structural
   mistakes are reported: the outcome does not depend on the state's values, so the same controller is accepted
   or refused whatever the initial state (campaign draws, batch variants). The built-in controllers are not
-  dry-run (their tests check them); the check runs once per law and set of sizes.
+  dry-run (their tests check them); the check runs once per law, sizes and parameter vector (a law may size a
+  loop from its parameters).
 """
 
 from __future__ import annotations
 
+import hashlib
 import inspect
 from dataclasses import dataclass
 from typing import Any
@@ -174,14 +178,16 @@ def dry_run(controller: Controller, law: Any, m: int, parts: ControllerParts, q0
     """Evaluate ``law`` once, interpreted, at (t = 0, q0, dq0, z0, the reference at 0) on exactly sized arrays.
 
     Raises a one-line ConfigError for a structural mistake (see the module docstring): an index past an array's
-    declared size, a return value that is not an integer, entries of ``v`` never written; for a plain Python law
-    also a call that fails. Anything else a compiled law's interpreted twin raises is left to the
-    compiled run (some Numba code is not valid Python). Skipped for the built-in controllers; runs once per
-    (law, m, sizes).
+    declared size, a write into an input, a return value that is not an integer, entries of ``v`` never written;
+    for a plain Python law also a call that fails. Anything else a compiled law's interpreted twin raises is left
+    to the compiled run (some Numba code is not valid Python). Skipped for the built-in controllers; runs once per
+    (law, m, sizes, parameter vector).
     """
     if _builtin(controller):
         return
-    key = (law, m, parts.cp.shape[0], parts.nz, parts.nws)
+    # the parameters are part of the key: a law may size its loops from cp (a number of terms), so the same law
+    # and sizes can be fine with one parameter vector and read past ws with another
+    key = (law, m, hashlib.blake2b(parts.cp.tobytes(), digest_size=16).digest(), parts.nz, parts.nws)
     if key in _CHECKED:
         return
     compiled = isinstance(law, Dispatcher)
@@ -200,25 +206,51 @@ def dry_run(controller: Controller, law: Any, m: int, parts: ControllerParts, q0
         except ValueError:  # no signature to read (a builtin): let the call decide
             pass
     outs = []
-    for fill in (np.nan, _SENTINEL):
+    inputs = {"q": q0, "dq": dq0, "z": parts.z0, "qd": ref[0], "dqd": ref[1], "ddqd": ref[2], "cp": parts.cp}
+
+    def call(fill: float, read_only: tuple[str, ...] = tuple(inputs)) -> tuple[Any, np.ndarray]:
+        """The law on fresh arrays: inputs read-only (those named), outputs prefilled with ``fill``."""
+        given = {k: np.array(a, dtype=np.float64) for k, a in inputs.items()}
+        for k in read_only:
+            given[k].setflags(write=False)
         v = np.full(m, fill)
-        dz = np.full(parts.nz, fill)
-        ws = np.full(parts.nws, np.nan)
-        args = (0.0, q0.copy(), dq0.copy(), parts.z0.copy(), ref[0].copy(), ref[1].copy(), ref[2].copy(),
-                parts.cp.copy(), v, dz, ws)
+        with np.errstate(all="ignore"):
+            status = fn(0.0, given["q"], given["dq"], given["z"], given["qd"], given["dqd"], given["ddqd"],
+                        given["cp"], v, np.full(parts.nz, fill), np.full(parts.nws, np.nan))
+        return status, v
+
+    outs = []
+    for fill in (np.nan, _SENTINEL):
         try:
-            with np.errstate(all="ignore"):
-                status = fn(*args)
+            outs.append(call(fill))
         except IndexError as exc:
             raise ConfigError(f"{name}'s law indexes past the end of an array ({_one_line(exc)}): {sizes}. "
                               "A compiled law would read or write other memory there and give a wrong result "
                               "that changes from run to run") from None
+        except ValueError as exc:
+            if "read-only" not in str(exc):
+                if compiled:
+                    _CHECKED.add(key)
+                    return
+                raise ConfigError(f"{name}'s law raised ValueError at t = 0: {_one_line(exc)}") from None
+            written = []  # which inputs: each one read-only in turn (a write of the same value counts too)
+            for k in inputs:
+                try:
+                    call(fill, (k,))
+                except ValueError as again:
+                    if "read-only" in str(again):
+                        written.append(k)
+                except Exception:  # only the read-only refusals are asked about here
+                    pass
+            raise ConfigError(f"{name}'s law writes into its input {', '.join(written) or '(one of them)'}: the "
+                              "inputs are the simulator's own state, reference and parameters (a write changes the "
+                              "plant, the recorded reference or the gains); compute into locals or the scratch ws "
+                              "instead") from None
         except Exception as exc:
             if compiled:
                 _CHECKED.add(key)  # not valid Python, say: the compiled run is the judge (and this is not retried)
                 return
             raise ConfigError(f"{name}'s law raised {type(exc).__name__} at t = 0: {_one_line(exc)}") from None
-        outs.append((status, v))
     status = outs[0][0]
     integral = isinstance(status, int | np.integer) or (compiled and isinstance(status, float)
                                                          and status.is_integer())

@@ -1,0 +1,50 @@
+"""Configuration objects compare and hash by value.
+
+The configuration classes are frozen dataclasses whose fields hold NumPy arrays, where the dataclass ``__eq__``
+would raise ("the truth value of an array is ambiguous"), so they are declared ``eq=False`` and would otherwise
+compare by identity: ``PD(kp=1, kd=1) == PD(kp=1, kd=1)`` was False, a ``to_dict``/``from_dict`` round trip
+could not be checked with ``==``, and two equal controllers were two entries of a set. :class:`ByValue` gives
+them value semantics: equal when of the same class with equal fields (arrays equal in shape and every entry,
+nested configuration objects equal by value), and a hash consistent with that. Only the dataclass fields count
+(not caches or bookkeeping attributes set beside them).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+
+
+def value_key(x: Any) -> Any:
+    """A hashable value that is equal for equal configurations."""
+    if isinstance(x, np.ndarray):
+        return ("ndarray", x.shape, tuple(x.ravel().tolist()))
+    if isinstance(x, ByValue):
+        return x._value_key()
+    if isinstance(x, np.generic):
+        return x.item()
+    if isinstance(x, list | tuple):
+        return (type(x).__name__, tuple(value_key(v) for v in x))
+    if isinstance(x, dict):
+        return ("dict", tuple(sorted((str(k), value_key(v)) for k, v in x.items())))
+    return x
+
+
+class ByValue:
+    """Mixin of a frozen dataclass declared ``eq=False``: ``==`` and ``hash`` by the values of its fields."""
+
+    __slots__ = ()
+
+    def _value_key(self) -> tuple[Any, ...]:
+        fields = dataclasses.fields(self)  # type: ignore[arg-type]
+        return (type(self).__qualname__, tuple((f.name, value_key(getattr(self, f.name))) for f in fields))
+
+    def __eq__(self, other: object) -> bool:
+        if type(other) is not type(self):
+            return NotImplemented
+        return self is other or self._value_key() == other._value_key()  # type: ignore[attr-defined]
+
+    def __hash__(self) -> int:
+        return hash(self._value_key())
