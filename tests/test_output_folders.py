@@ -7,7 +7,7 @@ import shutil
 
 import pytest
 
-from spacerobot._files import commit_folder, tmp_sibling
+from spacerobot._files import check_replaceable, commit_folder, tmp_sibling
 from spacerobot.errors import ConfigError
 
 
@@ -32,3 +32,12 @@ def test_a_file_added_to_an_output_folder_is_never_deleted_by_replacing_it(tmp_p
         assert (out / added).read_text() == "mine" and (out / "run.json").read_text() == "{}"
         shutil.rmtree(tmp)
         (out / added).unlink()
+
+
+def test_an_output_folder_that_cannot_be_written_is_refused_before_any_work(tmp_path):
+    """--out under a file (or where nothing may be created) was 'internal error', exit 3, after the whole run."""
+    (tmp_path / "afile").write_text("x")
+    with pytest.raises(ConfigError, match=r"cannot write .*afile/sub: .*afile is a file, not a folder"):
+        check_replaceable(tmp_path / "afile" / "sub")
+    check_replaceable(tmp_path / "new" / "deeper")  # the negative control: a folder that can be created
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["afile"]  # the probe left nothing behind

@@ -243,3 +243,21 @@ def test_the_animate_command_on_a_scenario_file_says_to_run_it_first(tmp_path: P
     assert r.returncode == 2, (r.stdout, r.stderr)
     assert len(r.stderr.strip().splitlines()) == 1 and "run it first with `spacerobot run" in r.stderr
     assert "pickle" not in r.stderr and not (tmp_path / "x.mp4").exists()
+
+
+def test_save_replaces_a_result_but_never_a_file_it_did_not_write(tmp_path):
+    from spacerobot.scenarios import load_shipped
+
+    res = load_shipped("pd").override({"solver.t_final": 0.05}).simulate()
+    target = tmp_path / "r.npz"
+    res.save(target)
+    res.save(target)  # a result over a result: replaced (the negative control)
+    assert SimulationResult.load(target).t.shape == res.t.shape
+    mine = tmp_path / "mine.npz"
+    mine.write_text("my data")
+    with pytest.raises(ConfigError, match=r"refusing to overwrite .*mine\.npz: it is not a spacerobot result"):
+        res.save(mine)
+    assert mine.read_text() == "my data"
+    (tmp_path / "d.npz").mkdir()
+    with pytest.raises(ConfigError, match="it is a folder"):
+        res.save(tmp_path / "d.npz")

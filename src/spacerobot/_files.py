@@ -114,6 +114,20 @@ def _files_under(folder: Path) -> list[str]:
     return sorted(str(p.relative_to(folder)) for p in folder.rglob("*") if p.is_file() or p.is_symlink())
 
 
+def _check_writable(out: Path) -> None:
+    """A one-line ConfigError, before any work, if ``out`` cannot be written: a file where a parent folder must be,
+    or a place where this process may not create anything (tried with a temporary folder, removed at once)."""
+    anc = out.parent
+    while not anc.exists() and anc != anc.parent:
+        anc = anc.parent
+    if not anc.is_dir():
+        raise ConfigError(f"cannot write {out}: {anc} is a file, not a folder")
+    try:
+        os.rmdir(tempfile.mkdtemp(prefix=f".{out.name}.probe-", dir=anc))
+    except OSError as exc:
+        raise ConfigError(f"cannot write {out}: {exc.strerror or exc} (in {anc})") from None
+
+
 def check_replaceable(out: Path) -> None:
     """Refuse to replace anything but a missing or empty folder, or one that spacerobot wrote and nobody added to.
 
@@ -122,6 +136,7 @@ def check_replaceable(out: Path) -> None:
     (:data:`FILE_LIST`): a file added since (the user's notes, an animation written into it, a figure saved
     beside the results) is never deleted by replacing the folder; the replacement is refused, naming the files.
     """
+    _check_writable(out)
     if not out.exists():
         return
     if not out.is_dir():

@@ -161,9 +161,20 @@ class SimulationResult:
         ``run.dat.npz``), as NumPy does; the path written is returned, and :meth:`load` accepts the same name.
 
         The arrays are stored bit for bit (``np.savez_compressed``: deflate, lossless). The file is written
-        beside its destination and renamed into place, so an existing file is never left half-written.
+        beside its destination and renamed into place, so an existing file is never left half-written. An
+        existing file is replaced only if it is a spacerobot result itself: anything else there (a folder, the
+        user's own data) is a ConfigError, and stays as it was.
         """
         p = result_path(path)
+        if p.is_dir():
+            raise ConfigError(f"cannot save the result to {p}: it is a folder (give a file name, e.g. "
+                              f"{p / 'result.npz'})")
+        if p.exists():
+            try:
+                SimulationResult.load(p)
+            except ConfigError:
+                raise ConfigError(f"refusing to overwrite {p}: it is not a spacerobot result file (move it, or save "
+                                  "under another name)") from None
         header = {
             "format": FILE_FORMAT,
             "status": self.status,
