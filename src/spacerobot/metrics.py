@@ -88,7 +88,7 @@ UNITS = {
     "peak_torque_initial": "N·m",
     "effort": "N²·m²·s",
     "total_variation": "N·m",
-    "weight_norm_max": "",
+    "weight_norm_max": "N·m",  # the largest norm of a weight column |W_i| (the network outputs torque)
     "weight_growth": "",
     "weight_period_change": "",
 }

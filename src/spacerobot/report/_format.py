@@ -4,12 +4,24 @@ from __future__ import annotations
 
 import html
 import math
+import re
 from collections.abc import Iterable, Sequence
 from typing import Any
 
 import numpy as np
 
 __all__ = ["CHECK_SCRIPT", "CSS", "esc", "num", "pct", "ratio", "table", "vec"]
+
+
+_ROLE = re.compile(r":[a-z]+:`~?([^`]+)`")
+_LITERAL = re.compile(r"``([^`]+)``")
+
+
+def plain_doc(text: str | None) -> str:
+    """A docstring as plain text for the report: Sphinx roles (``:class:`~a.b.C``` -> C, ``:data:`X``` -> X) and
+    double-backquoted literals without their markup."""
+    out = _ROLE.sub(lambda mt: mt.group(1).rsplit(".", 1)[-1], text or "")
+    return _LITERAL.sub(r"\1", out)
 
 
 def esc(x: Any) -> str:

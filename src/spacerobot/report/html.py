@@ -35,7 +35,7 @@ from ..paper import (
 from ..result import coordinate_names
 from ..scenarios import Scenario
 from . import claims as claims_mod
-from ._format import CHECK_SCRIPT, CSS
+from ._format import CHECK_SCRIPT, CSS, plain_doc
 from ._format import esc as _e
 from ._format import num as _num
 from ._format import pct as _pct
@@ -135,7 +135,8 @@ def _claims_section(rep: Reproduction) -> str:
             f"error is an RMSE after Ts ≤ {p.small_error:.4g} rad.</p>"
             + _table(["#", "claim (paper)", "rule", "verdict: NNFT paper gains", "verdict: NNFT strong gains"], rows,
                      "claims")
-            + f'<details><summary>General rules</summary><pre>{_e(claims_mod.__doc__)}</pre></details></section>')
+            + f"<details><summary>General rules</summary><pre>{_e(plain_doc(claims_mod.__doc__))}</pre>"
+            + "</details></section>")
 
 
 def _runs_section(rep: Reproduction) -> str:
@@ -373,7 +374,7 @@ def render_report(data: ReportData) -> str:
             + "".join(f'<a href="#{_e(ex.id)}">{_e(ex.title.split(" (")[0])}</a>' for ex in EXAMPLES)
             + ('<a href="#motion">robot motion</a>' if data.motion else "")
             + '<a href="#steps">step size</a><a href="#definitions">definitions</a></nav>')
-    defs = (f'<section id="definitions"><h2>Metric definitions</h2><pre>{_e(metrics_mod.__doc__)}</pre>'
+    defs = (f'<section id="definitions"><h2>Metric definitions</h2><pre>{_e(plain_doc(metrics_mod.__doc__))}</pre>'
             "<p>Files next to this report: <code>metrics.csv</code>, <code>metrics.json</code>, "
             "<code>claims.json</code>, <code>figures/*.png|svg</code>, <code>runs/*.npz</code> (every recorded "
             "array; <code>SimulationResult.load</code>), <code>scenarios/*.toml</code> (the exact inputs), "

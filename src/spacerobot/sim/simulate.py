@@ -159,7 +159,13 @@ def _run(plan: _Plan, T: np.ndarray, Y: np.ndarray, V: np.ndarray, TAU: np.ndarr
 def _message(status: int, cause: int, t_stop: float) -> str:
     if status == driver.ST_OK:
         return ""
-    return f"{STATUS_BY_CODE[status]} at t = {t_stop:.6g} s: {driver.CAUSE_TEXT[cause]}"
+    why = driver.CAUSE_TEXT[cause] or _STATUS_TEXT.get(status, "")
+    return f"{STATUS_BY_CODE[status]} at t = {t_stop:.6g} s" + (f": {why}" if why else "")
+
+
+#: what a stop that carries no cause of its own means
+_STATUS_TEXT = {driver.ST_MAX_STEPS: "dopri5 took max_steps steps before t_final (raise max_steps, or loosen rtol "
+                                     "and atol)"}
 
 
 def _result(plan: _Plan, T, Y, V, TAU, REF, info, raise_on_failure: bool) -> SimulationResult:
