@@ -170,7 +170,7 @@ def python_twin(fn: Any) -> Any:
     """The interpreted twin of a compiled kernel: the same source run by Python, every compiled function it calls
     replaced by its own twin (recursively), so that it can call plain Python/NumPy functions (e.g. a prototype
     control law passed as an argument). Same arithmetic as the compiled code, up to rounding of libm; about
-    10^3 times slower. Memoised."""
+    10^2 times slower. Memoised."""
     if not isinstance(fn, Dispatcher):
         return fn
     if fn in _TWINS:

@@ -225,7 +225,7 @@ def simulate(
         robot: the plant (the controller may carry its own, different, nominal robot).
         controller: any :class:`~spacerobot.control.base.Controller` (PD, SMC, MBFT, NNFT, PNN, OpenLoop or a
             user's). A controller whose ``law`` is a plain Python function runs interpreted (prototyping; about
-            10^3 times slower, same trajectory to rounding).
+            10^2 times slower, same trajectory to rounding).
         reference: q_d(t); default the paper's ``q_d = sin t``.
         q0, dq0: initial state [rad, rad/s] (dq0 defaults to rest); z0: controller state (default its own).
         actuator: dead zone and limits (default ideal: tau = v).
