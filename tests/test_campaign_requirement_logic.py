@@ -76,7 +76,13 @@ def test_per_coordinate_aggregates_are_kleene() -> None:
     assert _met("all(in_funnel_after_ts)", t) == [False, False, True, False]
     assert _met("not all(in_funnel_after_ts)", t) == [False, True, False, True]  # decided by a false entry
     assert _met("peak_torque <= 100", t) == [False, False, True, False]
-    assert _met("not (peak_torque <= 100)", t) == [False, True, False, False]  # 150 decides "not on every one"
+    # per coordinate until any()/all() or the end reduce it: "not above 100 on every coordinate" ...
+    assert _met("not (peak_torque > 100)", t) == _met("peak_torque <= 100", t)
+    assert _met("not (peak_torque <= 100)", t) == [False, False, False, False]  # "above 100 on every one"
+    # ... while any() and all() reduce where they stand (a probe found any(comparison) meant "on every one")
+    assert _met("any(peak_torque > 100)", t) == [False, True, False, False]  # 150 decides "on some one"
+    assert _met("not all(peak_torque <= 100)", t) == [False, True, False, False]
+    assert _met("not any(peak_torque > 100)", t) == [False, False, True, False]
     assert _met("not (max(peak_torque) > 100)", t) == [False, False, True, False]  # max of a NaN is unknown
 
 
@@ -93,17 +99,21 @@ def test_de_morgan_and_negation_are_consistent_on_a_table_with_n_a() -> None:
         ("not all(in_funnel_after_ts)", "any(not in_funnel_after_ts.base or not in_funnel_after_ts.joint1 or "
                                         "not in_funnel_after_ts.joint2)"),
         ("not (rmse_after_ts.base > 0.5)", "rmse_after_ts.base <= 0.5"),
-        ("not (rmse_after_ts > 0.5)",  # "not on every coordinate" is "on some coordinate not"
+        ("not (rmse_after_ts > 0.5)", "rmse_after_ts <= 0.5"),  # per coordinate, then on every one
+        ("not all(rmse_after_ts > 0.5)",  # "not on every coordinate" is "on some coordinate not"
          "rmse_after_ts.base <= 0.5 or rmse_after_ts.joint1 <= 0.5 or rmse_after_ts.joint2 <= 0.5"),
-        ("not (rmse_after_ts <= 0.5)", "any(not (rmse_after_ts.base <= 0.5) or rmse_after_ts.joint1 > 0.5 or "
-                                       "rmse_after_ts.joint2 > 0.5)"),
+        ("not any(rmse_after_ts <= 0.5)", "rmse_after_ts > 0.5"),
+        ("any(rmse_after_ts > 0.5)", "not all(rmse_after_ts <= 0.5)"),
+        ("not (rmse_after_ts > 0.5 or not in_funnel_after_ts)", "rmse_after_ts <= 0.5 and in_funnel_after_ts"),
         ("not (max(rmse_after_ts) > 0.5)", "max(rmse_after_ts) <= 0.5"),
     ]
     for a, b in pairs:
         ta, tb = parse_requirement(a, COORDS).truth(t), parse_requirement(b, COORDS).truth(t)
         np.testing.assert_array_equal(ta, tb, err_msg=f"{a} vs {b}")
     # a value and its negation are never both met; exactly one is met wherever the value is known
-    for text in ("rmse_after_ts.base > 0.5", "in_funnel_after_ts", "any(in_funnel_after_ts)", "max(rmse_after_ts) < 1"):
+    # (of a per-run value: a per-coordinate one and its negation can both fail, on different coordinates)
+    for text in ("rmse_after_ts.base > 0.5", "all(in_funnel_after_ts)", "any(in_funnel_after_ts)",
+                 "max(rmse_after_ts) < 1"):
         yes = parse_requirement(text, COORDS).evaluate(t)
         no = parse_requirement(f"not ({text})", COORDS).evaluate(t)
         known = ~np.isnan(parse_requirement(text, COORDS).truth(t))

@@ -15,12 +15,15 @@ Names:
 
 Rules:
 
-- A comparison that involves a per-coordinate metric holds when it holds on **every** coordinate, so
-  ``peak_torque <= 100`` means "|tau| <= 100 N m on every actuator". ``max(x)``, ``min(x)`` reduce over the
-  coordinates (NaN if any coordinate is NaN), ``any(b)`` / ``all(b)`` over a true/false metric, ``abs(x)`` is
+- A comparison that involves a per-coordinate metric is true or false **per coordinate**, and so are ``not``,
+  ``and`` and ``or`` of such values (a per-run value, ``ok`` say, applies to every coordinate). The whole
+  requirement holds when it holds on **every** coordinate, so ``peak_torque <= 100`` means "|tau| <= 100 N m on
+  every actuator" and ``not (peak_torque > 100)`` means the same. ``any(b)`` / ``all(b)`` reduce a true/false
+  value over the coordinates where it stands: ``any(peak_torque > 100)`` is "some actuator above 100 N m".
+  ``max(x)``, ``min(x)`` reduce a number over the coordinates (NaN if any coordinate is NaN); ``abs(x)`` is
   elementwise.
-- ``in_funnel_after_ts`` (and ``ok``) are true/false; used bare, ``in_funnel_after_ts`` means "on every
-  coordinate".
+- ``in_funnel_after_ts`` (and ``ok``) are true/false; ``in_funnel_after_ts`` is per coordinate like a
+  comparison (bare, the whole requirement then needs it on every coordinate).
 - ``and``, ``or``, ``not``, ``+ - * /``, numbers, ``true``/``false`` (also ``True``/``False``).
 - **n/a is unknown** (three-valued, Kleene logic). A metric that does not exist for a run (n/a, e.g. every
   after-Ts metric when Ts >= t_final, or of a run that stopped before Ts) is NaN, and so is arithmetic on it
@@ -244,14 +247,17 @@ def _eval(node: ast.AST, table: Mapping[str, Any], coords: tuple[str, ...], n: i
         return _Val(_bools(arr) if kind == "bool" else arr, True, kind)
     if isinstance(node, ast.Constant):
         return _Val(np.full(n, float(node.value)), False, "bool" if isinstance(node.value, bool) else "num")
-    if isinstance(node, ast.BoolOp):
-        vals = np.stack([_every(_eval(v, table, coords, n)) for v in node.values], axis=1)
-        out = _kleene_all(vals, 1) if isinstance(node.op, ast.And) else _kleene_any(vals, 1)
-        return _Val(out, False, "bool")
+    if isinstance(node, ast.BoolOp):  # per coordinate where an operand is per coordinate
+        vals = [_eval(v, table, coords, n) for v in node.values]
+        per = any(v.per for v in vals)
+        arrs = [_per_coordinate(v, len(coords)) if per else v.arr for v in vals]
+        stacked = np.stack(arrs, axis=-1)
+        kleene = _kleene_all if isinstance(node.op, ast.And) else _kleene_any
+        return _Val(kleene(stacked, stacked.ndim - 1), per, "bool")
     if isinstance(node, ast.UnaryOp):
         v = _eval(node.operand, table, coords, n)
         if isinstance(node.op, ast.Not):
-            return _Val(1.0 - _every(v), False, "bool")  # NaN (unknown) stays unknown
+            return _Val(1.0 - v.arr, v.per, "bool")  # per coordinate; NaN (unknown) stays unknown
         return _Val(-v.arr if isinstance(node.op, ast.USub) else v.arr, v.per, "num")
     if isinstance(node, ast.BinOp):
         a, b = _eval(node.left, table, coords, n), _eval(node.right, table, coords, n)
@@ -259,16 +265,20 @@ def _eval(node: ast.AST, table: Mapping[str, Any], coords: tuple[str, ...], n: i
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             return _Val(_ARITH[type(node.op)](x, y), a.per or b.per, "num")
     if isinstance(node, ast.Compare):
-        links: list[np.ndarray] = []
+        links: list[_Val] = []  # per coordinate where an operand is: any() and all() reduce them, not this
         left = _eval(node.left, table, coords, n)
         for op, comp in zip(node.ops, node.comparators, strict=True):
             right = _eval(comp, table, coords, n)
             x, y = _broadcast(left, right)
             with np.errstate(invalid="ignore"):
                 res = np.where(np.isnan(x) | np.isnan(y), np.nan, _CMP[type(op)](x, y).astype(float))
-            links.append(_kleene_all(res, 1) if res.ndim == 2 else res)  # on every coordinate
+            links.append(_Val(res, res.ndim == 2, "bool"))
             left = right
-        return _Val(_kleene_all(np.stack(links, axis=1), 1), False, "bool")
+        if len(links) == 1:
+            return links[0]
+        per = any(v.per for v in links)
+        stacked = np.stack([_per_coordinate(v, len(coords)) if per else v.arr for v in links], axis=-1)
+        return _Val(_kleene_all(stacked, stacked.ndim - 1), per, "bool")
     if isinstance(node, ast.Call):
         fname = node.func.id  # type: ignore[attr-defined]
         v = _eval(node.args[0], table, coords, n)
@@ -288,6 +298,11 @@ def _broadcast(a: _Val, b: _Val) -> tuple[np.ndarray, np.ndarray]:
     x = a.arr if a.per or not b.per else a.arr[:, None]
     y = b.arr if b.per or not a.per else b.arr[:, None]
     return x.astype(float), y.astype(float)
+
+
+def _per_coordinate(v: _Val, m: int) -> np.ndarray:
+    """``v`` as an (R, m) array (a per-run value repeated on every coordinate)."""
+    return v.arr if v.per else np.repeat(np.asarray(v.arr, dtype=float)[:, None], m, axis=1)
 
 
 def _every(v: _Val) -> np.ndarray:
