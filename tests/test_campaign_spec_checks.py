@@ -103,3 +103,18 @@ def test_scale_of_a_zero_nominal_is_refused_like_relative() -> None:
                                                      "low": 0.5, "high": 2.0, "mode": "scale"}], runs=4,
                                    method="dopri5"))
     assert sp.variant_raw(0, [2.0])["robot"]["masses"][1] == 2.0 * sp.base_raw["robot"]["masses"][1]
+
+
+def test_a_seed_draw_needs_a_seed_and_an_integer_grid_fits_the_int64_column() -> None:
+    """A seed draw on delay_samples made every run invalid (a delay of ~1e9 samples); a grid value of 1e20 was
+    stored as -2^63 and the replay blamed the folder. Both are refused at load; their negative controls load."""
+    with pytest.raises(ConfigError, match=r"environment.delay_samples is an integer but not a random-number seed"):
+        campaigns.from_dict(_spec("arm4_environment", runs=2, parameter=[{"path": "environment.delay_samples",
+                                                                          "distribution": "seed"}]))
+    campaigns.from_dict(_spec("arm4_environment", runs=2, parameter=[{"path": "environment.noise.seed",
+                                                                      "distribution": "seed"}]))
+    with pytest.raises(ConfigError, match=r"gives 1e\+20, beyond the 64-bit integers"):
+        campaigns.from_dict(_spec("arm4_environment", grid=[{"path": "environment.delay_samples",
+                                                             "values": [1e20], "mode": "absolute"}]))
+    campaigns.from_dict(_spec("arm4_environment", grid=[{"path": "environment.delay_samples", "values": [2],
+                                                         "mode": "absolute"}]))

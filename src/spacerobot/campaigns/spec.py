@@ -282,10 +282,13 @@ def _check_integer_target(where: str, path: str, mode: str, nominal: float | tup
     for x in grid or ():
         for nom in np.atleast_1d(nominal):
             v = _transform(mode, float(nom), x, negate)
+            said = f"the grid value {x:g}" if mode == "absolute" else f"{mode} of the grid value {x:g}"
             if not (math.isfinite(v) and float(v).is_integer()):
-                said = f"the grid value {x:g}" if mode == "absolute" else f"{mode} of the grid value {x:g}"
                 raise ConfigError(f"{where}: {path} is an integer, but {said} gives {v:g}; use a grid of integer "
                                   "values (mode = \"absolute\")")
+            if not -(2.0 ** 63) <= v < 2.0 ** 63:  # the table's int64 column (a larger value wrapped to -2^63)
+                raise ConfigError(f"{where}: {path} is an integer, but {said} gives {v:g}, beyond the 64-bit "
+                                  "integers a table column holds")
 
 
 @dataclass(frozen=True)
@@ -430,9 +433,12 @@ def _numeric_at(raw: Mapping[str, Any], path: str, where: str) -> float | tuple[
 def _integer_at(raw: Mapping[str, Any], path: str, where: str) -> None:
     """A seed column's target must be one integer of the base scenario (a random-number seed)."""
     v = get_path(raw, path)
-    if isinstance(v, bool) or not isinstance(v, int):
-        raise ConfigError(f"{where}: {path} is {show(v)}; a seed distribution sets one integer, a random-number "
-                          "seed such as environment.disturbance.seed or environment.noise.seed")
+    seedlike = path.replace(" ", "").rsplit(".", 1)[-1].split("[", 1)[0].endswith("seed")
+    if isinstance(v, bool) or not isinstance(v, int) or not seedlike:  # an integer such as a delay is no seed
+        what = f"{path} is {show(v)}" if not isinstance(v, int) or isinstance(v, bool) else \
+            f"{path} is an integer but not a random-number seed"
+        raise ConfigError(f"{where}: {what}; a seed distribution sets one integer, a random-number seed such as "
+                          "environment.disturbance.seed or environment.noise.seed (a key named seed)")
 
 
 def _entries(path: str, nominal: float | tuple[float, ...]) -> list[str]:
