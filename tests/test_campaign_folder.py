@@ -165,3 +165,25 @@ def test_a_resume_with_nothing_to_run_says_so_and_the_rk4_report_shows_no_tolera
     page = write_report(tmp_path / "d", res.spec, res.table).read_text(encoding="utf-8")
     line = page.split("<td>integrator</td><td>", 1)[1].split("</td>", 1)[0]
     assert line.startswith("dopri5, rtol 1e-06, atol 1e-08, t_final 0.1 s"), line
+
+
+def test_a_shard_copied_over_another_or_a_stray_file_is_refused_before_anything_runs(tmp_path: Path) -> None:
+    """A valid shard copied over another ran every missing chunk, then 'internal error (RuntimeError)', and replay
+    was an IndexError; a stray .parquet in runs/ was read into the table. Both are now one line naming the file,
+    before any chunk runs; deleting it recovers (the negative control)."""
+    from spacerobot.campaigns.replayer import replay
+
+    ref = _run(tmp_path / "ref")
+    out = tmp_path / "c"
+    _run(out)
+    runs = out / "runs"
+    (runs / "chunk-00001.parquet").write_bytes((runs / "chunk-00000.parquet").read_bytes())
+    with pytest.raises(ConfigError, match=r"chunk-00001.parquet: holds runs 0..1, but chunk 1 is runs 2..3"):
+        _run(out)
+    with pytest.raises(ConfigError, match=r"run 2: its shard .*chunk-00001.parquet does not hold it"):
+        replay(out, 2)
+    (runs / "chunk-00001.parquet").unlink()
+    pd.testing.assert_frame_equal(_run(out).table, ref.table)
+    (runs / "notes.parquet").write_bytes((runs / "chunk-00000.parquet").read_bytes())
+    with pytest.raises(ConfigError, match=r"holds files that are not shards of this campaign \(notes.parquet"):
+        _run(out)

@@ -68,7 +68,12 @@ def replay(out: str | os.PathLike[str], run_id: int, dest: str | os.PathLike[str
     if chunk not in store.finished_chunks(d, spec.n_chunks):
         raise ConfigError(f"run {run_id}: not run yet (chunk {chunk} has no shard); resume the campaign first")
     table = store.read_table(d, [chunk])
-    row = table.loc[table["run_id"] == run_id].iloc[0].to_dict()
+    found = table.loc[table["run_id"] == run_id] if "run_id" in table else table.iloc[0:0]
+    if found.empty:
+        shard = store.shard_path(d, chunk)
+        raise ConfigError(f"run {run_id}: its shard {shard} does not hold it (the shard was overwritten or copied); "
+                          f"delete the shard and resume the campaign: chunk {chunk} runs again")
+    row = found.iloc[0].to_dict()
     draws = [float(row[c.name]) for c in spec.columns]
     expected = spec.draws([int(run_id)])[0]
     if not np.array_equal(np.asarray(draws), expected):

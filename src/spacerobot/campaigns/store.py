@@ -228,12 +228,40 @@ def done_chunks(out: str | os.PathLike[str], spec: CampaignSpec) -> set[int]:
     last, shorter chunk is not done: it is run again, whole, and replaced). Every shard's footer is read, so a
     damaged one is a one-line ConfigError naming it, before anything runs."""
     d = Path(out)
+    mine = {shard_path(d, k).name for k in range(spec.n_chunks)}
+    stray = sorted(p.name for p in (d / RUNS).glob("*.parquet") if p.name not in mine) if (d / RUNS).is_dir() \
+        else []
+    if stray:  # read_table would take them in: refuse before anything runs
+        more = f" and {len(stray) - 3} more" if len(stray) > 3 else ""
+        raise ConfigError(f"{d / RUNS} holds files that are not shards of this campaign ({', '.join(stray[:3])}"
+                          f"{more}; its shards are chunk-00000 to chunk-{spec.n_chunks - 1:05d}): move them out")
     done = set()
     for k in range(spec.n_chunks):
         p = shard_path(d, k)
         if p.is_file() and shard_rows(p) == len(spec.chunk_runs(k)):
+            runs = shard_run_ids(p)
+            want = spec.chunk_runs(k)
+            if runs.tolist() != list(want):
+                raise ConfigError(f"{p}: holds runs {_span(runs)}, but chunk {k} is runs {want.start}..{want.stop - 1} "
+                                  f"(the shard was overwritten or copied); delete it and run the same command again: "
+                                  f"the resume runs chunk {k} again")
             done.add(k)
     return done
+
+
+def _span(runs: np.ndarray) -> str:
+    return f"{int(runs.min())}..{int(runs.max())}" if runs.size else "none"
+
+
+def shard_run_ids(path: Path) -> np.ndarray:
+    """The run ids a shard holds, in its order (its ``run_id`` column only); damaged: a one-line ConfigError."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    try:
+        return np.asarray(pq.read_table(path, columns=["run_id"]).column("run_id").to_numpy())
+    except (OSError, KeyError, pa.ArrowException) as exc:
+        raise damaged_shard(path, exc) from None
 
 
 def finished_chunks(out: str | os.PathLike[str], n_chunks: int) -> set[int]:
@@ -255,7 +283,13 @@ def read_table(out: str | os.PathLike[str], chunks: Iterable[int] | None = None)
         [shard_path(d, k) for k in sorted(chunks)]
     if not files:
         return pd.DataFrame()
-    table = pd.concat([_read_shard(f) for f in files], ignore_index=True)
+    parts = [_read_shard(f) for f in files]
+    table = pd.concat(parts, ignore_index=True)
+    if "run_id" in table and table["run_id"].duplicated().any():  # a shard copied over another, say
+        twice = sorted({f.name for f, t in zip(files, parts, strict=True)
+                        if t["run_id"].isin(table.loc[table["run_id"].duplicated(), "run_id"]).any()})
+        raise ConfigError(f"{d / RUNS}: the shards {', '.join(twice[:4])} hold the same runs (one was overwritten "
+                          "or copied); delete the wrong one and run the campaign command again to rerun its chunk")
     return table.sort_values("run_id", kind="stable").reset_index(drop=True)
 
 
