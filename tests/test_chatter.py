@@ -144,6 +144,14 @@ def test_a_campaign_refuses_dopri5_when_its_draws_make_the_torque_jump() -> None
     assert sp.base.solver.method == "dopri5"
 
 
+def test_a_jump_at_one_end_of_a_range_is_found_even_when_no_spread_run_falls_there() -> None:
+    """4-12 N m with MBFT inverting 5: only draws below 5 jump, and the eight runs spread over a 24-run campaign
+    (a probe's case) missed them all; the ends of each range are probed too."""
+    with pytest.raises(ConfigError, match=r"at its low end.*the dead zone MBFT inverts is not the plant's"):
+        _campaign("mbft", path="dead_zone.b_right", mode="absolute", low=4.9, high=12.0)
+    _campaign("mbft", path="dead_zone.b_right", mode="absolute", low=5.0, high=12.0)  # the negative control
+
+
 TUNE = """
 schema_version = 1
 name = "t"

@@ -651,14 +651,51 @@ def _method_given(raw: Mapping[str, Any]) -> bool:
 CHATTER_PROBES = 8
 
 
+#: the quantiles a random parameter's extremes are probed at (its bounds, for a bounded distribution)
+_EXTREME_U = (1e-3, 1.0 - 1e-3)
+
+
+def _extreme_rows(sp: CampaignSpec) -> Iterator[tuple[str, np.ndarray]]:
+    """Draws at the ends of the ranges: every column at its low end, at its high end, and each column alone at
+    either end with the others at their middle. A jump of the applied torque often appears at one end only (a
+    plant dead zone drawn below the one MBFT inverts), which runs spread over the campaign can all miss."""
+    cols = sp.columns
+    if not cols:
+        return
+    lo, mid, hi = [], [], []
+    for c in cols:
+        if c.is_grid:
+            g = np.asarray(c.grid, dtype=float)
+            lo.append(float(g.min()))
+            mid.append(float(g[len(g) // 2]))
+            hi.append(float(g.max()))
+        else:
+            d = c.distribution
+            a, b = (float(x) for x in d.ppf(np.array(_EXTREME_U)))
+            lo.append(a)
+            mid.append(float(d.ppf(np.array([0.5]))[0]))
+            hi.append(b)
+    yield "the draw with every parameter at its low end", np.array(lo)
+    yield "the draw with every parameter at its high end", np.array(hi)
+    for j, c in enumerate(cols):
+        for end, vals in (("low", lo), ("high", hi)):
+            row = np.array(mid)
+            row[j] = vals[j]
+            yield f"the draw with {c.name} at its {end} end ({vals[j]:g})", row
+
+
 def _sample_variants(sp: CampaignSpec) -> Iterator[tuple[str, Scenario]]:
-    """A few of the campaign's variants (an invalid one is skipped: it becomes a row with its status)."""
+    """A few of the campaign's variants, and draws at the ends of its ranges (:func:`_extreme_rows`); an
+    invalid one is skipped (a run like it becomes a row with its status)."""
     if sp.base.solver.method != "dopri5":
         return
     ids = np.unique(np.linspace(0, sp.runs - 1, min(sp.runs, CHATTER_PROBES)).astype(int))
-    for run_id, row in zip(ids, sp.draws(ids), strict=True):
+    probes: list[tuple[str, int, np.ndarray]] = [(f"run {i}", int(i), row) for i, row in
+                                                 zip(ids, sp.draws(ids), strict=True)]
+    probes += [(what, 0, row) for what, row in _extreme_rows(sp)]
+    for what, run_id, row in probes:
         try:
-            yield f"run {run_id}", sp.variant(int(run_id), row)
+            yield what, sp.variant(run_id, row)
         except ConfigError:
             continue
 
