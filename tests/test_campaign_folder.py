@@ -187,3 +187,11 @@ def test_a_shard_copied_over_another_or_a_stray_file_is_refused_before_anything_
     (runs / "notes.parquet").write_bytes((runs / "chunk-00000.parquet").read_bytes())
     with pytest.raises(ConfigError, match=r"holds files that are not shards of this campaign \(notes.parquet"):
         _run(out)
+
+
+def test_no_report_removes_an_earlier_report_that_no_longer_describes_the_folder(tmp_path: Path) -> None:
+    out = tmp_path / "c"
+    _run(out, runs=4)
+    (out / "report.html").write_text("<html>4 runs</html>")  # as an earlier session without --no-report left it
+    _run(out, runs=6)  # extended, --no-report: the 4-run report would contradict the 6-run table
+    assert not (out / "report.html").exists()

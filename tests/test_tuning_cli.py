@@ -147,3 +147,12 @@ def test_a_cost_on_a_metric_after_ts_of_runs_that_end_before_ts_is_refused_at_lo
         loads(text, source="spec.toml", base_dir=tmp_path)
     (tmp_path / "link.toml").write_text(LINK.replace("t_final = 8.0", "t_final = 16.0"), encoding="utf-8")
     assert loads(text.replace("t_final = 8.0", "t_final = 16.0"), source="spec.toml", base_dir=tmp_path).budget == 4
+
+
+def test_no_report_removes_an_earlier_report(tmp_path: Path, cli) -> None:
+    out = tmp_path / "out"
+    code, _, _ = cli("tune", str(_spec(tmp_path, budget=4)), "--out", str(out), "--no-report")
+    assert code == 0
+    (out / "report.html").write_text("<html>another search</html>")
+    code, _, _ = cli("tune", str(_spec(tmp_path, budget=4)), "--out", str(out), "--no-report")
+    assert code == 0 and not (out / "report.html").exists()

@@ -78,7 +78,8 @@ def run_cmd(
     connect_timeout: Annotated[float, typer.Option("--connect-timeout", min=0.1,
                                                    help="seconds to wait for the Dask scheduler")] = 10.0,
     no_report: Annotated[bool, typer.Option(
-        "--no-report", help="skip report.html (the same command without it writes the report later)")] = False,
+        "--no-report", help="skip report.html, and remove an earlier one, which would no longer describe the folder "
+                            "(the same command without it writes the report later)")] = False,
 ) -> None:
     """Run (or resume) a campaign; write DIR/manifest.json, DIR/runs/*.parquet and DIR/report.html."""
     from ..errors import ConfigError

@@ -295,6 +295,8 @@ def run_campaign(
         from .report import write_report
 
         report_path = write_report(out_dir, sp, table)
+    else:  # an earlier report would no longer describe the folder (more runs, another title): never leave it
+        (out_dir / "report.html").unlink(missing_ok=True)
     return CampaignResult(out=out_dir, spec=sp, table=table, report=report_path, chunks_run=len(todo),
                           chunks_skipped=len(done), wall_s=wall, compile_s=compile_s, executor=description)
 

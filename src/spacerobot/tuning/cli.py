@@ -52,7 +52,8 @@ def run_cmd(
                                                 help="processes of the built-in pool (default: the cores)")] = None,
     scheduler: Annotated[str | None, typer.Option(
         "--scheduler", help="a Dask scheduler, e.g. tcp://host:8786 (default: $DASK_SCHEDULER_ADDRESS)")] = None,
-    no_report: Annotated[bool, typer.Option("--no-report", help="skip report.html (and its extra runs)")] = False,
+    no_report: Annotated[bool, typer.Option("--no-report", help="skip report.html (and its extra runs); an earlier "
+                                                                   "report.html is removed")] = False,
 ) -> None:
     """Run (or resume) a search; write DIR/tuned.toml, top.csv, convergence.png, tradeoff.png, report.html."""
     from rich.console import Console

@@ -202,6 +202,8 @@ def tune(spec: TuneSpec | str | os.PathLike[str], out: str | os.PathLike[str], *
             from .report import write_report
 
             report_path = write_report(out_dir, sp, evals, best, feasible, pool, method=method, note=note)
+        else:  # an earlier report would describe another search (a larger budget, say): never leave it
+            (out_dir / "report.html").unlink(missing_ok=True)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     store.add_session(out_dir, {"started": started, "budget": sp.budget, "batches_run": ev.run,
                                 "batches_replayed": ev.replayed, "evaluations": len(evals),
