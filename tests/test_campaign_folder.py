@@ -142,7 +142,10 @@ def test_a_retitled_resume_updates_the_manifest_title_and_python_errors_name_the
         _run(tmp_path / "c", seed=6)
     msg = str(exc.value)
     assert msg.startswith(f"out folder {tmp_path / 'c'} holds campaign 'folder' with a different spec"), msg
+    assert "; it differs in seed)" in msg  # what differs, not only two hashes
     assert "--out" not in msg
+    with pytest.raises(ConfigError, match=r"it differs in chunk_size, requirement\)"):
+        _run(tmp_path / "c", chunk_size=1, requirement="ok")
     (tmp_path / "junk").mkdir()
     (tmp_path / "junk" / "x").write_text("x")
     with pytest.raises(ConfigError, match=r"^out folder .*junk: exists, is not empty and holds no campaign"):

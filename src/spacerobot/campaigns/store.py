@@ -98,6 +98,19 @@ def runs_free_hash(raw: Mapping[str, Any], base_raw: Mapping[str, Any]) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
+def _differences(manifest: Mapping[str, Any], spec: CampaignSpec) -> str:
+    """``"; it differs in requirement, chunk_size"``: the spec keys (and the base scenario's tables) whose values
+    differ from those the folder was written with, or "" if the manifest does not hold them."""
+    old, old_base = manifest.get("spec"), manifest.get("base_scenario")
+    if not isinstance(old, dict):
+        return ""
+    keys = sorted(k for k in set(old) | set(spec.raw) if k not in _NOT_HASHED and old.get(k) != spec.raw.get(k))
+    if isinstance(old_base, dict):
+        keys += sorted(f"the base scenario's [{k}]" for k in set(old_base) | set(spec.base_raw)
+                       if old_base.get(k) != spec.base_raw.get(k))
+    return f"; it differs in {', '.join(keys)}" if keys else ""
+
+
 def why_runs_matter(spec: CampaignSpec) -> str | None:
     """None when the first N runs of this campaign are the same whatever its run count (so a larger campaign
     extends a smaller one in its folder); else why they are not."""
@@ -132,9 +145,10 @@ def folder_state(out: str | os.PathLike[str], spec: CampaignSpec) -> str:
         same_but_runs = (isinstance(m.get("spec"), dict) and isinstance(m.get("base_scenario"), dict)
                          and runs_free_hash(m["spec"], m["base_scenario"]) == runs_free_hash(spec.raw, spec.base_raw))
         if not same_but_runs or not isinstance(old_runs, int):
+            what = _differences(m, spec)
             raise ConfigError(f"out folder {d} holds campaign {m.get('name')!r} with a different spec (hash "
-                              f"{str(m.get('spec_hash'))[:12]}, this one {spec.hash[:12]}); use another folder, "
-                              "or delete it to start over")
+                              f"{str(m.get('spec_hash'))[:12]}, this one {spec.hash[:12]}{what}); use another "
+                              "folder, or delete it to start over")
         said = (f"out folder {d} holds campaign {m.get('name')!r} with {old_runs} runs and this one has "
                 f"{spec.runs} (the spec's runs or --runs); the run count is all that differs")
         reason = why_runs_matter(spec)
