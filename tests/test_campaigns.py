@@ -499,6 +499,7 @@ def test_a_blank_dask_scheduler_address_variable_means_the_built_in_pool(monkeyp
     monkeypatch.setenv("DASK_SCHEDULER_ADDRESS", " tcp://10.0.0.1:8786 ")
     assert scheduler_address(None) == "tcp://10.0.0.1:8786"
     assert scheduler_address("tcp://h:1") == "tcp://h:1"  # the option wins over the variable
+    assert scheduler_address("10.0.0.2:8786") == "tcp://10.0.0.2:8786"  # host:port, as Dask reads it
 
 
 def test_variant_pool_evaluates_lists_of_scenarios_in_order(reference):

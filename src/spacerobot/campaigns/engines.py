@@ -162,6 +162,8 @@ def scheduler_address(scheduler: str | None) -> str | None:
         address: str | None = scheduler.strip()
     else:  # the environment's, if set and not blank
         address = os.environ.get("DASK_SCHEDULER_ADDRESS", "").strip() or None
+    if address is not None and re.match(r"^[A-Za-z0-9.\-]+:\d+$", address):
+        address = f"tcp://{address}"  # host:port, as Dask itself reads it
     if address is not None and not re.match(r"^(tcp|tls|ws|wss|ucx|inproc)://\S+$", address):
         raise ConfigError(f"--scheduler: {address!r} is not a Dask scheduler address (e.g. tcp://host:8786)")
     return address
