@@ -13,6 +13,7 @@ import json
 import math
 import os
 import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -379,10 +380,12 @@ def test_spec_hash_guard_refuses_a_different_spec(reference, tmp_path):
     p = cli_here("campaign", str(other), "--out", str(out))
     assert p.returncode == 2 and "holds campaign 'pd_test' with a different spec" in one_error_line(p)
     assert {p.name: p.stat().st_mtime_ns for p in (out / "runs").iterdir()} == before
-    # the same spec resumes (nothing to do) and changing only the title is allowed
+    # the same spec resumes (nothing to do) and changing only the title is allowed (in a copy: report=False
+    # removes the folder's report, which the module's other tests read)
     retitled = reference[0].read_text().replace('title = "PD, test campaign"', 'title = "renamed"')
     (tmp_path / "retitled.toml").write_text(retitled)
-    res = run_campaign(tmp_path / "retitled.toml", out, report=False)
+    shutil.copytree(out, tmp_path / "copy")
+    res = run_campaign(tmp_path / "retitled.toml", tmp_path / "copy", report=False)
     assert res.chunks_run == 0 and res.chunks_skipped == 6
 
 
