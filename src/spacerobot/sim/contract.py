@@ -11,7 +11,8 @@ Two checks stand between such a mistake and a result:
   ``ValueError`` from ``pack`` given a gain of the wrong length, a ``NotImplementedError``) becomes a one-line
   ConfigError naming the class and the method.
 * :func:`dry_run` evaluates the law once, interpreted (the same source, run by Python with every compiled callee
-  replaced by its own interpreted twin, :func:`spacerobot._jit.python_twin`), at the run's initial state, on
+  replaced by its own interpreted twin, :func:`spacerobot._jit.python_twin`), at the run's initial state (and
+  a zero reference), on
   arrays of exactly the declared sizes. NumPy checks every index, so an out-of-bounds read or write is an
   ``IndexError`` here, reported with the sizes the controller declared. A write into an input (q, dq, z, the
   reference, cp: the simulator's own buffers, so such a write changes the plant or the record) is refused too.
@@ -38,7 +39,6 @@ from .._jit import python_twin
 from .._validate import vector
 from ..control.base import LAW_SIGNATURE, Controller
 from ..errors import ConfigError
-from ..reference import Reference
 
 
 @dataclass(frozen=True)
@@ -173,9 +173,9 @@ def _builtin(controller: Controller) -> bool:
     return type(controller).__module__.startswith("spacerobot.")
 
 
-def dry_run(controller: Controller, law: Any, m: int, parts: ControllerParts, q0: np.ndarray, dq0: np.ndarray,
-            reference: Reference) -> None:
-    """Evaluate ``law`` once, interpreted, at (t = 0, q0, dq0, z0, the reference at 0) on exactly sized arrays.
+def dry_run(controller: Controller, law: Any, m: int, parts: ControllerParts, q0: np.ndarray,
+            dq0: np.ndarray) -> None:
+    """Evaluate ``law`` once, interpreted, at (t = 0, q0, dq0, z0, a zero reference) on exactly sized arrays.
 
     Raises a one-line ConfigError for a structural mistake (see the module docstring): an index past an array's
     declared size, a write into an input, a return value that is not an integer, entries of ``v`` never written;
@@ -191,8 +191,9 @@ def dry_run(controller: Controller, law: Any, m: int, parts: ControllerParts, q0
     if key in _CHECKED:
         return
     compiled = isinstance(law, Dispatcher)
-    ref = reference.evaluate(0.0, m)
-    ref = (ref[0][0], ref[1][0], ref[2][0])
+    # a zero reference: the checks are structural, and evaluating the reference here would compile its evaluator
+    # (seconds, on a cold cache) in every process that runs a user's law
+    ref = (np.zeros(m), np.zeros(m), np.zeros(m))
     fn = python_twin(law) if compiled else law
     name = type(controller).__name__
     sizes = (f"cp has {parts.cp.shape[0]} entries (pack({m})), z and dz {parts.nz} (state_size({m})), ws "

@@ -100,7 +100,7 @@ def _plan(
     q0a = vector("q0", q0, m, broadcast=False)
     dq0a = np.zeros(m) if dq0 is None else vector("dq0", dq0, m, broadcast=False)
     law = contract.law_of(controller)
-    contract.dry_run(controller, law, m, parts, q0a, dq0a, reference)
+    contract.dry_run(controller, law, m, parts, q0a, dq0a)
     y0 = np.concatenate([q0a, dq0a, parts.z0]).astype(np.float64)
     info = _meta(robot, controller, reference, actuator, environment, opts, q0a, dq0a, meta) if with_meta else {}
     n_samples = 0 if opts.sample_period is None else round(opts.t_final / opts.sample_period) + 1
