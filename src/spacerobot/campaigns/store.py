@@ -243,8 +243,9 @@ def done_chunks(out: str | os.PathLike[str], spec: CampaignSpec) -> set[int]:
     damaged one is a one-line ConfigError naming it, before anything runs."""
     d = Path(out)
     mine = {shard_path(d, k).name for k in range(spec.n_chunks)}
-    stray = sorted(p.name for p in (d / RUNS).glob("*.parquet") if p.name not in mine) if (d / RUNS).is_dir() \
-        else []
+    # (a ".tmp-*" file is a shard a killed run was writing, atomic_write's temporary: the resume removes it)
+    stray = sorted(p.name for p in (d / RUNS).glob("*.parquet") if p.name not in mine
+                   and not p.name.startswith(".tmp-")) if (d / RUNS).is_dir() else []
     if stray:  # read_table would take them in: refuse before anything runs
         more = f" and {len(stray) - 3} more" if len(stray) > 3 else ""
         raise ConfigError(f"{d / RUNS} holds files that are not shards of this campaign ({', '.join(stray[:3])}"
