@@ -187,6 +187,8 @@ def test_a_shard_copied_over_another_or_a_stray_file_is_refused_before_anything_
         replay(out, 2)
     (runs / "chunk-00001.parquet").unlink()
     pd.testing.assert_frame_equal(_run(out).table, ref.table)
+    (runs / ".tmp-k1ll3d.parquet").write_bytes(b"half a shard")  # a killed run's temporary: not a stray file
+    assert _run(out).chunks_run == 0
     (runs / "notes.parquet").write_bytes((runs / "chunk-00000.parquet").read_bytes())
     with pytest.raises(ConfigError, match=r"holds files that are not shards of this campaign \(notes.parquet"):
         _run(out)
