@@ -217,18 +217,6 @@ def add_session(out: Path, session: dict[str, Any]) -> None:
     write_json(out / MANIFEST, m)
 
 
-def shard_rows(path: Path) -> int:
-    """The number of rows a shard holds (from its Parquet footer); a damaged shard is a one-line ConfigError
-    that names it and says how to recover (:func:`damaged_shard`)."""
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    try:
-        return int(pq.ParquetFile(path).metadata.num_rows)
-    except (OSError, pa.ArrowException) as exc:
-        raise damaged_shard(path, exc) from None
-
-
 def damaged_shard(path: Path, exc: BaseException) -> ConfigError:
     """The one-line error for a shard that cannot be read (truncated, overwritten, not Parquet)."""
     first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
@@ -239,8 +227,8 @@ def damaged_shard(path: Path, exc: BaseException) -> ConfigError:
 
 def done_chunks(out: str | os.PathLike[str], spec: CampaignSpec) -> set[int]:
     """The chunks of ``spec`` whose shard exists and holds the chunk's runs (a shard of a smaller campaign's
-    last, shorter chunk is not done: it is run again, whole, and replaced). Every shard's footer is read, so a
-    damaged one is a one-line ConfigError naming it, before anything runs."""
+    last, shorter chunk is not done: it is run again, whole, and replaced). Every shard's run ids are read, so a
+    damaged or overwritten one is a one-line ConfigError naming it, before anything runs."""
     d = Path(out)
     mine = {shard_path(d, k).name for k in range(spec.n_chunks)}
     # (a ".tmp-*" file is a shard a killed run was writing, atomic_write's temporary: the resume removes it)
@@ -253,9 +241,11 @@ def done_chunks(out: str | os.PathLike[str], spec: CampaignSpec) -> set[int]:
     done = set()
     for k in range(spec.n_chunks):
         p = shard_path(d, k)
-        if p.is_file() and shard_rows(p) == len(spec.chunk_runs(k)):
-            runs = shard_run_ids(p)
-            want = spec.chunk_runs(k)
+        if not p.is_file():
+            continue
+        runs = shard_run_ids(p)  # one read: the row count (a smaller campaign's shorter last chunk) and the ids
+        want = spec.chunk_runs(k)
+        if len(runs) == len(want):
             if runs.tolist() != list(want):
                 raise ConfigError(f"{p}: holds runs {_span(runs)}, but chunk {k} is runs {want.start}..{want.stop - 1} "
                                   f"(the shard was overwritten or copied); delete it and run the same command again: "

@@ -38,7 +38,7 @@ import numpy as np
 from numba import types
 
 from .._equality import ByValue
-from .._validate import ArrayLike, gain
+from .._validate import ArrayLike, gain, number_check
 from ..errors import ConfigError
 
 if typing.TYPE_CHECKING:
@@ -325,13 +325,7 @@ def validate_gain(name: str, value: ArrayLike, *, allow_zero: bool = False) -> n
     Public as ``spacerobot.validate_gain``, for a user's controller configuration (docs/custom-controllers.md);
     check its length against the robot with :func:`per_joint`.
     """
-    if isinstance(value, bool | np.bool_) or (isinstance(value, list | tuple)
-                                              and any(isinstance(x, bool | np.bool_) for x in value)):
-        raise ConfigError(f"{name} must be a number or a list of numbers, got {value!r} (a boolean)")
-    if isinstance(value, np.ndarray) and value.dtype == np.bool_:
-        raise ConfigError(f"{name} must be a number or a list of numbers, got a boolean array")
-    if isinstance(value, str):
-        raise ConfigError(f"{name} must be a number or a list of numbers, got {value!r}")
+    number_check(name, value)  # a boolean or a string is not silently a number
     try:
         arr = np.atleast_1d(np.asarray(value, dtype=np.float64))
     except (TypeError, ValueError):

@@ -206,7 +206,6 @@ def dry_run(controller: Controller, law: Any, m: int, parts: ControllerParts, q0
                               f"{exc}") from None
         except ValueError:  # no signature to read (a builtin): let the call decide
             pass
-    outs = []
     inputs = {"q": q0, "dq": dq0, "z": parts.z0, "qd": ref[0], "dqd": ref[1], "ddqd": ref[2], "cp": parts.cp}
 
     def call(fill: float, read_only: tuple[str, ...] = tuple(inputs)) -> tuple[Any, np.ndarray]:
@@ -220,6 +219,9 @@ def dry_run(controller: Controller, law: Any, m: int, parts: ControllerParts, q0
                         given["cp"], v, np.full(parts.nz, fill), np.full(parts.nws, np.nan))
         return status, v
 
+    def read_only_refusal(exc: BaseException) -> bool:
+        return isinstance(exc, ValueError) and "read-only" in str(exc)
+
     outs = []
     for fill in (np.nan, _SENTINEL):
         try:
@@ -228,26 +230,19 @@ def dry_run(controller: Controller, law: Any, m: int, parts: ControllerParts, q0
             raise ConfigError(f"{name}'s law indexes past the end of an array ({_one_line(exc)}): {sizes}. "
                               "A compiled law would read or write other memory there and give a wrong result "
                               "that changes from run to run") from None
-        except ValueError as exc:
-            if "read-only" not in str(exc):
-                if compiled:
-                    _CHECKED.add(key)
-                    return
-                raise ConfigError(f"{name}'s law raised ValueError at t = 0: {_one_line(exc)}") from None
-            written = []  # which inputs: each one read-only in turn (a write of the same value counts too)
-            for k in inputs:
-                try:
-                    call(fill, (k,))
-                except ValueError as again:
-                    if "read-only" in str(again):
-                        written.append(k)
-                except Exception:  # only the read-only refusals are asked about here
-                    pass
-            raise ConfigError(f"{name}'s law writes into its input {', '.join(written) or '(one of them)'}: the "
-                              "inputs are the simulator's own state, reference and parameters (a write changes the "
-                              "plant, the recorded reference or the gains); compute into locals or the scratch ws "
-                              "instead") from None
         except Exception as exc:
+            if read_only_refusal(exc):
+                written = []  # which inputs: each one read-only in turn (a write of the same value counts too)
+                for k in inputs:
+                    try:
+                        call(fill, (k,))
+                    except Exception as again:  # only the read-only refusals are asked about here
+                        if read_only_refusal(again):
+                            written.append(k)
+                raise ConfigError(f"{name}'s law writes into its input {', '.join(written) or '(one of them)'}: "
+                                  "the inputs are the simulator's own state, reference and parameters (a write "
+                                  "changes the plant, the recorded reference or the gains); compute into locals or "
+                                  "the scratch ws instead") from None
             if compiled:
                 _CHECKED.add(key)  # not valid Python, say: the compiled run is the judge (and this is not retried)
                 return
