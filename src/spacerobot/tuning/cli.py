@@ -115,16 +115,11 @@ def _after_ts(spec: Any, value: float) -> str:
     """The worst RMSE after Ts for the summary [rad], or n/a with the reason when it is not a number."""
     if value == value:
         return f"{value:.4g} rad"
-    import numpy as np
+    from .spec import longest_ts
 
-    from ..sim.streaming import paper_funnel
-
-    base = spec.base
-    funnel = base.funnel if base.funnel is not None else paper_funnel()
-    Ts = np.broadcast_to(np.atleast_1d(np.asarray(funnel.Ts, dtype=float)), (base.robot.n_dof,))
-    if np.any(Ts >= base.solver.t_final):
-        return (f"n/a (Ts = {float(Ts.max()):g} s >= t_final = {base.solver.t_final:g} s: the runs end before the "
-                "funnel's fixed time)")
+    ts, tf = longest_ts(spec.base), spec.base.solver.t_final
+    if ts >= tf:
+        return f"n/a (Ts = {ts:g} s >= t_final = {tf:g} s: the runs end before the funnel's fixed time)"
     return "n/a (a run recorded no sample after Ts)"
 
 

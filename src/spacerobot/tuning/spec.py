@@ -511,6 +511,15 @@ def _from_dict(raw: Mapping[str, Any], *, base_dir: Path | None, budget: int | N
     return TuneSpec(**{**tmp.__dict__, "plants": plants, "notes": notes})
 
 
+def longest_ts(base: Scenario) -> float:
+    """The largest Ts [s] of the funnel the runs' after-Ts metrics are measured against (the controller's own,
+    else the paper's)."""
+    from ..sim.streaming import paper_funnel
+
+    funnel = base.funnel if base.funnel is not None else paper_funnel()
+    return float(np.max(np.asarray(funnel.Ts, dtype=float)))
+
+
 def _refuse_unmeasurable(spec: TuneFile, base: Scenario) -> None:
     """A cost weight or constraint on a metric after the funnel's Ts, when every run ends before Ts: that metric is
     n/a for every candidate, so every cost would be NaN and nothing feasible; say so at load, in one line."""
@@ -519,10 +528,7 @@ def _refuse_unmeasurable(spec: TuneFile, base: Scenario) -> None:
         after.append("constraints.in_funnel_after_ts")
     if not after:
         return
-    from ..sim.streaming import paper_funnel
-
-    funnel = base.funnel if base.funnel is not None else paper_funnel()
-    ts = float(np.max(np.asarray(funnel.Ts, dtype=float)))
+    ts = longest_ts(base)
     tf = base.solver.t_final
     if ts >= tf:
         raise ConfigError(f"{after[0]}: n/a for every candidate: the runs end at solver.t_final = {tf:g} s, before "
