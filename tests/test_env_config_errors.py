@@ -4,6 +4,7 @@ as long as the run, and torque limits written as a negative ``upper``."""
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -171,7 +172,21 @@ def test_the_longest_allowed_delay_reaches_the_actuators_in_the_last_period() ->
     late = res.t >= 99 * 2e-3 - 1e-12
     assert np.all(res.tau[~late] == 0.0) and np.any(res.tau[late] != 0.0)
     # a one-step run of a delayed configuration (as `spacerobot run` warms up the compiled code) still runs
-    assert _delayed(2, t_final=1e-3).ok
+    with pytest.warns(sr.InputDelayWarning):
+        assert _delayed(2, t_final=1e-3).ok
+
+
+def test_python_simulate_warns_when_no_command_reaches_the_actuators_and_not_otherwise() -> None:
+    with pytest.warns(sr.InputDelayWarning, match=r"^the input delay of 100 samples \(0\.2 s\) is at least as long "
+                                                  r"as the run \(t_final = 0\.2 s\): no command reaches the "
+                                                  r"actuators, which apply zero torque throughout$"):
+        res = _delayed(100)
+    assert res.ok and np.all(res.tau[res.t < 0.2 - 1e-12] == 0.0)  # what the warning says (it acts at t_final)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", sr.InputDelayWarning)
+        assert np.any(_delayed(99).tau != 0.0)  # the longest delay that acts: no warning
+        with sr.errors.warm_up_run():  # the package's own one-step warm-ups are silent
+            _delayed(2, t_final=1e-3)
 
 
 def test_a_scenario_with_too_long_a_delay_is_a_one_line_error_and_a_valid_one_runs(tmp_path: Path) -> None:

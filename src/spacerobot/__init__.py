@@ -29,7 +29,7 @@ from .control import (
     validate_gain,
 )
 from .environment import Disturbance, Environment, MeasurementNoise
-from .errors import ChatterWarning, ConfigError, SimulationError
+from .errors import ChatterWarning, ConfigError, InputDelayWarning, SimulationError
 from .model import Robot, kinematics
 from .model.kinematics import generalized_jacobian, jacobian, jacobian_dot
 from .reference import Quintic, QuinticHermite, Reference, Sampled, Sinusoid, SumOfSines
@@ -55,6 +55,7 @@ __all__ = [
     "Disturbance",
     "Environment",
     "Funnel",
+    "InputDelayWarning",
     "Layout",
     "LinePath",
     "MeasurementNoise",

@@ -24,7 +24,7 @@ from typing import Annotated, Any
 
 import typer
 
-from .errors import ChatterWarning, ConfigError, Interrupted, SimulationError
+from .errors import ChatterWarning, ConfigError, Interrupted, SimulationError, warm_up_run
 
 EXIT_OK, EXIT_RUN_FAILED, EXIT_INVALID, EXIT_INTERNAL = 0, 1, 2, 3
 EXIT_INTERRUPTED = 130  #: 128 + SIGINT, the shell's convention
@@ -117,10 +117,11 @@ def _timed_run(sc: Any) -> tuple[Any, float, float]:
     compile/load, and the full run's wall time, with the code already loaded, as simulation.
     """
     dt = sc.solver.dt
-    with warnings.catch_warnings():  # said once already, as a one-line note (scenario_notes)
+    with warnings.catch_warnings():  # chatter: said once already, as a one-line note (scenario_notes)
         warnings.simplefilter("ignore", ChatterWarning)
         t0 = time.perf_counter()
-        sc.simulate(t_final=dt, record_dt=dt)
+        with warm_up_run():
+            sc.simulate(t_final=dt, record_dt=dt)
         t1 = time.perf_counter()
         res = sc.simulate()
     return res, t1 - t0, time.perf_counter() - t1

@@ -209,7 +209,8 @@ class Environment(ByValue):
         """(disturbance, noise table, quanta, delay buffer, delay) for the driver; empty arrays for parts off.
 
         No check of the delay against the run here: short warm-up runs (one step) of a delayed scenario are
-        legitimate; a scenario's delay at least as long as its run is refused when it is loaded
+        legitimate. A delay at least as long as the run makes :func:`~spacerobot.simulate` warn
+        (:class:`~spacerobot.errors.InputDelayWarning`), and a scenario with one is refused when it is loaded
         (scenarios/build.py, ``check_environment``).
         """
         k = int(self.delay_samples)

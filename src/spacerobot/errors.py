@@ -6,6 +6,9 @@ the rule it broke, so that a user never has to read a traceback to learn what wa
 
 from __future__ import annotations
 
+import contextlib
+import warnings
+from collections.abc import Iterator
 from typing import ClassVar
 
 
@@ -34,6 +37,21 @@ class Interrupted(KeyboardInterrupt):
     def __init__(self, message: str) -> None:
         super().__init__(message)
         Interrupted.last = message
+
+
+class InputDelayWarning(UserWarning):
+    """A run's input delay (``Environment.delay_samples`` samples of ``sample_period``) is at least as long as the
+    run: no command reaches the actuators, which apply zero torque throughout (a scenario file with such a delay
+    is refused when it is loaded)."""
+
+
+@contextlib.contextmanager
+def warm_up_run() -> Iterator[None]:
+    """Context of a deliberately short run (a few steps, to compile or load the code): a scenario's input delay
+    outlasts it by design, so its :class:`InputDelayWarning` is not shown."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", InputDelayWarning)
+        yield
 
 
 class ChatterWarning(UserWarning):

@@ -31,6 +31,7 @@ import numpy as np
 
 from ._files import OUTPUT_MARKERS, check_replaceable, commit_folder, tmp_sibling
 from .control.funnel import Funnel
+from .errors import warm_up_run
 from .metrics import RunMetrics, compute_metrics, write_metrics
 from .paper import (
     EXAMPLES,
@@ -176,7 +177,8 @@ def _warm_up(scenarios: Sequence[Scenario], quick: bool) -> None:
         if sc.controller_type in seen:
             continue
         seen.add(sc.controller_type)
-        sc.simulate(t_final=4 * sc.solver.dt, record_dt=sc.solver.dt)
+        with warm_up_run():
+            sc.simulate(t_final=4 * sc.solver.dt, record_dt=sc.solver.dt)
     f = reference_funnel(quick)
     f.xi(np.linspace(0.0, 1.0, 3), 3)
     from ._yuv import rgba_to_yuv420p  # the motion clips' colour conversion, drawn in two workers at once

@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ..errors import ConfigError
+from ..errors import ConfigError, warm_up_run
 from ..scenarios import Scenario, from_dict
 from . import store
 from .engines import engine, environ, failure_hint, set_numba_threads
@@ -218,8 +218,9 @@ def compile_once(base: Scenario) -> float:
     compiles (or loads) the loop and both record stores (sim/driver.py ``helpers``) before any worker starts."""
     t0 = time.perf_counter()
     dt = base.solver.dt
-    base.simulate(t_final=dt, record_dt=dt)
-    base.simulate(t_final=dt, record_dt=dt, metrics=True)
+    with warm_up_run():
+        base.simulate(t_final=dt, record_dt=dt)
+        base.simulate(t_final=dt, record_dt=dt, metrics=True)
     return time.perf_counter() - t0
 
 

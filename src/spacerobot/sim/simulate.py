@@ -21,7 +21,7 @@ from .._validate import vector
 from ..actuators import Actuator
 from ..control.base import Controller
 from ..environment import NO_ENVIRONMENT, Environment
-from ..errors import ChatterWarning, ConfigError, SimulationError
+from ..errors import ChatterWarning, ConfigError, InputDelayWarning, SimulationError
 from ..model import Robot
 from ..reference import Reference, SumOfSines
 from ..result import SimulationResult, coordinate_names
@@ -86,6 +86,11 @@ def _plan(
     if environment.needs_sampling and opts.sample_period is None:
         raise ConfigError("measurement noise and input delay act on a sampled controller: set sample_period "
                           "(rk4)")
+    delay = environment.delay_samples
+    if delay > 0 and opts.sample_period is not None and delay >= round(opts.t_final / opts.sample_period):
+        warnings.warn(f"the input delay of {delay} samples ({delay * opts.sample_period:g} s) is at least as long "
+                      f"as the run (t_final = {opts.t_final:g} s): no command reaches the actuators, which apply "
+                      "zero torque throughout", InputDelayWarning, stacklevel=3)
     m = robot.n_dof
     if opts.t_final > reference.duration_limit() * (1 + 1e-12):
         raise ConfigError(f"t_final = {opts.t_final} s runs past the end of the sampled reference "
