@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from numba import njit
 
 import spacerobot as sr
 from spacerobot.control.base import controller_label
@@ -84,6 +85,32 @@ def test_compile_errors_say_why():
     _refused(M.NoReturnCompiled(), "does not compile", "none to int64")
     _refused(M.ReturnsInt32(), "compiled to return int32")
     _refused(M.ReturnsAHalf(), "must return an integer status", "0.5")
+
+
+def test_a_law_the_user_called_directly_first_still_runs_and_gives_the_same_trajectory():
+    """Called directly (a user's unit test of the law), a compiled law is compiled lazily for the law's own
+    argument types; one whose every return is ``return 0`` is then typed Literal[int](0), not int64. That is int64
+    in compiled code, so it must run, and exactly as without the direct call; an int32 return still cannot."""
+    @njit(cache=False)
+    def fresh_pd(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws):  # M.pd_law, as a function of its own
+        okp, okd = int(cp[M.KP]), int(cp[M.KD])
+        for i in range(q.shape[0]):
+            v[i] = -cp[okp + i] * (q[i] - qd[i]) - cp[okd + i] * (dq[i] - dqd[i])
+        return 0
+
+    class CalledFirst(M.RightPD):
+        law = staticmethod(fresh_pd)
+
+    ctl = CalledFirst()
+    cp, v = ctl.pack(3), np.zeros(3)
+    assert fresh_pd(0.0, np.ones(3), np.zeros(3), np.zeros(0), np.zeros(3), np.zeros(3), np.zeros(3), cp, v,
+                    np.zeros(0), np.zeros(0)) == 0
+    (done,) = fresh_pd.overloads.values()
+    assert str(done.signature.return_type) == "Literal[int](0)"  # the case this test is about
+    a = sr.simulate(ROBOT, ctl, **RUN)
+    b = sr.simulate(ROBOT, M.RightPD(), **RUN)
+    assert a.status == b.status == "ok" and np.array_equal(a.q, b.q) and np.array_equal(a.tau, b.tau)
+    _refused(M.ReturnsInt32(), "compiled to return int32")  # the negative control
 
 
 def test_a_batch_variant_without_q0_is_a_config_error():

@@ -33,6 +33,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numba.core import types
 from numba.core.dispatcher import Dispatcher
 
 from .._jit import python_twin
@@ -142,7 +143,10 @@ def law_of(controller: Controller) -> Any:
     head = f"{name}'s law does not compile for the law signature {_SIGNATURE_TEXT}"
     done = law.overloads.get(LAW_SIGNATURE.args)
     if done is not None:
-        if done.signature.return_type != LAW_SIGNATURE.return_type:
+        # called directly before (a user's unit test), the law was compiled lazily for these arguments: a law
+        # whose every return is a literal (``return 0``) is then typed Literal[int], which is int64 in the
+        # compiled code the driver calls (the same value, the same register); any other type is a mismatch
+        if types.unliteral(done.signature.return_type) != LAW_SIGNATURE.return_type:
             raise ConfigError(f"{head}: it was compiled to return {done.signature.return_type}; declare int64 "
                               "or give no signature")
         return law
