@@ -26,7 +26,7 @@ from numba import types
 
 from ._equality import ByValue
 from ._jit import kernel
-from ._validate import ArrayLike, frozen, nonnegative, vector
+from ._validate import ArrayLike, check_keywords, frozen, nonnegative, vector
 from .errors import ConfigError
 
 KIND_SINES, KIND_QUINTIC, KIND_SAMPLED, KIND_HERMITE = 0, 1, 2, 3
@@ -73,6 +73,7 @@ def _per_joint(name: str, a: np.ndarray, m: int) -> np.ndarray:
     return np.asarray(a)
 
 
+@check_keywords
 @dataclass(frozen=True, eq=False)
 class SumOfSines(Reference):
     """``q_d,i(t) = offset_i + sum_k amplitude[i,k] sin(frequency[i,k] t + phase[i,k])``.
@@ -145,6 +146,7 @@ def Sinusoid(amplitude: ArrayLike = 1.0, frequency: ArrayLike = 1.0, phase: Arra
     return SumOfSines(col[0], col[1], col[2], offset)
 
 
+@check_keywords
 @dataclass(frozen=True, eq=False)
 class Quintic(Reference):
     """Rest-to-rest move from ``start`` to ``goal`` [rad] between ``t_start`` and ``t_end`` [s]."""
@@ -176,6 +178,7 @@ class Quintic(Reference):
                 "t_start": self.t_start, "t_end": self.t_end}
 
 
+@check_keywords
 @dataclass(frozen=True, eq=False)
 class Sampled(Reference):
     """A sampled table ``values[k, i]`` at strictly increasing ``times[k]`` [s], interpolated by a C2 cubic
@@ -231,6 +234,7 @@ class Sampled(Reference):
                 "bc_type": self.bc_type}
 
 
+@check_keywords
 @dataclass(frozen=True, eq=False)
 class QuinticHermite(Reference):
     """Nodes ``t_k = t0 + k dt`` (k = 0..K-1) with ``q[k]`` [rad], ``dq[k]`` [rad/s] and ``ddq[k]`` [rad/s^2]

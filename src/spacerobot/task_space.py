@@ -37,7 +37,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from ._equality import ByValue
-from ._validate import ArrayLike, frozen
+from ._validate import ArrayLike, check_keywords, frozen
 from .errors import ConfigError
 from .model import Robot
 from .model.inverse_kinematics import FAIL_NEWTON, FAIL_SINGULAR, newton_into, solve_nodes
@@ -113,6 +113,7 @@ class _TimedPath(Path):
         return self.t_start + self.duration
 
 
+@check_keywords
 @dataclass(frozen=True, eq=False)
 class LinePath(_TimedPath):
     """A straight line from ``start`` to ``end`` [m] over ``duration`` [s] from ``t_start`` [s] (quintic timing)."""
@@ -139,6 +140,7 @@ class LinePath(_TimedPath):
                 "t_start": self.t_start}
 
 
+@check_keywords
 @dataclass(frozen=True, eq=False)
 class CirclePath(_TimedPath):
     """An arc of the circle about ``center`` [m] of ``radius`` [m]: the polar angle runs from ``start_angle`` by
@@ -176,6 +178,7 @@ class CirclePath(_TimedPath):
                 "t_start": self.t_start}
 
 
+@check_keywords
 @dataclass(frozen=True, eq=False)
 class WaypointPath(Path):
     """Straight segments through ``points`` (K, 2) [m], reached at ``times`` (K,) [s], each segment a rest-to-rest
@@ -235,6 +238,7 @@ def path_from_dict(d: Any) -> Path:
         raise ConfigError(f"path ({kind}): {exc}") from None
 
 
+@check_keywords
 @dataclass(frozen=True, eq=False)
 class AttitudeProfile(ByValue):
     """The base attitude q_0(t) [rad]: from ``start`` to ``goal`` between ``t_start`` and ``t_end`` [s] by the
@@ -318,6 +322,7 @@ def workspace(robot: Robot) -> tuple[float, float]:
     return max(0.0, 2.0 * float(c.max()) - r_max), r_max
 
 
+@check_keywords
 class TaskSpaceReference(Reference):
     """A joint-space reference q_d(t) whose hand follows ``path`` with the base attitude ``base_attitude``.
 

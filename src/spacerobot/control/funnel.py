@@ -38,7 +38,7 @@ import numpy as np
 
 from .._equality import ByValue
 from .._jit import kernel
-from .._validate import ArrayLike, frozen, vector
+from .._validate import ArrayLike, check_keywords, frozen, vector
 from ..errors import ConfigError
 
 FUNNEL_STRIDE = 10  #: packed numbers per joint
@@ -263,6 +263,7 @@ _FIELDS = ("Ts", "sigma", "order", "lower_offset", "lower_amplitude", "upper_off
            "frequency")
 
 
+@check_keywords
 @dataclass(frozen=True, eq=False)
 class Funnel(ByValue):
     """The prescribed-performance funnel of the paper: switching function xi(t) and sinusoidal bounds.

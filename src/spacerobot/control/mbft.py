@@ -25,6 +25,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from .._jit import kernel
+from .._validate import check_keywords
 from ..actuators import Actuator, DeadZone, dead_zone_inverse_scalar
 from ..errors import ConfigError
 from ..model import Robot
@@ -56,6 +57,7 @@ def mbft_workspace(m: int) -> int:
     return (PROLOGUE_SCRATCH + 6) * m
 
 
+@check_keywords
 @dataclass(frozen=True, eq=False)
 class MBFT(FunnelLaw, Controller):
     """Model-based fixed-time funnel controller (paper eq. 24, corrected).

@@ -25,7 +25,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from .._jit import kernel
-from .._validate import ArrayLike, positive
+from .._validate import ArrayLike, check_keywords, positive
 from ..errors import ConfigError
 from ..model import Robot
 from . import gains
@@ -54,6 +54,7 @@ def nnft_workspace(m: int, net: RBFNetwork) -> int:
     return PROLOGUE_SCRATCH * m + net.n_inputs(m) + net.n_nodes
 
 
+@check_keywords
 @dataclass(frozen=True, eq=False)
 class NNFT(NetworkWeights, FunnelLaw, Controller):
     """NN-based fixed-time funnel controller (paper eq. 29-30).

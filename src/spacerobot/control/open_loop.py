@@ -8,11 +8,12 @@ from typing import ClassVar
 import numpy as np
 
 from .._jit import kernel
-from .._validate import ArrayLike
+from .._validate import ArrayLike, check_keywords
 from ..reference import SumOfSines, sines_into
 from .base import Controller
 
 
+@check_keywords
 @dataclass(frozen=True, eq=False)
 class OpenLoop(Controller):
     """``v_i(t) = offset_i + sum_k A_ik sin(w_ik t + p_ik)`` [N m], independent of the state.

@@ -8,12 +8,13 @@ from typing import Any, ClassVar
 import numpy as np
 
 from .._jit import kernel
-from .._validate import ArrayLike, gain
+from .._validate import ArrayLike, check_keywords, gain
 from ..model import Robot
 from . import gains
 from .base import Controller, Layout, per_joint
 
 
+@check_keywords
 @dataclass(frozen=True, eq=False)
 class PD(Controller):
     """PD on the tracking error ``e1 = q - q_d``.

@@ -23,7 +23,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from .._jit import kernel
-from .._validate import ArrayLike, positive
+from .._validate import ArrayLike, check_keywords, positive
 from ..errors import ConfigError
 from ..model import Robot
 from . import gains
@@ -34,6 +34,7 @@ LAYOUT = Layout("lam", "kd", "Gamma", "network")  #: packed parameters (kd holds
 _S_LAM, _S_KD, _S_G, _S_NET = (LAYOUT.slot(n) for n in LAYOUT.names)
 
 
+@check_keywords
 @dataclass(frozen=True, eq=False)
 class PNN(NetworkWeights, Controller):
     """Passivity-based NN controller.

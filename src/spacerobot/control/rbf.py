@@ -31,12 +31,13 @@ import numpy as np
 
 from .._equality import ByValue, value_key
 from .._jit import kernel
-from .._validate import ArrayLike, frozen, positive
+from .._validate import ArrayLike, check_keywords, frozen, positive
 from ..errors import ConfigError
 
 INPUT_CODES = {"q": 0, "dq": 1, "e": 2, "de": 3, "qd": 4, "dqd": 5, "ddqd": 6}
 
 
+@check_keywords
 @dataclass(frozen=True, eq=False)
 class RBFNetwork(ByValue):
     """RBF network structure (the weights are controller state, not part of this object).

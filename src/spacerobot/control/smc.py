@@ -24,7 +24,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from .._jit import kernel
-from .._validate import ArrayLike, positive
+from .._validate import ArrayLike, check_keywords, positive
 from ..actuators import Actuator
 from ..errors import ConfigError
 from ..model import Robot
@@ -37,6 +37,7 @@ LAYOUT = Layout("lam", "ks", "k_sw", "mode", "boundary", "nominal")  #: packed p
 _S_LAM, _S_KS, _S_KSW, _S_MODE, _S_B, _S_NOM = (LAYOUT.slot(n) for n in LAYOUT.names)
 
 
+@check_keywords
 @dataclass(frozen=True, eq=False)
 class SMC(Controller):
     """Sliding-mode controller with a computed-torque nominal part.

@@ -20,7 +20,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .._validate import ArrayLike, frozen, nonnegative, positive, vector
+from .._validate import ArrayLike, check_keywords, frozen, nonnegative, positive, vector
 from ..errors import ConfigError
 from . import kernels
 
@@ -33,6 +33,7 @@ class BodyPositions(NamedTuple):
     end_effector: np.ndarray  #: (..., 2) distal end of the last link
 
 
+@check_keywords
 @dataclass(frozen=True, eq=False)
 class Robot:
     """A planar free-floating chain: a base (body 0) and ``n >= 1`` links.

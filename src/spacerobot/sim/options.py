@@ -14,12 +14,13 @@ from typing import Any
 
 import numpy as np
 
-from .._validate import positive_scalar
+from .._validate import check_keywords, positive_scalar
 from ..errors import ConfigError, UnknownKeywordError
 
 METHODS = ("rk4", "dopri5")
 
 
+@check_keywords
 @dataclass(frozen=True)
 class SolverOptions:
     """How to integrate a closed loop.

@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from .._validate import check_keywords
 from ..control import Funnel
 from ..errors import ConfigError
 from ..metrics import (
@@ -53,6 +54,7 @@ def paper_funnel() -> Funnel:
     return Funnel.paper()
 
 
+@check_keywords
 @dataclass(frozen=True)
 class MetricsRequest:
     """What a run in metric mode computes (the arguments of :func:`~spacerobot.metrics.compute_metrics`).
