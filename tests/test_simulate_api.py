@@ -409,6 +409,31 @@ def test_batch_rows_after_a_run_stopped_are_nan_not_perfect_tracking() -> None:
     assert np.all(np.isfinite(batch.q[1, :k]))
 
 
+@pytest.mark.parametrize("kw", [{"method": "rk4", "dt": 1e-3, "record_dt": 0.03},
+                                {"method": "rk4", "dt": 0.01, "t_final": 0.07},
+                                {"method": "dopri5", "record_dt": 0.03}, {"method": "dopri5"}])
+def test_record_times_are_the_drivers_bit_for_bit(kw) -> None:
+    res = simulate(ROBOT, PD_PAPER, q0=Q0, **{"t_final": 1.0, **kw})
+    planned = sr.SolverOptions.from_keywords(**{"t_final": 1.0, **kw}).record_times()
+    assert res.ok and np.array_equal(res.t, planned)
+
+
+@pytest.mark.parametrize("method", ["rk4", "dopri5"])
+def test_the_batch_grid_is_the_planned_one_even_when_every_run_stopped_early(method) -> None:
+    """Both runs diverge: the shared grid must still be every planned record time (it held zeros after the
+    longest run's last record), and each run's recorded times are a prefix of it."""
+    common = {"robot": ROBOT, "controller": OpenLoop(offset=[50.0, 0.0, 0.0]), "t_final": 2.0, "dt": 1e-3,
+              "state_limit": 3.0, "method": method}
+    batch = simulate_batch([{"q0": [0.0, 0.0, 0.0]}, {"q0": [1.0, 0.0, 0.0]}], **common)
+    assert all(s == "diverged" for s in batch.status) and batch.n_recorded.max() < batch.t.shape[0]
+    full = simulate(q0=[0.0, 0.0, 0.0], **{**common, "state_limit": 1e9})  # the same grid, run to the end
+    assert full.ok and np.array_equal(batch.t, full.t)
+    assert np.all(np.diff(batch.t) > 0) and batch.t[-1] == 2.0
+    for r in range(2):
+        k = int(batch.n_recorded[r])
+        assert np.array_equal(batch[r].t, batch.t[:k])
+
+
 def test_status_is_an_exported_string_enum_that_includes_internal_error() -> None:
     from spacerobot import Status
 

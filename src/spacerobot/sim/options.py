@@ -148,5 +148,21 @@ class SolverOptions:
             nrec += 1  # a last record exactly at t_final
         return nrec
 
+    def record_times(self) -> np.ndarray:
+        """The planned record times [s], (n_records,), as the driver computes them (bit for bit): rk4 records at
+        the end of every ``rec_every``-th step of dt and of the last step; dopri5 at ``min(k record_dt, t_final)``.
+        A run that stops early recorded a prefix of them."""
+        n = self.n_records
+        if self.method == "rk4":
+            n_steps = round(self.t_final / self.dt)
+            steps = np.arange(self.rec_every, n_steps + 1, self.rec_every, dtype=np.int64)
+            if n_steps % self.rec_every:
+                steps = np.append(steps, n_steps)
+            times = np.concatenate([[0.0], steps * self.dt])
+        else:
+            times = np.minimum(np.arange(n, dtype=np.int64) * float(self.record_dt), self.t_final)  # type: ignore[arg-type]
+        assert times.shape[0] == n
+        return times
+
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)

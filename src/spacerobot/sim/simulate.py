@@ -422,7 +422,7 @@ def simulate_batch(variants: Sequence[Mapping[str, Any]], *, keep_results: bool 
         k = int(INFO[r, 3])
         for dst, src in zip((T, Y, V, TAU, REF), o[:5], strict=True):
             dst[r, :k] = src[:k]
-    t_grid = outs[int(np.argmax(INFO[:, 3]))][0]
+    t_grid = p0.options.record_times()  # the planned grid: every run recorded a prefix of it
     return BatchResult(
         t=t_grid, q=Y[:, :, :m], dq=Y[:, :, m : 2 * m], z=Y[:, :, 2 * m :], qd=REF[:, :, :m], v=V, tau=TAU,
         status=tuple(STATUS_BY_CODE[int(s)] for s in INFO[:, 0]), status_time=INFO[:, 1].copy(),
