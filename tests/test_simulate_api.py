@@ -452,3 +452,17 @@ def test_open_loop_replace_changes_a_parameter_and_keeps_the_others() -> None:
     np.testing.assert_array_equal(ol2.profile.pack(3)[3:6], [0.5, 0.0, 0.0])
     with pytest.raises(ConfigError, match="unknown OpenLoop parameter"):
         ol.replace(gain=2.0)
+
+
+def test_solver_options_replace_keeps_given_record_dt_and_dt_min_and_derives_defaults_again() -> None:
+    given = sr.SolverOptions(t_final=10.0, dt=1e-3, record_dt=0.01, dt_min=1e-5)
+    longer = given.replace(t_final=20.0)
+    assert (longer.record_dt, longer.dt_min, longer.t_final) == (0.01, 1e-5, 20.0)
+    assert given.replace(dt=2e-3).record_dt == 0.01
+    derived = sr.SolverOptions(t_final=10.0, dt=1e-3)  # record_dt 1 ms, dt_min dt/1024: both derived
+    coarse = derived.replace(dt=0.01)
+    assert coarse.record_dt == 0.01 and coarse.dt_min == 0.01 / 1024  # derived again from the new dt
+    assert derived.replace(method="dopri5").dt_min == 1e-12 * 10.0
+    assert derived.replace(t_final=0.0005, dt=0.0005).record_dt == 0.0005  # capped at the new t_final
+    assert coarse.replace(t_final=20.0).dt_min == 0.01 / 1024  # still derived after two replaces
+    assert given == sr.SolverOptions(t_final=10.0, dt=1e-3, record_dt=0.01, dt_min=1e-5)  # equality by value

@@ -10,7 +10,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -54,6 +54,8 @@ class SolverOptions:
     dt_min: float | None = None
     state_limit: float = 1e6
     max_steps: int = 10_000_000
+    #: the options among record_dt, dt_min that were left to their defaults (set by __post_init__; not a field)
+    _derived: ClassVar[frozenset[str]] = frozenset()
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -72,6 +74,8 @@ class SolverOptions:
         if isinstance(ms, bool) or not isinstance(ms, int | np.integer) or ms < 1:
             raise ConfigError(f"max_steps must be a positive integer, got {ms!r}")
         set_(self, "max_steps", int(ms))
+        # which defaults were derived from the other options (replace() derives those again, and keeps given ones)
+        set_(self, "_derived", frozenset(n for n in ("record_dt", "dt_min") if getattr(self, n) is None))
         record_dt = self.record_dt
         if record_dt is None:
             record_dt = dt * max(1, round(1e-3 / dt)) if self.method == "rk4" else 1e-3
@@ -116,11 +120,11 @@ class SolverOptions:
         return cls(**kw)
 
     def replace(self, **changes: Any) -> SolverOptions:
-        """A copy with some options changed (validated again); defaults that depend on others are re-derived
-        unless given (record_dt, dt_min)."""
+        """A copy with some options changed (validated again). record_dt and dt_min, if they were left to their
+        defaults (derived from dt, method and t_final), are derived again; a value that was given stays as given."""
         kw = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
-        for derived in ("record_dt", "dt_min"):
-            if derived not in changes and ({"dt", "method", "t_final"} & set(changes)):
+        for derived in self._derived:
+            if derived not in changes:
                 kw[derived] = None
         kw.update(changes)
         return SolverOptions.from_keywords(**kw)
