@@ -86,7 +86,9 @@ def test_initial_conditions_are_the_paper_three_cases():
 def test_mbft_scenario_is_the_paper_preset():
     sc = scenarios.load_shipped("mbft")
     ref = control_class("MBFT").paper()
-    assert per_joint(sc.controller.to_dict()) == per_joint(ref.to_dict())
+    # the same values; the file states K3, K4 (given) where the preset derives them from its nominal robot
+    assert sc.controller.to_dict().get("derived") is None and ref.to_dict()["derived"] == ["K3", "K4"]
+    assert per_joint(sc.controller.to_dict()) == per_joint({k: v for k, v in ref.to_dict().items() if k != "derived"})
 
 
 def test_pd_scenario_is_the_documented_inertia_scaled_design():

@@ -6,7 +6,7 @@ compare by identity: ``PD(kp=1, kd=1) == PD(kp=1, kd=1)`` was False, a ``to_dict
 could not be checked with ``==``, and two equal controllers were two entries of a set. :class:`ByValue` gives
 them value semantics: equal when of the same class with equal fields (arrays equal in shape and every entry,
 nested configuration objects equal by value), and a hash consistent with that. Only the dataclass fields count
-(not caches or bookkeeping attributes set beside them).
+(not caches or bookkeeping attributes set beside them), and which parameters are left to be derived (``_derived``).
 """
 
 from __future__ import annotations
@@ -39,7 +39,10 @@ class ByValue:
 
     def _value_key(self) -> tuple[Any, ...]:
         fields = dataclasses.fields(self)  # type: ignore[arg-type]
-        return (type(self).__qualname__, tuple((f.name, value_key(getattr(self, f.name))) for f in fields))
+        # the parameters left to be derived count too (a controller's ``_derived``): replace() derives them again,
+        # so two controllers equal in value but not in them would become different under replace(nominal=...)
+        derived = tuple(sorted(getattr(self, "_derived", ())))
+        return (type(self).__qualname__, tuple((f.name, value_key(getattr(self, f.name))) for f in fields), derived)
 
     def __eq__(self, other: object) -> bool:
         if type(other) is not type(self):

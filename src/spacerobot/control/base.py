@@ -32,6 +32,7 @@ from __future__ import annotations
 import dataclasses
 import importlib
 import typing
+from collections.abc import Mapping
 from typing import Any, ClassVar, Self
 
 import numpy as np
@@ -166,20 +167,36 @@ class Controller(ByValue):
         out: dict[str, Any] = {"type": self.type_name}
         for f in dataclasses.fields(self):  # type: ignore[arg-type]
             out[f.name] = _plain(getattr(self, f.name))
-        return out
+        return out | self._derived_entry()
+
+    def _derived_entry(self) -> dict[str, Any]:
+        """``{"derived": [names]}`` for the parameters left to be derived (``_derived``; :meth:`replace`), else {}.
+
+        :meth:`to_dict` writes their values too (the record of what ran) and :meth:`from_dict` derives them again,
+        so that a rebuilt controller equals the original and behaves alike under :meth:`replace`."""
+        derived = sorted(getattr(self, "_derived", ()))
+        return {"derived": derived} if derived else {}
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Self:
         """Rebuild from :meth:`to_dict`: the entries as keyword arguments, with a table (dict) given for a field
         annotated as a configuration class (Robot, Funnel, DeadZone, RBFNetwork, ...) turned into that object by
         its ``from_dict`` (or its constructor). An unknown key is a ConfigError naming the valid ones."""
+        if not isinstance(d, Mapping):
+            raise ConfigError(f"{cls.__name__}.from_dict needs a dict (as to_dict writes), got {type(d).__name__}")
         if d.get("type", cls.type_name) != cls.type_name:
-            raise ConfigError(f"not a {cls.__name__} description: type = {d.get('type')!r}")
-        kw = {k: v for k, v in d.items() if k != "type"}
+            raise ConfigError(f"not a description of {cls.__name__}: type = {d.get('type')!r}")
+        kw = {k: v for k, v in d.items() if k not in ("type", "derived")}
         names = [f.name for f in dataclasses.fields(cls)]  # type: ignore[arg-type]
         unknown = sorted(set(kw) - set(names))
         if unknown:
             raise ConfigError(f"unknown {cls.__name__} parameter(s) {unknown}; expected some of {names}")
+        derived = d.get("derived", [])
+        if not isinstance(derived, list | tuple) or not all(isinstance(n, str) and n in names for n in derived):
+            raise ConfigError(f"{cls.__name__}: derived must list parameters of {cls.__name__} (some of {names}), "
+                              f"got {derived!r}")
+        for name in derived:  # left to be derived again (their written values are the record of what ran)
+            kw[name] = None
         try:
             hints = typing.get_type_hints(cls)
         except Exception:  # unresolvable annotations: take the values as they are
@@ -192,7 +209,8 @@ class Controller(ByValue):
         except TypeError as exc:  # a required parameter left out: one line naming it
             if "required" not in str(exc):
                 raise
-            raise ConfigError(f"{cls.__name__}: {exc}".replace("__init__() ", "")) from None
+            raise ConfigError(f"{cls.__name__}: {exc}".replace(f"{cls.__name__}.__init__() ", "")
+                              .replace("__init__() ", "")) from None
 
     def replace(self, **changes: Any) -> Self:
         """A copy with some parameters changed (validated again); an unknown name raises ConfigError.

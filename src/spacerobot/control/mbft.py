@@ -143,20 +143,9 @@ class MBFT(FunnelLaw, Controller):
             "type": "mbft", "nominal": self.nominal.to_dict(), "funnel": self.funnel.to_dict(),
             "K1": self.K1.tolist(), "K2": self.K2.tolist(), "K3": self.K3.tolist(), "K4": self.K4.tolist(),
             "c_eta": self.c_eta, "c_e2": self.c_e2,
-            "dead_zone": None if self.dead_zone is None else self.dead_zone.to_dict(),
+            "dead_zone": None if self.dead_zone is None else self.dead_zone.to_dict(), **self._derived_entry(),
         }
 
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> MBFT:
-        kw = {k: v for k, v in d.items() if k != "type"}
-        if d.get("type", "mbft") != "mbft":
-            raise ConfigError(f"not an MBFT description: type = {d.get('type')!r}")
-        kw["nominal"] = Robot(**kw["nominal"])
-        if "funnel" in kw:
-            kw["funnel"] = Funnel.from_dict(kw["funnel"])
-        if kw.get("dead_zone") is not None:
-            kw["dead_zone"] = DeadZone(**kw["dead_zone"])
-        return cls(**kw)
 
     # -- analysis (virtual_control and internal_signals: control/funnel_law.py) --------------------------
     def fixed_time_bound(self, plant: Robot | None = None) -> FixedTimeBound:

@@ -145,16 +145,6 @@ class NNFT(NetworkWeights, FunnelLaw, Controller):
             "c_e2": self.c_e2,
         }
 
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> NNFT:
-        if d.get("type", "nnft") != "nnft":
-            raise ConfigError(f"not an NNFT description: type = {d.get('type')!r}")
-        kw = {k: v for k, v in d.items() if k != "type"}
-        if "funnel" in kw:
-            kw["funnel"] = Funnel.from_dict(kw["funnel"])
-        if "network" in kw:
-            kw["network"] = RBFNetwork.from_dict(kw["network"])
-        return cls(**kw)
 
     # -- analysis (virtual_control: control/funnel_law.py) -----------------------------------------------
     def fixed_time_bound(self, plant: Robot | None = None, **assumptions: float) -> FixedTimeBound:

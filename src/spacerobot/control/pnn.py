@@ -102,17 +102,9 @@ class PNN(NetworkWeights, Controller):
     def to_dict(self) -> dict[str, Any]:
         return {"type": "pnn", "nominal": self.nominal.to_dict(), "network": self.network.to_dict(),
                 "kd": self.kd.tolist(), "lam": self.lam.tolist(), "gamma_h": self.gamma_h,
-                "Gamma": float(self.Gamma[0]) if self.Gamma.shape[0] == 1 else self.Gamma.tolist()}
+                "Gamma": float(self.Gamma[0]) if self.Gamma.shape[0] == 1 else self.Gamma.tolist(),
+                **self._derived_entry()}
 
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> PNN:
-        if d.get("type", "pnn") != "pnn":
-            raise ConfigError(f"not a PNN description: type = {d.get('type')!r}")
-        kw = {k: v for k, v in d.items() if k != "type"}
-        kw["nominal"] = Robot(**kw["nominal"])
-        if "network" in kw:
-            kw["network"] = RBFNetwork.from_dict(kw["network"])
-        return cls(**kw)
 
     def internal_signals(self, res: Any) -> dict[str, np.ndarray]:
         """From a SimulationResult: s (K, m), features S (K, N), weights W (K, N, m), output W^T S (K, m)."""

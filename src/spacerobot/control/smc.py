@@ -108,15 +108,8 @@ class SMC(Controller):
     def to_dict(self) -> dict[str, Any]:
         return {"type": "smc", "nominal": self.nominal.to_dict(), "lam": self.lam.tolist(),
                 "ks": self.ks.tolist(), "k_sw": self.k_sw.tolist(), "switching": self.switching,
-                "boundary": float(self.boundary[0]) if self.boundary.shape[0] == 1 else self.boundary.tolist()}
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> SMC:
-        if d.get("type", "smc") != "smc":
-            raise ConfigError(f"not an SMC description: type = {d.get('type')!r}")
-        kw = {k: v for k, v in d.items() if k != "type"}
-        kw["nominal"] = Robot(**kw["nominal"])
-        return cls(**kw)
+                "boundary": float(self.boundary[0]) if self.boundary.shape[0] == 1 else self.boundary.tolist(),
+                **self._derived_entry()}
 
 
 @kernel(refcounts=False)
