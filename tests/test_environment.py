@@ -4,6 +4,8 @@ independent computation, with a negative control."""
 
 from __future__ import annotations
 
+import pickle
+
 import numpy as np
 import pytest
 from scipy.linalg import expm
@@ -163,3 +165,25 @@ def test_random_parts_are_reproducible_in_batches() -> None:
                              environment=e)
         np.testing.assert_array_equal(batch.q[i], single.q)
     assert np.max(np.abs(batch.q[0] - batch.q[1])) > 1e-6
+
+
+def test_a_disturbance_description_always_describes_its_terms_and_is_read_only() -> None:
+    """to_dict writes the description in place of the terms, so a free-form one lost the torque: a 20 N m
+    sinusoid described as {"note": ...} was recorded as no disturbance at all."""
+    from spacerobot.environment import Disturbance
+
+    with pytest.raises(sr.ConfigError, match=r"^description must be a dict with kind one of"):
+        Disturbance(amplitude=20.0, frequency=3.0, description={"note": "my gust"})
+    with pytest.raises(sr.ConfigError, match=r"does not make this disturbance's terms"):
+        Disturbance(amplitude=20.0, frequency=3.0, description={"kind": "constant", "torque": [0.0]})
+    made = [Disturbance.constant([1.0, 2.0, 3.0]), Disturbance.sinusoid(2.0, 3.0), Disturbance(20.0, 3.0),
+            Disturbance.band_limited(1.0, 2.0, seed=5)]
+    for d in made:
+        back = Disturbance.from_dict(d.to_dict())
+        assert back == d and np.array_equal(back.evaluate(np.linspace(0, 2, 9), 3), d.evaluate(np.linspace(0, 2, 9), 3))
+        assert pickle.loads(pickle.dumps(d)) == d  # a campaign's workers get it by pickle
+        with pytest.raises(TypeError):
+            d.description["kind"] = "constant"  # type: ignore[index]
+    # a true description given by hand is kept (the negative control: the check accepts what is right)
+    c = Disturbance(offset=2.0, description={"kind": "constant", "torque": [2.0]})
+    assert c == Disturbance.constant(2.0) and c.to_dict() == {"kind": "constant", "torque": [2.0]}

@@ -12,6 +12,7 @@ nested configuration objects equal by value), and a hash consistent with that. O
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -27,7 +28,7 @@ def value_key(x: Any) -> Any:
         return x.item()
     if isinstance(x, list | tuple):
         return (type(x).__name__, tuple(value_key(v) for v in x))
-    if isinstance(x, dict):
+    if isinstance(x, Mapping):  # a dict, or a read-only MappingProxyType
         return ("dict", tuple(sorted((str(k), value_key(v)) for k, v in x.items())))
     return x
 

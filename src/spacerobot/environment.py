@@ -20,7 +20,9 @@ Random parts are reproducible from their seed, also in batches (each variant car
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -39,27 +41,64 @@ class Disturbance(ByValue):
     """External torque ``d_i(t) = offset_i + sum_k amplitude[i,k] sin(frequency[i,k] t + phase[i,k])`` [N m].
 
     Arrays are (m, K) or (K,) (the same terms on every coordinate); ``offset`` is (m,) or a scalar. Frequencies
-    in rad/s. ``description`` records how it was made (for tables and files).
+    in rad/s. ``description`` records how it was made (for tables and files): the factories
+    (:meth:`constant`, :meth:`sinusoid`, :meth:`band_limited`) set it, and :meth:`to_dict` writes it in place of
+    the terms, so it must describe them. One given to the constructor is checked to make the same terms (a
+    ConfigError if not); it is stored read-only.
     """
 
     amplitude: np.ndarray
     frequency: np.ndarray
     phase: np.ndarray
     offset: np.ndarray
-    description: dict[str, Any] = field(default_factory=dict)
+    description: Mapping[str, Any] = field(default_factory=dict)
 
     def __init__(self, amplitude: ArrayLike = 0.0, frequency: ArrayLike = 0.0, phase: ArrayLike = 0.0,
-                 offset: ArrayLike = 0.0, description: dict[str, Any] | None = None) -> None:
+                 offset: ArrayLike = 0.0, description: Mapping[str, Any] | None = None) -> None:
         p = SumOfSines(amplitude, frequency, phase, offset)
         for name in ("amplitude", "frequency", "phase", "offset"):
             object.__setattr__(self, name, getattr(p, name))
-        object.__setattr__(self, "description", dict(description or {"kind": "sum_of_sines"}))
+        object.__setattr__(self, "description", MappingProxyType({"kind": "sum_of_sines"}))
+        if description is not None:
+            object.__setattr__(self, "description", MappingProxyType(self._checked_description(description)))
+
+    def _checked_description(self, description: Any) -> dict[str, Any]:
+        """``description`` (a user's) if it makes exactly these terms, else a one-line ConfigError."""
+        kinds = ("sum_of_sines", "constant", "sinusoid", "band_limited")
+        if not isinstance(description, Mapping) or description.get("kind") not in kinds:
+            raise ConfigError(f"description must be a dict with kind one of {list(kinds)} that makes this "
+                              f"disturbance (as Disturbance.constant, sinusoid and band_limited write it; "
+                              f"to_dict writes it in place of the terms), got {description!r}")
+        d = dict(description)
+        if d["kind"] == "sum_of_sines":
+            if set(d) != {"kind"}:
+                raise ConfigError(f"description: a sum_of_sines description has only its kind (the terms are the "
+                                  f"arrays), got {d!r}")
+            return d
+        made = Disturbance.from_dict(d)
+        if not all(np.array_equal(getattr(made, n), getattr(self, n)) for n in ("amplitude", "frequency", "phase",
+                                                                                 "offset")):
+            raise ConfigError(f"description {d!r} does not make this disturbance's terms: it would record a "
+                              "different torque (leave description out)")
+        return d
+
+    @classmethod
+    def _made(cls, description: dict[str, Any], *terms: Any, **named: Any) -> Disturbance:
+        """A factory's disturbance: the terms, and the description that makes them (true by construction)."""
+        out = cls(*terms, **named)
+        object.__setattr__(out, "description", MappingProxyType(description))
+        return out
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        """Pickled as its terms and description (a read-only mapping does not pickle; a campaign's workers get
+        scenarios by pickle)."""
+        return (Disturbance._made, (dict(self.description), self.amplitude, self.frequency, self.phase, self.offset))
 
     @classmethod
     def constant(cls, torque: ArrayLike) -> Disturbance:
         """A constant torque [N m] (a scalar for every coordinate, or one per coordinate)."""
         t = vector("torque", torque)
-        return cls(offset=t, description={"kind": "constant", "torque": t.tolist()})
+        return cls._made({"kind": "constant", "torque": t.tolist()}, offset=t)
 
     @classmethod
     def sinusoid(cls, amplitude: ArrayLike, frequency: ArrayLike, phase: ArrayLike = 0.0) -> Disturbance:
@@ -72,8 +111,8 @@ class Disturbance(ByValue):
             raise ConfigError(f"sinusoid: amplitude, frequency and phase must each have 1 entry (for every "
                               f"coordinate) or the same number, one per coordinate; got {given}")
         col = [np.broadcast_to(x, size)[:, None] for x in (a, w, p)]
-        return cls(col[0], col[1], col[2], description={"kind": "sinusoid", "amplitude": a.tolist(),
-                                                         "frequency": w.tolist(), "phase": p.tolist()})
+        return cls._made({"kind": "sinusoid", "amplitude": a.tolist(), "frequency": w.tolist(),
+                          "phase": p.tolist()}, col[0], col[1], col[2])
 
     @classmethod
     def band_limited(cls, rms: ArrayLike, bandwidth: float, seed: int, n_terms: int = 64) -> Disturbance:
@@ -93,8 +132,8 @@ class Disturbance(ByValue):
         w = 2.0 * np.pi * bandwidth * (1.0 - rng.random((size, n_terms)))  # in (0, 2 pi bandwidth]
         ph = rng.uniform(0.0, 2.0 * np.pi, (size, n_terms))
         a = r[:, None] * np.sqrt(2.0 / n_terms) * np.ones((size, n_terms))
-        return cls(a, w, ph, description={"kind": "band_limited", "rms": r.tolist(), "bandwidth": float(bandwidth),
-                                          "seed": int(seed), "n_terms": n_terms})
+        return cls._made({"kind": "band_limited", "rms": r.tolist(), "bandwidth": float(bandwidth),
+                          "seed": int(seed), "n_terms": n_terms}, a, w, ph)
 
     def pack(self, m: int) -> np.ndarray:
         """``[K, offset (m), A (m K), w (m K), p (m K)]`` for :func:`add_disturbance`."""
