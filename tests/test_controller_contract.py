@@ -73,6 +73,16 @@ def test_every_method_of_the_interface_is_checked_with_the_class_and_method_name
     _refused(M.DeclaredState(), "z0 must have 3 entries", z0=[0.0, 0.0])
 
 
+def test_state_labels_that_would_overwrite_table_columns_are_refused():
+    """They were accepted, and to_dataframe() then put a state in the t column and another in e_base."""
+    _refused(M.RepeatedLabels(), "RepeatedLabels.state_labels(3) repeat ['x_int']")
+    _refused(M.LabelsClash(), "LabelsClash.state_labels(3) include ['e_base', 't'], which the result table")
+    res = sr.simulate(ROBOT, M.DeclaredState(), **RUN)  # the negative control: its own labels tabulate
+    df = res.to_dataframe()
+    assert np.array_equal(df["t"], res.t) and np.array_equal(df["e_base"], res.e[:, 0])
+    assert list(df.columns[-3:]) == list(res.state_labels)
+
+
 def test_plain_python_law_mistakes():
     _refused(M.RebindsV(), "never writes v[0, 1, 2]", "v[:] = ...")
     _refused(M.NoReturn(), "must return an integer status", "None")

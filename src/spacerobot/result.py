@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import os
 import zipfile
+from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -33,6 +34,27 @@ FILE_FORMAT = "spacerobot-result-1"
 def coordinate_names(m: int) -> list[str]:
     """Names of the generalised coordinates: base, joint1, ..., joint n."""
     return ["base"] + [f"joint{i}" for i in range(1, m)]
+
+
+_TABLE_SIGNALS = ("q", "dq", "qd", "dqd", "ddqd", "e", "de", "v", "tau")
+
+
+def table_columns(m: int) -> list[str]:
+    """The columns :meth:`SimulationResult.to_dataframe` writes before the controller's states: ``t``, then
+    ``q_base``, ``q_joint1``, ... for each of q, dq, qd, dqd, ddqd, e, de, v, tau (in that order)."""
+    return ["t"] + [f"{key}_{name}" for key in _TABLE_SIGNALS for name in coordinate_names(m)]
+
+
+def state_label_problem(labels: tuple[str, ...], m: int) -> str | None:
+    """Why ``labels`` cannot name the controller's state columns of a result table (None if they can): each
+    must be distinct and none may be one of :func:`table_columns` (it would overwrite that column)."""
+    repeated = sorted(s for s, n in Counter(labels).items() if n > 1)
+    clash = sorted(set(labels) & set(table_columns(m)))
+    if repeated:
+        return f"repeat {repeated} (each names its own column of the result table)"
+    if clash:
+        return f"include {clash}, which the result table already has (t, q_base, e_joint1, ...)"
+    return None
 
 
 @dataclass(frozen=True, eq=False)
@@ -142,11 +164,14 @@ class SimulationResult:
         import pandas as pd
 
         cols: dict[str, np.ndarray] = {"t": self.t}
-        for key, arr in (("q", self.q), ("dq", self.dq), ("qd", self.qd), ("dqd", self.dqd),
-                         ("ddqd", self.ddqd), ("e", self.e), ("de", self.de), ("v", self.v), ("tau", self.tau)):
+        for key in _TABLE_SIGNALS:
+            arr = getattr(self, key)
             for j, name in enumerate(self.names):
                 cols[f"{key}_{name}"] = arr[:, j]
         labels = self.state_labels or tuple(f"z{i}" for i in range(self.z.shape[1]))
+        problem = state_label_problem(tuple(labels), self.n_dof)
+        if problem is not None:  # simulate() refuses such labels: a result from elsewhere (an edited file)
+            raise ConfigError(f"this result's state labels {problem}: rename them to tabulate it")
         for j, name in enumerate(labels):
             cols[name] = self.z[:, j]
         df = pd.DataFrame(cols)

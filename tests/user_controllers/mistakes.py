@@ -177,6 +177,20 @@ class DeclaredState(UndeclaredState):
         return m
 
 
+class RepeatedLabels(DeclaredState):
+    """Two states share a label (one column of the result table would hold both)."""
+
+    def state_labels(self, m: int) -> tuple[str, ...]:
+        return ("x_int",) * m
+
+
+class LabelsClash(DeclaredState):
+    """State labels that are already columns of the result table (t, e_base)."""
+
+    def state_labels(self, m: int) -> tuple[str, ...]:
+        return ("t", "e_base", *(f"s{i}" for i in range(2, m)))
+
+
 class UndeclaredScratch(RightPD):
     """The law uses ws, but workspace_size is left at 0."""
 

@@ -40,6 +40,7 @@ from .._jit import python_twin
 from .._validate import vector
 from ..control.base import LAW_SIGNATURE, Controller
 from ..errors import ConfigError
+from ..result import state_label_problem
 
 
 @dataclass(frozen=True)
@@ -106,6 +107,9 @@ def controller_parts(controller: Controller, m: int, z0: Any = None) -> Controll
     if not isinstance(labels, tuple) or len(labels) != nz or not all(isinstance(s, str) for s in labels):
         raise ConfigError(f"{type(controller).__name__}.state_labels({m}) must return {nz} strings (state_size"
                           f"({m}) = {nz}), got {labels!r}")
+    problem = state_label_problem(labels, m)
+    if problem is not None:
+        raise ConfigError(f"{type(controller).__name__}.state_labels({m}) {problem}")
     cp = np.ascontiguousarray(_array(controller, "pack", m, None, ""), dtype=np.float64)
     return ControllerParts(cp=cp, nz=nz, z0=np.asarray(z0, dtype=np.float64), labels=labels, nws=nws)
 
