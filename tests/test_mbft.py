@@ -31,11 +31,15 @@ def test_matrix_free_inertial_product_equals_D_b_plus_C_a() -> None:
     assert worst < 1e-13  # measured floor ~1e-15
 
 
-def test_dead_zone_inverse_used_by_the_law_matches_the_actuator_model() -> None:
-    dz = sr.DeadZone(b_right=[5.0, 3.0, 1.0], b_left=[-5.0, -2.0, -4.0], h_right=[1.0, 0.5, 2.0],
-                     h_left=[1.0, 1.5, 0.7])
+@pytest.mark.parametrize("dz", [
+    sr.DeadZone(b_right=[5.0, 3.0, 1.0], b_left=[-5.0, -2.0, -4.0], h_right=[1.0, 0.5, 2.0], h_left=[1.0, 1.5, 0.7]),
+    # bands that do not hold 0: at u = 0 exactly the inverse is the band's point nearest 0 (the law returned 0,
+    # whose dead-zone output is b_left - 0 = -1 N m here, not 0)
+    sr.DeadZone(b_right=[3.0, -1.0, 2.0], b_left=[1.0, -4.0, -2.0], h_right=[1.0, 0.5, 2.0], h_left=[1.0, 1.5, 0.7]),
+], ids=["bands_holding_0", "bands_beside_0"])
+def test_dead_zone_inverse_used_by_the_law_matches_the_actuator_model(dz) -> None:
     ap = sr.Actuator(dead_zone=dz).pack(3)
-    u = np.linspace(-50, 50, 1001)
+    u = np.linspace(-50, 50, 1001)  # holds u = 0 exactly
     for i in range(3):
         got = np.array([dead_zone_inverse_scalar(ap, 0, i, x) for x in u])
         U = np.zeros((u.size, 3))

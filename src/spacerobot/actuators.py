@@ -265,4 +265,4 @@ def dead_zone_inverse_scalar(ap, o_ap, i, u) -> float:
         return u / ap[o_ap + 1 + 2 * m + i] + ap[o_ap + 1 + i]
     if u < 0.0:
         return u / ap[o_ap + 1 + 3 * m + i] + ap[o_ap + 1 + m + i]
-    return 0.0
+    return min(max(0.0, ap[o_ap + 1 + m + i]), ap[o_ap + 1 + i])  # the band's point nearest 0
