@@ -261,3 +261,26 @@ def test_save_replaces_a_result_but_never_a_file_it_did_not_write(tmp_path):
     (tmp_path / "d.npz").mkdir()
     with pytest.raises(ConfigError, match="it is a folder"):
         res.save(tmp_path / "d.npz")
+
+
+def test_a_loaded_status_is_the_status_enum_as_before_saving(tmp_path):
+    import spacerobot as sr
+
+    robot = sr.Robot.paper()
+    res = sr.simulate(robot, sr.PD.default(robot), q0=[0.1, 0.2, 0.3], t_final=0.05)
+    back = SimulationResult.load(res.save(tmp_path / "r"))
+    assert res.status is sr.Status.OK and back.status is sr.Status.OK  # `is` held before saving only
+
+
+@pytest.mark.parametrize(("meta", "words"), [({"gains": np.arange(3.0)}, "meta must hold JSON data"),
+                                             ({"n": {1, 2}}, "meta must hold JSON data"),
+                                             (["a", "b"], "meta must be a dict (of JSON data), got list")])
+def test_meta_that_cannot_be_saved_is_refused_before_the_run(meta, words):
+    import spacerobot as sr
+
+    robot = sr.Robot.paper()
+    with pytest.raises(ConfigError) as info:
+        sr.simulate(robot, sr.PD.default(robot), q0=[0.1, 0.2, 0.3], t_final=0.05, meta=meta)
+    assert words in str(info.value) and "\n" not in str(info.value)
+    ok = sr.simulate(robot, sr.PD.default(robot), q0=[0.1, 0.2, 0.3], t_final=0.05, meta={"gains": [1.0, 2.0]})
+    assert ok.meta["gains"] == [1.0, 2.0]  # the negative control: JSON data is kept

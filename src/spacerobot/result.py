@@ -249,8 +249,10 @@ class SimulationResult:
         if not isinstance(header, dict) or header.get("format") != FILE_FORMAT:
             found = header.get("format") if isinstance(header, dict) else None
             raise ConfigError(f"{p} has format {found!r}, expected {FILE_FORMAT!r}")
+        from .sim.status import Status  # here: sim/__init__ imports this module
+
         try:
-            return cls(**arrays, status=header["status"], status_time=float(header["status_time"]),
+            return cls(**arrays, status=Status(header["status"]), status_time=float(header["status_time"]),
                        message=header["message"], stats=header["stats"], meta=header["meta"],
                        state_labels=tuple(header["state_labels"]))
         except (KeyError, TypeError, ValueError) as exc:

@@ -6,6 +6,7 @@ Python objects only describe and assemble; the loop itself is :func:`spacerobot.
 
 from __future__ import annotations
 
+import json
 import os
 import warnings
 from collections.abc import Mapping, Sequence
@@ -139,7 +140,14 @@ def _meta(robot: Robot, controller: Controller, reference: Reference, actuator: 
     }
     if environment is not NO_ENVIRONMENT:
         info["environment"] = environment.to_dict()
-    if meta:
+    if meta is not None:
+        if not isinstance(meta, Mapping):
+            raise ConfigError(f"meta must be a dict (of JSON data), got {type(meta).__name__}")
+        try:  # checked now, not by save() after a long run: the result file stores meta as JSON
+            json.dumps(dict(meta))
+        except (TypeError, ValueError) as exc:
+            raise ConfigError(f"meta must hold JSON data (numbers, strings, lists, dicts with string keys; a NumPy "
+                              f"value as .tolist() or .item()), as a saved result stores it: {exc}") from None
         info.update(meta)
     return info
 
