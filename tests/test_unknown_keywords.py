@@ -57,3 +57,17 @@ def test_negative_control_an_undecorated_dataclass_gives_the_bare_type_error() -
     assert isinstance(check_keywords(Plain)(a=2.0), Plain)
     with pytest.raises(UnknownKeywordError):
         Plain(bogus_key=1)
+
+
+def test_a_typo_in_a_simulate_keyword_names_the_close_match_and_every_keyword() -> None:
+    robot = sr.Robot.paper()
+    with pytest.raises(UnknownKeywordError) as info:
+        sr.simulate(robot, sr.PD.default(robot), q0=[0.0, 0.0, 0.0], t_final=0.1, actuators=sr.Actuator())
+    msg = str(info.value)
+    assert msg.startswith("simulate(): unknown keyword(s) ['actuators'] (did you mean 'actuator'?); its keywords "
+                          "are ['robot', 'controller', 'reference', 'q0'")
+    assert "'environment'" in msg and "the solver options ['t_final', 'dt'" in msg and "\n" not in msg
+    with pytest.raises(UnknownKeywordError, match=r"^PD: unknown keyword\(s\) \['kdd'\] \(did you mean 'kd'\?\)"):
+        sr.PD(kp=1.0, kd=1.0, kdd=2.0)
+    with pytest.raises(UnknownKeywordError, match=r"^PD: unknown keyword\(s\) \['zeta'\]; the keywords"):
+        sr.PD(kp=1.0, kd=1.0, zeta=2.0)  # nothing close: no guess

@@ -6,6 +6,7 @@ message that names the parameter and the rule it broke.
 
 from __future__ import annotations
 
+import difflib
 import functools
 import inspect
 from collections.abc import Sequence
@@ -138,6 +139,15 @@ def seed(name: str, value: object) -> int:
     return int(value)
 
 
+def did_you_mean(unknown: Sequence[str], names: Sequence[str]) -> str:
+    """`` (did you mean 'x'?)`` for the first unknown keyword with a close match among ``names``, else ``""``."""
+    for u in unknown:
+        close = difflib.get_close_matches(u, names, n=1, cutoff=0.75)
+        if close:
+            return f" (did you mean {close[0]!r}?)"
+    return ""
+
+
 def check_keywords(cls: type[_T]) -> type[_T]:
     """Class decorator: an unknown keyword to the constructor raises :class:`UnknownKeywordError` (a ConfigError
     and a TypeError) naming it and the constructor's keywords, instead of Python's bare TypeError.
@@ -157,8 +167,8 @@ def check_keywords(cls: type[_T]) -> type[_T]:
     def checked_init(self: Any, *args: Any, **kwargs: Any) -> None:
         if kwargs and not allowed.issuperset(kwargs):
             unknown = sorted(set(kwargs) - allowed)
-            raise UnknownKeywordError(f"{cls.__name__}: unknown keyword(s) {unknown}; the keywords are "
-                                      f"{list(names)}")
+            raise UnknownKeywordError(f"{cls.__name__}: unknown keyword(s) {unknown}{did_you_mean(unknown, names)}; "
+                                      f"the keywords are {list(names)}")
         init(self, *args, **kwargs)
 
     cls.__init__ = checked_init  # type: ignore[method-assign]

@@ -6,6 +6,7 @@ Python objects only describe and assemble; the loop itself is :func:`spacerobot.
 
 from __future__ import annotations
 
+import inspect
 import json
 import os
 import warnings
@@ -18,11 +19,11 @@ import numpy as np
 from numba.core.dispatcher import Dispatcher
 
 from .._jit import fast_function_argument, python_twin
-from .._validate import vector
+from .._validate import did_you_mean, vector
 from ..actuators import Actuator
 from ..control.base import Controller
 from ..environment import NO_ENVIRONMENT, Environment
-from ..errors import ChatterWarning, ConfigError, InputDelayWarning, SimulationError
+from ..errors import ChatterWarning, ConfigError, InputDelayWarning, SimulationError, UnknownKeywordError
 from ..model import Robot
 from ..reference import Reference, SumOfSines
 from ..result import SimulationResult, coordinate_names
@@ -80,6 +81,12 @@ def _plan(
     actuator = Actuator() if actuator is None else actuator
     if not isinstance(actuator, Actuator):
         raise ConfigError(f"actuator must be a spacerobot.Actuator, got {type(actuator).__name__}")
+    unknown = sorted(set(solver) - set(SolverOptions.names()))
+    if unknown:
+        own = [n for n in inspect.signature(simulate).parameters if n != "solver"]
+        raise UnknownKeywordError(f"simulate(): unknown keyword(s) {unknown}"
+                                  f"{did_you_mean(unknown, own + list(SolverOptions.names()))}; its keywords are "
+                                  f"{own} and the solver options {list(SolverOptions.names())}")
     opts = SolverOptions.from_keywords(**solver)
     environment = NO_ENVIRONMENT if environment is None else environment
     if not isinstance(environment, Environment):
