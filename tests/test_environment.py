@@ -156,7 +156,7 @@ def test_noise_or_delay_without_a_sampled_controller_is_a_clear_error() -> None:
 
 
 def test_random_parts_are_reproducible_in_batches() -> None:
-    envs = [Environment(disturbance=Disturbance.band_limited(rms=5.0, bandwidth=1.0, seed=s),
+    envs = [Environment(disturbance=Disturbance.band_limited(rms=5.0, bandwidth=1.0, seed=s, n_coordinates=3),
                         noise=MeasurementNoise(sigma_q=1e-4, seed=s)) for s in (1, 2)]
     batch = sr.simulate_batch([{"environment": e} for e in envs], robot=ROBOT, controller=PD, reference=HOLD,
                               q0=Q0, t_final=2.0, dt=1e-3, record_dt=1e-2, sample_period=2e-3)
@@ -177,7 +177,7 @@ def test_a_disturbance_description_always_describes_its_terms_and_is_read_only()
     with pytest.raises(sr.ConfigError, match=r"does not make this disturbance's terms"):
         Disturbance(amplitude=20.0, frequency=3.0, description={"kind": "constant", "torque": [0.0]})
     made = [Disturbance.constant([1.0, 2.0, 3.0]), Disturbance.sinusoid(2.0, 3.0), Disturbance(20.0, 3.0),
-            Disturbance.band_limited(1.0, 2.0, seed=5)]
+            Disturbance.band_limited(1.0, 2.0, seed=5, n_coordinates=3)]
     for d in made:
         back = Disturbance.from_dict(d.to_dict())
         assert back == d and np.array_equal(back.evaluate(np.linspace(0, 2, 9), 3), d.evaluate(np.linspace(0, 2, 9), 3))
@@ -187,3 +187,26 @@ def test_a_disturbance_description_always_describes_its_terms_and_is_read_only()
     # a true description given by hand is kept (the negative control: the check accepts what is right)
     c = Disturbance(offset=2.0, description={"kind": "constant", "torque": [2.0]})
     assert c == Disturbance.constant(2.0) and c.to_dict() == {"kind": "constant", "torque": [2.0]}
+
+
+def test_a_band_limited_torque_is_independent_between_coordinates_in_python_as_in_a_scenario_file() -> None:
+    """One rms for every coordinate was drawn once and applied to all (correlation 1) in Python, while a scenario
+    file broadcast it first and drew each coordinate independently."""
+    from spacerobot import scenarios
+
+    ts = np.arange(0.0, 200.0, 0.05)
+    d = Disturbance.band_limited(rms=3.0, bandwidth=1.0, seed=4, n_coordinates=3)
+    assert d == Disturbance.band_limited(rms=[3.0, 3.0, 3.0], bandwidth=1.0, seed=4)
+    x = d.evaluate(ts, 3)
+    assert abs(np.corrcoef(x[:, 0], x[:, 1])[0, 1]) < 0.2
+    sc = scenarios.loads(scenarios.shipped_text("pd") + '\n[environment.disturbance]\nkind = "band_limited"\n'
+                         'rms = 3.0\nbandwidth = 1.0\nseed = 4\n')
+    assert sc.environment.disturbance == d  # the same torque from the file
+    one = Disturbance.band_limited(rms=3.0, bandwidth=1.0, seed=4)  # drawn for one coordinate
+    assert one.evaluate(ts, 1).shape == (ts.shape[0], 1)
+    with pytest.raises(sr.ConfigError, match=r"^this band-limited disturbance was drawn for one coordinate \(rms "
+                                             r"= 3\), the robot has 3: give rms one entry per coordinate or "
+                                             r"n_coordinates = 3"):
+        one.evaluate(ts, 3)
+    with pytest.raises(sr.ConfigError, match=r"^rms has 2 entries; with n_coordinates = 3"):
+        Disturbance.band_limited(rms=[1.0, 2.0], bandwidth=1.0, seed=4, n_coordinates=3)

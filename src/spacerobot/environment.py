@@ -115,14 +115,28 @@ class Disturbance(ByValue):
                           "phase": p.tolist()}, col[0], col[1], col[2])
 
     @classmethod
-    def band_limited(cls, rms: ArrayLike, bandwidth: float, seed: int, n_terms: int = 64) -> Disturbance:
+    def band_limited(cls, rms: ArrayLike, bandwidth: float, seed: int, n_terms: int = 64,
+                     n_coordinates: int | None = None) -> Disturbance:
         """A random torque with the given RMS [N m] per coordinate and no content above ``bandwidth`` [Hz].
 
         ``n_terms`` sinusoids per coordinate at frequencies drawn uniformly in (0, bandwidth] with uniform random
         phases, each of amplitude ``rms sqrt(2 / n_terms)`` (so the long-run RMS is ``rms``); reproducible from
         ``seed`` (an integer >= 0); independent between coordinates.
+
+        ``rms`` has one entry per coordinate, or one for all of them with ``n_coordinates`` (the robot's
+        ``n_dof``) saying how many to draw. A single entry without ``n_coordinates`` is drawn once, for one
+        coordinate: applied to a robot with more it is a ConfigError (it would be the same torque on every
+        coordinate, not independent ones).
         """
         r = nonnegative("rms", rms)
+        if n_coordinates is not None:
+            if isinstance(n_coordinates, bool) or not isinstance(n_coordinates, int | np.integer) \
+                    or n_coordinates < 1:
+                raise ConfigError(f"n_coordinates must be a positive integer, got {n_coordinates!r}")
+            if r.shape[0] not in (1, n_coordinates):
+                raise ConfigError(f"rms has {r.shape[0]} entries; with n_coordinates = {n_coordinates} it must have "
+                                  f"1 (for every coordinate) or {n_coordinates}")
+            r = np.broadcast_to(r, int(n_coordinates)).copy()
         if not (isinstance(bandwidth, int | float) and bandwidth > 0 and np.isfinite(bandwidth)):
             raise ConfigError(f"bandwidth must be a positive number of Hz, got {bandwidth!r}")
         if isinstance(n_terms, bool) or not isinstance(n_terms, int) or n_terms < 1:
@@ -137,6 +151,11 @@ class Disturbance(ByValue):
 
     def pack(self, m: int) -> np.ndarray:
         """``[K, offset (m), A (m K), w (m K), p (m K)]`` for :func:`add_disturbance`."""
+        if m > 1 and self.description.get("kind") == "band_limited" and len(self.description["rms"]) == 1:
+            raise ConfigError(f"this band-limited disturbance was drawn for one coordinate (rms = "
+                              f"{self.description['rms'][0]:g}), the robot has {m}: give rms one entry per "
+                              f"coordinate or n_coordinates = {m}, so that each coordinate gets an independent "
+                              "torque")
         sp = SumOfSines(self.amplitude, self.frequency, self.phase, self.offset).pack(m)
         return sp[2:].copy()  # drop the reference's [kind, m] header
 
