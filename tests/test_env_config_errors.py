@@ -159,7 +159,7 @@ def test_a_scenario_delay_at_least_as_long_as_the_run_is_refused(k) -> None:
     # 0.2 s sampled every 2 ms: 100 sample periods; a delay of 100 would act first at t_final
     with pytest.raises(ConfigError, match=rf"environment\.delay_samples: {k} samples \({k * 0.002:g} s at "
                                           r"solver\.sample_period = 0\.002 s\) is at least as long as the run "
-                                          r"\(solver\.t_final = 0\.2 s, 100 sample periods\).*use delay_samples "
+                                          r"\(solver\.t_final = 0\.2 s, 100 samples before it\).*use delay_samples "
                                           r"<= 99 or lengthen the run$"):
         scenarios.loads(PD_ENV, overrides=[f"environment.delay_samples={k}"])
 
@@ -212,3 +212,29 @@ def test_a_negative_upper_without_lower_says_what_was_written_and_the_rule() -> 
         Saturation(upper=-5, lower=-3)
     s = Saturation(upper=-1.0, lower=-4.0)  # limits below 0, written with both bounds
     assert s(np.array([0.0]))[0] == -1.0
+
+
+def test_a_delay_that_acts_before_a_t_final_off_the_sample_grid_is_accepted_and_acts() -> None:
+    """t_final = 0.7 s sampled every 0.3 s: samples at 0, 0.3, 0.6; a delay of 2 samples acts from 0.6 s. The check
+    rounded 0.7/0.3 down to 2 periods and refused it, saying 0.6 s "is at least as long as" 0.7 s."""
+    text = PD_ENV.replace("t_final = 0.2", "t_final = 0.7")
+    sc = scenarios.loads(text, overrides=["solver.sample_period=0.3", "solver.dt=0.1", "solver.record_dt=0.1",
+                                          "environment.delay_samples=2"])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", sr.InputDelayWarning)
+        res = sc.simulate()
+    acting = res.t >= 0.6 - 1e-12
+    assert np.all(res.tau[~acting] == 0.0) and np.any(res.tau[acting] != 0.0)
+    with pytest.raises(ConfigError, match=r"3 samples before it\): no command would ever reach the actuators; use "
+                                          r"delay_samples <= 2"):
+        scenarios.loads(text, overrides=["solver.sample_period=0.3", "solver.dt=0.1", "solver.record_dt=0.1",
+                                         "environment.delay_samples=3"])
+
+
+def test_a_huge_delay_in_python_warns_and_runs_without_allocating_it() -> None:
+    with pytest.warns(sr.InputDelayWarning):
+        res = _delayed(10**12)  # its buffer was (10**12 + 1) x 3 floats: a MemoryError
+    assert res.ok and np.all(res.tau[res.t < 0.2 - 1e-12] == 0.0)
+    with pytest.warns(sr.InputDelayWarning):
+        same = _delayed(101)  # the run's samples are 0..100: a delay of 101 is the shortest after the last one
+    assert np.all(res.tau == 0.0) and np.array_equal(res.tau, same.tau) and np.array_equal(res.q, same.q)

@@ -20,6 +20,7 @@ Random parts are reproducible from their seed, also in batches (each variant car
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
@@ -236,6 +237,12 @@ class MeasurementNoise(ByValue):
                 "resolution": self.resolution.tolist(), "seed": self.seed}
 
 
+def samples_before(t_final: float, sample_period: float) -> int:
+    """How many samples (t = 0, T, 2T, ...) a sampled controller takes before t_final [s]: an input delay of at
+    least that many samples lets no command act during the run (the command of sample 0 acts at delay T)."""
+    return max(1, math.ceil(t_final / sample_period - 1e-9))
+
+
 @check_keywords
 @dataclass(frozen=True, eq=False)
 class Environment(ByValue):
@@ -271,7 +278,9 @@ class Environment(ByValue):
         (:class:`~spacerobot.errors.InputDelayWarning`), and a scenario with one is refused when it is loaded
         (scenarios/build.py, ``check_environment``).
         """
-        k = int(self.delay_samples)
+        # a delay beyond the run's samples acts like one of n_samples (no command arrives): the buffer is sized
+        # for that, not for the delay (10**12 samples asked for terabytes)
+        k = min(int(self.delay_samples), max(n_samples, 0))
         dist = np.zeros(0) if self.disturbance is None else self.disturbance.pack(m)
         if self.noise is not None and self.noise.has_noise:
             noise = self.noise.table(n_samples, m)

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..actuators import Actuator, DeadZone, Saturation
-from ..environment import Disturbance, Environment, MeasurementNoise
+from ..environment import Disturbance, Environment, MeasurementNoise, samples_before
 from ..errors import ConfigError
 from ..model import Robot
 from ..reference import Quintic, Reference, Sampled, SumOfSines
@@ -188,13 +188,13 @@ def check_environment(spec: ScenarioSpec, m: int) -> None:
         # actuators (the run would end "ok" with zero torque throughout). Checked here, on the planned run, and
         # not in every simulate() call: short warm-up runs of the same scenario (spacerobot run) are fine.
         sp, tf, k = spec.solver.sample_period, spec.solver.t_final, env.delay_samples
-        periods = round(tf / sp)
+        periods = samples_before(tf, sp)
         if k >= periods:
             fix = f"use delay_samples <= {periods - 1}" if periods > 1 else "remove the delay"
             raise ConfigError(f"environment.delay_samples: {k} samples ({k * sp:g} s at solver.sample_period = "
                               f"{sp:g} s) is at least as long as the run (solver.t_final = {tf:g} s, {periods} "
-                              f"sample periods): no command would ever reach the actuators; {fix} or lengthen the "
-                              "run")
+                              f"samples before it): no command would ever reach the actuators; {fix} or lengthen "
+                              "the run")
 
 
 #: Default of ``solver.state_limit``: |state| beyond it counts as diverged (as :func:`spacerobot.simulate`).

@@ -22,7 +22,7 @@ from .._jit import fast_function_argument, python_twin
 from .._validate import did_you_mean, vector
 from ..actuators import Actuator
 from ..control.base import Controller
-from ..environment import NO_ENVIRONMENT, Environment
+from ..environment import NO_ENVIRONMENT, Environment, samples_before
 from ..errors import ChatterWarning, ConfigError, InputDelayWarning, SimulationError, UnknownKeywordError
 from ..model import Robot
 from ..reference import Reference, SumOfSines
@@ -95,7 +95,7 @@ def _plan(
         raise ConfigError("measurement noise and input delay act on a sampled controller: set sample_period "
                           "(rk4)")
     delay = environment.delay_samples
-    if delay > 0 and opts.sample_period is not None and delay >= round(opts.t_final / opts.sample_period):
+    if delay > 0 and opts.sample_period is not None and delay >= samples_before(opts.t_final, opts.sample_period):
         warnings.warn(f"the input delay of {delay} samples ({delay * opts.sample_period:g} s) is at least as long "
                       f"as the run (t_final = {opts.t_final:g} s): no command reaches the actuators, which apply "
                       "zero torque throughout", InputDelayWarning, stacklevel=3)
