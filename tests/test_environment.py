@@ -210,3 +210,18 @@ def test_a_band_limited_torque_is_independent_between_coordinates_in_python_as_i
         one.evaluate(ts, 3)
     with pytest.raises(sr.ConfigError, match=r"^rms has 2 entries; with n_coordinates = 3"):
         Disturbance.band_limited(rms=[1.0, 2.0], bandwidth=1.0, seed=4, n_coordinates=3)
+
+
+def test_a_noisy_sampled_funnel_stop_says_the_true_error_may_be_inside() -> None:
+    """MBFT sampled with noise: the measured error crosses a barrier while the true one is inside the funnel."""
+    mbft = sr.MBFT.paper()
+    env = Environment(noise=MeasurementNoise(sigma_q=0.02, seed=1))
+    res = sr.simulate(ROBOT, mbft, q0=[1.5, 1.0, 1.0], t_final=12.0, dt=2e-4, sample_period=2e-4, record_dt=2e-4,
+                      environment=env, actuator=sr.Actuator.paper())
+    assert res.status == "left the funnel" and res.status_time > 1.0
+    assert np.all(mbft.funnel.contains(res.t[-1:], res.e[-1:]))  # the true error was inside at the stop
+    assert res.message.endswith("it saw the measured state, with noise or quantisation: the true error (res.e) "
+                                "may still be inside the funnel")
+    clean = sr.simulate(ROBOT, mbft, q0=[1.5, 1.0, 1.0], t_final=0.2, dt=2e-4, sample_period=2e-4,
+                        actuator=sr.Actuator.paper())
+    assert clean.ok and clean.message == ""  # the negative control: no noise, no such note

@@ -192,6 +192,10 @@ def _result(plan: _Plan, T, Y, V, TAU, REF, info, raise_on_failure: bool) -> Sim
     status, t_stop, cause, k = int(info[0]), float(info[1]), int(info[2]), int(info[3])
     m = plan.m
     msg = _message(status, cause, t_stop)
+    _, noise, quanta, _, _ = plan.env
+    if cause == driver.CAUSE_BARRIER_SAMPLED and (noise.shape[0] > 0 or quanta.shape[0] > 0):
+        msg += ("; it saw the measured state, with noise or quantisation: the true error (res.e) may still be "
+                "inside the funnel")
     if status != driver.ST_OK and raise_on_failure:
         raise SimulationError(msg)
     return SimulationResult(
