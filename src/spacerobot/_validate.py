@@ -9,6 +9,7 @@ from __future__ import annotations
 import difflib
 import functools
 import inspect
+import reprlib
 from collections.abc import Sequence
 from typing import Any, TypeVar
 
@@ -45,7 +46,12 @@ def number_check(name: str, value: Any, what: str = "a number or a list of numbe
     """A one-line ConfigError if ``value`` is a boolean or a string (or holds one): see :func:`_not_a_number`."""
     why = _not_a_number(value)
     if why is not None:
-        raise ConfigError(f"{name} must be {what}, got {value!r} ({why})")
+        raise ConfigError(f"{name} must be {what}, got {_SHORT.repr(value)} ({why})")
+
+
+_SHORT = reprlib.Repr()  #: one-line reprs of long inputs (attributes: Python 3.11's Repr takes no keywords)
+_SHORT.maxlist = _SHORT.maxtuple = 8
+_SHORT.maxstring = _SHORT.maxother = 60
 
 
 def vector(name: str, value: ArrayLike, size: int | None = None, *, broadcast: bool = True) -> np.ndarray:

@@ -138,10 +138,12 @@ class Disturbance(ByValue):
                 raise ConfigError(f"rms has {r.shape[0]} entries; with n_coordinates = {n_coordinates} it must have "
                                   f"1 (for every coordinate) or {n_coordinates}")
             r = np.broadcast_to(r, int(n_coordinates)).copy()
-        if not (isinstance(bandwidth, int | float) and bandwidth > 0 and np.isfinite(bandwidth)):
+        if isinstance(bandwidth, bool) or not (isinstance(bandwidth, int | float | np.integer | np.floating)
+                                               and bandwidth > 0 and np.isfinite(bandwidth)):
             raise ConfigError(f"bandwidth must be a positive number of Hz, got {bandwidth!r}")
-        if isinstance(n_terms, bool) or not isinstance(n_terms, int) or n_terms < 1:
+        if isinstance(n_terms, bool) or not isinstance(n_terms, int | np.integer) or n_terms < 1:
             raise ConfigError(f"n_terms must be a positive integer, got {n_terms!r}")
+        bandwidth, n_terms = float(bandwidth), int(n_terms)
         rng = np.random.default_rng(_seed("seed", seed))
         size = r.shape[0]
         w = 2.0 * np.pi * bandwidth * (1.0 - rng.random((size, n_terms)))  # in (0, 2 pi bandwidth]

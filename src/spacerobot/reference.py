@@ -26,7 +26,15 @@ from numba import types
 
 from ._equality import ByValue
 from ._jit import kernel
-from ._validate import ArrayLike, check_keywords, frozen, nonnegative, vector
+from ._validate import (
+    ArrayLike,
+    check_keywords,
+    finite_scalar,
+    frozen,
+    number_check,
+    positive_scalar,
+    vector,
+)
 from .errors import ConfigError
 
 KIND_SINES, KIND_QUINTIC, KIND_SAMPLED, KIND_HERMITE = 0, 1, 2, 3
@@ -58,7 +66,9 @@ class Reference(ByValue):
 
 
 def _array(name: str, value: ArrayLike) -> np.ndarray:
-    """``value`` as an at-least-1-d float64 array, or a ConfigError naming the parameter."""
+    """``value`` as an at-least-1-d float64 array, or a ConfigError naming the parameter (a boolean or a string
+    is not a number)."""
+    number_check(name, value, "a number or an array of numbers")
     try:
         return np.atleast_1d(np.asarray(value, dtype=np.float64))
     except (TypeError, ValueError):
@@ -142,7 +152,7 @@ class SumOfSines(Reference):
 def Sinusoid(amplitude: ArrayLike = 1.0, frequency: ArrayLike = 1.0, phase: ArrayLike = 0.0,
              offset: ArrayLike = 0.0) -> SumOfSines:
     """A single sinusoid per coordinate (vectors of length m or scalars): ``offset + A sin(w t + p)``."""
-    col = [np.atleast_1d(np.asarray(a, dtype=np.float64))[:, None] for a in (amplitude, frequency, phase)]
+    col = [_array(n, a)[:, None] for n, a in (("amplitude", amplitude), ("frequency", frequency), ("phase", phase))]
     return SumOfSines(col[0], col[1], col[2], offset)
 
 
@@ -159,8 +169,10 @@ class Quintic(Reference):
     def __init__(self, start: ArrayLike, goal: ArrayLike, t_end: float, t_start: float = 0.0) -> None:
         s = vector("start", start)
         g = vector("goal", goal)
-        t0 = float(nonnegative("t_start", t_start)[0])
-        t1 = float(vector("t_end", t_end)[0])
+        t0 = finite_scalar("t_start", t_start)
+        if t0 < 0.0:
+            raise ConfigError(f"t_start must be >= 0, got {t_start!r}")
+        t1 = finite_scalar("t_end", t_end)
         if t1 <= t0:
             raise ConfigError(f"t_end = {t1} must be after t_start = {t0}")
         object.__setattr__(self, "start", s)
@@ -193,7 +205,7 @@ class Sampled(Reference):
 
     def __init__(self, times: ArrayLike, values: ArrayLike, bc_type: str = "not-a-knot") -> None:
         t = vector("times", times)
-        v = np.asarray(values, dtype=np.float64)
+        v = _array("values", values)
         if v.ndim == 1:
             v = v[:, None]
         if v.ndim != 2 or v.shape[0] != t.shape[0]:
@@ -253,11 +265,11 @@ class QuinticHermite(Reference):
     ddq: np.ndarray
 
     def __init__(self, t0: float, dt: float, q: ArrayLike, dq: ArrayLike, ddq: ArrayLike) -> None:
-        start = float(vector("t0", t0)[0])
+        start = finite_scalar("t0", t0)
         step = float(positive_scalar("dt", dt))
         arrays = []
         for name, a in (("q", q), ("dq", dq), ("ddq", ddq)):
-            x = np.asarray(a, dtype=np.float64)
+            x = _array(name, a)
             if x.ndim != 2 or x.shape[0] < 2:
                 raise ConfigError(f"{name} must have shape (K, m) with K >= 2 nodes, got {x.shape}")
             if not np.all(np.isfinite(x)):
@@ -290,17 +302,6 @@ class QuinticHermite(Reference):
     def to_dict(self) -> dict:
         return {"type": "quintic_hermite", "t0": self.t0, "dt": self.dt, "q": self.q.tolist(),
                 "dq": self.dq.tolist(), "ddq": self.ddq.tolist()}
-
-
-def positive_scalar(name: str, value: ArrayLike) -> float:
-    """``value`` as a finite float > 0, or a ConfigError naming the parameter."""
-    try:
-        x = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise ConfigError(f"{name} must be a number > 0, got {value!r}") from None
-    if not (np.isfinite(x) and x > 0):
-        raise ConfigError(f"{name} must be a finite number > 0, got {value!r}")
-    return x
 
 
 def hermite_coefficients(dt: float, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:

@@ -37,12 +37,12 @@ from typing import Any, ClassVar
 import numpy as np
 
 from ._equality import ByValue
-from ._validate import ArrayLike, check_keywords, frozen
+from ._validate import ArrayLike, check_keywords, frozen, positive_scalar
 from .errors import ConfigError
 from .model import Robot
 from .model.inverse_kinematics import FAIL_NEWTON, FAIL_SINGULAR, newton_into, solve_nodes
 from .model.kinematics import end_effector_levers
-from .reference import QuinticHermite, Reference, hermite_into, positive_scalar
+from .reference import QuinticHermite, Reference, hermite_into
 
 __all__ = ["PATH_KINDS", "AttitudeProfile", "CirclePath", "LinePath", "Path", "TaskSpaceReference",
            "WaypointPath", "path_from_dict", "quintic_timing", "workspace"]

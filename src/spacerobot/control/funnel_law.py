@@ -25,7 +25,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from .._jit import kernel
-from .._validate import ArrayLike
+from .._validate import ArrayLike, number_check
 from ..errors import ConfigError
 from ..model import Robot
 from .base import Layout, per_joint, validate_gain
@@ -174,6 +174,7 @@ def funnel_signals(funnel: Funnel, K1: np.ndarray, K2: np.ndarray, c_eta: float,
 
 def validate_regularisation(name: str, value: float) -> float:
     """The constant c of the smooth unit vector x/sqrt(x.x + c); must be > 0."""
+    number_check(name, value, "a number")
     try:
         c = float(value)
     except (TypeError, ValueError):

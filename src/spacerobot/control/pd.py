@@ -8,10 +8,10 @@ from typing import Any, ClassVar
 import numpy as np
 
 from .._jit import kernel
-from .._validate import ArrayLike, check_keywords, gain
+from .._validate import ArrayLike, check_keywords
 from ..model import Robot
 from . import gains
-from .base import Controller, Layout, per_joint
+from .base import Controller, Layout, per_joint, validate_gain
 
 
 @check_keywords
@@ -30,10 +30,8 @@ class PD(Controller):
     kd: np.ndarray
 
     def __init__(self, kp: ArrayLike, kd: ArrayLike) -> None:
-        kp_a = np.atleast_1d(np.asarray(kp, dtype=np.float64))
-        kd_a = np.atleast_1d(np.asarray(kd, dtype=np.float64))
-        object.__setattr__(self, "kp", gain("kp", kp_a, kp_a.shape[0]))
-        object.__setattr__(self, "kd", gain("kd", kd_a, kd_a.shape[0]))
+        object.__setattr__(self, "kp", validate_gain("kp", kp))
+        object.__setattr__(self, "kd", validate_gain("kd", kd))
 
     @classmethod
     def default(cls, robot: Robot, wn: float = gains.PD_WN, zeta: float = gains.PD_ZETA) -> PD:
