@@ -238,3 +238,18 @@ def test_a_huge_delay_in_python_warns_and_runs_without_allocating_it() -> None:
     with pytest.warns(sr.InputDelayWarning):
         same = _delayed(101)  # the run's samples are 0..100: a delay of 101 is the shortest after the last one
     assert np.all(res.tau == 0.0) and np.array_equal(res.tau, same.tau) and np.array_equal(res.q, same.q)
+
+
+@pytest.mark.parametrize(("dist", "words"), [
+    (Disturbance.constant([1.0, 2.0]), "the disturbance (constant) has 2 entries of torque, the robot has 3 "
+                                       "coordinates: give 1 (for every coordinate) or 3"),
+    (Disturbance.sinusoid([1.0, 2.0], 1.0), "the disturbance (sinusoid) has 2 entries of amplitude"),
+    (Disturbance.band_limited([1.0, 2.0], 1.0, 1), "the disturbance (band_limited) has 2 entries of rms, the robot "
+                                                   "has 3 coordinates: give 3 (or 1 with n_coordinates = 3)"),
+    (Disturbance(amplitude=[[1.0], [2.0]], frequency=1.0), "the disturbance (sum_of_sines): amplitude has 2 rows"),
+])
+def test_a_disturbance_of_the_wrong_length_is_named_in_the_terms_it_was_made_with(dist, words) -> None:
+    """They blamed 'offset' or 'amplitude rows', which a user of constant() or band_limited() never passed."""
+    with pytest.raises(ConfigError) as info:
+        sr.simulate(ROBOT, PD, q0=[0.1, 0.1, 0.1], t_final=0.01, environment=Environment(disturbance=dist))
+    assert words in str(info.value) and "\n" not in str(info.value)

@@ -159,7 +159,18 @@ class Disturbance(ByValue):
                               f"{self.description['rms'][0]:g}), the robot has {m}: give rms one entry per "
                               f"coordinate or n_coordinates = {m}, so that each coordinate gets an independent "
                               "torque")
-        sp = SumOfSines(self.amplitude, self.frequency, self.phase, self.offset).pack(m)
+        try:
+            sp = SumOfSines(self.amplitude, self.frequency, self.phase, self.offset).pack(m)
+        except ConfigError as exc:  # say it in the terms the disturbance was made with, not the sum's arrays
+            kind = self.description.get("kind", "sum_of_sines")
+            given = {"constant": "torque", "band_limited": "rms", "sinusoid": "amplitude"}.get(kind)
+            if given is None:
+                raise ConfigError(f"the disturbance (sum_of_sines): {exc}") from None
+            n = len(self.description[given])
+            fix = (f"{m} (or 1 with n_coordinates = {m})" if kind == "band_limited"
+                   else f"1 (for every coordinate) or {m}")
+            raise ConfigError(f"the disturbance ({kind}) has {n} entries of {given}, the robot has {m} coordinates: "
+                              f"give {fix}") from None
         return sp[2:].copy()  # drop the reference's [kind, m] header
 
     def evaluate(self, t: ArrayLike, m: int) -> np.ndarray:
