@@ -225,3 +225,22 @@ def test_a_noisy_sampled_funnel_stop_says_the_true_error_may_be_inside() -> None
     clean = sr.simulate(ROBOT, mbft, q0=[1.5, 1.0, 1.0], t_final=0.2, dt=2e-4, sample_period=2e-4,
                         actuator=sr.Actuator.paper())
     assert clean.ok and clean.message == ""  # the negative control: no noise, no such note
+
+
+def test_the_disturbance_torque_of_a_result_is_what_changed_its_angular_momentum() -> None:
+    """res.disturbance_torque() (rebuilt from meta) against an independent check: on a zero-command robot only
+    the base component of d changes the total angular momentum, L(t) = L(0) + int_0^t d_0."""
+    A, w, p = 3.0, 2.0, 0.4
+    d = Disturbance.sinusoid([A, 2.0, -1.0], [w, w, w], [p, 0.0, 0.0])
+    res = sr.simulate(ROBOT, sr.OpenLoop.zero(), q0=[0.1, 0.2, 0.3], t_final=3.0, dt=1e-3,
+                      environment=Environment(disturbance=d))
+    dt_ = res.disturbance_torque()
+    assert dt_.shape == res.tau.shape and np.array_equal(dt_, d.evaluate(res.t, 3))
+    L = np.array([ROBOT.angular_momentum(a, b) for a, b in zip(res.q, res.dq, strict=True)])
+    integral = np.concatenate([[0.0], np.cumsum(0.5 * (dt_[1:, 0] + dt_[:-1, 0]) * np.diff(res.t))])
+    assert np.max(np.abs(L - L[0] - integral)) < 1e-5 * A / w
+    # the negative control: the joint components alone would not give that momentum
+    joints_only = np.concatenate([[0.0], np.cumsum(0.5 * (dt_[1:, 1] + dt_[:-1, 1]) * np.diff(res.t))])
+    assert np.max(np.abs(L - L[0] - joints_only)) > 0.1
+    quiet = sr.simulate(ROBOT, sr.OpenLoop.zero(), q0=[0.1, 0.2, 0.3], t_final=0.1, dt=1e-3)
+    assert np.all(quiet.disturbance_torque() == 0.0)

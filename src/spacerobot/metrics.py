@@ -26,7 +26,8 @@ tracking error ``e = q - q_d`` [rad]:
     true iff the run reached its planned end and every sample with ``t >= Ts`` is strictly inside the funnel
     (false when a run that stopped early recorded no sample after ``Ts``; None, n/a, when ``Ts >= t_final``).
 ``peak_command``, ``peak_torque``
-    ``max |v|`` (controller command) and ``max |tau|`` (applied torque, after the dead zone) [N m].
+    ``max |v|`` (controller command) and ``max |tau|`` (actuator torque, after the dead zone; an external
+    disturbance is not part of it) [N m].
 ``peak_torque_initial``
     ``max |tau|`` over ``t <= initial_window`` (the "initial stage" of the paper's Example 4) [N m].
 ``effort``

@@ -65,7 +65,9 @@ class SimulationResult:
         t: (N,) record times.
         q, dq: (N, m) plant state; qd, dqd, ddqd: (N, m) reference.
         z: (N, nz) controller internal state (e.g. NN weights).
-        v: (N, m) controller command (before the actuator); tau: (N, m) applied torque.
+        v: (N, m) controller command (before the actuator); tau: (N, m) actuator torque (after the dead zone
+            and saturation). An external disturbance d(t) (``meta["environment"]``) acts besides it: the torque on
+            the robot is tau + d.
         status: "ok", "diverged", "left the funnel", "step size too small" or "too many steps".
         status_time: time at which the run stopped [s] (t_final if it completed).
         message: a sentence saying what happened (empty when ok).
@@ -122,6 +124,23 @@ class SimulationResult:
         from .control.funnel import Funnel
 
         return Funnel.from_dict(d)
+
+    def disturbance_torque(self) -> np.ndarray:
+        """The external disturbance d(t) at the record times, (N, m) [N m]; zeros if the run had none.
+
+        Rebuilt from ``meta["environment"]`` (the torque on the robot is ``tau + d``; ``tau`` is the actuator's).
+        A result without that record (built by hand, or edited) is a ConfigError, not zeros.
+        """
+        from .environment import Disturbance  # here: result is imported below the model layers
+
+        if "environment" not in self.meta:
+            if "settings" not in self.meta:
+                raise ConfigError("this result has no meta record of its inputs, so its disturbance is unknown")
+            return np.zeros_like(self.tau)
+        d = self.meta["environment"].get("disturbance")
+        if d is None:
+            return np.zeros_like(self.tau)
+        return Disturbance.from_dict(d).evaluate(self.t, self.n_dof)
 
     def weights(self) -> np.ndarray | None:
         """The controller state as NN weights, shape (N, n_nodes, m) [N m], or None if the run has no weights.

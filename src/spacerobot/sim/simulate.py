@@ -341,7 +341,7 @@ class BatchResult:
     z: np.ndarray  #: (R, N, nz) controller states
     qd: np.ndarray  #: (R, N, m) [rad]
     v: np.ndarray  #: (R, N, m) commands [N m]
-    tau: np.ndarray  #: (R, N, m) applied torques [N m]
+    tau: np.ndarray  #: (R, N, m) actuator torques [N m] (a disturbance acts besides them)
     status: tuple[Status, ...]
     status_time: np.ndarray
     n_recorded: np.ndarray
