@@ -5,6 +5,7 @@ independent computation, with a negative control."""
 from __future__ import annotations
 
 import pickle
+import warnings
 
 import numpy as np
 import pytest
@@ -244,3 +245,32 @@ def test_the_disturbance_torque_of_a_result_is_what_changed_its_angular_momentum
     assert np.max(np.abs(L - L[0] - joints_only)) > 0.1
     quiet = sr.simulate(ROBOT, sr.OpenLoop.zero(), q0=[0.1, 0.2, 0.3], t_final=0.1, dt=1e-3)
     assert np.all(quiet.disturbance_torque() == 0.0)
+
+
+def test_a_disturbance_rk4_cannot_resolve_warns_and_one_it_can_does_not() -> None:
+    """A zero-mean 1000 Hz sinusoid at rk4 dt = 1 ms acts as a constant torque (it is sampled, not followed)."""
+    fast = Environment(disturbance=Disturbance.sinusoid(3.0, 2 * np.pi * 1000.0, np.pi / 2))  # 3 cos(w t) N m
+    with pytest.warns(sr.ResolutionWarning, match=r"^the disturbance has a term at 6283.19 rad/s \(1000 Hz\), faster "
+                                                  r"than rk4's step dt = 0.001 s resolves"):
+        res = sr.simulate(ROBOT, sr.OpenLoop.zero(), q0=[0.1, 0.2, 0.3], t_final=0.5, dt=1e-3, environment=fast)
+    # what the warning is about: the base's angular momentum drifts as under a constant torque, though d has mean 0
+    L = np.array([ROBOT.angular_momentum(a, b) for a, b in zip(res.q, res.dq, strict=True)])
+    assert abs(L[-1] - L[0]) > 0.05
+    slow = Environment(disturbance=Disturbance.sinusoid(3.0, 100.0))  # 0.1 rad per step: resolved
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", sr.ResolutionWarning)
+        sr.simulate(ROBOT, sr.OpenLoop.zero(), q0=[0.1, 0.2, 0.3], t_final=0.05, dt=1e-3, environment=slow)
+        sr.simulate(ROBOT, sr.OpenLoop.zero(), q0=[0.1, 0.2, 0.3], t_final=0.05, dt=1e-3, environment=fast,
+                    method="dopri5", rtol=1e-6, atol=1e-8)  # dopri5's error control follows it
+
+
+def test_a_sample_period_as_long_as_the_run_warns() -> None:
+    with pytest.warns(sr.ResolutionWarning, match=r"^sample_period = 0.2 s is at least as long as the run \(t_final "
+                                                  r"= 0.2 s\): the controller samples once"):
+        res = sr.simulate(ROBOT, PD, HOLD, q0=Q0, t_final=0.2, dt=1e-3, sample_period=0.2)
+    assert np.all(res.v[:-1] == res.v[0])  # one command, held
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", sr.ResolutionWarning)
+        sr.simulate(ROBOT, PD, HOLD, q0=Q0, t_final=0.2, dt=1e-3, sample_period=0.1)  # two samples: no warning
+        with sr.errors.warm_up_run():
+            sr.simulate(ROBOT, PD, HOLD, q0=Q0, t_final=1e-3, dt=1e-3, sample_period=2e-3)  # a warm-up is silent

@@ -29,7 +29,7 @@ from .control import (
     validate_gain,
 )
 from .environment import Disturbance, Environment, MeasurementNoise
-from .errors import ChatterWarning, ConfigError, InputDelayWarning, SimulationError
+from .errors import ChatterWarning, ConfigError, InputDelayWarning, ResolutionWarning, SimulationError
 from .model import Robot, kinematics
 from .model.kinematics import generalized_jacobian, jacobian, jacobian_dot
 from .reference import Quintic, QuinticHermite, Reference, Sampled, Sinusoid, SumOfSines
@@ -65,6 +65,7 @@ __all__ = [
     "QuinticHermite",
     "RBFNetwork",
     "Reference",
+    "ResolutionWarning",
     "Robot",
     "Sampled",
     "Saturation",

@@ -45,12 +45,20 @@ class InputDelayWarning(UserWarning):
     is refused when it is loaded)."""
 
 
+class ResolutionWarning(UserWarning):
+    """The run's time grid cannot resolve part of the set-up: a disturbance term faster than rk4's step (it
+    aliases: a 1000 Hz sinusoid at dt = 1 ms acts as a constant), or a sample period as long as the run (the
+    controller samples once, at t = 0)."""
+
+
 @contextlib.contextmanager
 def warm_up_run() -> Iterator[None]:
     """Context of a deliberately short run (a few steps, to compile or load the code): a scenario's input delay
-    outlasts it by design, so its :class:`InputDelayWarning` is not shown."""
+    or sample period outlasts it by design, so its :class:`InputDelayWarning` or :class:`ResolutionWarning` is not
+    shown (the full run shows it)."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", InputDelayWarning)
+        warnings.simplefilter("ignore", ResolutionWarning)
         yield
 
 

@@ -23,7 +23,14 @@ from .._validate import did_you_mean, vector
 from ..actuators import Actuator
 from ..control.base import Controller
 from ..environment import NO_ENVIRONMENT, Environment, samples_before
-from ..errors import ChatterWarning, ConfigError, InputDelayWarning, SimulationError, UnknownKeywordError
+from ..errors import (
+    ChatterWarning,
+    ConfigError,
+    InputDelayWarning,
+    ResolutionWarning,
+    SimulationError,
+    UnknownKeywordError,
+)
 from ..model import Robot
 from ..reference import Reference, SumOfSines
 from ..result import SimulationResult, coordinate_names
@@ -94,6 +101,7 @@ def _plan(
     if environment.needs_sampling and opts.sample_period is None:
         raise ConfigError("measurement noise and input delay act on a sampled controller: set sample_period "
                           "(rk4)")
+    _resolution_warnings(environment, opts)
     delay = environment.delay_samples
     if delay > 0 and opts.sample_period is not None and delay >= samples_before(opts.t_final, opts.sample_period):
         warnings.warn(f"the input delay of {delay} samples ({delay * opts.sample_period:g} s) is at least as long "
@@ -125,6 +133,23 @@ def _plan(
                                 opts.record_dt, opts.sample_period),
         meta=info, state_labels=parts.labels,
     )
+
+
+def _resolution_warnings(environment: Environment, opts: SolverOptions) -> None:
+    """Warn (:class:`~spacerobot.errors.ResolutionWarning`) when the time grid cannot resolve the set-up."""
+    d = environment.disturbance
+    if d is not None and opts.method == "rk4" and d.frequency.size and np.any(d.amplitude != 0.0):
+        w = float(np.max(np.abs(d.frequency[d.amplitude != 0.0])))
+        if w * opts.dt > 1.0:  # fewer than 2 pi steps per period: rk4 samples the term, it does not follow it
+            warnings.warn(f"the disturbance has a term at {w:g} rad/s ({w / (2 * np.pi):g} Hz), faster than rk4's "
+                          f"step dt = {opts.dt:g} s resolves ({2 * np.pi / (w * opts.dt):.2g} steps per period, "
+                          "fewer than 2 pi): it aliases; use a smaller dt (below 1/omega) or dopri5",
+                          ResolutionWarning, stacklevel=4)
+    sp = opts.sample_period
+    if sp is not None and sp >= opts.t_final * (1 - 1e-12):
+        warnings.warn(f"sample_period = {sp:g} s is at least as long as the run (t_final = {opts.t_final:g} s): the "
+                      "controller samples once, at t = 0, and holds that command throughout", ResolutionWarning,
+                      stacklevel=4)
 
 
 def _meta(robot: Robot, controller: Controller, reference: Reference, actuator: Actuator,
