@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+import spacerobot as sr
 from spacerobot import PD, Actuator, OpenLoop, Robot, Sinusoid, simulate
 
 ROBOT = Robot.paper()
@@ -190,3 +191,20 @@ def test_dense_output_is_better_than_linear_interpolation_between_steps() -> Non
     dense_err = np.max(np.abs(_state(coarse) - fine))
     linear_err = np.max(np.abs(linear - fine))
     assert linear_err > 100 * dense_err, (linear_err, dense_err)
+
+
+@pytest.mark.parametrize("method", ["rk4", "dopri5"])
+def test_a_torque_beyond_float64_is_reported_as_such_not_as_a_singular_mass_matrix(method) -> None:
+    """A 1e200 N m torque sends a stage's state to inf, whose NaN angles then make D NaN: it was reported as "the
+    mass matrix lost positive definiteness" while D(q0) had eigenvalues 0.78, 5.1 and 39.7."""
+    from spacerobot.sim import driver
+
+    robot = sr.Robot.paper()
+    res = sr.simulate(robot, sr.OpenLoop.zero(), q0=[0.1] * 3, t_final=0.01, method=method,
+                      environment=sr.Environment(disturbance=sr.Disturbance.constant(1e200)))
+    assert res.status == "diverged" and "a stage of the step reached a non-finite state" in res.message
+    # the negative control: with a finite stage the same failed solve still means a singular mass matrix
+    finite, bad = np.zeros(3), np.array([0.0, np.inf, 0.0])
+    assert driver._finite_stage(finite, finite, finite, 3) and not driver._finite_stage(finite, bad, finite, 3)
+    assert driver._fail_from_rhs(driver._R_SINGULAR) == (driver.ST_DIVERGED, driver.CAUSE_SINGULAR_MASS)
+    assert driver._fail_from_rhs(driver._R_NONFINITE_STAGE) == (driver.ST_DIVERGED, driver.CAUSE_NONFINITE_STAGE)

@@ -58,7 +58,7 @@ ST_OK, ST_DIVERGED, ST_LEFT_FUNNEL, ST_STEP_TOO_SMALL, ST_MAX_STEPS, ST_INTERNAL
 # cause (info[2])
 CAUSE_NONE, CAUSE_NONFINITE_STATE, CAUSE_STATE_LIMIT, CAUSE_NONFINITE_COMMAND = 0, 1, 2, 3
 CAUSE_SINGULAR_MASS, CAUSE_BARRIER, CAUSE_ERROR_CONTROL, CAUSE_LAW_STATUS = 4, 5, 6, 7
-CAUSE_NONFINITE_DERIVATIVE, CAUSE_BARRIER_SAMPLED, CAUSE_BARRIER_INITIAL = 8, 9, 10
+CAUSE_NONFINITE_DERIVATIVE, CAUSE_BARRIER_SAMPLED, CAUSE_BARRIER_INITIAL, CAUSE_NONFINITE_STAGE = 8, 9, 10, 11
 CAUSE_TEXT = {
     CAUSE_NONE: "",
     CAUSE_NONFINITE_STATE: "the state became non-finite (NaN or inf)",
@@ -73,6 +73,8 @@ CAUSE_TEXT = {
     CAUSE_BARRIER_SAMPLED: "the sampled controller found a barrier outside its feasible set at a sample (a sampled "
                            "law cannot shorten its step to stay inside)",
     CAUSE_BARRIER_INITIAL: "the initial state is outside the barrier's feasible set",
+    CAUSE_NONFINITE_STAGE: "a stage of the step reached a non-finite state (NaN or inf): the torque or the "
+                           "accelerations grew beyond what float64 holds",
 }
 
 #: metric mode: the accumulator columns of one coordinate, ``MACC[j, c]`` (c in this order; "c_*" are the Neumaier
@@ -84,7 +86,7 @@ ACC_COLUMNS = ("n", "sum_e2", "c_e2", "n_after", "sum_e2_after", "c_e2_after", "
 NACC = len(ACC_COLUMNS)
 
 # rhs return codes
-_R_OK, _R_FUNNEL, _R_NONFINITE_CMD, _R_SINGULAR, _R_UNKNOWN = 0, 1, 2, 3, 4
+_R_OK, _R_FUNNEL, _R_NONFINITE_CMD, _R_SINGULAR, _R_UNKNOWN, _R_NONFINITE_STAGE = 0, 1, 2, 3, 4, 5
 
 
 @kernel(refcounts=False)
@@ -160,8 +162,8 @@ def _rk_stages(t, h, y, K, ytmp, A, c, s_first, ns, m, rp, ap, ref, refp, law, c
                 rec0[4 * m + i] = tau[i]
         if dist.shape[0] > 0:  # the recorded tau stays the actuator's
             add_disturbance(dist, ts, tau)
-        if not forward_dynamics_into(rp, q, dq, tau, ddq, Dw):
-            return _R_SINGULAR
+        if not forward_dynamics_into(rp, q, dq, tau, ddq, Dw):  # a NaN angle makes D NaN too: say which
+            return _R_SINGULAR if _finite_stage(q, dq, tau, m) else _R_NONFINITE_STAGE
         for i in range(m):
             K[s, i] = dq[i]
             K[s, m + i] = ddq[i]
@@ -368,7 +370,18 @@ def _fail_from_rhs(code):
         return ST_INTERNAL, CAUSE_LAW_STATUS
     if code == _R_NONFINITE_CMD:
         return ST_DIVERGED, CAUSE_NONFINITE_COMMAND
+    if code == _R_NONFINITE_STAGE:
+        return ST_DIVERGED, CAUSE_NONFINITE_STAGE
     return ST_DIVERGED, CAUSE_SINGULAR_MASS
+
+
+@kernel(refcounts=False)
+def _finite_stage(q, dq, tau, m):
+    """True if a stage's q, dq and torque are all finite (then a failed solve means a singular mass matrix)."""
+    for i in range(m):  # noqa: SIM110 - compiled: a loop, not a generator
+        if not (np.isfinite(q[i]) and np.isfinite(dq[i]) and np.isfinite(tau[i])):
+            return False
+    return True
 
 
 def workspace(y0: np.ndarray, m: int, nws: int) -> tuple[np.ndarray, ...]:
