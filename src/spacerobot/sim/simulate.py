@@ -19,7 +19,7 @@ import numpy as np
 from numba.core.dispatcher import Dispatcher
 
 from .._jit import fast_function_argument, python_twin
-from .._validate import did_you_mean, vector
+from .._validate import _SHORT, did_you_mean, vector
 from ..actuators import Actuator
 from ..control.base import Controller
 from ..environment import NO_ENVIRONMENT, Environment, samples_before
@@ -326,6 +326,9 @@ def simulate_metrics(
     return simulate(robot, controller, reference, metrics=request, **kwargs)
 
 
+_BATCH_ARRAYS = ("t", "q", "dq", "z", "qd", "v", "tau", "status_time", "n_recorded")  #: read-only in a BatchResult
+
+
 @dataclass(frozen=True, eq=False)
 class BatchResult:
     """Stacked results of :func:`simulate_batch`: arrays have a leading run axis.
@@ -333,6 +336,8 @@ class BatchResult:
     Every run shares the record grid ``t``. Rows after a run stopped (``n_recorded[r]`` says how many rows are
     real) are NaN in every array, so a run that diverged never looks like perfect tracking; its ``status`` and
     ``status_time`` say when and why it stopped.
+
+    Every array is read-only, as in :class:`SimulationResult` (a read-only view: nothing is copied).
     """
 
     t: np.ndarray  #: (N,) common record times [s]
@@ -347,6 +352,14 @@ class BatchResult:
     n_recorded: np.ndarray
     results: tuple[SimulationResult, ...]
 
+    def __post_init__(self) -> None:
+        for k in _BATCH_ARRAYS:
+            a = np.asarray(getattr(self, k)).view()
+            a.setflags(write=False)
+            object.__setattr__(self, k, a)
+        object.__setattr__(self, "status", tuple(self.status))
+        object.__setattr__(self, "results", tuple(self.results))
+
     def __len__(self) -> int:
         return self.q.shape[0]
 
@@ -358,8 +371,10 @@ class BatchResult:
 
     @property
     def e(self) -> np.ndarray:
-        """Tracking errors q - q_d [rad], (R, N, m)."""
-        return self.q - self.qd
+        """Tracking errors q - q_d [rad], (R, N, m) (read-only)."""
+        e = self.q - self.qd
+        e.setflags(write=False)
+        return e
 
     def to_dataframe(self) -> pd.DataFrame:
         """A long table: one row per (run, record) that was really recorded, columns ``run``, ``t``, ``status``
@@ -392,6 +407,9 @@ def simulate_batch(variants: Sequence[Mapping[str, Any]], *, keep_results: bool 
     """
     if isinstance(variants, Mapping) or not isinstance(variants, Sequence) or len(variants) == 0:
         raise ConfigError("variants must be a non-empty list of dicts of simulate() arguments")
+    if workers is not None and (isinstance(workers, bool | np.bool_) or not isinstance(workers, int | np.integer)
+                                or workers < 1):
+        raise ConfigError(f"workers must be a positive integer or None (one thread per core), got {workers!r}")
     allowed = {"robot", "controller", "reference", "q0", "dq0", "z0", "actuator", "environment", "meta",
                *SolverOptions.names()}
     unknown = set(common) - allowed
@@ -399,6 +417,9 @@ def simulate_batch(variants: Sequence[Mapping[str, Any]], *, keep_results: bool 
         raise ConfigError(f"unknown simulate_batch argument(s) {sorted(unknown)}")
     plans = []
     for i, var in enumerate(variants):
+        if not isinstance(var, Mapping):
+            raise ConfigError(f"variant {i} must be a dict of simulate() arguments (e.g. {{'q0': [...]}}), got "
+                              f"{type(var).__name__} {_SHORT.repr(var)}")
         bad = set(var) - allowed
         if bad:
             raise ConfigError(f"variant {i}: unknown argument(s) {sorted(bad)}")
