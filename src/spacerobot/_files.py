@@ -3,7 +3,9 @@
 * :func:`atomic_write`: one file;
 * :func:`tmp_sibling`, :func:`commit_folder`, :func:`check_replaceable`: a whole output folder, replaced at the
   very end or not at all; temporary folders left by killed runs are removed by the next run
-  (:func:`remove_stale_tmp`).
+  (:func:`remove_stale_tmp`);
+* :func:`record_written`: a file spacerobot wrote into an output folder afterwards (an animation) joins the
+  folder's list of its own files, so that the next run may replace the folder with it.
 """
 
 from __future__ import annotations
@@ -133,8 +135,10 @@ def check_replaceable(out: Path) -> None:
 
     Replacing ``--out .`` or a home directory whole would destroy unrelated files, so a non-empty folder must
     hold one of :data:`OUTPUT_MARKERS`. A folder written by :func:`commit_folder` also lists its files
-    (:data:`FILE_LIST`): a file added since (the user's notes, an animation written into it, a figure saved
-    beside the results) is never deleted by replacing the folder; the replacement is refused, naming the files.
+    (:data:`FILE_LIST`): a file added since (the user's notes, a figure saved beside the results, a file copied
+    in) is never deleted by replacing the folder; the replacement is refused, naming the files. A file spacerobot
+    itself wrote there later (an animation: :func:`record_written`) is on the list, and is replaced with the
+    folder.
     """
     _check_writable(out)
     if not out.exists():
@@ -172,3 +176,33 @@ def commit_folder(tmp: Path, out: Path) -> None:
         raise
     if old is not None:
         shutil.rmtree(old, ignore_errors=True)
+
+
+def output_folders_holding(path: Path) -> list[Path]:
+    """The spacerobot output folders that ``path`` lies in (those of its ancestors that list their files in
+    :data:`FILE_LIST` and hold one of :data:`OUTPUT_MARKERS`), nearest first."""
+    p = Path(os.path.abspath(path))
+    return [d for d in p.parents if (d / FILE_LIST).is_file() and any((d / m).is_file() for m in OUTPUT_MARKERS)]
+
+
+def record_written(path: Path) -> list[Path]:
+    """Add ``path``, a file spacerobot has just written, to the list of every output folder it lies in.
+
+    So an animation that ``spacerobot animate`` writes into a run folder (its default place) counts as
+    spacerobot's own file there: the next ``spacerobot run --out`` into that folder replaces it with the folder,
+    where a file the user put there still makes :func:`check_replaceable` refuse. Call it after ``path`` is in
+    place: if the process dies in between, the file is merely unlisted (a replacement is refused, the safe side),
+    never listed while it is still somebody else's. Each list is rewritten with :func:`atomic_write`. Returns the
+    folders whose lists now name ``path``.
+    """
+    p = Path(os.path.abspath(path))
+    done = []
+    for folder in output_folders_holding(p):
+        listing = folder / FILE_LIST
+        names = listing.read_text(encoding="utf-8").splitlines()
+        rel = str(p.relative_to(folder))
+        if rel not in names:
+            text = "".join(f + "\n" for f in sorted([*names, rel]))
+            atomic_write(listing, lambda fh, text=text: fh.write(text.encode("utf-8")))
+        done.append(folder)
+    return done

@@ -36,7 +36,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
-from ._files import current_umask
+from ._files import FILE_LIST, current_umask, record_written
 from .errors import ConfigError
 from .model import Robot
 
@@ -599,7 +599,10 @@ def animate(result: SimulationResult, path: str | os.PathLike[str], fps: float =
     MP4 frames are streamed to ffmpeg; Pillow keeps a GIF's frames in memory until it writes the file (about
     0.36 MB a frame at the default size), and GIFs are 5-6 times larger than MP4s: prefer MP4 for long clips.
     ``progress(done, total)`` is called every 30 frames and after the last. The file is written beside ``path``
-    and renamed into place, so an existing file is never left half-written. Returns the path written.
+    and renamed into place, so an existing file is never left half-written. Written into a spacerobot output
+    folder (e.g. beside the ``result.npz`` of ``spacerobot run``, the command line's default), the animation is
+    added to the folder's list of spacerobot's files (``.spacerobot-files``), so the next ``spacerobot run --out``
+    into that folder replaces it with the rest of the folder. Returns the path written.
 
     Raises ConfigError for a bad option, an unknown extension, or an MP4 without imageio-ffmpeg installed.
     """
@@ -635,7 +638,19 @@ def animate(result: SimulationResult, path: str | os.PathLike[str], fps: float =
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+    _list_in_output_folder(p)
     return p
+
+
+def _list_in_output_folder(p: Path) -> None:
+    """Put the animation ``p`` on the file list of the spacerobot output folder(s) it was written into."""
+    try:
+        record_written(p)
+    except OSError as exc:
+        import warnings
+
+        warnings.warn(f"wrote {p}, but could not add it to its folder's {FILE_LIST} ({exc.strerror or exc}): "
+                      "replacing that folder will be refused until you move the animation out", stacklevel=3)
 
 
 # -- stroboscopic figure -------------------------------------------------------------------------------------
