@@ -10,10 +10,14 @@ Views (each returns a :class:`matplotlib.figure.Figure`):
 * :func:`torque_figure`: command v and applied torque tau [N m], the peak, optionally an actuator limit;
 * :func:`weights_figure`: NN weight column norms and every weight [N m];
 * :func:`states_figure`: any controller internal state;
-* :func:`overlay`: several runs in one tracking or error view (the report's comparison figures use it).
+* :func:`overlay`: several runs in one tracking, error or torque view (the report's comparison figures use it).
 
 Each per-coordinate view draws one panel per coordinate (base, joint1, ..., jointn: any number), or into axes
 you pass: one Axes (every selected coordinate in that one panel) or a sequence with one Axes per coordinate.
+
+Each keyword belongs to some views (``funnel``: "errors"; ``limit``: "command"; ``coordinates``: every view but
+"states"); a keyword given to a view that does not use it is a one-line ConfigError naming the keywords that view
+takes (it was silently ignored), and an unknown keyword an :class:`~spacerobot.errors.UnknownKeywordError`.
 
 The figures are plain :class:`~matplotlib.figure.Figure` objects, not registered with pyplot: nothing here
 imports pyplot or changes Matplotlib's backend, so drawing works under any backend (Jupyter inline included), and
@@ -42,14 +46,28 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from .control.base import controller_label
-from .errors import ConfigError
+from .errors import ConfigError, UnknownKeywordError
 
 if TYPE_CHECKING:  # pragma: no cover
     from .result import SimulationResult
 
 KINDS = ("tracking", "errors", "command", "weights", "states")  #: views of SimulationResult.plot
 _ALIASES = {"commands": "command", "torque": "command", "torques": "command", "error": "errors"}
-OVERLAY_KINDS = ("tracking", "errors")
+OVERLAY_KINDS = ("tracking", "errors", "command")  #: views of overlay
+#: the keywords each view of SimulationResult.plot takes, besides ``kind``
+PLOT_KEYWORDS = {
+    "tracking": ("ax", "coordinates", "title"),
+    "errors": ("funnel", "ax", "coordinates", "title"),
+    "command": ("limit", "ax", "coordinates", "title"),
+    "weights": ("ax", "coordinates", "title"),
+    "states": ("ax", "title"),
+}
+#: the keywords each view of overlay takes, besides ``results`` and ``kind``
+OVERLAY_KEYWORDS = {
+    "tracking": ("labels", "colors", "title", "ax", "coordinates"),
+    "errors": ("labels", "colors", "funnel", "title", "ax", "coordinates", "zoom_before_ts"),
+    "command": ("labels", "colors", "limit", "title", "ax", "coordinates"),
+}
 MAX_POINTS = 3000  #: points per drawn line (min/max envelope)
 FUNNEL_COLOR = "tab:green"  #: the funnel's bounds after Ts (and its shading)
 
@@ -145,6 +163,41 @@ def save_figure(fig: Figure, directory: str | os.PathLike[str], stem: str, dpi: 
         if engine is not None:
             fig.set_layout_engine(engine)
     return out
+
+
+# -- keyword checks ----------------------------------------------------------------------------------------------
+def check_limit(limit: Any) -> float | None:
+    """``limit`` [N m], the actuator limit a torque view draws as ``±limit``: None, or a positive finite number."""
+    if limit is None:
+        return None
+    if isinstance(limit, bool | np.bool_) or not isinstance(limit, int | float | np.integer | np.floating):
+        raise ConfigError(f"limit must be a positive number [N m] (the actuator limit drawn as ±limit), got "
+                          f"{limit!r}")
+    x = float(limit)
+    if not (np.isfinite(x) and x > 0):
+        raise ConfigError(f"limit must be a positive finite number [N m] (the actuator limit drawn as ±limit), got "
+                          f"{limit!r}")
+    return x
+
+
+def _check_keywords(where: str, kind: str, table: dict[str, tuple[str, ...]], given: dict[str, Any],
+                    unknown: dict[str, Any]) -> None:
+    """One-line errors for an unknown keyword (:class:`UnknownKeywordError`) and for a keyword ``kind`` does not
+    use (given: not None), naming the keywords ``kind`` takes and the kinds that take the stray one."""
+    every = tuple(dict.fromkeys(k for ks in table.values() for k in ks))
+    if unknown:
+        from ._validate import did_you_mean
+
+        names = sorted(unknown)
+        raise UnknownKeywordError(f"{where}: unknown keyword(s) {names}{did_you_mean(names, every)}; the keywords "
+                                  f"are {['kind', *every]}")
+    takes = table[kind]
+    stray = [k for k, v in given.items() if v is not None and k not in takes]
+    if stray:
+        users = {k: [n for n, ks in table.items() if k in ks] for k in stray}
+        why = "; ".join(f"{k} is for {' and '.join(map(repr, u))}" for k, u in users.items())
+        raise ConfigError(f"{where}: kind {kind!r} does not use {', '.join(stray)} ({why}); {kind!r} takes "
+                          f"{', '.join(takes)}")
 
 
 # -- axes handling -----------------------------------------------------------------------------------------------
@@ -332,6 +385,7 @@ def torque_figure(curve: Curve, title: str = "", limit: float | None = None, *, 
                   coordinates: Sequence[int | str] | int | str | None = None) -> Figure:
     """Command v and applied torque tau (after the dead zone) per coordinate [N m], the peak |tau|, and the
     actuator limit ``limit`` [N m] if given."""
+    limit = check_limit(limit)
     r = curve.result
     idx = _coordinates(r, coordinates)
     fig, axes, one = _panels(ax, len(idx))
@@ -358,12 +412,51 @@ def torque_figure(curve: Curve, title: str = "", limit: float | None = None, *, 
     return _finish(fig, axes, title, ax is None, "x-small")
 
 
-def weights_figure(curve: Curve, title: str = "", *, ax: Any = None) -> Figure:
+def torques_figure(curves: Sequence[Curve], title: str = "", limit: float | None = None, *, ax: Any = None,
+                   coordinates: Sequence[int | str] | int | str | None = None) -> Figure:
+    """Several runs' applied torques tau (solid) and commands v (thin, the same colour) per coordinate [N m], each
+    run's peak |tau|, and the actuator limit ``limit`` [N m] if given (:func:`overlay`'s "command" view)."""
+    limit = check_limit(limit)
+    ref = curves[0].result
+    idx = _coordinates(ref, coordinates)
+    fig, axes, one = _panels(ax, len(idx))
+    several = len(idx) > 1
+    peaks: list[str] = []
+    for k, j in enumerate(idx):
+        a = axes[0 if one else k, 0]
+        name = ref.names[j]
+        if not one:
+            peaks = []
+        for i, c in enumerate(curves):
+            r = c.result
+            color = c.color if c.color is not None else f"C{(k * len(curves) + i if one and several else i) % 10}"
+            tt, vv = envelope(r.t, r.v[:, j])
+            a.plot(tt, vv, lw=0.6, color=color, alpha=0.45)
+            tt, yy = envelope(r.t, r.tau[:, j])
+            a.plot(tt, yy, lw=1.1, color=color, label=_label(f"{c.legend}: $\\tau$ (thin: $v$)", name, one, several))
+            _mark_stop(a, Curve(r, c.label, color), r.tau[:, j])
+            peak = float(np.max(np.abs(r.tau[:, j]))) if r.t.shape[0] else float("nan")
+            peaks.append(f"{name + ' ' if one and several else ''}{c.label}: {peak:.4g}")
+        if limit is not None and (k == 0 or not one):
+            a.axhline(limit, color="r", ls="--", lw=0.9, label=f"actuator limit ±{limit:g} N·m")
+            a.axhline(-limit, color="r", ls="--", lw=0.9)
+        if not one or k == len(idx) - 1:
+            a.text(0.01, 0.95, "peak |τ| [N·m]\n" + "\n".join(peaks), transform=a.transAxes, va="top",
+                   fontsize="x-small", bbox={"facecolor": "white", "alpha": 0.7, "lw": 0})
+        a.set_ylabel(f"{'torque' if one and several else name + ' torque'} [N·m]")
+        a.grid(alpha=0.3)
+    return _finish(fig, axes, title, ax is None, "x-small")
+
+
+def weights_figure(curve: Curve, title: str = "", *, ax: Any = None,
+                   coordinates: Sequence[int | str] | int | str | None = None) -> Figure:
     """NN weight norms |W_i|(t) per joint column, and every weight W[node, joint] [N m] (S(Z) is dimensionless).
 
-    ``ax``: None, one Axes (the norms only) or two axes (norms, weights).
+    ``ax``: None, one Axes (the norms only) or two axes (norms, weights). ``coordinates``: the columns to draw
+    (by index or name, as for the other views; default all).
     """
     r = curve.result
+    idx = _coordinates(r, coordinates)
     W = r.weights()
     fig, axes, one = _panels(ax, 2, height=2.6)
     if W is None:
@@ -375,7 +468,7 @@ def weights_figure(curve: Curve, title: str = "", *, ax: Any = None) -> Figure:
         return fig
     names = r.names
     norms = np.sqrt(np.sum(W * W, axis=1))
-    for j in range(W.shape[2]):
+    for j in idx:
         tt, yy = envelope(r.t, norms[:, j])
         axes[0, 0].plot(tt, yy, lw=1.3, label=f"$|W_{{{names[j]}}}|$")
         if one:
@@ -438,8 +531,9 @@ def _controller(res: SimulationResult) -> str:
 def overlay(results: Sequence[SimulationResult], kind: str = "errors", *, labels: Sequence[str] | None = None,
             colors: Sequence[str | None] | None = None, funnel: Any = None, title: str | None = None,
             ax: Any = None, coordinates: Sequence[int | str] | int | str | None = None,
-            zoom_before_ts: float | None = None) -> Figure:
-    """Several runs in one view: ``kind`` = "tracking" or "errors", one panel per coordinate.
+            zoom_before_ts: float | None = None, limit: float | None = None, **unknown: Any) -> Figure:
+    """Several runs in one view: ``kind`` = "tracking", "errors" or "command" (the applied torques tau and the
+    commands v, thin, in each run's colour, with each run's peak |tau|), one panel per coordinate.
 
     Args:
         results: the runs (same number of coordinates).
@@ -449,6 +543,10 @@ def overlay(results: Sequence[SimulationResult], kind: str = "errors", *, labels
         title: the figure's title (default: the kind).
         ax, coordinates: as for the single-run views.
         zoom_before_ts: a zoom column on ``t >= Ts - zoom_before_ts`` [s] next to the errors (None: none).
+        limit: for "command": an actuator limit to draw [N m] (a positive number).
+
+    A keyword the kind does not use (``funnel`` or ``zoom_before_ts`` on "tracking", ``limit`` on "errors", ...)
+    is a ConfigError (:data:`OVERLAY_KEYWORDS`), an unknown keyword an UnknownKeywordError.
     """
     results = list(results)
     if not results:
@@ -456,6 +554,9 @@ def overlay(results: Sequence[SimulationResult], kind: str = "errors", *, labels
     kind = _ALIASES.get(kind, kind)
     if kind not in OVERLAY_KINDS:
         raise ConfigError(f"overlay: kind must be one of {OVERLAY_KINDS}, got {kind!r}")
+    _check_keywords("overlay", kind, OVERLAY_KEYWORDS, {
+        "labels": labels, "colors": colors, "funnel": funnel, "title": title, "ax": ax, "coordinates": coordinates,
+        "zoom_before_ts": zoom_before_ts, "limit": limit}, unknown)
     if len({r.n_dof for r in results}) != 1:
         raise ConfigError(f"overlay: the runs have different numbers of coordinates {[r.n_dof for r in results]}")
     labels = list(labels) if labels is not None else [f"{_controller(r) or 'run'} #{i + 1}"
@@ -468,17 +569,26 @@ def overlay(results: Sequence[SimulationResult], kind: str = "errors", *, labels
     ttl = kind if title is None else title
     if kind == "tracking":
         return tracking_figure(curves, ttl, ax=ax, coordinates=coordinates)
+    if kind == "command":
+        return torques_figure(curves, ttl, limit, ax=ax, coordinates=coordinates)
     return error_figure(curves, _resolve_funnel(funnel, results), ttl, zoom_before_ts, ax=ax,
                         coordinates=coordinates)
 
 
 def plot_result(res: SimulationResult, kind: str = "tracking", *, funnel: Any = None, ax: Any = None,
                 coordinates: Sequence[int | str] | int | str | None = None, title: str | None = None,
-                limit: float | None = None) -> Figure:
-    """One view of one run (see :meth:`spacerobot.result.SimulationResult.plot`)."""
+                limit: float | None = None, **unknown: Any) -> Figure:
+    """One view of one run (see :meth:`spacerobot.result.SimulationResult.plot`).
+
+    A keyword the kind does not use (:data:`PLOT_KEYWORDS`: ``limit`` on "tracking", ``funnel`` on "command",
+    ``coordinates`` on "states", ...) is a one-line ConfigError naming the keywords the kind takes; an unknown
+    keyword is an UnknownKeywordError listing the valid ones.
+    """
     kind = _ALIASES.get(kind, kind)
     if kind not in KINDS:
         raise ConfigError(f"kind must be one of {KINDS}, got {kind!r}")
+    _check_keywords("plot", kind, PLOT_KEYWORDS, {"funnel": funnel, "ax": ax, "coordinates": coordinates,
+                                                  "title": title, "limit": limit}, unknown)
     ctrl = _controller(res)
     curve = Curve(res, ctrl or "run")
     ttl = f"{ctrl} {kind}".strip() if title is None else title
@@ -489,5 +599,5 @@ def plot_result(res: SimulationResult, kind: str = "tracking", *, funnel: Any = 
     if kind == "command":
         return torque_figure(curve, ttl, limit, ax=ax, coordinates=coordinates)
     if kind == "weights":
-        return weights_figure(curve, ttl, ax=ax)
+        return weights_figure(curve, ttl, ax=ax, coordinates=coordinates)
     return states_figure(curve, ttl, ax=ax)
