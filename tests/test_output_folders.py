@@ -12,8 +12,9 @@ from spacerobot.errors import ConfigError
 
 
 def test_a_file_added_to_an_output_folder_is_never_deleted_by_replacing_it(tmp_path):
-    """An animation written into a run folder, or the user's notes, make the next replacement a one-line refusal
-    (the folder and the file untouched); without them the folder is replaced whole (negative control)."""
+    """A file put into a run folder by hand (here an MP4 the user copied there), or the user's notes, make the next
+    replacement a one-line refusal (the folder and the file untouched); without them the folder is replaced whole
+    (negative control)."""
     out = tmp_path / "o"
     for added in (None, "result.mp4", "notes/today.txt"):
         tmp = tmp_sibling(out)

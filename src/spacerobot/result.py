@@ -280,7 +280,7 @@ class SimulationResult:
     # -- plots -----------------------------------------------------------------------------------------
     def plot(self, kind: str = "tracking", *, funnel: Any = None, ax: Any = None,
              coordinates: Sequence[int | str] | int | str | None = None, title: str | None = None,
-             limit: float | None = None) -> Figure:
+             limit: float | None = None, **unknown: Any) -> Figure:
         """Plot the run and return a Matplotlib Figure (not registered with pyplot; see :mod:`spacerobot.plotting`).
 
         Args:
@@ -294,11 +294,13 @@ class SimulationResult:
             title: the figure's title (default: controller and kind); not set when ``ax`` is given.
             limit: for "command": an actuator limit to draw [N m].
 
-        To compare several runs in one figure use :func:`spacerobot.plotting.overlay`.
+        To compare several runs in one figure use :func:`spacerobot.plotting.overlay`. Any other keyword is an
+        UnknownKeywordError (a ConfigError) listing the valid ones.
         """
         from .plotting import plot_result
 
-        return plot_result(self, kind, funnel=funnel, ax=ax, coordinates=coordinates, title=title, limit=limit)
+        return plot_result(self, kind, funnel=funnel, ax=ax, coordinates=coordinates, title=title, limit=limit,
+                           **unknown)
 
 
     def animate(self, path: str | os.PathLike[str], **options: Any) -> Path:
