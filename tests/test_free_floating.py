@@ -38,3 +38,24 @@ def test_controllers_that_need_the_base_refuse_a_free_floating_base() -> None:
             sr.simulate(ROBOT, ctl, q0=[0.0, 0.0, 0.0], t_final=0.1, actuator=sr.Actuator.free_floating())
     with pytest.raises(sr.ConfigError, match="free_base"):
         sr.Actuator(free_base=1)  # type: ignore[arg-type]
+
+
+def test_the_drift_summary_says_when_an_external_torque_broke_the_predictions_premise() -> None:
+    """The generalised Jacobian's prediction assumes the angular momentum conserved: with a base torque the
+    summary reported a 0.82 rad "prediction error" and nothing said why. angular_momentum_change does, and equals
+    the impulse of the base torque (the independent check)."""
+    from spacerobot import scenarios
+    from spacerobot.motion_figures import base_drift_figure, motion_summary
+
+    free = scenarios.load_shipped("free_floating_pd_drift", overrides=["solver.t_final=2.0"])
+    quiet = motion_summary(free, free.simulate())
+    assert abs(quiet["angular_momentum_change"]) < 1e-9  # conserved: the negative control
+    pushed = scenarios.load_shipped("free_floating_pd_drift", overrides=[
+        "solver.t_final=2.0", 'environment.disturbance.kind="constant"',
+        "environment.disturbance.torque=[2.0, 0.0, 0.0]"])
+    res = pushed.simulate()
+    summary = motion_summary(pushed, res)
+    assert summary["angular_momentum_change"] == pytest.approx(2.0 * 2.0, rel=1e-6)  # 2 N m for 2 s
+    title = base_drift_figure(res, pushed.robot).axes[0].get_title()
+    assert "the prediction assumes the angular momentum conserved; an external torque changed it by +4" in title
+    assert "external torque" not in base_drift_figure(free.simulate(), free.robot).axes[0].get_title()

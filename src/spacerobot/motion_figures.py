@@ -78,6 +78,17 @@ def base_drift(result: SimulationResult, robot: Robot) -> tuple[np.ndarray, floa
     return free_floating_base_attitude(robot, result.q[:, 1:], base0=float(result.q[0, 0])), L0
 
 
+#: |change of the angular momentum| [kg m^2/s] below which a run counts as conserving it (integration error only)
+_L_CONSERVED = 1e-6
+
+
+def angular_momentum_change(result: SimulationResult, robot: Robot) -> float:
+    """L(end) - L(0) [kg m^2/s] of a run: zero (to integration error) unless an external torque acts on the base,
+    which breaks the premise of the generalised Jacobian's prediction."""
+    return float(robot.angular_momentum(result.q[-1], result.dq[-1]) - robot.angular_momentum(result.q[0],
+                                                                                               result.dq[0]))
+
+
 def base_drift_figure(result: SimulationResult, robot: Robot, title: str = "") -> Figure:
     """The base attitude of a free-floating run against the generalised Jacobian's prediction, and the joints."""
     from matplotlib.figure import Figure
@@ -90,8 +101,13 @@ def base_drift_figure(result: SimulationResult, robot: Robot, title: str = "") -
     ax.set_ylabel("q_0 [rad]")
     ax.grid(alpha=0.3)
     ax.legend(fontsize="small")
-    ax.set_title(f"base drift {result.q[-1, 0] - result.q[0, 0]:+.4g} rad (unactuated base); "
-                 f"max |simulated - predicted| = {np.abs(result.q[:, 0] - pred).max():.2g} rad", fontsize="medium")
+    title_text = (f"base drift {result.q[-1, 0] - result.q[0, 0]:+.4g} rad (unactuated base); "
+                  f"max |simulated - predicted| = {np.abs(result.q[:, 0] - pred).max():.2g} rad")
+    dL = angular_momentum_change(result, robot)
+    if abs(dL) > _L_CONSERVED:
+        title_text += (f"\nthe prediction assumes the angular momentum conserved; an external torque changed it by "
+                       f"{dL:+.3g} kg m^2/s")
+    ax.set_title(title_text, fontsize="medium")
     for j in range(1, result.q.shape[1]):
         ax2.plot(result.t, result.q[:, j], lw=1.2, label=f"joint {j}")
     ax2.set_xlabel("t [s]")
@@ -106,7 +122,8 @@ def base_drift_figure(result: SimulationResult, robot: Robot, title: str = "") -
 def motion_summary(scenario: Any, result: SimulationResult) -> dict[str, float]:
     """The summary figures of a scenario's run in the robot's own terms, computed, not drawn (empty when
     neither applies): ``hand_path_max_deviation_m`` [m] for a task-space reference; ``base_drift_rad`` [rad],
-    ``base_drift_max_prediction_error_rad`` [rad] and ``initial_angular_momentum`` [kg m^2/s] for a
+    ``base_drift_max_prediction_error_rad`` [rad], ``initial_angular_momentum`` and ``angular_momentum_change``
+    (L(end) - L(0); the prediction assumes 0, which an external torque on the base breaks) [kg m^2/s] for a
     free-floating base. ``spacerobot run`` writes them into ``run.json``, with or without figures."""
     out: dict[str, float] = {}
     robot = scenario.robot
@@ -118,6 +135,7 @@ def motion_summary(scenario: Any, result: SimulationResult) -> dict[str, float]:
         out["base_drift_rad"] = float(result.q[-1, 0] - result.q[0, 0])
         out["base_drift_max_prediction_error_rad"] = float(np.abs(result.q[:, 0] - pred).max())
         out["initial_angular_momentum"] = L0
+        out["angular_momentum_change"] = angular_momentum_change(result, robot)  # 0 unless a disturbance acts
     return out
 
 
