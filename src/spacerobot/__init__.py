@@ -34,7 +34,17 @@ from .model import Robot, kinematics
 from .model.kinematics import generalized_jacobian, jacobian, jacobian_dot
 from .reference import Quintic, QuinticHermite, Reference, Sampled, Sinusoid, SumOfSines
 from .result import SimulationResult
-from .sim import BatchResult, MetricsRequest, SolverOptions, Status, simulate, simulate_batch, simulate_metrics
+from .sim import (
+    BatchResult,
+    MetricsRequest,
+    SolverOptions,
+    Status,
+    reference_from_dict,
+    replay_inputs,
+    simulate,
+    simulate_batch,
+    simulate_metrics,
+)
 from .task_space import AttitudeProfile, CirclePath, LinePath, TaskSpaceReference, WaypointPath
 
 __all__ = [
@@ -84,6 +94,8 @@ __all__ = [
     "jacobian_dot",
     "kinematics",
     "per_joint",
+    "reference_from_dict",
+    "replay_inputs",
     "run_campaign",
     "simulate",
     "simulate_batch",

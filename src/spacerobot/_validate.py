@@ -10,7 +10,7 @@ import difflib
 import functools
 import inspect
 import reprlib
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any, TypeVar
 
 import numpy as np
@@ -143,6 +143,20 @@ def seed(name: str, value: object) -> int:
     if value < 0:
         raise ConfigError(f"{name} must be an integer >= 0 (a random seed), got {int(value)}")
     return int(value)
+
+
+def from_table(cls: type[_T], d: Any) -> _T:
+    """``cls(**d)`` for a configuration class's ``from_dict`` (the inverse of its ``to_dict``): a one-line
+    ConfigError for anything but a dict, and for a missing or unknown key."""
+    if not isinstance(d, Mapping):
+        raise ConfigError(f"{cls.__name__}.from_dict needs a dict (as to_dict writes), got {type(d).__name__}")
+    try:
+        return cls(**d)
+    except ConfigError:
+        raise
+    except TypeError as exc:  # a required key left out
+        raise ConfigError(f"{cls.__name__}: {exc}".replace(f"{cls.__name__}.__init__() ", "")
+                          .replace("__init__() ", "")) from None
 
 
 def did_you_mean(unknown: Sequence[str], names: Sequence[str]) -> str:

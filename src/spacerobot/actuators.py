@@ -14,13 +14,15 @@ The dead zone (right breakpoint ``b_right`` > ``b_left``, slopes ``h_right``, ``
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from ._equality import ByValue
 from ._jit import kernel
-from ._validate import ArrayLike, check_keywords, positive, vector
+from ._validate import ArrayLike, check_keywords, from_table, positive, vector
 from .errors import ConfigError
 
 
@@ -110,6 +112,11 @@ class DeadZone(ByValue):
     def to_dict(self) -> dict[str, list[float]]:
         return {k: getattr(self, k).tolist() for k in ("b_right", "b_left", "h_right", "h_left")}
 
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> DeadZone:
+        """The inverse of :meth:`to_dict`."""
+        return from_table(cls, d)
+
 
 @check_keywords
 @dataclass(frozen=True, eq=False)
@@ -150,6 +157,11 @@ class Saturation(ByValue):
 
     def to_dict(self) -> dict[str, list[float]]:
         return {"lower": self.lower.tolist(), "upper": self.upper.tolist()}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Saturation:
+        """The inverse of :meth:`to_dict`."""
+        return from_table(cls, d)
 
 
 @check_keywords
@@ -194,6 +206,24 @@ class Actuator:
             tau = np.array(tau, dtype=np.float64)
             tau[..., 0] = 0.0
         return tau
+
+    def to_dict(self) -> dict[str, Any]:
+        """``{"dead_zone": ... or None, "saturation": ... or None}``, and ``"free_base": True`` when set (as a
+        result's ``meta["actuator"]`` records it)."""
+        return {"dead_zone": None if self.dead_zone is None else self.dead_zone.to_dict(),
+                "saturation": None if self.saturation is None else self.saturation.to_dict(),
+                **({"free_base": True} if self.free_base else {})}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Actuator:
+        """The inverse of :meth:`to_dict`."""
+        if not isinstance(d, Mapping):
+            raise ConfigError(f"Actuator.from_dict needs a dict (as to_dict writes), got {type(d).__name__}")
+        kw = dict(d)
+        for key, part in (("dead_zone", DeadZone), ("saturation", Saturation)):
+            if kw.get(key) is not None:
+                kw[key] = part.from_dict(kw[key])
+        return from_table(cls, kw)
 
     def pack(self, m: int) -> np.ndarray:
         """Packed parameters for :func:`actuate_into` (see the module docstring)."""

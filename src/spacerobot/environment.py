@@ -30,7 +30,7 @@ import numpy as np
 
 from ._equality import ByValue
 from ._jit import kernel
-from ._validate import ArrayLike, check_keywords, nonnegative, vector
+from ._validate import ArrayLike, check_keywords, from_table, nonnegative, vector
 from ._validate import seed as _seed
 from .errors import ConfigError
 from .reference import SumOfSines
@@ -249,6 +249,11 @@ class MeasurementNoise(ByValue):
         return {"sigma_q": self.sigma_q.tolist(), "sigma_dq": self.sigma_dq.tolist(),
                 "resolution": self.resolution.tolist(), "seed": self.seed}
 
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> MeasurementNoise:
+        """The inverse of :meth:`to_dict`."""
+        return from_table(cls, d)
+
 
 def samples_before(t_final: float, sample_period: float) -> int:
     """How many samples (t = 0, T, 2T, ...) a sampled controller takes before t_final [s]: an input delay of at
@@ -306,6 +311,18 @@ class Environment(ByValue):
     def to_dict(self) -> dict[str, Any]:
         return {"disturbance": None if self.disturbance is None else self.disturbance.to_dict(),
                 "noise": None if self.noise is None else self.noise.to_dict(), "delay_samples": int(self.delay_samples)}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Environment:
+        """The inverse of :meth:`to_dict` (as a result's ``meta["environment"]`` records it)."""
+        if not isinstance(d, Mapping):
+            raise ConfigError(f"Environment.from_dict needs a dict (as to_dict writes), got {type(d).__name__}")
+        kw = dict(d)
+        if kw.get("disturbance") is not None:
+            kw["disturbance"] = Disturbance.from_dict(kw["disturbance"])
+        if kw.get("noise") is not None:
+            kw["noise"] = MeasurementNoise.from_dict(kw["noise"])
+        return from_table(cls, kw)
 
 
 NO_ENVIRONMENT = Environment()

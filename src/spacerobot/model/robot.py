@@ -16,11 +16,11 @@ Conventions (see docs/conventions.md):
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
-from .._validate import ArrayLike, check_keywords, frozen, nonnegative, positive, vector
+from .._validate import ArrayLike, check_keywords, from_table, frozen, nonnegative, positive, vector
 from ..errors import ConfigError
 from . import kernels
 
@@ -116,6 +116,11 @@ class Robot:
             "lengths": self.lengths.tolist(),
             "com_offsets": self.com_offsets.tolist(),
         }
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Robot:
+        """The inverse of :meth:`to_dict` (a one-line ConfigError for a missing or unknown key)."""
+        return from_table(cls, d)
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, Robot):

@@ -14,7 +14,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from .._validate import check_keywords, positive_scalar
+from .._validate import check_keywords, from_table, positive_scalar
 from ..errors import ConfigError, UnknownKeywordError
 
 METHODS = ("rk4", "dopri5")
@@ -118,6 +118,11 @@ class SolverOptions:
         if "t_final" not in kw:
             raise ConfigError("t_final is required")
         return cls(**kw)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> SolverOptions:
+        """The inverse of :meth:`to_dict` (its keys; a one-line ConfigError for an unknown one)."""
+        return from_table(cls, d)
 
     def replace(self, **changes: Any) -> SolverOptions:
         """A copy with some options changed (validated again). record_dt and dt_min, if they were left to their

@@ -123,7 +123,7 @@ def _plan(
     law = contract.law_of(controller)
     contract.dry_run(controller, law, m, parts, q0a, dq0a)
     y0 = np.concatenate([q0a, dq0a, parts.z0]).astype(np.float64)
-    info = _meta(robot, controller, reference, actuator, environment, opts, q0a, dq0a, meta) if with_meta else {}
+    info = _meta(robot, controller, reference, actuator, environment, opts, q0a, dq0a, z0, meta) if with_meta else {}
     n_samples = 0 if opts.sample_period is None else round(opts.t_final / opts.sample_period) + 1
     return _Plan(
         y0=y0, m=m, options=opts, rp=np.array(robot.packed), ap=actuator.pack(m), refp=reference.pack(m),
@@ -153,23 +153,24 @@ def _resolution_warnings(environment: Environment, opts: SolverOptions) -> None:
 
 
 def _meta(robot: Robot, controller: Controller, reference: Reference, actuator: Actuator,
-          environment: Environment, opts: SolverOptions, q0a: np.ndarray, dq0a: np.ndarray,
+          environment: Environment, opts: SolverOptions, q0a: np.ndarray, dq0a: np.ndarray, z0: Any,
           meta: Mapping[str, Any] | None) -> dict[str, Any]:
     """The result's ``meta``: every input as plain data (a run in metric mode needs none of it)."""
     info = {
         "robot": robot.to_dict(),
         "controller": controller.to_dict(),
         "reference": reference.to_dict(),
-        "actuator": {
-            "dead_zone": None if actuator.dead_zone is None else actuator.dead_zone.to_dict(),
-            "saturation": None if actuator.saturation is None else actuator.saturation.to_dict(),
-            **({"free_base": True} if actuator.free_base else {}),
-        },
+        "actuator": actuator.to_dict(),
         "settings": {"t_final": opts.t_final, "dt": opts.dt, "method": opts.method, "rtol": opts.rtol,
                      "atol": opts.atol, "record_dt": opts.record_dt, "sample_period": opts.sample_period,
                      "dt_min": opts.dt_min, "state_limit": opts.state_limit, "q0": q0a.tolist(),
                      "dq0": dq0a.tolist()},
     }
+    # recorded only when not the default, so that a run's record is what it was before they were (replay_inputs)
+    if opts.max_steps != SolverOptions.__dataclass_fields__["max_steps"].default:
+        info["settings"]["max_steps"] = opts.max_steps
+    if z0 is not None:
+        info["settings"]["z0"] = np.asarray(z0, dtype=np.float64).ravel().tolist()
     if environment is not NO_ENVIRONMENT:
         info["environment"] = environment.to_dict()
     if meta is not None:
