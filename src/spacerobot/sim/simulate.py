@@ -374,8 +374,8 @@ class BatchResult:
     v: np.ndarray  #: (R, N, m) commands [N m]
     tau: np.ndarray  #: (R, N, m) actuator torques [N m] (a disturbance acts besides them)
     status: tuple[Status, ...]
-    status_time: np.ndarray
-    n_recorded: np.ndarray
+    status_time: np.ndarray  #: (R,) when each run stopped [s] (t_final if it completed)
+    n_recorded: np.ndarray  #: (R,) how many rows of each run are real records
     results: tuple[SimulationResult, ...]
 
     def __post_init__(self) -> None:
@@ -404,7 +404,8 @@ class BatchResult:
 
     def to_dataframe(self) -> pd.DataFrame:
         """A long table: one row per (run, record) that was really recorded, columns ``run``, ``t``, ``status``
-        and ``q_*``, ``e_*``, ``v_*``, ``tau_*`` per coordinate (base, joint1, ...)."""
+        and ``q_*``, ``dq_*``, ``qd_*``, ``e_*``, ``v_*``, ``tau_*`` per coordinate (base, joint1, ...) [rad, rad/s,
+        rad, rad, N m, N m], in :meth:`SimulationResult.to_dataframe`'s order."""
         import pandas as pd
 
         names = coordinate_names(self.q.shape[2])
@@ -412,7 +413,8 @@ class BatchResult:
         for r in range(len(self)):
             k = int(self.n_recorded[r])
             cols: dict[str, Any] = {"run": np.full(k, r), "t": self.t[:k], "status": [str(self.status[r])] * k}
-            for key, arr in (("q", self.q), ("e", self.e), ("v", self.v), ("tau", self.tau)):
+            for key, arr in (("q", self.q), ("dq", self.dq), ("qd", self.qd), ("e", self.e), ("v", self.v),
+                             ("tau", self.tau)):
                 for j, name in enumerate(names):
                     cols[f"{key}_{name}"] = arr[r, :k, j]
             frames.append(pd.DataFrame(cols))
