@@ -542,6 +542,29 @@ def from_dict(raw: Mapping[str, Any], *, source: str = "<string>", base_dir: str
         raise ConfigError(prefix + str(exc)) from None
 
 
+def _base_error(spec: CampaignFile, own_raw: Mapping[str, Any], source: str, exc: ConfigError) -> str:
+    """The message for a base scenario that the campaign's [solver] and overrides make invalid.
+
+    When the campaign's [solver] gives no method, its default (dopri5) replaces the scenario's own; if the
+    scenario is valid with its own method, that replacement is the cause, and the message says so (the scenario's
+    words alone, e.g. "sample_period: the zero-order hold needs method = "rk4"", blame a file that says rk4)."""
+    default = SOLVER_DEFAULTS["method"]
+    solver = own_raw.get("solver")
+    own = solver.get("method") if isinstance(solver, Mapping) else None
+    if spec.solver.method is None and isinstance(own, str) and own != default:
+        changes = spec.solver.model_copy(update={"method": own})
+        try:
+            scenario_from_dict({**own_raw, "solver": _solver_table(own_raw, changes)}, source=source,
+                               overrides=spec.overrides)
+        except ConfigError:
+            pass
+        else:
+            return (f"solver.method: missing, so the campaign runs its default method = \"{default}\", not the "
+                    f"scenario's \"{own}\", and the scenario is invalid on {default} ({exc}); set method = "
+                    f"\"{own}\" in the campaign's [solver]")
+    return f"scenario {spec.scenario!r} with the campaign's [solver] and overrides: {exc}"
+
+
 def _from_dict(raw: Mapping[str, Any], *, base_dir: Path | None, runs: int | None,
                base_raw: Mapping[str, Any] | None, source: str) -> CampaignSpec:
     if not isinstance(raw, Mapping) or not raw:
@@ -568,11 +591,12 @@ def _from_dict(raw: Mapping[str, Any], *, base_dir: Path | None, runs: int | Non
     # the base scenario, with the campaign's overrides and solver changes
     if base_raw is None:
         scen_raw, scen_source = _read_base(spec.scenario, base_dir)
+        own_raw = dict(scen_raw)
         scen_raw["solver"] = _solver_table(scen_raw, spec.solver)
         try:
             base = scenario_from_dict(scen_raw, source=scen_source, overrides=spec.overrides)
         except ConfigError as exc:
-            raise ConfigError(f"scenario {spec.scenario!r} with the campaign's [solver] and overrides: {exc}") from None
+            raise ConfigError(_base_error(spec, own_raw, scen_source, exc)) from None
     else:
         base = scenario_from_dict(base_raw, source=f"{spec.scenario} (as stored)")
     braw = base.raw

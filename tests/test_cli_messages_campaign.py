@@ -1,0 +1,69 @@
+"""A campaign's [solver] without ``method`` runs the campaign's default (dopri5): an error it causes says so."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from cli_in_process import cli
+from spacerobot.campaigns.spec import from_dict
+from spacerobot.errors import ConfigError
+from spacerobot.scenarios import shipped_text
+
+
+def _campaign(solver: dict, overrides: list[str] | None = None) -> dict:
+    d: dict = {"schema_version": 1, "name": "default_method", "title": "t", "scenario": "arm4_environment",
+               "runs": 2, "solver": solver,
+               "parameter": [{"path": "environment.noise.seed", "distribution": "seed"}]}
+    if overrides:
+        d["overrides"] = overrides
+    return d
+
+
+def test_a_sampled_rk4_scenario_under_the_default_dopri5_blames_the_missing_method() -> None:
+    # arm4_environment says rk4 with a sample_period; the campaign's [solver] leaves method out
+    with pytest.raises(ConfigError) as info:
+        from_dict(_campaign({"t_final": 0.05}), source="c.toml")
+    msg = str(info.value)
+    assert "\n" not in msg
+    assert msg.startswith("c.toml: solver.method: missing, so the campaign runs its default method = \"dopri5\"")
+    assert "not the scenario's \"rk4\"" in msg
+    assert "sample_period" in msg  # the scenario's own words stay, as the detail
+    assert msg.endswith("set method = \"rk4\" in the campaign's [solver]")
+
+
+def test_the_same_campaign_with_method_rk4_loads() -> None:  # the fix the message names works
+    sp = from_dict(_campaign({"t_final": 0.05, "method": "rk4"}), source="c.toml")
+    assert sp.base.solver.method == "rk4"
+
+
+def test_an_error_the_default_method_does_not_cause_keeps_the_scenarios_words() -> None:
+    # negative control: a negative mass is invalid on rk4 too, so the message does not blame the method
+    with pytest.raises(ConfigError) as info:
+        from_dict(_campaign({"t_final": 0.05}, ["plant.masses[0]=-1.0"]), source="c.toml")
+    msg = str(info.value)
+    assert "default method" not in msg
+    assert msg.startswith("c.toml: scenario 'arm4_environment' with the campaign's [solver] and overrides: ")
+
+
+def test_an_explicit_dopri5_keeps_the_scenarios_words() -> None:
+    # negative control: the user asked for dopri5, so nothing was replaced behind their back
+    with pytest.raises(ConfigError) as info:
+        from_dict(_campaign({"t_final": 0.05, "method": "dopri5"}), source="c.toml")
+    assert "default method" not in str(info.value)
+    assert "sample_period" in str(info.value)
+
+
+def test_the_cli_says_it_in_one_line_with_exit_2(tmp_path: Path) -> None:
+    (tmp_path / "base.toml").write_text(shipped_text("arm4_environment"), encoding="utf-8")
+    spec = tmp_path / "camp.toml"
+    spec.write_text('schema_version = 1\nname = "camp"\ntitle = "t"\nscenario = "base.toml"\nruns = 2\n'
+                    '[solver]\nt_final = 0.05\n[[parameter]]\npath = "environment.noise.seed"\n'
+                    'distribution = "seed"\n', encoding="utf-8")
+    p = cli("campaign", "run", str(spec), "--out", str(tmp_path / "out"))
+    assert p.returncode == 2
+    lines = p.stderr.splitlines()
+    assert len(lines) == 1 and "default method = \"dopri5\"" in lines[0], p.stderr
+    assert "set method = \"rk4\" in the campaign's [solver]" in lines[0]
+    assert not (tmp_path / "out").exists()
