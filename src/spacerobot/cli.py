@@ -167,6 +167,13 @@ def run(
     p = Path(scenario)
     if p.suffix == "" and not p.exists() and scenario in shipped_names():
         sc = load_shipped(scenario, overrides=overrides)
+    elif not p.exists():
+        from ._toml_files import shipped_stems
+        from .scenarios.load import no_such_input
+
+        raise no_such_input(scenario, "scenario", shipped_names(), "spacerobot list", (
+            ("campaign", "spacerobot campaign", shipped_stems("spacerobot.campaigns")),
+            ("tuning spec", "spacerobot tune", shipped_stems("spacerobot.tuning"))))
     else:
         sc = load(p, overrides=overrides)
     dest = Path(out) if out is not None else Path(f"results-{sc.name}")

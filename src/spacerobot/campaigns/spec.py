@@ -809,4 +809,10 @@ def resolve(spec: str | Path | CampaignSpec, *, runs: int | None = None) -> Camp
     p = Path(spec)
     if p.suffix == "" and not p.exists() and str(spec) in shipped_campaigns():
         return load_shipped(str(spec), runs=runs)
+    if not p.exists():
+        from ..scenarios.load import no_such_input
+
+        raise no_such_input(str(spec), "campaign", shipped_campaigns(), "spacerobot campaign list", (
+            ("scenario", "spacerobot run", shipped_names()),
+            ("tuning spec", "spacerobot tune", shipped_stems("spacerobot.tuning"))))
     return load(p, runs=runs)

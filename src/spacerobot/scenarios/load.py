@@ -8,6 +8,7 @@ the key path.
 
 from __future__ import annotations
 
+import difflib
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -258,6 +259,32 @@ def load(path: str | Path, *, overrides: Sequence[str] = ()) -> Scenario:
     """
     p = Path(path)
     return loads(read_text(p), source=p.name, overrides=overrides)
+
+
+def no_such_input(arg: str, what: str, names: Sequence[str], listing: str,
+                  elsewhere: Sequence[tuple[str, str, Sequence[str]]] = ()) -> ConfigError:
+    """The one-line error for a command's input ``arg`` that is neither a file nor a shipped ``what``'s name.
+
+    It lists the shipped names (``listing``: the command that lists them, e.g. "spacerobot list") and suggests
+    the close ones; ``elsewhere`` holds (kind, command, names) of the other shipped inputs, so that the name of,
+    say, a shipped scenario given where a campaign is expected says which command takes it.
+    """
+    p = Path(arg)
+    shown = f"shipped {what}s: {', '.join(names)} ({listing})"
+    if p.suffix or len(p.parts) != 1:  # a file's name: say no more than that, unless it is a shipped name + .toml
+        if len(p.parts) == 1 and p.suffix == ".toml" and p.stem in names:
+            return ConfigError(f"{arg}: no such file (a shipped {what} is named without .toml: {p.stem!r})")
+        return ConfigError(f"{arg}: no such file")
+    hint = ""
+    close = [n for n in names if n.startswith(arg)][:3] or difflib.get_close_matches(arg, names, n=3, cutoff=0.75)
+    if close:
+        said = [repr(n) for n in close]
+        hint = f" (did you mean {said[0] if len(said) == 1 else ', '.join(said[:-1]) + ' or ' + said[-1]}?)"
+    for kind, command, others in elsewhere:
+        if arg in others:
+            hint += f"; {arg!r} is a shipped {kind}: {command} {arg}"
+            break
+    return ConfigError(f"{arg}: no such file, and no shipped {what} is named {arg!r}{hint}; {shown}")
 
 
 @dataclass(frozen=True, eq=False)

@@ -611,4 +611,11 @@ def resolve(spec: str | Path | TuneSpec, *, budget: int | None = None) -> TuneSp
     p = Path(spec)
     if p.suffix == "" and not p.exists() and str(spec) in shipped_specs():
         return load_shipped(str(spec), budget=budget)
+    if not p.exists():
+        from ..scenarios import shipped_names
+        from ..scenarios.load import no_such_input
+
+        raise no_such_input(str(spec), "tuning spec", shipped_specs(), "spacerobot tune list", (
+            ("scenario", "spacerobot run", shipped_names()),
+            ("campaign", "spacerobot campaign", shipped_stems("spacerobot.campaigns"))))
     return load(p, budget=budget)
