@@ -18,6 +18,7 @@ import io
 import math
 import re
 import time
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -26,11 +27,13 @@ import pandas as pd
 
 from .._files import atomic_write
 from ..campaigns.variants import VariantPool
+from ..errors import ChatterWarning
 from ..metrics import JOINT_METRICS, UNITS
 from ..report._format import esc as _e
 from ..report._format import table as _table
 from ..scenarios import from_dict as scenario_from_dict
 from ..scenarios import get_path, load_shipped, set_path, shipped_names
+from ..sim.chatter import chatter_reason
 from .objective import score
 from .outputs import convergence_figure, top_table, tradeoff_figure
 from .spec import TuneSpec
@@ -163,22 +166,25 @@ def _claims_section(spec: TuneSpec, best: pd.Series, comps: dict[str, dict[str, 
     params = report_parameters(False, spec.peak_torque)
     solver = dict(spec.base_raw["solver"])
     solver["record_dt"] = min(float(solver.get("record_dt", 0.01)), 0.001)
+    on_own: dict[str, str] = {}  # run -> why it ran on its own integrator, not the spec's
 
     def with_solver(raw: dict[str, Any], name: str) -> Any:
-        r = dict(raw)
-        r["solver"] = solver
-        r["name"] = name
-        return scenario_from_dict(r, source=name)
+        sc, why = claims_scenario(raw, name, solver)
+        if why:
+            on_own[name] = why
+        return sc
 
     rl = roles("paper")
-    base_scen = {role: with_solver(load_runs(False)[name].raw, name) for role, name in rl.items()}
-    baseline, _ = run_metrics(base_scen, params)
-    cols: dict[str, list[Any]] = {}
-    for label, vals in comps.items():
-        raw = _apply_any(spec, dict(load_shipped(PRESETS[kind][0][1]).raw), vals)
-        sc = with_solver(raw, "claims_" + re.sub(r"[^a-z0-9]+", "_", label.lower()).strip("_"))
-        mets, _ = run_metrics(role_scenarios(sc), params)
-        cols[label] = claims_with(baseline, mets, params, label)
+    with warnings.catch_warnings():  # a law that jumps on dopri5: run on its own rk4 (said below), else the
+        warnings.simplefilter("ignore", ChatterWarning)  # spec's notes already name the chattering plants
+        base_scen = {role: with_solver(load_runs(False)[name].raw, name) for role, name in rl.items()}
+        baseline, _ = run_metrics(base_scen, params)
+        cols: dict[str, list[Any]] = {}
+        for label, vals in comps.items():
+            raw = _apply_any(spec, dict(load_shipped(PRESETS[kind][0][1]).raw), vals)
+            sc = with_solver(raw, "claims_" + re.sub(r"[^a-z0-9]+", "_", label.lower()).strip("_"))
+            mets, _ = run_metrics(role_scenarios(sc), params)
+            cols[label] = claims_with(baseline, mets, params, label)
     rows = []
     first = next(iter(cols.values()))
     for i, cr in enumerate(first):
@@ -192,9 +198,38 @@ def _claims_section(spec: TuneSpec, best: pd.Series, comps: dict[str, dict[str, 
     summary = "; ".join(f"{_e(k)}: {v} of {len(first)} reproduced" for k, v in n_ok.items())
     return (f"<h2>The paper's claims with this controller's settings</h2><p>The settings in the {_e(kind.upper())} "
             f"role(s) ({_e(', '.join(ROLES_OF[kind]))}) of the reproduction's claims, the other roles being the "
-            f"reproduction's runs, all on the reproduction's plant with this spec's integrator (records every "
-            f"{solver['record_dt']:g} s), actuator limit {params.actuator_limit:g} N·m. {summary}.</p>"
-            + _table(["#", "claim", *cols], rows))
+            f"reproduction's runs, all on the reproduction's plant with this spec's integrator "
+            f"{_own_integrator(on_own)}(records every {solver['record_dt']:g} s), actuator limit "
+            f"{params.actuator_limit:g} N·m. {summary}.</p>" + _table(["#", "claim", *cols], rows))
+
+
+def claims_scenario(raw: dict[str, Any], name: str, solver: dict[str, Any]) -> tuple[Any, str]:
+    """The scenario ``raw`` (named ``name``) for the claims section: with the spec's ``solver``, unless its law's
+    torque jumps on that integrator (dopri5 would crawl, and stop at max_steps: SMC's sign switching at 7.5 s of
+    30 s, after a minute); then with its own integrator (the reproduction's, at the spec's t_final and record
+    interval), if that one does not chatter. Returns the scenario and why it kept its own integrator ("" if not).
+    """
+    r = {**raw, "solver": solver, "name": name}
+    sc = scenario_from_dict(r, source=name)
+    reason = chatter_reason(sc.controller, sc.actuator, sc.solver.method)
+    own = raw.get("solver")
+    if reason is None or not isinstance(own, dict):
+        return sc, ""
+    mine = {**own, "record_dt": min(float(own.get("record_dt", solver["record_dt"])), float(solver["record_dt"]))}
+    if "t_final" in solver:
+        mine["t_final"] = solver["t_final"]
+    alt = scenario_from_dict({**r, "solver": mine}, source=name)
+    if chatter_reason(alt.controller, alt.actuator, alt.solver.method) is not None:
+        return sc, ""
+    return alt, f"{alt.solver.method} at dt = {alt.solver.dt:g} s: {sc.controller.discontinuity(sc.actuator)}"
+
+
+def _own_integrator(on_own: dict[str, str]) -> str:
+    """The clause of the claims paragraph naming the runs that kept their own integrator."""
+    if not on_own:
+        return ""
+    return ("(except " + "; ".join(f"<code>{_e(n)}</code>, on its own {_e(why)}" for n, why in on_own.items())
+            + "; as in the reproduction, since on dopri5 such a run crawls and stops at max_steps) ")
 
 
 def write_report(out: Path, spec: TuneSpec, evals: pd.DataFrame, best: pd.Series, feasible: bool,
