@@ -5,7 +5,12 @@ ChatterWarning), and says so in the report; and ``tune`` takes ``--connect-timeo
 from __future__ import annotations
 
 import functools
+import os
 import re
+import socket
+import subprocess
+import sys
+import time
 import warnings
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -64,3 +69,38 @@ def test_tune_with_its_report_prints_no_raw_warning(tmp_path: Path, thread_execu
     assert "Warning" not in p.stderr and "return simulate(" not in p.stderr, p.stderr
     report = (tmp_path / "out" / "report.html").read_text(encoding="utf-8")
     assert re.search(r"\(except <code>smc</code>, on its own rk4", report)
+
+
+@pytest.fixture()
+def silent_server():
+    """A local socket that accepts connections (the kernel's backlog) and never answers."""
+    srv = socket.socket()
+    srv.bind(("127.0.0.1", 0))
+    srv.listen(16)
+    yield f"tcp://127.0.0.1:{srv.getsockname()[1]}"
+    srv.close()
+
+
+def test_tune_takes_connect_timeout_and_writes_nothing_when_the_scheduler_is_silent(tmp_path: Path,
+                                                                                     silent_server: str) -> None:
+    pytest.importorskip("distributed")
+    spec = tmp_path / "short.toml"
+    spec.write_text(_short_pd_spec_text(), encoding="utf-8")
+    t0 = time.perf_counter()
+    p = subprocess.run([sys.executable, "-m", "spacerobot.cli", "tune", str(spec), "--out", str(tmp_path / "o"),
+                        "--scheduler", silent_server, "--connect-timeout", "1"], capture_output=True, text=True,
+                       timeout=120, env={**os.environ, "COLUMNS": "160", "NO_COLOR": "1"}, check=False)
+    wall = time.perf_counter() - t0
+    assert p.returncode == 2, p.stderr
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1, p.stderr  # the error alone: no progress bar above it
+    assert lines[0].startswith(f"spacerobot: error: --scheduler {silent_server}: cannot reach the Dask scheduler "
+                               "(no Dask answer within 1 s"), lines[0]  # the option's value, not the default 10 s
+    assert wall < 1 + 25, wall
+    assert not (tmp_path / "o").exists()  # checked before the folder is written, as for a campaign
+
+
+def test_tune_help_lists_connect_timeout_as_campaign_does() -> None:
+    for group in ("tune", "campaign"):
+        p = cli(group, "run", "--help")
+        assert p.returncode == 0 and "--connect-timeout" in p.stdout, p.stdout

@@ -82,6 +82,13 @@ class VariantPool:
     def __enter__(self) -> VariantPool:
         return self
 
+    def start(self) -> VariantPool:
+        """Start the pool (connect to the Dask scheduler) now rather than at the first :meth:`evaluate`, so that an
+        unreachable scheduler is an error before the caller writes anything."""
+        if self._engine is None:
+            self._engine = engine(*self._args)
+        return self
+
     def __exit__(self, *exc: Any) -> None:
         self.close(aborting=exc[0] is not None)
 

@@ -1,6 +1,7 @@
 """``spacerobot tune``: search gains under actuator limits and model uncertainty; list and show shipped specs.
 
-    spacerobot tune SPEC.toml --out DIR [--budget N] [--workers N] [--scheduler ADDRESS]
+    spacerobot tune SPEC.toml --out DIR [--budget N] [--workers N] [--scheduler ADDRESS] [--connect-timeout S]
+                                        [--no-report]
     spacerobot tune list
     spacerobot tune show NAME
 
@@ -51,7 +52,10 @@ def run_cmd(
     workers: Annotated[int | None, typer.Option("--workers", "-w", min=1,
                                                 help="processes of the built-in pool (default: the cores)")] = None,
     scheduler: Annotated[str | None, typer.Option(
-        "--scheduler", help="a Dask scheduler, e.g. tcp://host:8786 (default: $DASK_SCHEDULER_ADDRESS)")] = None,
+        "--scheduler", help="a Dask scheduler, e.g. tcp://host:8786 (default: $DASK_SCHEDULER_ADDRESS; "
+                            "without either: the built-in process pool)")] = None,
+    connect_timeout: Annotated[float, typer.Option("--connect-timeout", min=0.1,
+                                                   help="seconds to wait for the Dask scheduler")] = 10.0,
     no_report: Annotated[bool, typer.Option("--no-report", help="skip report.html (and its extra runs); an earlier "
                                                                    "report.html is removed")] = False,
 ) -> None:
@@ -59,12 +63,14 @@ def run_cmd(
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
+    from ..campaigns.engines import scheduler_address
     from ..errors import ConfigError
     from .run import effective_method, tune
     from .spec import resolve
 
     if budget is not None and budget < 1:
         raise ConfigError(f"--budget: must be >= 1, got {budget}")
+    scheduler_address(scheduler)  # a malformed address fails at once, not after the spec's checks (seconds)
     sp = resolve(spec, budget=budget)
     _, note = effective_method(sp)
     for n in ((note,) if note else ()) + sp.notes:
@@ -82,13 +88,17 @@ def run_cmd(
                        (f" batch best {best:.4g}" if best == best else " no feasible in batch"))
 
         try:
-            res = tune(sp, out, workers=workers, scheduler=scheduler, progress=progress, report=not no_report)
+            res = tune(sp, out, workers=workers, scheduler=scheduler, progress=progress, report=not no_report,
+                       connect_timeout=connect_timeout)
         except KeyboardInterrupt:
             from .store import finished_batches
 
             bar.stop()
             raise Interrupted(f"interrupted: {finished_batches(out)} batches are kept in {out}; run the same "
                               "command again to resume") from None
+        except BaseException:
+            bar.live.transient = True  # an error is its one line on stderr, without the bar above it
+            raise
     n = len(res.evals)
     beyond = res.n_stored - n
     kept = (f"; the folder holds {res.n_stored} candidates, the {beyond} beyond this budget are kept for a larger "

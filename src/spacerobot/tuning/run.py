@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from ..campaigns.engines import scheduler_address
 from ..campaigns.variants import VariantPool
 from ..errors import ConfigError
 from . import store
@@ -169,18 +170,20 @@ def tune(spec: TuneSpec | str | os.PathLike[str], out: str | os.PathLike[str], *
     sp = resolve(spec, budget=budget)
     method, note = effective_method(sp)
     out_dir = Path(out)
-    resumed = store.open_folder(out_dir, sp)
-    m = store.read_manifest(out_dir)
-    if resumed and m.get("method", method) != method:
-        raise ConfigError(f"--out {out_dir}: was searched with {m.get('method')}, but {method} would run now "
-                          f"({note or 'a different optimiser'}); resume it where that optimiser is available")
-    if not resumed:
-        m["method"] = method
-        store.write_json(out_dir / store.MANIFEST, m)
-    started = time.strftime("%Y-%m-%dT%H:%M:%S%z")
-    x0 = np.array([g.initial for g in sp.gains], dtype=float)
     with VariantPool(executor=executor, workers=workers, scheduler=scheduler,
                      connect_timeout=connect_timeout) as pool:
+        if executor is None and scheduler_address(scheduler) is not None:
+            pool.start()  # an unreachable scheduler is one line before the folder is written, as for a campaign
+        resumed = store.open_folder(out_dir, sp)
+        m = store.read_manifest(out_dir)
+        if resumed and m.get("method", method) != method:
+            raise ConfigError(f"--out {out_dir}: was searched with {m.get('method')}, but {method} would run now "
+                              f"({note or 'a different optimiser'}); resume it where that optimiser is available")
+        if not resumed:
+            m["method"] = method
+            store.write_json(out_dir / store.MANIFEST, m)
+        started = time.strftime("%Y-%m-%dT%H:%M:%S%z")
+        x0 = np.array([g.initial for g in sp.gains], dtype=float)
         ev = _Evaluator(sp, out_dir, pool, progress)
         if method == "cma":
             run_cma(x0, ev, sp.budget, seed=sp.seed, sigma0=sp.sigma0, popsize=sp.popsize, restarts=sp.restarts,
