@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -67,3 +70,37 @@ def test_the_cli_says_it_in_one_line_with_exit_2(tmp_path: Path) -> None:
     assert len(lines) == 1 and "default method = \"dopri5\"" in lines[0], p.stderr
     assert "set method = \"rk4\" in the campaign's [solver]" in lines[0]
     assert not (tmp_path / "out").exists()
+
+
+DOCS = Path(__file__).resolve().parents[1] / "docs"
+
+
+def test_a_campaign_whose_runs_all_fail_the_requirement_exits_0_as_documented(tmp_path: Path) -> None:
+    spec = tmp_path / "never.toml"
+    spec.write_text('schema_version = 1\nname = "never"\ntitle = "t"\nscenario = "pd"\nruns = 2\nchunk_size = 2\n'
+                    'requirement = "max(rmse) <= 0"\n[solver]\nmethod = "rk4"\nt_final = 0.05\n'
+                    '[[parameter]]\npath = "plant.masses[1]"\ndistribution = "uniform"\nlow = -0.1\nhigh = 0.1\n'
+                    'mode = "relative"\n', encoding="utf-8")
+    p = subprocess.run([sys.executable, "-m", "spacerobot.cli", "campaign", str(spec), "--out", str(tmp_path / "o"),
+                        "--workers", "1", "--no-report"], capture_output=True, text=True, timeout=300,
+                       env={**os.environ, "COLUMNS": "160", "NO_COLOR": "1"}, check=False)
+    assert p.returncode == 0, p.stderr
+    assert "never: 0 of 2 runs met 'max(rmse) <= 0'" in p.stdout, p.stdout
+    text = " ".join((DOCS / "campaigns.md").read_text(encoding="utf-8").split())
+    assert "A campaign that ran exits **0 whatever share of its runs meets the requirement**, none included" in text
+
+
+def test_the_documented_column_names_are_the_tables() -> None:
+    import tomllib
+
+    from spacerobot.campaigns.spec import shipped_campaign_text
+
+    raw = tomllib.loads(shipped_campaign_text("mbft_uncertain"))
+    names = [c.name for c in from_dict(raw, source="m").columns]
+    assert names[-3:] == ["dead_zone[0]", "dead_zone[1]", "dead_zone[2]"]
+    del next(p for p in raw["parameter"] if p.get("name") == "dead_zone")["name"]
+    assert [c.name for c in from_dict(raw, source="m").columns][-1] == "dead_zone.b_right[2]"
+    text = " ".join((DOCS / "campaigns.md").read_text(encoding="utf-8").split())
+    assert ("gives the columns `dead_zone[0]`, `dead_zone[1]` and `dead_zone[2]`; without `name` they would be "
+            "`dead_zone.b_right[0]`") in text
+    assert "optional `name`" in " ".join((DOCS / "tuning.md").read_text(encoding="utf-8").split())
