@@ -151,7 +151,8 @@ def run(
     set_: Annotated[list[str] | None, typer.Option(
         "--set", metavar="PATH=VALUE",
         help="change one value of the scenario, e.g. --set solver.t_final=10 --set plant.masses[1]=5 (VALUE in "
-             "TOML: quote strings, --set 'solver.method=\"dopri5\"'); repeatable")] = None,
+             "TOML: quote strings, --set 'name=\"pd_heavy\"'; switching rk4 to dopri5 takes --set "
+             "solver.rtol=1e-6 --set solver.atol=1e-8 too); repeatable")] = None,
     figures: Annotated[bool, typer.Option(
         "--figures/--no-figures",
         help="draw the figures (PNG and SVG) into OUT/figures; --no-figures writes everything else, the same, "
