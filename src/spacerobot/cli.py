@@ -151,7 +151,8 @@ def run(
     set_: Annotated[list[str] | None, typer.Option(
         "--set", metavar="PATH=VALUE",
         help="change one value of the scenario, e.g. --set solver.t_final=10 --set plant.masses[1]=5 (VALUE in "
-             "TOML: quote strings, --set 'solver.method=\"dopri5\"'); repeatable")] = None,
+             "TOML: quote strings, --set 'name=\"pd_heavy\"'; switching rk4 to dopri5 takes --set "
+             "solver.rtol=1e-6 --set solver.atol=1e-8 too); repeatable")] = None,
     figures: Annotated[bool, typer.Option(
         "--figures/--no-figures",
         help="draw the figures (PNG and SVG) into OUT/figures; --no-figures writes everything else, the same, "
@@ -167,6 +168,13 @@ def run(
     p = Path(scenario)
     if p.suffix == "" and not p.exists() and scenario in shipped_names():
         sc = load_shipped(scenario, overrides=overrides)
+    elif not p.exists():
+        from ._toml_files import shipped_stems
+        from .scenarios.load import no_such_input
+
+        raise no_such_input(scenario, "scenario", shipped_names(), "spacerobot list", (
+            ("campaign", "spacerobot campaign", shipped_stems("spacerobot.campaigns")),
+            ("tuning spec", "spacerobot tune", shipped_stems("spacerobot.tuning"))))
     else:
         sc = load(p, overrides=overrides)
     dest = Path(out) if out is not None else Path(f"results-{sc.name}")
