@@ -24,7 +24,15 @@ from typing import Annotated, Any
 
 import typer
 
-from .errors import ChatterWarning, ConfigError, Interrupted, SimulationError, warm_up_run
+from .errors import (
+    ChatterWarning,
+    ConfigError,
+    InputDelayWarning,
+    Interrupted,
+    ResolutionWarning,
+    SimulationError,
+    warm_up_run,
+)
 
 EXIT_OK, EXIT_RUN_FAILED, EXIT_INVALID, EXIT_INTERNAL = 0, 1, 2, 3
 EXIT_INTERRUPTED = 130  #: 128 + SIGINT, the shell's convention
@@ -397,11 +405,29 @@ def main(argv: list[str] | None = None) -> None:
     _working_folder_importable()
     previous = _Interrupt.install()
     Interrupted.last = ""
+    shown = warnings.showwarning
+    warnings.showwarning = _one_line_warning(shown)
     try:
         _main(args)
     finally:
+        warnings.showwarning = shown
         if previous is not None:
             _Interrupt.uninstall(previous)
+
+
+#: spacerobot's own warnings: the command line prints each as one line ("warning: ..."), without a source line
+_OWN_WARNINGS = (ChatterWarning, InputDelayWarning, ResolutionWarning)
+
+
+def _one_line_warning(default: Any) -> Any:
+    """A ``warnings.showwarning`` that prints spacerobot's own warnings as one line and passes others on."""
+    def show(message: Any, category: type[Warning], filename: str, lineno: int, file: Any = None,
+             line: str | None = None) -> None:
+        if issubclass(category, _OWN_WARNINGS):
+            (file or sys.stderr).write(f"warning: {' '.join(str(message).split())}\n")
+        else:
+            default(message, category, filename, lineno, file, line)
+    return show
 
 
 def _main(args: list[str]) -> None:
