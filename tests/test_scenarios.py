@@ -131,9 +131,19 @@ def test_override_changes_a_value_and_validates_again():
     assert sc.solver.t_final == 30.0  # the original is unchanged
     with pytest.raises(ConfigError, match=r"solver\.dt: -1.0 s must not exceed|solver\.dt: must be a finite"):
         sc.override({"solver.dt": -1.0})
-    with pytest.raises(ConfigError, match="no such key"):
+    with pytest.raises(ConfigError, match=r"^mbft: cannot override solver.t_finale: solver.t_finale: no key "
+                                          r"'t_finale' in solver; keys there: method, t_final"):
         sc.override({"solver.t_finale": 3.0})
     assert not scenarios.load_shipped("pd").has("controller.funnel.Ts")
+
+
+def test_override_takes_the_paths_of_set_aliases_and_indices_included():
+    """Scenario.override knew only the file's dotted keys: plant.masses[1], which --set takes, was 'no table'."""
+    sc = scenarios.load_shipped("pd")
+    heavy = sc.override({"plant.masses[1]": 5.0, "initial.q0[0]": 0.5})
+    assert heavy.robot.masses[1] == 5.0 and heavy.q0[0] == 0.5
+    assert heavy.robot == scenarios.load_shipped("pd", overrides=["plant.masses[1]=5.0", "initial.q0[0]=0.5"]).robot
+    assert sc.has("plant.masses[1]") and not sc.has("plant.masses[7]")
 
 
 def _set(d: dict, key: str, value) -> dict:

@@ -30,7 +30,7 @@ from .build import SolverSettings
 from .controllers import build_controller, check_controller, controller_spec_errors
 from .errors import format_errors, join_messages
 from .notes import scenario_notes
-from .paths import ALIASES, canonical, parse_override, set_path
+from .paths import ALIASES, canonical, get_path, parse_override, set_path
 from .specs import ScenarioSpec
 from .toml import dumps_toml
 
@@ -93,31 +93,27 @@ class Scenario:
         return simulate(self.robot, self.controller, self.reference, meta=meta, **kw)
 
     def override(self, changes: Mapping[str, Any]) -> Scenario:
-        """A new, re-validated scenario with dotted keys changed, e.g. ``{"solver.t_final": 3.0}``.
+        """A new, re-validated scenario with some values changed, e.g. ``{"solver.t_final": 3.0}``.
 
-        A key whose table is absent from this scenario (e.g. ``controller.funnel.Ts`` for a PD scenario) is an
-        error; use :meth:`has` to test first.
+        The keys are the paths of ``spacerobot run --set`` (:mod:`spacerobot.scenarios.paths`): dotted table keys
+        of the file, their aliases (``plant.masses``) and indices (``plant.masses[1]``, ``initial.q0[0]``). A key
+        this scenario does not have (e.g. ``controller.funnel.Ts`` for a PD scenario) is an error naming the keys
+        there; use :meth:`has` to test first.
         """
-        raw = _deep_copy(self.raw)
+        raw: Mapping[str, Any] = self.raw
         for key, value in changes.items():
-            parts = key.split(".")
-            node = raw
-            for p in parts[:-1]:
-                if not isinstance(node.get(p), dict):
-                    raise ConfigError(f"{self.name}: cannot override {key}: no table {p!r}")
-                node = node[p]
-            if parts[-1] not in node:
-                raise ConfigError(f"{self.name}: cannot override {key}: no such key")
-            node[parts[-1]] = value
+            try:
+                raw = set_path(raw, key, value)
+            except ConfigError as exc:
+                raise ConfigError(f"{self.name}: cannot override {key}: {exc}") from None
         return from_dict(raw, source=self.source)
 
     def has(self, key: str) -> bool:
-        """True if the dotted key exists in this scenario."""
-        node: Any = self.raw
-        for p in key.split("."):
-            if not isinstance(node, dict) or p not in node:
-                return False
-            node = node[p]
+        """True if this scenario has the value at ``key`` (a path as for :meth:`override`)."""
+        try:
+            get_path(self.raw, key)
+        except ConfigError:
+            return False
         return True
 
     def to_toml(self) -> str:
