@@ -7,6 +7,8 @@ guard needs a barrier controller and is tested with the controllers (tests/test_
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -203,8 +205,34 @@ def test_a_torque_beyond_float64_is_reported_as_such_not_as_a_singular_mass_matr
     res = sr.simulate(robot, sr.OpenLoop.zero(), q0=[0.1] * 3, t_final=0.01, method=method,
                       environment=sr.Environment(disturbance=sr.Disturbance.constant(1e200)))
     assert res.status == "diverged" and "a stage of the step reached a non-finite state" in res.message
+    # a law given that non-finite state returns a non-finite command: the state, not the law, is to blame
+    pd = sr.simulate(robot, sr.PD.default(robot), q0=[0.1] * 3, t_final=0.01, method=method,
+                     environment=sr.Environment(disturbance=sr.Disturbance.constant(1e200)))
+    assert pd.status == "diverged" and "a stage of the step reached a non-finite state" in pd.message, pd.message
     # the negative control: with a finite stage the same failed solve still means a singular mass matrix
     finite, bad = np.zeros(3), np.array([0.0, np.inf, 0.0])
-    assert driver._finite_stage(finite, finite, finite, 3) and not driver._finite_stage(finite, bad, finite, 3)
+    assert driver._finite_state(finite, finite, 3) and not driver._finite_state(finite, bad, 3)
     assert driver._fail_from_rhs(driver._R_SINGULAR) == (driver.ST_DIVERGED, driver.CAUSE_SINGULAR_MASS)
     assert driver._fail_from_rhs(driver._R_NONFINITE_STAGE) == (driver.ST_DIVERGED, driver.CAUSE_NONFINITE_STAGE)
+
+
+def test_a_law_that_returns_a_non_finite_command_at_a_finite_state_is_blamed() -> None:
+    """The negative control of the test above: the law's own NaN is "the controller's command became
+    non-finite"."""
+    from numba import njit
+
+    @njit(cache=False)
+    def nan_law(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws):
+        for i in range(q.shape[0]):
+            v[i] = np.nan if t > 0.005 else 0.0
+        return 0
+
+    @dataclasses.dataclass(frozen=True, eq=False)
+    class NaNLaw(sr.Controller):
+        law = staticmethod(nan_law)
+
+        def pack(self, m):
+            return np.zeros(1)
+
+    res = sr.simulate(sr.Robot.paper(), NaNLaw(), q0=[0.1] * 3, t_final=0.01)
+    assert res.status == "diverged" and "the controller's command became non-finite" in res.message, res.message

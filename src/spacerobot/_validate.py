@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import difflib
 import functools
+import importlib
 import inspect
 import reprlib
 from collections.abc import Mapping, Sequence
@@ -157,6 +158,24 @@ def from_table(cls: type[_T], d: Any) -> _T:
     except TypeError as exc:  # a required key left out
         raise ConfigError(f"{cls.__name__}: {exc}".replace(f"{cls.__name__}.__init__() ", "")
                           .replace("__init__() ", "")) from None
+
+
+def import_class(path: str, base: type, what: str) -> type:
+    """The class an import path ``"package.module:Class"`` names, checked to derive from ``base``; a one-line
+    ConfigError saying which part failed otherwise (``what`` names the kind, e.g. "controller type")."""
+    module, _, attr = path.partition(":")
+    try:
+        mod = importlib.import_module(module)
+    except Exception as exc:  # ImportError, or any error raised while importing the user's module
+        raise ConfigError(f"{what} {path!r}: cannot import module {module!r} ({type(exc).__name__}: {exc})") from None
+    obj: Any = mod
+    for part in attr.split("."):
+        obj = getattr(obj, part, None)
+        if obj is None:
+            raise ConfigError(f"{what} {path!r}: module {module!r} has no {attr!r}")
+    if not (isinstance(obj, type) and issubclass(obj, base)):
+        raise ConfigError(f"{what} {path!r} is not a spacerobot {base.__name__} subclass")
+    return obj
 
 
 def did_you_mean(unknown: Sequence[str], names: Sequence[str]) -> str:

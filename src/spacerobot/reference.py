@@ -18,6 +18,7 @@ Units: rad, rad/s, rad/s^2 and s.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -30,6 +31,7 @@ from ._validate import (
     ArrayLike,
     check_keywords,
     finite_scalar,
+    from_table,
     frozen,
     number_check,
     positive_scalar,
@@ -51,6 +53,28 @@ class Reference(ByValue):
 
     def pack(self, m: int) -> np.ndarray:  # pragma: no cover - abstract
         raise NotImplementedError
+
+    def to_dict(self) -> dict[str, Any]:
+        """Every dataclass field as plain data, with ``"type"`` the class's import path ``"module:Class"`` (a
+        user's reference; the built-in ones write their short type): what a result's ``meta`` records, and what
+        :meth:`from_dict` and :func:`spacerobot.reference_from_dict` read back."""
+        out: dict[str, Any] = {"type": f"{type(self).__module__}:{type(self).__qualname__}"}
+        for f in dataclasses.fields(self):  # type: ignore[arg-type]
+            v = getattr(self, f.name)
+            out[f.name] = v.tolist() if isinstance(v, np.ndarray) else v
+        return out
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Reference:
+        """The inverse of :meth:`to_dict` (its ``"type"`` aside): the entries as keyword arguments. A class whose
+        constructor does not take its fields by name needs its own ``to_dict`` and ``from_dict``."""
+        try:
+            return from_table(cls, {k: v for k, v in d.items() if k != "type"})
+        except ConfigError as exc:
+            if "keyword" not in str(exc) and "missing" not in str(exc):
+                raise
+            raise ConfigError(f"{exc} (a reference class whose constructor does not take its fields by name needs "
+                              "its own to_dict and from_dict)") from None
 
     def duration_limit(self) -> float:
         """Largest t [s] at which the reference is defined (inf unless sampled)."""
@@ -139,7 +163,9 @@ class SumOfSines(Reference):
         off = _per_joint("offset", self.offset, m)
         return np.concatenate([[KIND_SINES, m, K], off, A.ravel(), W.ravel(), P.ravel()]).astype(np.float64)
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
+        if type(self) is not SumOfSines:  # a user's subclass: every field, under its import path
+            return Reference.to_dict(self)
         return {
             "type": "sum_of_sines",
             "amplitude": self.amplitude.tolist(),
@@ -185,7 +211,9 @@ class Quintic(Reference):
         g = _per_joint("goal", self.goal, m)
         return np.concatenate([[KIND_QUINTIC, m, self.t_start, self.t_end], s, g]).astype(np.float64)
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
+        if type(self) is not Quintic:  # a user's subclass: every field, under its import path
+            return Reference.to_dict(self)
         return {"type": "quintic", "start": self.start.tolist(), "goal": self.goal.tolist(),
                 "t_start": self.t_start, "t_end": self.t_end}
 
@@ -241,7 +269,9 @@ class Sampled(Reference):
         # coefficients c[p, k, i], p = 0..3 for (x - x_k)^(3-p)
         return np.concatenate([[KIND_SAMPLED, m, nk], self.times, cs.c.ravel()]).astype(np.float64)
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
+        if type(self) is not Sampled:  # a user's subclass: every field, under its import path
+            return Reference.to_dict(self)
         return {"type": "sampled", "times": self.times.tolist(), "values": self.values.tolist(),
                 "bc_type": self.bc_type}
 
@@ -299,7 +329,9 @@ class QuinticHermite(Reference):
         return np.concatenate([[KIND_HERMITE, m, self.q.shape[0], self.t0, self.dt],
                                hermite_coefficients(self.dt, self.q, self.dq, self.ddq).ravel()]).astype(np.float64)
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
+        if type(self) is not QuinticHermite:  # a user's subclass: every field, under its import path
+            return Reference.to_dict(self)
         return {"type": "quintic_hermite", "t0": self.t0, "dt": self.dt, "q": self.q.tolist(),
                 "dq": self.dq.tolist(), "ddq": self.ddq.tolist()}
 

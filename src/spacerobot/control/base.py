@@ -30,7 +30,6 @@ an import path ``"package.module:Class"`` (:func:`controller_class`).
 from __future__ import annotations
 
 import dataclasses
-import importlib
 import typing
 from collections.abc import Mapping
 from typing import Any, ClassVar, Self
@@ -39,7 +38,7 @@ import numpy as np
 from numba import types
 
 from .._equality import ByValue
-from .._validate import ArrayLike, gain, number_check
+from .._validate import ArrayLike, gain, import_class, number_check
 from ..errors import ConfigError
 
 if typing.TYPE_CHECKING:
@@ -268,20 +267,7 @@ def controller_class(name: str) -> type[Controller]:
     if ":" not in name:
         raise ConfigError(f"unknown controller type {name!r}; expected one of {builtin_names()} or an import "
                           "path 'package.module:Class'")
-    module, _, attr = name.partition(":")
-    try:
-        mod = importlib.import_module(module)
-    except Exception as exc:  # ImportError, or any error raised while importing the user's module
-        raise ConfigError(f"controller type {name!r}: cannot import module {module!r} "
-                          f"({type(exc).__name__}: {exc})") from None
-    obj: Any = mod
-    for part in attr.split("."):
-        obj = getattr(obj, part, None)
-        if obj is None:
-            raise ConfigError(f"controller type {name!r}: module {module!r} has no {attr!r}")
-    if not (isinstance(obj, type) and issubclass(obj, Controller)):
-        raise ConfigError(f"controller type {name!r} is not a spacerobot Controller subclass")
-    return obj
+    return import_class(name, Controller, "controller type")
 
 
 def controller_label(type_name: str) -> str:

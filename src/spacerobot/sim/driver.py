@@ -121,8 +121,8 @@ def _command(t, y, m, ref, refp, law, cp, hold, vh, dzh, q, dq, z, qd, dqd, ddqd
     if st != 0:
         return _R_UNKNOWN
     for i in range(m):
-        if not np.isfinite(v[i]):
-            return _R_NONFINITE_CMD
+        if not np.isfinite(v[i]):  # the law's fault only if the state it was given was finite
+            return _R_NONFINITE_CMD if _finite_state(q, dq, m) else _R_NONFINITE_STAGE
     return _R_OK
 
 
@@ -163,7 +163,7 @@ def _rk_stages(t, h, y, K, ytmp, A, c, s_first, ns, m, rp, ap, ref, refp, law, c
         if dist.shape[0] > 0:  # the recorded tau stays the actuator's
             add_disturbance(dist, ts, tau)
         if not forward_dynamics_into(rp, q, dq, tau, ddq, Dw):  # a NaN angle makes D NaN too: say which
-            return _R_SINGULAR if _finite_stage(q, dq, tau, m) else _R_NONFINITE_STAGE
+            return _R_SINGULAR if _finite_state(q, dq, m) and _finite_state(tau, tau, m) else _R_NONFINITE_STAGE
         for i in range(m):
             K[s, i] = dq[i]
             K[s, m + i] = ddq[i]
@@ -297,7 +297,7 @@ def _record(k, t, y, m, ap, ref, refp, law, cp, hold, vh, dzh, store, T, Y, V, T
         rec0[3 * m + i] = v[i]
         rec0[4 * m + i] = tau[i]
     store(k, t, y, m, rec0, T, Y, V, TAU, REF, mp, A, WN)
-    return _R_OK if code == _R_NONFINITE_CMD else code
+    return _R_OK if code == _R_NONFINITE_CMD or code == _R_NONFINITE_STAGE else code  # noqa: SIM109 - compiled
 
 
 def _inlined_twin(fn, name: str):
@@ -376,10 +376,11 @@ def _fail_from_rhs(code):
 
 
 @kernel(refcounts=False)
-def _finite_stage(q, dq, tau, m):
-    """True if a stage's q, dq and torque are all finite (then a failed solve means a singular mass matrix)."""
+def _finite_state(q, dq, m):
+    """True if a stage's q and dq are finite (then a non-finite command is the law's, and a failed solve with a
+    finite torque means a singular mass matrix)."""
     for i in range(m):  # noqa: SIM110 - compiled: a loop, not a generator
-        if not (np.isfinite(q[i]) and np.isfinite(dq[i]) and np.isfinite(tau[i])):
+        if not (np.isfinite(q[i]) and np.isfinite(dq[i])):
             return False
     return True
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
+from .._validate import import_class
 from ..actuators import Actuator
 from ..control.base import controller_from_dict
 from ..environment import Environment
@@ -36,9 +37,13 @@ def reference_from_dict(d: Mapping[str, Any], robot: Robot | None = None) -> Ref
         if robot is None:
             raise ConfigError("a task-space reference is solved for a robot: pass robot=")
         return TaskSpaceReference.from_dict(robot, dict(d))
+    if ":" in kind:  # a user's reference, by its import path (Reference.to_dict)
+        return import_class(kind, Reference, "reference type").from_dict(dict(d))
     cls = _REFERENCES.get(kind)
     if cls is None:
-        raise ConfigError(f"unknown reference type {kind!r}; the types are {sorted([*_REFERENCES, 'task_space'])}")
+        raise ConfigError(f"unknown reference type {kind!r}; the types are {sorted([*_REFERENCES, 'task_space'])} "
+                          "or an import path 'package.module:Class' (what Reference.to_dict writes for a class of "
+                          "your own)")
     kw = {k: v for k, v in d.items() if k != "type"}
     try:
         return cls(**kw)
@@ -81,11 +86,15 @@ def replay_inputs(result: Any) -> dict[str, Any]:
         if "z0" in settings:
             out["z0"] = settings.pop("z0")
         options = SolverOptions.from_dict(settings)
+        derived = SolverOptions(t_final=options.t_final, dt=options.dt, method=options.method)
     except KeyError as exc:
         raise ConfigError(f"this result's meta record of its {part} is damaged: it has no {exc.args[0]!r}") from None
     except ConfigError as exc:
         raise ConfigError(f"this result's meta record of its {part} cannot be rebuilt: {exc}") from None
-    out.update(options.to_dict())
+    # record_dt and dt_min equal to their defaults are left out, so that they are derived again when the caller
+    # changes dt, method or t_final (as SolverOptions.replace does; the meta records resolved values only)
+    out.update({k: v for k, v in options.to_dict().items()
+                if not (k in ("record_dt", "dt_min") and v == getattr(derived, k))})
     extra = {k: v for k, v in meta.items() if k not in _RECORDED}  # the caller's own meta (a scenario's name, ...)
     if extra:
         out["meta"] = extra

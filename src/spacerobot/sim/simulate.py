@@ -176,6 +176,10 @@ def _meta(robot: Robot, controller: Controller, reference: Reference, actuator: 
     if meta is not None:
         if not isinstance(meta, Mapping):
             raise ConfigError(f"meta must be a dict (of JSON data), got {type(meta).__name__}")
+        taken = sorted(set(meta) & set(info) | set(meta) & {"environment"})
+        if taken:  # they would replace the record of the inputs (replay_inputs, disturbance_torque read it)
+            raise ConfigError(f"meta key(s) {taken} are the ones simulate() records the run's inputs under (robot, "
+                              "controller, reference, actuator, environment, settings): use other names")
         try:  # checked now, not by save() after a long run: the result file stores meta as JSON
             json.dumps(dict(meta))
         except (TypeError, ValueError) as exc:
