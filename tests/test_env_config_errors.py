@@ -179,7 +179,8 @@ def test_the_longest_allowed_delay_reaches_the_actuators_in_the_last_period() ->
 def test_python_simulate_warns_when_no_command_reaches_the_actuators_and_not_otherwise() -> None:
     with pytest.warns(sr.InputDelayWarning, match=r"^the input delay of 100 samples \(0\.2 s\) is at least as long "
                                                   r"as the run \(t_final = 0\.2 s\): no command reaches the "
-                                                  r"actuators, which apply zero torque throughout$"):
+                                                  r"actuators before t_final, and they apply zero torque until "
+                                                  r"then$"):
         res = _delayed(100)
     assert res.ok and np.all(res.tau[res.t < 0.2 - 1e-12] == 0.0)  # what the warning says (it acts at t_final)
     with warnings.catch_warnings():

@@ -93,7 +93,8 @@ def test_a_round_trip_keeps_derived_gains_derived_so_replace_behaves_alike(ctl, 
     ({"type": "smc"}, "SMC: missing 1 required positional argument: 'nominal'"),
     ({"type": "smc", "nominal": {"masses": [1, 2, 3], "bogus": 1}}, "nominal: Robot: unknown keyword(s) ['bogus']"),
     ({"type": "smc", "nominal": ROBOT.to_dict(), "kss": 1}, "unknown SMC parameter(s) ['kss']"),
-    ({"type": "smc", "nominal": ROBOT.to_dict(), "derived": ["K9"]}, "SMC: derived must list parameters of SMC"),
+    ({"type": "smc", "nominal": ROBOT.to_dict(), "derived": ["lam"]},
+     "SMC: derived must list parameters SMC derives (some of ['ks'])"),
     ({"type": "mbft"}, "not a description of SMC: type = 'mbft'"),
 ])
 def test_a_damaged_description_is_one_line(d, words):

@@ -59,3 +59,17 @@ def test_the_drift_summary_says_when_an_external_torque_broke_the_predictions_pr
     title = base_drift_figure(res, pushed.robot).axes[0].get_title()
     assert "the prediction assumes the angular momentum conserved; an external torque changed it by +4" in title
     assert "external torque" not in base_drift_figure(free.simulate(), free.robot).axes[0].get_title()
+
+
+def test_a_momentum_change_without_a_disturbance_is_called_integration_error() -> None:
+    """dopri5 at rtol = atol = 1e-4 changes L by integration error alone: the figure blamed an external torque."""
+    from spacerobot import scenarios
+    from spacerobot.motion_figures import angular_momentum_change, base_drift_figure
+
+    sc = scenarios.load_shipped("free_floating_pd_drift", overrides=[
+        'solver.method="dopri5"', "solver.rtol=1e-4", "solver.atol=1e-4", "solver.record_dt=0.01",
+        "solver.t_final=5.0"])
+    res = sc.simulate()
+    assert abs(angular_momentum_change(res, sc.robot)) > 1e-6  # the case: not conserved to the threshold
+    title = base_drift_figure(res, sc.robot).axes[0].get_title()
+    assert "the integration error (no external torque acts) changed it by" in title, title

@@ -32,6 +32,9 @@ BAD = {
                                        "bandwidth must be a positive number of Hz, got True"),
     "Disturbance amplitude string": (lambda: Disturbance(amplitude="2"), "amplitude must be a number"),
     "OpenLoop amplitude string": (lambda: sr.OpenLoop(amplitude="5"), "amplitude must be a number"),
+    "PD.default wn boolean": (lambda: sr.PD.default(sr.Robot.paper(), wn=True), "wn must be a number, got True"),
+    "PD.default wn negative": (lambda: sr.PD.default(sr.Robot.paper(), wn=-5.0),
+                               "wn must be a finite number > 0, got -5.0"),
 }
 
 

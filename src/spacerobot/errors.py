@@ -41,8 +41,8 @@ class Interrupted(KeyboardInterrupt):
 
 class InputDelayWarning(UserWarning):
     """A run's input delay (``Environment.delay_samples`` samples of ``sample_period``) is at least as long as the
-    run: no command reaches the actuators, which apply zero torque throughout (a scenario file with such a delay
-    is refused when it is loaded)."""
+    run: no command reaches the actuators before t_final, which apply zero torque until then (a scenario file with
+    such a delay is refused when it is loaded)."""
 
 
 class ResolutionWarning(UserWarning):

@@ -105,7 +105,9 @@ def base_drift_figure(result: SimulationResult, robot: Robot, title: str = "") -
                   f"max |simulated - predicted| = {np.abs(result.q[:, 0] - pred).max():.2g} rad")
     dL = angular_momentum_change(result, robot)
     if abs(dL) > _L_CONSERVED:
-        title_text += (f"\nthe prediction assumes the angular momentum conserved; an external torque changed it by "
+        pushed = (result.meta.get("environment") or {}).get("disturbance") is not None
+        why = "an external torque" if pushed else "the integration error (no external torque acts)"
+        title_text += (f"\nthe prediction assumes the angular momentum conserved; {why} changed it by "
                        f"{dL:+.3g} kg m^2/s")
     ax.set_title(title_text, fontsize="medium")
     for j in range(1, result.q.shape[1]):

@@ -111,6 +111,9 @@ class Controller(ByValue):
     label: ClassVar[str] = "controller"
     type_name: ClassVar[str] = ""
     law: ClassVar[Any] = None
+    #: the parameters that may be left to be derived (``None`` given, e.g. SMC's ``ks``): what ``"derived"`` in
+    #: :meth:`from_dict` may name (empty: any field, for a user's class that does not declare them)
+    derivable: ClassVar[tuple[str, ...]] = ()
     #: True if the law drives every coordinate, base included (refuses a free-floating, unactuated base)
     needs_base_actuation: ClassVar[bool] = False
 
@@ -191,9 +194,10 @@ class Controller(ByValue):
         if unknown:
             raise ConfigError(f"unknown {cls.__name__} parameter(s) {unknown}; expected some of {names}")
         derived = d.get("derived", [])
-        if not isinstance(derived, list | tuple) or not all(isinstance(n, str) and n in names for n in derived):
-            raise ConfigError(f"{cls.__name__}: derived must list parameters of {cls.__name__} (some of {names}), "
-                              f"got {derived!r}")
+        allowed = list(cls.derivable) or names
+        if not isinstance(derived, list | tuple) or not all(isinstance(n, str) and n in allowed for n in derived):
+            raise ConfigError(f"{cls.__name__}: derived must list parameters {cls.__name__} derives (some of "
+                              f"{allowed}), got {derived!r}")
         for name in derived:  # left to be derived again (their written values are the record of what ran)
             kw[name] = None
         try:

@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._validate import positive_scalar
 from ..model import Robot
 
 # -- the paper (section 4) ---------------------------------------------------------------------------------
@@ -69,7 +70,10 @@ def inertia_diagonal(robot: Robot) -> np.ndarray:
 
 
 def pd_gains(robot: Robot, wn: float = PD_WN, zeta: float = PD_ZETA) -> tuple[np.ndarray, np.ndarray]:
-    """(Kp, Kd) = (wn^2 diag D(0), 2 zeta wn diag D(0)) [N m/rad, N m s/rad]."""
+    """(Kp, Kd) = (wn^2 diag D(0), 2 zeta wn diag D(0)) [N m/rad, N m s/rad]; wn [rad/s] and zeta [-] must be
+    numbers > 0 (a one-line ConfigError naming them otherwise)."""
+    wn = positive_scalar("wn", wn)
+    zeta = positive_scalar("zeta", zeta)
     d = inertia_diagonal(robot)
     return wn * wn * d, 2.0 * zeta * wn * d
 

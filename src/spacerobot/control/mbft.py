@@ -77,6 +77,7 @@ class MBFT(FunnelLaw, Controller):
     """
 
     type_name: ClassVar[str] = "mbft"
+    derivable: ClassVar[tuple[str, ...]] = ("K3", "K4")  #: left at None: derived from the nominal robot
     label: ClassVar[str] = "MBFT"
     needs_base_actuation: ClassVar[bool] = True  #: designed for an actuated base (refuses Actuator(free_base=True))
     nominal: Robot

@@ -49,6 +49,7 @@ class PNN(NetworkWeights, Controller):
     """
 
     type_name: ClassVar[str] = "pnn"
+    derivable: ClassVar[tuple[str, ...]] = ("kd",)  #: left at None: derived from the nominal robot
     label: ClassVar[str] = "PNN"
     needs_base_actuation: ClassVar[bool] = True  #: designed for an actuated base (refuses Actuator(free_base=True))
     nominal: Robot

@@ -52,6 +52,7 @@ class SMC(Controller):
     """
 
     type_name: ClassVar[str] = "smc"
+    derivable: ClassVar[tuple[str, ...]] = ("ks",)  #: left at None: derived from the nominal robot
     label: ClassVar[str] = "SMC"
     needs_base_actuation: ClassVar[bool] = True  #: designed for an actuated base (refuses Actuator(free_base=True))
     nominal: Robot

@@ -105,8 +105,8 @@ def _plan(
     delay = environment.delay_samples
     if delay > 0 and opts.sample_period is not None and delay >= samples_before(opts.t_final, opts.sample_period):
         warnings.warn(f"the input delay of {delay} samples ({delay * opts.sample_period:g} s) is at least as long "
-                      f"as the run (t_final = {opts.t_final:g} s): no command reaches the actuators, which apply "
-                      "zero torque throughout", InputDelayWarning, stacklevel=3)
+                      f"as the run (t_final = {opts.t_final:g} s): no command reaches the actuators before t_final, "
+                      "and they apply zero torque until then", InputDelayWarning, stacklevel=3)
     m = robot.n_dof
     if opts.t_final > reference.duration_limit() * (1 + 1e-12):
         raise ConfigError(f"t_final = {opts.t_final} s runs past the end of the sampled reference "
