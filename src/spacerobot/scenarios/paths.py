@@ -145,13 +145,15 @@ def _walk(raw: Mapping[str, Any], path: str, tokens: tuple[Token, ...], *, write
                 raise ConfigError(f"{path}: {where} is not a table, it has no key {tok!r}")
             if last:
                 if tok not in node and not create:
-                    raise ConfigError(f"{path}: no key {tok!r} in {where}; keys there: {_keys(node)}")
+                    raise ConfigError(f"{path}: no key {tok!r} in {where}; keys there: {_keys(node)}"
+                                      f"{_preset(node, tok)}")
                 return node, tok
             if tok not in node:
                 if create and isinstance(tokens[i + 1], str):
                     node[tok] = {}
                 else:
-                    raise ConfigError(f"{path}: no key {tok!r} in {where}; keys there: {_keys(node)}")
+                    raise ConfigError(f"{path}: no key {tok!r} in {where}; keys there: {_keys(node)}"
+                                      f"{_preset(node, tok)}")
             parent, node = node, node[tok]
         else:
             if _is_number(node):
@@ -181,6 +183,14 @@ def _walk(raw: Mapping[str, Any], path: str, tokens: tuple[Token, ...], *, write
 
 def _keys(node: Mapping[str, Any]) -> str:
     return ", ".join(node) if node else "(none)"
+
+
+def _preset(node: Mapping[str, Any], key: str) -> str:
+    """For a table with a ``preset``: where a value it supplies can be set (it has no key of its own)."""
+    if "preset" not in node:
+        return ""
+    return (f" (preset = {node['preset']!r} supplies the values not written here: to vary or tune {key}, write "
+            f"{key} = ... in this table next to the preset)")
 
 
 def get_path(raw: Mapping[str, Any], path: str) -> Any:
