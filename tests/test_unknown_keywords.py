@@ -71,3 +71,26 @@ def test_a_typo_in_a_simulate_keyword_names_the_close_match_and_every_keyword() 
         sr.PD(kp=1.0, kd=1.0, kdd=2.0)
     with pytest.raises(UnknownKeywordError, match=r"^PD: unknown keyword\(s\) \['zeta'\]; the keywords"):
         sr.PD(kp=1.0, kd=1.0, zeta=2.0)  # nothing close: no guess
+
+
+@pytest.mark.parametrize(("call", "words"), [
+    (lambda: sr.PD.default(sr.Robot.paper(), wnn=3.0), "PD.default(): unknown keyword(s) ['wnn'] (did you mean 'wn'?)"),
+    (lambda: sr.Disturbance.constant(torqe=1.0), "Disturbance.constant(): unknown keyword(s) ['torqe'] (did you "
+                                                 "mean 'torque'?)"),
+    (lambda: sr.Disturbance.band_limited(1.0, bandwith=1.0, seed=1), "(did you mean 'bandwidth'?)"),
+    (lambda: sr.Sinusoid(amplitud=1.0), "Sinusoid(): unknown keyword(s) ['amplitud'] (did you mean 'amplitude'?)"),
+    (lambda: sr.Funnel.paper(TS=3.0), "Funnel.paper(): unknown keyword(s) ['TS']; it takes no keywords"),
+    (lambda: sr.Actuator.paper(saturaton=3.0), "Actuator.paper(): unknown keyword(s) ['saturaton']"),
+    (lambda: sr.Robot.paper().replace(mases=[1.0, 2.0, 3.0]), "unknown Robot parameter(s) ['mases'] (did you mean "
+                                                             "'masses'?)"),
+    (lambda: sr.MBFT.paper().replace(K33=1.0), "unknown MBFT parameter(s) ['K33'] (did you mean 'K3'?)"),
+    (lambda: sr.SolverOptions(t_final=1.0).replace(t_finall=2.0), "(did you mean 't_final'?)"),
+    (lambda: sr.simulate_batch([{"q0": [0.0, 0.0, 0.0]}], robot=sr.Robot.paper(), controller=sr.OpenLoop.zero(),
+                               t_final=0.01, actuators=sr.Actuator()),
+     "unknown simulate_batch argument(s) ['actuators'] (did you mean 'actuator'?)"),
+], ids=["PD.default", "constant", "band_limited", "Sinusoid", "Funnel.paper", "Actuator.paper", "Robot.replace",
+        "MBFT.replace", "SolverOptions.replace", "simulate_batch"])
+def test_factories_presets_and_replace_name_an_unknown_keyword_too(call, words) -> None:
+    with pytest.raises(UnknownKeywordError) as info:
+        call()
+    assert words in str(info.value) and "\n" not in str(info.value)

@@ -11,7 +11,7 @@ import functools
 import importlib
 import inspect
 import reprlib
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any, TypeVar
 
 import numpy as np
@@ -20,6 +20,7 @@ from .errors import ConfigError, UnknownKeywordError
 
 ArrayLike = float | Sequence[float] | np.ndarray
 _T = TypeVar("_T")
+_F = TypeVar("_F", bound=Callable[..., Any])
 
 
 def frozen(a: np.ndarray) -> np.ndarray:
@@ -185,6 +186,31 @@ def did_you_mean(unknown: Sequence[str], names: Sequence[str]) -> str:
         if close:
             return f" (did you mean {close[0]!r}?)"
     return ""
+
+
+def check_call_keywords(fn: _F) -> _F:
+    """Function decorator (a factory, a classmethod's function): an unknown keyword raises
+    :class:`UnknownKeywordError` naming it, a close match and the keywords, as :func:`check_keywords` does for a
+    constructor. A function that takes ``**kwargs`` passes them on to a checked constructor and is left as it is.
+    """
+    params = inspect.signature(fn).parameters
+    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
+        return fn
+    names = tuple(n for n, p in params.items() if n not in ("self", "cls") and p.kind in (
+        inspect.Parameter.POSITIONAL_OR_KEYWORD, inspect.Parameter.KEYWORD_ONLY))
+    allowed = frozenset(names)
+    where = fn.__qualname__
+
+    @functools.wraps(fn)
+    def checked(*args: Any, **kwargs: Any) -> Any:
+        if kwargs and not allowed.issuperset(kwargs):
+            unknown = sorted(set(kwargs) - allowed)
+            takes = f"the keywords are {list(names)}" if names else "it takes no keywords"
+            raise UnknownKeywordError(f"{where}(): unknown keyword(s) {unknown}{did_you_mean(unknown, names)}; "
+                                      f"{takes}")
+        return fn(*args, **kwargs)
+
+    return checked  # type: ignore[return-value]
 
 
 def check_keywords(cls: type[_T]) -> type[_T]:

@@ -22,7 +22,7 @@ import numpy as np
 
 from ._equality import ByValue
 from ._jit import kernel
-from ._validate import ArrayLike, check_keywords, from_table, positive, vector
+from ._validate import ArrayLike, check_call_keywords, check_keywords, from_table, positive, vector
 from .errors import ConfigError
 
 
@@ -73,11 +73,13 @@ class DeadZone(ByValue):
             object.__setattr__(self, name, b)
 
     @classmethod
+    @check_call_keywords
     def paper(cls) -> DeadZone:
         """The paper's dead zone: breakpoints +-5 N m, slopes 1."""
         return cls(5.0, -5.0, 1.0, 1.0)
 
     @classmethod
+    @check_call_keywords
     def none(cls) -> DeadZone:
         """No dead zone (the identity)."""
         return cls(0.0, 0.0, 1.0, 1.0)
@@ -187,11 +189,13 @@ class Actuator:
             raise ConfigError(f"saturation must be a Saturation or None, got {type(self.saturation).__name__}")
 
     @classmethod
+    @check_call_keywords
     def paper(cls) -> Actuator:
         """The paper's actuator: the +-5 N m dead zone, no torque limit."""
         return cls(dead_zone=DeadZone.paper())
 
     @classmethod
+    @check_call_keywords
     def free_floating(cls, dead_zone: DeadZone | None = None, saturation: Saturation | None = None) -> Actuator:
         """Joint actuators only (``free_base=True``): the base attitude is not controlled."""
         return cls(dead_zone=dead_zone, saturation=saturation, free_base=True)

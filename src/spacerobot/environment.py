@@ -30,7 +30,7 @@ import numpy as np
 
 from ._equality import ByValue
 from ._jit import kernel
-from ._validate import ArrayLike, check_keywords, from_table, nonnegative, vector
+from ._validate import ArrayLike, check_call_keywords, check_keywords, from_table, nonnegative, vector
 from ._validate import seed as _seed
 from .errors import ConfigError
 from .reference import SumOfSines
@@ -96,12 +96,14 @@ class Disturbance(ByValue):
         return (Disturbance._made, (dict(self.description), self.amplitude, self.frequency, self.phase, self.offset))
 
     @classmethod
+    @check_call_keywords
     def constant(cls, torque: ArrayLike) -> Disturbance:
         """A constant torque [N m] (a scalar for every coordinate, or one per coordinate)."""
         t = vector("torque", torque)
         return cls._made({"kind": "constant", "torque": t.tolist()}, offset=t)
 
     @classmethod
+    @check_call_keywords
     def sinusoid(cls, amplitude: ArrayLike, frequency: ArrayLike, phase: ArrayLike = 0.0) -> Disturbance:
         """``amplitude_i sin(frequency_i t + phase_i)`` [N m, rad/s, rad] per coordinate."""
         a, w, p = (vector(n, x) for n, x in (("amplitude", amplitude), ("frequency", frequency), ("phase", phase)))
@@ -116,6 +118,7 @@ class Disturbance(ByValue):
                           "phase": p.tolist()}, col[0], col[1], col[2])
 
     @classmethod
+    @check_call_keywords
     def band_limited(cls, rms: ArrayLike, bandwidth: float, seed: int, n_terms: int = 64,
                      n_coordinates: int | None = None) -> Disturbance:
         """A random torque with the given RMS [N m] per coordinate and no content above ``bandwidth`` [Hz].

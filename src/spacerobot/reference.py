@@ -29,6 +29,7 @@ from ._equality import ByValue
 from ._jit import kernel
 from ._validate import (
     ArrayLike,
+    check_call_keywords,
     check_keywords,
     finite_scalar,
     from_table,
@@ -144,6 +145,7 @@ class SumOfSines(Reference):
         object.__setattr__(self, "offset", vector("offset", offset))
 
     @classmethod
+    @check_call_keywords
     def paper(cls) -> SumOfSines:
         """The paper's reference: ``q_d = sin t`` on the base attitude and both joints."""
         return cls(1.0, 1.0)
@@ -175,6 +177,7 @@ class SumOfSines(Reference):
         }
 
 
+@check_call_keywords
 def Sinusoid(amplitude: ArrayLike = 1.0, frequency: ArrayLike = 1.0, phase: ArrayLike = 0.0,
              offset: ArrayLike = 0.0) -> SumOfSines:
     """A single sinusoid per coordinate (vectors of length m or scalars): ``offset + A sin(w t + p)``."""

@@ -38,8 +38,8 @@ import numpy as np
 from numba import types
 
 from .._equality import ByValue
-from .._validate import ArrayLike, gain, import_class, number_check
-from ..errors import ConfigError
+from .._validate import ArrayLike, did_you_mean, gain, import_class, number_check
+from ..errors import ConfigError, UnknownKeywordError
 
 if typing.TYPE_CHECKING:
     from ..actuators import Actuator
@@ -223,10 +223,10 @@ class Controller(ByValue):
         never keeps a value computed from an old nominal robot. One that was given stays as given.
         """
         kw = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}  # type: ignore[arg-type]
-        unknown = set(changes) - set(kw)
+        unknown = sorted(set(changes) - set(kw))
         if unknown:
-            raise ConfigError(f"unknown {type(self).__name__} parameter(s) {sorted(unknown)}; "
-                              f"expected some of {sorted(kw)}")
+            raise UnknownKeywordError(f"unknown {type(self).__name__} parameter(s) {unknown}"
+                                      f"{did_you_mean(unknown, list(kw))}; expected some of {sorted(kw)}")
         for name in getattr(self, "_derived", ()):  # derived again (from the new nominal robot, say)
             kw[name] = None
         kw.update(changes)

@@ -38,7 +38,7 @@ import numpy as np
 
 from .._equality import ByValue
 from .._jit import kernel
-from .._validate import ArrayLike, check_keywords, frozen, vector
+from .._validate import ArrayLike, check_call_keywords, check_keywords, frozen, vector
 from ..errors import ConfigError
 
 FUNNEL_STRIDE = 10  #: packed numbers per joint
@@ -330,6 +330,7 @@ class Funnel(ByValue):
                 object.__setattr__(self, k, a.astype(np.int64) if k == "order" else a)
 
     @classmethod
+    @check_call_keywords
     def paper(cls) -> Funnel:
         """The paper's funnel: Ts = 15 s, sigma = 0.5, n = 3, Y_l = 0.1 + 0.025 sin t, Y_u = 0.1 + 0.02 sin t."""
         return cls()

@@ -8,7 +8,7 @@ from typing import ClassVar
 import numpy as np
 
 from .._jit import kernel
-from .._validate import ArrayLike, check_keywords
+from .._validate import ArrayLike, check_call_keywords, check_keywords
 from ..reference import SumOfSines, sines_into
 from .base import Controller
 
@@ -41,6 +41,7 @@ class OpenLoop(Controller):
         return SumOfSines(self.amplitude, self.frequency, self.phase, self.offset)
 
     @classmethod
+    @check_call_keywords
     def zero(cls) -> OpenLoop:
         return cls()
 

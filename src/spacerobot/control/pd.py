@@ -8,7 +8,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from .._jit import kernel
-from .._validate import ArrayLike, check_keywords
+from .._validate import ArrayLike, check_call_keywords, check_keywords
 from ..model import Robot
 from . import gains
 from .base import Controller, Layout, per_joint, validate_gain
@@ -34,6 +34,7 @@ class PD(Controller):
         object.__setattr__(self, "kd", validate_gain("kd", kd))
 
     @classmethod
+    @check_call_keywords
     def default(cls, robot: Robot, wn: float = gains.PD_WN, zeta: float = gains.PD_ZETA) -> PD:
         """Gains from the diagonal of D(0) (control/gains.py): ``Kp = wn^2 diag D(0)``, ``Kd = 2 zeta wn diag D(0)``
         with wn [rad/s] (default 5) and zeta [-] (default 1): every coordinate gets the same bandwidth."""

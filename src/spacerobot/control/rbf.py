@@ -31,7 +31,7 @@ import numpy as np
 
 from .._equality import ByValue, value_key
 from .._jit import kernel
-from .._validate import ArrayLike, check_keywords, frozen, positive
+from .._validate import ArrayLike, check_call_keywords, check_keywords, frozen, positive
 from ..errors import ConfigError
 
 INPUT_CODES = {"q": 0, "dq": 1, "e": 2, "de": 3, "qd": 4, "dqd": 5, "ddqd": 6}
@@ -94,6 +94,7 @@ class RBFNetwork(ByValue):
         object.__setattr__(self, "inputs", ins)
 
     @classmethod
+    @check_call_keywords
     def paper(cls) -> RBFNetwork:
         """Z = [q; dq; e1; e1_dot], 5 nodes, b = 5, centres -1, -0.5, 0, 0.5, 1 (times ones)."""
         return cls()

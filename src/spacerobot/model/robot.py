@@ -20,8 +20,18 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .._validate import ArrayLike, check_keywords, from_table, frozen, nonnegative, positive, vector
-from ..errors import ConfigError
+from .._validate import (
+    ArrayLike,
+    check_call_keywords,
+    check_keywords,
+    did_you_mean,
+    from_table,
+    frozen,
+    nonnegative,
+    positive,
+    vector,
+)
+from ..errors import ConfigError, UnknownKeywordError
 from . import kernels
 
 
@@ -83,6 +93,7 @@ class Robot:
 
     # -- construction -----------------------------------------------------------------------------------
     @classmethod
+    @check_call_keywords
     def paper(cls, *, base_com_to_joint1: str = "l0-d0") -> Robot:
         """The robot of the paper's section 4 (m = 40, 4, 3 kg; J = 16.67, 1.5, 1.5 kg m^2; l = d/0.5 = 1 m).
 
@@ -102,9 +113,10 @@ class Robot:
     def replace(self, **changes: ArrayLike) -> Robot:
         """A copy with some parameters changed (validated again); unknown names raise ``ConfigError``."""
         params = self.to_dict()
-        unknown = set(changes) - set(params)
+        unknown = sorted(set(changes) - set(params))
         if unknown:
-            raise ConfigError(f"unknown Robot parameter(s) {sorted(unknown)}; expected {sorted(params)}")
+            raise UnknownKeywordError(f"unknown Robot parameter(s) {unknown}{did_you_mean(unknown, list(params))}; "
+                                      f"expected {sorted(params)}")
         params.update(changes)
         return Robot(**params)
 

@@ -14,7 +14,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from .._validate import check_keywords, from_table, positive_scalar
+from .._validate import check_keywords, did_you_mean, from_table, positive_scalar
 from ..errors import ConfigError, UnknownKeywordError
 
 METHODS = ("rk4", "dopri5")
@@ -114,7 +114,8 @@ class SolverOptions:
         """Like the constructor, but an unknown keyword is a ConfigError naming the valid ones."""
         unknown = sorted(set(kw) - set(cls.names()))
         if unknown:
-            raise UnknownKeywordError(f"unknown keyword(s) {unknown}; the solver options are {list(cls.names())}")
+            raise UnknownKeywordError(f"unknown keyword(s) {unknown}{did_you_mean(unknown, cls.names())}; the solver "
+                                      f"options are {list(cls.names())}")
         if "t_final" not in kw:
             raise ConfigError("t_final is required")
         return cls(**kw)

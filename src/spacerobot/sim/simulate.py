@@ -444,17 +444,18 @@ def simulate_batch(variants: Sequence[Mapping[str, Any]], *, keep_results: bool 
         raise ConfigError(f"workers must be a positive integer or None (one thread per core), got {workers!r}")
     allowed = {"robot", "controller", "reference", "q0", "dq0", "z0", "actuator", "environment", "meta",
                *SolverOptions.names()}
-    unknown = set(common) - allowed
+    unknown = sorted(set(common) - allowed)
     if unknown:
-        raise ConfigError(f"unknown simulate_batch argument(s) {sorted(unknown)}")
+        raise UnknownKeywordError(f"unknown simulate_batch argument(s) {unknown}"
+                                  f"{did_you_mean(unknown, sorted(allowed))}; the arguments are {sorted(allowed)}")
     plans = []
     for i, var in enumerate(variants):
         if not isinstance(var, Mapping):
             raise ConfigError(f"variant {i} must be a dict of simulate() arguments (e.g. {{'q0': [...]}}), got "
                               f"{type(var).__name__} {_SHORT.repr(var)}")
-        bad = set(var) - allowed
+        bad = sorted(set(var) - allowed)
         if bad:
-            raise ConfigError(f"variant {i}: unknown argument(s) {sorted(bad)}")
+            raise UnknownKeywordError(f"variant {i}: unknown argument(s) {bad}{did_you_mean(bad, sorted(allowed))}")
         kw = {**common, **var}
         try:
             robot = kw.pop("robot")
