@@ -171,9 +171,12 @@ def test_the_longest_allowed_delay_reaches_the_actuators_in_the_last_period() ->
     assert res.ok
     late = res.t >= 99 * 2e-3 - 1e-12
     assert np.all(res.tau[~late] == 0.0) and np.any(res.tau[late] != 0.0)
-    # a one-step run of a delayed configuration (as `spacerobot run` warms up the compiled code) still runs
-    with pytest.warns(sr.InputDelayWarning):
-        assert _delayed(2, t_final=1e-3).ok
+    # a one-step run of a delayed configuration (as `spacerobot run` warms up the compiled code) still runs, and
+    # inside warm_up_run() says nothing of a delay or a sample period that outlast it
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with sr.errors.warm_up_run():
+            assert _delayed(2, t_final=1e-3).ok
 
 
 def test_python_simulate_warns_when_no_command_reaches_the_actuators_and_not_otherwise() -> None:

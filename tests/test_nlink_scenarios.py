@@ -346,7 +346,7 @@ def test_a_preset_sized_for_another_robot_is_one_line_on_controller_preset_or_fi
                                                      "kd, nominal, wn, zeta)"),
     ({"type": "pd", "preset": "default", "wn": "fast"}, "controller.wn: must be a number or a list of numbers"),
     ({"type": "pd", "preset": "default", "kd": [1.0, 2.0]}, "controller.kd: must have 5 entries"),
-    ({"type": "pd", "preset": "default", "zeta": -1.0}, "controller.preset: PD.default: kd must be"),
+    ({"type": "pd", "preset": "default", "zeta": -1.0}, "controller.zeta: must be a finite number > 0, got -1.0"),
     ({"type": "mbft", "preset": "paper"}, "controller.nominal: missing (required)"),
     ({"type": "pd", "kp": 1.0, "kd": 1.0, "nominal": {}}, "controller.nominal: unknown key"),  # only with a preset
 ])

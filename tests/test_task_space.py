@@ -156,3 +156,33 @@ def test_validation_and_round_trip(line: TaskSpaceReference) -> None:
         line.pack(4)
     with pytest.raises(AttributeError):
         line._path = None  # type: ignore[misc]
+
+
+def test_the_path_between_the_nodes_is_checked_too() -> None:
+    """The workspace and the hand's distance from the path were checked at the nodes only: with node_dt = 2 s a
+    waypoint 2.07 m away (reach 1.86 m) was accepted and the hand of q_d was 1.67 m off the path."""
+    import re
+
+    import spacerobot as sr
+
+    robot = sr.Robot.paper()
+    with pytest.raises(sr.ConfigError, match=r"^the path leaves the workspace at t = 0\.25 s"):
+        sr.TaskSpaceReference.waypoints(robot, [[1.2, 0.0], [2.5, 0.0], [1.2, 0.3]], [0.0, 0.3, 2.0], node_dt=2.0)
+    with pytest.raises(sr.ConfigError, match=r"^with node_dt = 5 s the interpolated joint angles put the hand "
+                                             r"0\.\d+ m off the path"):
+        sr.TaskSpaceReference.line(robot, [1.2, 0.3], [1.2, 0.8], 1.0, node_dt=5.0)
+    with pytest.raises(sr.ConfigError, match=r"more than 1e-06 m: the path moves too fast for its nodes\); "
+                                             r"node_dt = [0-9.e-]+ s meets it$") as info:
+        sr.TaskSpaceReference.circle(robot, [1.2, 0.3], 0.3, 0.2)  # 9.4 m/s
+    finer = float(re.search(r"node_dt = ([0-9.e-]+) s meets it$", str(info.value)).group(1))
+    ref = sr.TaskSpaceReference.circle(robot, [1.2, 0.3], 0.3, 0.2, node_dt=finer)  # the advice works
+    t = np.linspace(0.0, 0.2, 2001)
+    q = ref.evaluate(t, 3)[0]
+    from spacerobot.model.kinematics import end_effector_position
+
+    assert np.max(np.hypot(*(end_effector_position(robot, q) - ref.desired_hand(t)[0]).T)) < 1e-6
+    with pytest.raises(sr.ConfigError) as info:
+        sr.TaskSpaceReference.line(robot, [1.2, 0.3], [1.2, 0.8], 1.0, node_dt=5.0)
+    finer = float(re.search(r"node_dt = ([0-9.e-]+) s meets it$", str(info.value)).group(1))
+    sr.TaskSpaceReference.line(robot, [1.2, 0.3], [1.2, 0.8], 1.0, node_dt=finer)  # far from the asymptotic rate
+    sr.TaskSpaceReference.circle(robot, [1.2, 0.3], 0.3, 1.0)  # the negative control: a normal speed is accepted

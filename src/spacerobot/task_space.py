@@ -41,7 +41,7 @@ from ._validate import ArrayLike, check_keywords, frozen, positive_scalar
 from .errors import ConfigError
 from .model import Robot
 from .model.inverse_kinematics import FAIL_NEWTON, FAIL_SINGULAR, newton_into, solve_nodes
-from .model.kinematics import end_effector_levers
+from .model.kinematics import end_effector_levers, end_effector_position
 from .reference import QuinticHermite, Reference, hermite_into
 
 __all__ = ["PATH_KINDS", "AttitudeProfile", "CirclePath", "LinePath", "Path", "TaskSpaceReference",
@@ -322,6 +322,11 @@ def workspace(robot: Robot) -> tuple[float, float]:
     return max(0.0, 2.0 * float(c.max()) - r_max), r_max
 
 
+#: how far [m] the hand of the interpolated q_d may be from the path between the nodes (the nodes themselves are
+#: solved to 1e-12 m); a path too fast for its node_dt is refused, naming a node_dt that meets it
+PATH_TOLERANCE = 1e-6
+
+
 @check_keywords
 class TaskSpaceReference(Reference):
     """A joint-space reference q_d(t) whose hand follows ``path`` with the base attitude ``base_attitude``.
@@ -391,6 +396,8 @@ class TaskSpaceReference(Reference):
         if code == FAIL_NEWTON:
             raise ConfigError(f"inverse kinematics failed to converge at t = {k * dt:.4g} s, p = {_xy(P[2 * k])} m "
                               "(the path moves too fast for node_dt; try a smaller node_dt)")
+        nodes = QuinticHermite(0.0, dt, Q, dQ, ddQ)
+        self._check_between_nodes(robot, pth, prof, nodes, dt, K, c, r_min, r_max)
         self._robot = robot
         self._path = pth
         self._profile = prof
@@ -399,7 +406,45 @@ class TaskSpaceReference(Reference):
         self._min_singular_value = None if min_singular_value is None else floor
         self._floor = floor
         self._sigma = frozen(sigma)
-        self._nodes = QuinticHermite(0.0, dt, Q, dQ, ddQ)
+        self._nodes = nodes
+
+    @classmethod
+    def _check_between_nodes(cls, robot: Robot, pth: Path, prof: AttitudeProfile, nodes: QuinticHermite, dt: float,
+                             K: int, c: np.ndarray, r_min: float, r_max: float) -> None:
+        """Between the nodes the path must stay in the workspace, and the interpolated q_d must put the hand on it
+        to :data:`PATH_TOLERANCE`: the nodes alone miss a path whose features are shorter than node_dt (a point
+        out of reach between two nodes, a circle in a few nodes). Checked at up to 8 times per node interval."""
+        per = max(2, min(8, 400_000 // (K - 1)))
+        tf = np.arange((K - 1) * per + 1) * (dt / per)
+        P, _, _ = pth.evaluate(tf)
+        B = prof.evaluate(tf)
+        cls._check_workspace(tf, P, B[:, 0], c, r_min, r_max)
+        qd, _, _ = nodes.evaluate(tf, robot.n_dof)
+        miss = np.hypot(*(end_effector_position(robot, qd) - P).T)
+        i = int(np.argmax(miss))
+        if miss[i] > PATH_TOLERANCE:
+            raise ConfigError(f"with node_dt = {dt:g} s the interpolated joint angles put the hand {miss[i]:.2g} m "
+                              f"off the path at t = {tf[i]:.4g} s (more than {PATH_TOLERANCE:g} m: the path moves "
+                              f"too fast for its nodes); {cls._finer_node_dt(robot, pth, prof, dt, miss[i])}")
+
+    @classmethod
+    def _finer_node_dt(cls, robot: Robot, pth: Path, prof: AttitudeProfile, dt: float, miss: float) -> str:
+        """The advice of a path too fast for node_dt: a node_dt that was tried and meets PATH_TOLERANCE."""
+        # the miss falls as node_dt^5-6 once the nodes resolve the path (measured), more slowly near the kinks
+        # of the timing law at the ends of a move: start from that estimate and halve until one is accepted
+        trial = float(f"{dt * 0.5 * (PATH_TOLERANCE / miss) ** 0.25:.2g}")
+        for _ in range(6):
+            if math.ceil(max(pth.end_time, prof.end_time) / trial) > 200_000:
+                break
+            try:
+                cls(robot, pth, prof, node_dt=trial)
+            except ConfigError as exc:
+                if not str(exc).startswith("with node_dt"):
+                    break  # another problem (a singularity at a finer node): the estimate is all we have
+                trial = float(f"{trial / 2:.2g}")
+                continue
+            return f"node_dt = {trial:g} s meets it"
+        return f"try a smaller node_dt (about {trial:.2g} s or less)"
 
     @staticmethod
     def _check_workspace(tau: np.ndarray, P: np.ndarray, q0: np.ndarray, c: np.ndarray, r_min: float,
@@ -409,9 +454,9 @@ class TaskSpaceReference(Reference):
         bad = np.nonzero((r > r_max) | (r < r_min))[0]
         if bad.size:
             i = int(bad[0])
-            side = f"beyond the arm's reach {r_max:.4g} m" if r[i] > r_max else f"inside its inner radius {r_min:.4g} m"
+            side = f"beyond the arm's reach {r_max:.6g} m" if r[i] > r_max else f"inside its inner radius {r_min:.6g} m"
             raise ConfigError(f"the path leaves the workspace at t = {tau[i]:.4g} s, p = {_xy(P[i])} m: it is "
-                              f"{r[i]:.4g} m from the arm's base point c_0 e_0 = {_xy(centre[i])} m, {side}")
+                              f"{r[i]:.6g} m from the arm's base point c_0 e_0 = {_xy(centre[i])} m, {side}")
 
     # -- constructors ---------------------------------------------------------------------------------------
     @classmethod
