@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+import spacerobot as sr
 from full_planar_model import random_robot_parameters
 from spacerobot import ConfigError, OpenLoop, Robot, SimulationResult, simulate
 from spacerobot.model import kinematics as kin
@@ -280,3 +281,31 @@ def test_a_closed_joint_cycle_turns_the_base_and_reversing_it_turns_it_back() ->
     line = np.column_stack([np.linspace(0, 1, 2001), np.linspace(0, -0.5, 2001)])
     there_and_back = np.concatenate([line, line[::-1]])
     assert abs(kin.free_floating_base_attitude(robot, there_and_back)[-1]) < 1e-12
+
+
+@pytest.mark.parametrize(("call", "words"), [
+    (lambda r: kin.jacobian(r, ["0", "1", "2"]), "q must be an array of numbers, got ['0', '1', '2'] (a string entry)"),
+    (lambda r: kin.end_effector_position(r, [True, False, True]), "(a boolean entry)"),
+    (lambda r: r.body_positions([0.0, np.nan, 0.0]), "q must be finite"),
+    (lambda r: sr.TaskSpaceReference.line(r, ["1.2", "0.3"], [1.2, 0.8], 1.0), "path.start must be a point"),
+    (lambda r: kin.free_floating_base_rate(r, np.zeros(3), np.zeros(2), angular_momentum="x"),
+     "angular_momentum must be a number or an array of numbers (one per sample), got 'x' (a string)"),
+    (lambda r: kin.free_floating_base_rate(r, np.zeros(3), ["a", "b"]), "dq_joints must be an array of numbers"),
+], ids=["jacobian", "end_effector", "body_positions", "path point", "angular momentum", "dq_joints"])
+def test_the_kinematics_api_refuses_what_the_rest_of_the_package_refuses(call, words) -> None:
+    with pytest.raises(sr.ConfigError) as info:
+        call(sr.Robot.paper())
+    assert words in str(info.value) and "\n" not in str(info.value)
+
+
+def test_one_angular_momentum_per_sample_and_an_overflowing_robot() -> None:
+    robot = sr.Robot.paper()
+    q, dqm = np.zeros((4, 3)), np.zeros((4, 2))
+    rate = kin.free_floating_base_rate(robot, q, dqm, angular_momentum=np.arange(4.0))
+    assert np.allclose(rate, np.arange(4.0) / robot.mass_matrix(np.zeros(3))[0, 0])  # L / H_bb at rest
+    with pytest.raises(sr.ConfigError, match=r"^the robot's mass-matrix constants overflow float64"):
+        sr.Robot(masses=[40.0, 4.0, 3.0], inertias=[1.0, 1.0, 1.0], lengths=[1e200, 1.0, 1.0],
+                 com_offsets=[0.5, 0.5, 0.5])
+    big = sr.Robot(masses=[40.0, 4.0, 3.0], inertias=[1e9, 1.0, 1.0], lengths=[1e3, 1.0, 1.0],
+                   com_offsets=[0.5, 0.5, 0.5])  # the negative control: large but representable
+    assert np.all(np.isfinite(big.mass_matrix(np.zeros(3))))

@@ -37,7 +37,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from ._equality import ByValue
-from ._validate import ArrayLike, check_keywords, frozen, positive_scalar
+from ._validate import ArrayLike, check_keywords, frozen, number_check, positive_scalar
 from .errors import ConfigError
 from .model import Robot
 from .model.inverse_kinematics import FAIL_NEWTON, FAIL_SINGULAR, newton_into, solve_nodes
@@ -62,6 +62,7 @@ def quintic_timing(t: np.ndarray, t_start: float, duration: float) -> tuple[np.n
 
 
 def _point(name: str, value: ArrayLike) -> np.ndarray:
+    number_check(name, value, "a point [x, y] of two numbers [m]")
     try:
         p = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError):

@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._jit import kernel
-from .._validate import ArrayLike
+from .._validate import ArrayLike, number_check
 from ..errors import ConfigError
 from . import kernels
 from .robot import Robot
@@ -243,16 +243,24 @@ def free_floating_base_rate(robot: Robot, q: ArrayLike, dq_joints: ArrayLike,
 
     ``dq_joints`` [rad/s] has shape (..., n); ``angular_momentum`` L [kg m^2/s] about the system CoM (default 0).
     """
-    qa = np.asarray(q, dtype=np.float64)
-    _, Jb, Hbb = _generalized(robot, qa)
+    _, Jb, Hbb = _generalized(robot, q)
     lead = Jb.shape[:-1]
     n = robot.n_links
-    dqm = np.asarray(dq_joints, dtype=np.float64)
+    number_check("dq_joints", dq_joints, "an array of numbers")
+    try:
+        dqm = np.asarray(dq_joints, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ConfigError(f"dq_joints must be an array of numbers, got {type(dq_joints).__name__}") from None
     if dqm.shape != (*lead, n):
         raise ConfigError(f"dq_joints must have shape {(*lead, n)} (n = {n} joint rates), got {dqm.shape}")
-    L = float(angular_momentum)
-    if not np.isfinite(L):
-        raise ConfigError(f"angular_momentum must be finite, got {angular_momentum!r}")
+    number_check("angular_momentum", angular_momentum, "a number or an array of numbers (one per sample)")
+    try:
+        L = np.asarray(angular_momentum, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ConfigError(f"angular_momentum must be a number, got {angular_momentum!r}") from None
+    if L.shape not in ((), lead) or not np.all(np.isfinite(L)):
+        raise ConfigError(f"angular_momentum must be a finite number (or one per sample, shape {lead}) [kg m^2/s], "
+                          f"got shape {L.shape}")
     return L / Hbb + np.einsum("...i,...i->...", Jb, dqm)
 
 
@@ -293,7 +301,11 @@ def _prepare(robot: Robot, **arrays: ArrayLike) -> tuple[np.ndarray, list[np.nda
     out: list[np.ndarray] = []
     lead: tuple[int, ...] | None = None
     for name, x in arrays.items():
-        a = np.asarray(x, dtype=np.float64)
+        number_check(name, x, "an array of numbers")  # a boolean or a string is not an angle
+        try:
+            a = np.asarray(x, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ConfigError(f"{name} must be an array of numbers, got {type(x).__name__}") from None
         if a.ndim == 0 or a.shape[-1] != m:
             raise ConfigError(f"{name} must have {m} entries (base + {m - 1} joints) in its last axis, "
                               f"got shape {a.shape}")

@@ -28,6 +28,7 @@ from .._validate import (
     from_table,
     frozen,
     nonnegative,
+    number_check,
     positive,
     vector,
 )
@@ -86,8 +87,13 @@ class Robot:
         object.__setattr__(self, "inertias", J)
         object.__setattr__(self, "lengths", L)
         object.__setattr__(self, "com_offsets", d)
-        N = _barycentric(m_arr, L, d)
-        P = (N * m_arr[:, None]).T @ N
+        with np.errstate(over="ignore", invalid="ignore"):  # an overflow is reported below, in the user's terms
+            N = _barycentric(m_arr, L, d)
+            P = (N * m_arr[:, None]).T @ N
+        if not (np.all(np.isfinite(N)) and np.all(np.isfinite(P))):
+            raise ConfigError(f"the robot's mass-matrix constants overflow float64 (masses up to {m_arr.max():g} kg, "
+                              f"lengths up to {L.max():g} m): give the masses, inertias and lengths in units that "
+                              "keep m l^2 below about 1e300")
         object.__setattr__(self, "_N", frozen(N))
         object.__setattr__(self, "_packed", frozen(np.concatenate([[float(size)], P.ravel(), J])))
 
@@ -229,9 +235,15 @@ class Robot:
 
         ``q`` may be one configuration (n+1,) or a trajectory (..., n+1); outputs gain the same leading axes.
         """
-        qa = np.asarray(q, dtype=np.float64)
+        number_check("q", q, "an array of numbers")
+        try:
+            qa = np.asarray(q, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ConfigError(f"q must be an array of numbers, got {type(q).__name__}") from None
         if qa.shape[-1:] != (self.n_dof,):
             raise ConfigError(f"q must have {self.n_dof} entries in its last axis, got shape {qa.shape}")
+        if not np.all(np.isfinite(qa)):
+            raise ConfigError("q must be finite")
         phi = np.cumsum(qa, axis=-1)
         e = np.stack([np.cos(phi), np.sin(phi)], axis=-1)  # (..., m, 2)
         com = np.einsum("ij,...jk->...ik", self._N, e)
