@@ -57,6 +57,15 @@ def state_label_problem(labels: tuple[str, ...], m: int) -> str | None:
     return None
 
 
+def read_only_fields(obj: Any, names: tuple[str, ...]) -> None:
+    """Replace each named array field of the frozen dataclass ``obj`` by a read-only view of it (nothing is
+    copied; the caller's own array keeps its flags)."""
+    for k in names:
+        a = np.asarray(getattr(obj, k)).view()
+        a.setflags(write=False)
+        object.__setattr__(obj, k, a)
+
+
 @dataclass(frozen=True, eq=False)
 class SimulationResult:
     """Recorded closed-loop trajectory (units: s, rad, rad/s, rad/s^2, N m).
@@ -94,10 +103,7 @@ class SimulationResult:
     state_labels: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
-        for k in _ARRAYS:
-            a = np.asarray(getattr(self, k)).view()
-            a.setflags(write=False)
-            object.__setattr__(self, k, a)
+        read_only_fields(self, _ARRAYS)
         object.__setattr__(self, "state_labels", tuple(self.state_labels))
 
     @property

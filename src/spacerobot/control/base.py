@@ -38,7 +38,7 @@ import numpy as np
 from numba import types
 
 from .._equality import ByValue
-from .._validate import ArrayLike, did_you_mean, gain, import_class, number_check
+from .._validate import ArrayLike, did_you_mean, from_table, gain, import_class, number_check
 from ..errors import ConfigError, UnknownKeywordError
 
 if typing.TYPE_CHECKING:
@@ -207,13 +207,7 @@ class Controller(ByValue):
         for k, v in kw.items():
             if isinstance(v, dict):
                 kw[k] = config_from_table(k, hints.get(k), v)
-        try:
-            return cls(**kw)
-        except TypeError as exc:  # a required parameter left out: one line naming it
-            if "required" not in str(exc):
-                raise
-            raise ConfigError(f"{cls.__name__}: {exc}".replace(f"{cls.__name__}.__init__() ", "")
-                              .replace("__init__() ", "")) from None
+        return from_table(cls, kw)  # a required parameter left out: one line naming it
 
     def replace(self, **changes: Any) -> Self:
         """A copy with some parameters changed (validated again); an unknown name raises ConfigError.

@@ -33,7 +33,7 @@ from ..errors import (
 )
 from ..model import Robot
 from ..reference import Reference, SumOfSines
-from ..result import SimulationResult, coordinate_names
+from ..result import SimulationResult, coordinate_names, read_only_fields
 from . import contract, driver, streaming
 from .chatter import chatter_reason
 from .options import SolverOptions
@@ -383,10 +383,7 @@ class BatchResult:
     results: tuple[SimulationResult, ...]
 
     def __post_init__(self) -> None:
-        for k in _BATCH_ARRAYS:
-            a = np.asarray(getattr(self, k)).view()
-            a.setflags(write=False)
-            object.__setattr__(self, k, a)
+        read_only_fields(self, _BATCH_ARRAYS)
         object.__setattr__(self, "status", tuple(self.status))
         object.__setattr__(self, "results", tuple(self.results))
 
