@@ -118,3 +118,14 @@ def test_a_seed_draw_needs_a_seed_and_an_integer_grid_fits_the_int64_column() ->
                                                              "values": [1e20], "mode": "absolute"}]))
     campaigns.from_dict(_spec("arm4_environment", grid=[{"path": "environment.delay_samples", "values": [2],
                                                          "mode": "absolute"}]))
+
+
+def test_a_mistyped_base_scenario_suggests_the_close_shipped_name() -> None:
+    with pytest.raises(ConfigError, match=r"^<string>: scenario: no shipped scenario named 'mbtf' \(did you mean "
+                                          r"'mbft'\?\) \(known: "):
+        campaigns.from_dict(_spec("mbtf", parameter=[{"path": "plant.masses[1]", "distribution": "uniform",
+                                                     "low": -0.1, "high": 0.1, "mode": "relative"}], runs=2))
+    # nothing close: no guess
+    with pytest.raises(ConfigError, match=r"^<string>: scenario: no shipped scenario named 'zzz' \(known: "):
+        campaigns.from_dict(_spec("zzz", parameter=[{"path": "plant.masses[1]", "distribution": "uniform",
+                                                    "low": -0.1, "high": 0.1, "mode": "relative"}], runs=2))

@@ -47,6 +47,7 @@ execution settings) with its validation and one-line messages, so that a reader 
 
 from __future__ import annotations
 
+import difflib
 import hashlib
 import json
 import math
@@ -501,8 +502,11 @@ def _read_base(scenario: str, base_dir: Path | None) -> tuple[dict[str, Any], st
     looks_like_file = scenario.endswith(".toml") or "/" in scenario or "\\" in scenario
     if not looks_like_file:
         if scenario not in shipped_names():
-            raise ConfigError(f"scenario: no shipped scenario named {scenario!r} (known: {', '.join(shipped_names())};"
-                              " or give a .toml file)")
+            names = shipped_names()
+            close = difflib.get_close_matches(scenario, names, n=1, cutoff=0.75)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise ConfigError(f"scenario: no shipped scenario named {scenario!r}{hint} (known: {', '.join(names)}; "
+                              "or give a .toml file)")
         return tomllib.loads(shipped_text(scenario)), scenario
     p = Path(scenario)
     if not p.is_absolute() and base_dir is not None:
