@@ -52,3 +52,15 @@ class ByValue:
 
     def __hash__(self) -> int:
         return hash(self._value_key())
+
+
+def generic_to_dict_for_users(cls: type, base: type) -> None:
+    """For ``base.__init_subclass__``: a user's subclass of a built-in class (a ``PD`` with a field of its own)
+    would inherit the built-in's ``to_dict``, which writes the built-in's type and fields. It gets ``base``'s
+    generic ``to_dict`` instead (every dataclass field, under the subclass's own type), which ``from_dict`` and a
+    result's replay read back. A ``to_dict`` of the user's own, on the class or on a user's base, is kept."""
+    if cls.__module__.startswith("spacerobot."):
+        return
+    owner = next(k for k in cls.__mro__ if "to_dict" in k.__dict__)
+    if owner is not base and owner.__module__.startswith("spacerobot."):
+        cls.to_dict = base.__dict__["to_dict"]  # type: ignore[attr-defined]

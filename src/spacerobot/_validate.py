@@ -48,12 +48,34 @@ def number_check(name: str, value: Any, what: str = "a number or a list of numbe
     """A one-line ConfigError if ``value`` is a boolean or a string (or holds one): see :func:`_not_a_number`."""
     why = _not_a_number(value)
     if why is not None:
-        raise ConfigError(f"{name} must be {what}, got {_SHORT.repr(value)} ({why})")
+        raise ConfigError(f"{name} must be {what}, got {short_repr(value)} ({why})")
 
 
 _SHORT = reprlib.Repr()  #: one-line reprs of long inputs (attributes: Python 3.11's Repr takes no keywords)
 _SHORT.maxlist = _SHORT.maxtuple = 8
 _SHORT.maxstring = _SHORT.maxother = 60
+
+
+def short_repr(value: Any) -> str:
+    """``repr(value)`` cut to one short line (a few entries of a long list), for messages."""
+    return _SHORT.repr(value)
+
+
+def float_array(name: str, value: Any, what: str = "an array of numbers") -> np.ndarray:
+    """``value`` as a float64 array (any shape), or a one-line ConfigError naming ``name``: a boolean or a string
+    is not a number (:func:`number_check`), and neither is anything NumPy cannot turn into floats."""
+    number_check(name, value, what)
+    try:
+        return np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{name} must be {what}, got {short_repr(value)}") from None
+
+
+def positive_int(name: str, value: Any) -> int:
+    """``value`` as an int >= 1 (a Python or NumPy integer, not a boolean), or a one-line ConfigError."""
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
+        raise ConfigError(f"{name} must be a positive integer, got {value!r}")
+    return int(value)
 
 
 def vector(name: str, value: ArrayLike, size: int | None = None, *, broadcast: bool = True) -> np.ndarray:
@@ -147,13 +169,18 @@ def seed(name: str, value: object) -> int:
     return int(value)
 
 
-def from_table(cls: type[_T], d: Any) -> _T:
+def from_table(cls: type[_T], d: Any, nested: Mapping[str, Callable[[Any], Any]] | None = None) -> _T:
     """``cls(**d)`` for a configuration class's ``from_dict`` (the inverse of its ``to_dict``): a one-line
-    ConfigError for anything but a dict, and for a missing or unknown key."""
+    ConfigError for anything but a dict, and for a missing or unknown key. ``nested`` maps a key whose value is a
+    table of its own (not None) to the ``from_dict`` that rebuilds it."""
     if not isinstance(d, Mapping):
         raise ConfigError(f"{cls.__name__}.from_dict needs a dict (as to_dict writes), got {type(d).__name__}")
+    kw = dict(d)
+    for key, rebuild in (nested or {}).items():
+        if kw.get(key) is not None:
+            kw[key] = rebuild(kw[key])
     try:
-        return cls(**d)
+        return cls(**kw)
     except ConfigError:
         raise
     except TypeError as exc:  # a required key left out

@@ -14,7 +14,6 @@ The dead zone (right breakpoint ``b_right`` > ``b_left``, slopes ``h_right``, ``
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -221,13 +220,7 @@ class Actuator:
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Actuator:
         """The inverse of :meth:`to_dict`."""
-        if not isinstance(d, Mapping):
-            raise ConfigError(f"Actuator.from_dict needs a dict (as to_dict writes), got {type(d).__name__}")
-        kw = dict(d)
-        for key, part in (("dead_zone", DeadZone), ("saturation", Saturation)):
-            if kw.get(key) is not None:
-                kw[key] = part.from_dict(kw[key])
-        return from_table(cls, kw)
+        return from_table(cls, d, {"dead_zone": DeadZone.from_dict, "saturation": Saturation.from_dict})
 
     def pack(self, m: int) -> np.ndarray:
         """Packed parameters for :func:`actuate_into` (see the module docstring)."""

@@ -30,7 +30,7 @@ import numpy as np
 
 from ._equality import ByValue
 from ._jit import kernel
-from ._validate import ArrayLike, check_call_keywords, check_keywords, from_table, nonnegative, vector
+from ._validate import ArrayLike, check_call_keywords, check_keywords, from_table, nonnegative, positive_int, vector
 from ._validate import seed as _seed
 from .errors import ConfigError
 from .reference import SumOfSines
@@ -134,9 +134,7 @@ class Disturbance(ByValue):
         """
         r = nonnegative("rms", rms)
         if n_coordinates is not None:
-            if isinstance(n_coordinates, bool) or not isinstance(n_coordinates, int | np.integer) \
-                    or n_coordinates < 1:
-                raise ConfigError(f"n_coordinates must be a positive integer, got {n_coordinates!r}")
+            n_coordinates = positive_int("n_coordinates", n_coordinates)
             if r.shape[0] not in (1, n_coordinates):
                 raise ConfigError(f"rms has {r.shape[0]} entries; with n_coordinates = {n_coordinates} it must have "
                                   f"1 (for every coordinate) or {n_coordinates}")
@@ -144,9 +142,8 @@ class Disturbance(ByValue):
         if isinstance(bandwidth, bool) or not (isinstance(bandwidth, int | float | np.integer | np.floating)
                                                and bandwidth > 0 and np.isfinite(bandwidth)):
             raise ConfigError(f"bandwidth must be a positive number of Hz, got {bandwidth!r}")
-        if isinstance(n_terms, bool) or not isinstance(n_terms, int | np.integer) or n_terms < 1:
-            raise ConfigError(f"n_terms must be a positive integer, got {n_terms!r}")
-        bandwidth, n_terms = float(bandwidth), int(n_terms)
+        n_terms = positive_int("n_terms", n_terms)
+        bandwidth = float(bandwidth)
         rng = np.random.default_rng(_seed("seed", seed))
         size = r.shape[0]
         w = 2.0 * np.pi * bandwidth * (1.0 - rng.random((size, n_terms)))  # in (0, 2 pi bandwidth]
@@ -318,14 +315,7 @@ class Environment(ByValue):
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Environment:
         """The inverse of :meth:`to_dict` (as a result's ``meta["environment"]`` records it)."""
-        if not isinstance(d, Mapping):
-            raise ConfigError(f"Environment.from_dict needs a dict (as to_dict writes), got {type(d).__name__}")
-        kw = dict(d)
-        if kw.get("disturbance") is not None:
-            kw["disturbance"] = Disturbance.from_dict(kw["disturbance"])
-        if kw.get("noise") is not None:
-            kw["noise"] = MeasurementNoise.from_dict(kw["noise"])
-        return from_table(cls, kw)
+        return from_table(cls, d, {"disturbance": Disturbance.from_dict, "noise": MeasurementNoise.from_dict})
 
 
 NO_ENVIRONMENT = Environment()

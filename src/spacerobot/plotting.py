@@ -45,6 +45,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
+from ._validate import did_you_mean
 from .control.base import controller_label
 from .errors import ConfigError, UnknownKeywordError
 
@@ -186,8 +187,6 @@ def _check_keywords(where: str, kind: str, table: dict[str, tuple[str, ...]], gi
     use (given: not None), naming the keywords ``kind`` takes and the kinds that take the stray one."""
     every = tuple(dict.fromkeys(k for ks in table.values() for k in ks))
     if unknown:
-        from ._validate import did_you_mean
-
         names = sorted(unknown)
         raise UnknownKeywordError(f"{where}: unknown keyword(s) {names}{did_you_mean(names, every)}; the keywords "
                                   f"are {['kind', *every]}")

@@ -25,16 +25,16 @@ from typing import Any, ClassVar
 import numpy as np
 from numba import types
 
-from ._equality import ByValue
+from ._equality import ByValue, generic_to_dict_for_users
 from ._jit import kernel
 from ._validate import (
     ArrayLike,
     check_call_keywords,
     check_keywords,
     finite_scalar,
+    float_array,
     from_table,
     frozen,
-    number_check,
     positive_scalar,
     vector,
 )
@@ -51,6 +51,10 @@ class Reference(ByValue):
     """
 
     kernel: ClassVar[Any]
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        generic_to_dict_for_users(cls, Reference)
 
     def pack(self, m: int) -> np.ndarray:  # pragma: no cover - abstract
         raise NotImplementedError
@@ -93,11 +97,7 @@ class Reference(ByValue):
 def _array(name: str, value: ArrayLike) -> np.ndarray:
     """``value`` as an at-least-1-d float64 array, or a ConfigError naming the parameter (a boolean or a string
     is not a number)."""
-    number_check(name, value, "a number or an array of numbers")
-    try:
-        return np.atleast_1d(np.asarray(value, dtype=np.float64))
-    except (TypeError, ValueError):
-        raise ConfigError(f"{name} must be a number or an array of numbers, got {value!r}") from None
+    return np.atleast_1d(float_array(name, value, "a number or an array of numbers"))
 
 
 def _per_joint(name: str, a: np.ndarray, m: int) -> np.ndarray:
@@ -166,8 +166,6 @@ class SumOfSines(Reference):
         return np.concatenate([[KIND_SINES, m, K], off, A.ravel(), W.ravel(), P.ravel()]).astype(np.float64)
 
     def to_dict(self) -> dict[str, Any]:
-        if type(self) is not SumOfSines:  # a user's subclass: every field, under its import path
-            return Reference.to_dict(self)
         return {
             "type": "sum_of_sines",
             "amplitude": self.amplitude.tolist(),
@@ -215,8 +213,6 @@ class Quintic(Reference):
         return np.concatenate([[KIND_QUINTIC, m, self.t_start, self.t_end], s, g]).astype(np.float64)
 
     def to_dict(self) -> dict[str, Any]:
-        if type(self) is not Quintic:  # a user's subclass: every field, under its import path
-            return Reference.to_dict(self)
         return {"type": "quintic", "start": self.start.tolist(), "goal": self.goal.tolist(),
                 "t_start": self.t_start, "t_end": self.t_end}
 
@@ -273,8 +269,6 @@ class Sampled(Reference):
         return np.concatenate([[KIND_SAMPLED, m, nk], self.times, cs.c.ravel()]).astype(np.float64)
 
     def to_dict(self) -> dict[str, Any]:
-        if type(self) is not Sampled:  # a user's subclass: every field, under its import path
-            return Reference.to_dict(self)
         return {"type": "sampled", "times": self.times.tolist(), "values": self.values.tolist(),
                 "bc_type": self.bc_type}
 
@@ -333,8 +327,6 @@ class QuinticHermite(Reference):
                                hermite_coefficients(self.dt, self.q, self.dq, self.ddq).ravel()]).astype(np.float64)
 
     def to_dict(self) -> dict[str, Any]:
-        if type(self) is not QuinticHermite:  # a user's subclass: every field, under its import path
-            return Reference.to_dict(self)
         return {"type": "quintic_hermite", "t0": self.t0, "dt": self.dt, "q": self.q.tolist(),
                 "dq": self.dq.tolist(), "ddq": self.ddq.tolist()}
 

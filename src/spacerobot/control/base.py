@@ -37,7 +37,7 @@ from typing import Any, ClassVar, Self
 import numpy as np
 from numba import types
 
-from .._equality import ByValue
+from .._equality import ByValue, generic_to_dict_for_users
 from .._validate import ArrayLike, did_you_mean, from_table, gain, import_class, number_check
 from ..errors import ConfigError, UnknownKeywordError
 
@@ -122,6 +122,7 @@ class Controller(ByValue):
         if "type_name" not in cls.__dict__ or not cls.__dict__["type_name"]:
             cls.type_name = f"{cls.__module__}:{cls.__qualname__}"
         _REGISTRY[cls.type_name] = cls
+        generic_to_dict_for_users(cls, Controller)
 
     # -- internal state and scratch ---------------------------------------------------------------------
     def state_size(self, m: int) -> int:

@@ -140,8 +140,6 @@ class MBFT(FunnelLaw, Controller):
         return mbft_workspace(m)
 
     def to_dict(self) -> dict[str, Any]:
-        if type(self) is not MBFT:  # a user's subclass: every field, under its own type (Controller.to_dict)
-            return Controller.to_dict(self)
         return {
             "type": "mbft", "nominal": self.nominal.to_dict(), "funnel": self.funnel.to_dict(),
             "K1": self.K1.tolist(), "K2": self.K2.tolist(), "K3": self.K3.tolist(), "K4": self.K4.tolist(),

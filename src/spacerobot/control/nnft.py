@@ -137,8 +137,6 @@ class NNFT(NetworkWeights, FunnelLaw, Controller):
         return nnft_workspace(m, self.network)
 
     def to_dict(self) -> dict[str, Any]:
-        if type(self) is not NNFT:  # a user's subclass: every field, under its own type (Controller.to_dict)
-            return Controller.to_dict(self)
         return {
             "type": "nnft", "funnel": self.funnel.to_dict(), "K1": self.K1.tolist(), "K2": self.K2.tolist(),
             "K3": self.K3.tolist(), "K4": self.K4.tolist(), "gamma": self.gamma.tolist(),

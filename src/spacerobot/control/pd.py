@@ -51,8 +51,6 @@ class PD(Controller):
         return LAYOUT.pack(kp=per_joint("kp", self.kp, m), kd=per_joint("kd", self.kd, m))
 
     def to_dict(self) -> dict[str, Any]:
-        if type(self) is not PD:  # a user's subclass: every field, under its own type (Controller.to_dict)
-            return Controller.to_dict(self)
         return {"type": "pd", "kp": self.kp.tolist(), "kd": self.kd.tolist()}
 
 

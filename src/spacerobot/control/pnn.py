@@ -101,8 +101,6 @@ class PNN(NetworkWeights, Controller):
         return self.network.n_inputs(m) + self.network.n_nodes
 
     def to_dict(self) -> dict[str, Any]:
-        if type(self) is not PNN:  # a user's subclass: every field, under its own type (Controller.to_dict)
-            return Controller.to_dict(self)
         return {"type": "pnn", "nominal": self.nominal.to_dict(), "network": self.network.to_dict(),
                 "kd": self.kd.tolist(), "lam": self.lam.tolist(), "gamma_h": self.gamma_h,
                 "Gamma": float(self.Gamma[0]) if self.Gamma.shape[0] == 1 else self.Gamma.tolist(),

@@ -31,7 +31,7 @@ import numpy as np
 
 from .._equality import ByValue, value_key
 from .._jit import kernel
-from .._validate import ArrayLike, check_call_keywords, check_keywords, frozen, positive
+from .._validate import ArrayLike, check_call_keywords, check_keywords, frozen, positive, positive_int
 from ..errors import ConfigError
 
 INPUT_CODES = {"q": 0, "dq": 1, "e": 2, "de": 3, "qd": 4, "dqd": 5, "ddqd": 6}
@@ -67,9 +67,8 @@ class RBFNetwork(ByValue):
             raise ConfigError(f"unknown RBF input(s) {bad}; choose from {list(INPUT_CODES)}")
         if len(set(ins)) != len(ins):
             raise ConfigError(f"inputs must not repeat a signal, got {list(ins)}")
-        if n_nodes is not None and (isinstance(n_nodes, bool) or not isinstance(n_nodes, int | np.integer)
-                                    or n_nodes < 1):
-            raise ConfigError(f"n_nodes must be a positive integer, got {n_nodes!r}")
+        if n_nodes is not None:
+            positive_int("n_nodes", n_nodes)
         c: np.ndarray | None = None
         if centres is not None:
             try:

@@ -107,8 +107,6 @@ class SMC(Controller):
         return 8 * m
 
     def to_dict(self) -> dict[str, Any]:
-        if type(self) is not SMC:  # a user's subclass: every field, under its own type (Controller.to_dict)
-            return Controller.to_dict(self)
         return {"type": "smc", "nominal": self.nominal.to_dict(), "lam": self.lam.tolist(),
                 "ks": self.ks.tolist(), "k_sw": self.k_sw.tolist(), "switching": self.switching,
                 "boundary": float(self.boundary[0]) if self.boundary.shape[0] == 1 else self.boundary.tolist(),

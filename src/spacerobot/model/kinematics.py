@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._jit import kernel
-from .._validate import ArrayLike, number_check
+from .._validate import ArrayLike, float_array
 from ..errors import ConfigError
 from . import kernels
 from .robot import Robot
@@ -246,18 +246,10 @@ def free_floating_base_rate(robot: Robot, q: ArrayLike, dq_joints: ArrayLike,
     _, Jb, Hbb = _generalized(robot, q)
     lead = Jb.shape[:-1]
     n = robot.n_links
-    number_check("dq_joints", dq_joints, "an array of numbers")
-    try:
-        dqm = np.asarray(dq_joints, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ConfigError(f"dq_joints must be an array of numbers, got {type(dq_joints).__name__}") from None
+    dqm = float_array("dq_joints", dq_joints)
     if dqm.shape != (*lead, n):
         raise ConfigError(f"dq_joints must have shape {(*lead, n)} (n = {n} joint rates), got {dqm.shape}")
-    number_check("angular_momentum", angular_momentum, "a number or an array of numbers (one per sample)")
-    try:
-        L = np.asarray(angular_momentum, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ConfigError(f"angular_momentum must be a number, got {angular_momentum!r}") from None
+    L = float_array("angular_momentum", angular_momentum, "a number or an array of numbers (one per sample)")
     if L.shape not in ((), lead) or not np.all(np.isfinite(L)):
         raise ConfigError(f"angular_momentum must be a finite number (or one per sample, shape {lead}) [kg m^2/s], "
                           f"got shape {L.shape}")
@@ -301,11 +293,7 @@ def _prepare(robot: Robot, **arrays: ArrayLike) -> tuple[np.ndarray, list[np.nda
     out: list[np.ndarray] = []
     lead: tuple[int, ...] | None = None
     for name, x in arrays.items():
-        number_check(name, x, "an array of numbers")  # a boolean or a string is not an angle
-        try:
-            a = np.asarray(x, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise ConfigError(f"{name} must be an array of numbers, got {type(x).__name__}") from None
+        a = float_array(name, x)  # a boolean or a string is not an angle
         if a.ndim == 0 or a.shape[-1] != m:
             raise ConfigError(f"{name} must have {m} entries (base + {m - 1} joints) in its last axis, "
                               f"got shape {a.shape}")

@@ -25,10 +25,10 @@ from .._validate import (
     check_call_keywords,
     check_keywords,
     did_you_mean,
+    float_array,
     from_table,
     frozen,
     nonnegative,
-    number_check,
     positive,
     vector,
 )
@@ -235,11 +235,7 @@ class Robot:
 
         ``q`` may be one configuration (n+1,) or a trajectory (..., n+1); outputs gain the same leading axes.
         """
-        number_check("q", q, "an array of numbers")
-        try:
-            qa = np.asarray(q, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise ConfigError(f"q must be an array of numbers, got {type(q).__name__}") from None
+        qa = float_array("q", q)
         if qa.shape[-1:] != (self.n_dof,):
             raise ConfigError(f"q must have {self.n_dof} entries in its last axis, got shape {qa.shape}")
         if not np.all(np.isfinite(qa)):

@@ -163,7 +163,7 @@ def _rk_stages(t, h, y, K, ytmp, A, c, s_first, ns, m, rp, ap, ref, refp, law, c
         if dist.shape[0] > 0:  # the recorded tau stays the actuator's
             add_disturbance(dist, ts, tau)
         if not forward_dynamics_into(rp, q, dq, tau, ddq, Dw):  # a NaN angle makes D NaN too: say which
-            return _R_SINGULAR if _finite_state(q, dq, m) and _finite_state(tau, tau, m) else _R_NONFINITE_STAGE
+            return _R_SINGULAR if _finite_state(q, dq, m) and _all_finite(tau, m) else _R_NONFINITE_STAGE
         for i in range(m):
             K[s, i] = dq[i]
             K[s, m + i] = ddq[i]
@@ -376,13 +376,19 @@ def _fail_from_rhs(code):
 
 
 @kernel(refcounts=False)
+def _all_finite(x, m):
+    """True if x[0..m-1] are finite."""
+    for i in range(m):  # noqa: SIM110 - compiled: a loop, not a generator
+        if not np.isfinite(x[i]):
+            return False
+    return True
+
+
+@kernel(refcounts=False)
 def _finite_state(q, dq, m):
     """True if a stage's q and dq are finite (then a non-finite command is the law's, and a failed solve with a
     finite torque means a singular mass matrix)."""
-    for i in range(m):  # noqa: SIM110 - compiled: a loop, not a generator
-        if not (np.isfinite(q[i]) and np.isfinite(dq[i])):
-            return False
-    return True
+    return _all_finite(q, m) and _all_finite(dq, m)
 
 
 def workspace(y0: np.ndarray, m: int, nws: int) -> tuple[np.ndarray, ...]:

@@ -14,7 +14,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from .._validate import check_keywords, did_you_mean, from_table, positive_scalar
+from .._validate import check_keywords, did_you_mean, from_table, positive_int, positive_scalar
 from ..errors import ConfigError, UnknownKeywordError
 
 METHODS = ("rk4", "dopri5")
@@ -70,10 +70,7 @@ class SolverOptions:
         set_(self, "rtol", positive_scalar("rtol", self.rtol))
         set_(self, "atol", positive_scalar("atol", self.atol))
         set_(self, "state_limit", positive_scalar("state_limit", self.state_limit))
-        ms = self.max_steps
-        if isinstance(ms, bool) or not isinstance(ms, int | np.integer) or ms < 1:
-            raise ConfigError(f"max_steps must be a positive integer, got {ms!r}")
-        set_(self, "max_steps", int(ms))
+        set_(self, "max_steps", positive_int("max_steps", self.max_steps))
         # which defaults were derived from the other options (replace() derives those again, and keeps given ones)
         set_(self, "_derived", frozenset(n for n in ("record_dt", "dt_min") if getattr(self, n) is None))
         record_dt = self.record_dt

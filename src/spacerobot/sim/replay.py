@@ -22,6 +22,7 @@ from ..model import Robot
 from ..reference import Quintic, QuinticHermite, Reference, Sampled, SumOfSines
 from ..task_space import TaskSpaceReference
 from .options import SolverOptions
+from .simulate import RECORDED_META
 
 #: the shipped reference classes by the ``type`` their ``to_dict`` writes (a task-space one also needs the robot)
 _REFERENCES: dict[str, type[Reference]] = {"sum_of_sines": SumOfSines, "quintic": Quintic, "sampled": Sampled,
@@ -63,8 +64,7 @@ def replay_inputs(result: Any) -> dict[str, Any]:
     result without that record (one built by hand, or a part edited) is a one-line ConfigError naming the part.
     """
     meta = getattr(result, "meta", None)
-    if not isinstance(meta, Mapping) or not {"robot", "controller", "reference", "actuator",
-                                             "settings"} <= set(meta):
+    if not isinstance(meta, Mapping) or not RECORDED_META - {"environment"} <= set(meta):  # environment: if any
         raise ConfigError("this result has no meta record of its inputs (robot, controller, reference, actuator, "
                           "settings), so it cannot be replayed")
     part = "robot"
@@ -95,11 +95,8 @@ def replay_inputs(result: Any) -> dict[str, Any]:
     # changes dt, method or t_final (as SolverOptions.replace does; the meta records resolved values only)
     out.update({k: v for k, v in options.to_dict().items()
                 if not (k in ("record_dt", "dt_min") and v == getattr(derived, k))})
-    extra = {k: v for k, v in meta.items() if k not in _RECORDED}  # the caller's own meta (a scenario's name, ...)
+    extra = {k: v for k, v in meta.items() if k not in RECORDED_META}  # the caller's own (a scenario's name, ...)
     if extra:
         out["meta"] = extra
     return out
 
-
-#: the keys of a result's meta that simulate() writes itself (the rest was the caller's ``meta``)
-_RECORDED = frozenset({"robot", "controller", "reference", "actuator", "environment", "settings"})

@@ -19,7 +19,7 @@ import numpy as np
 from numba.core.dispatcher import Dispatcher
 
 from .._jit import fast_function_argument, python_twin
-from .._validate import _SHORT, did_you_mean, vector
+from .._validate import did_you_mean, short_repr, vector
 from ..actuators import Actuator
 from ..control.base import Controller
 from ..environment import NO_ENVIRONMENT, Environment, samples_before
@@ -152,6 +152,11 @@ def _resolution_warnings(environment: Environment, opts: SolverOptions) -> None:
                       stacklevel=4)
 
 
+#: the keys of a result's meta under which simulate() records the run's inputs (a caller's meta may not use them;
+#: replay_inputs reads them back)
+RECORDED_META = frozenset({"robot", "controller", "reference", "actuator", "environment", "settings"})
+
+
 def _meta(robot: Robot, controller: Controller, reference: Reference, actuator: Actuator,
           environment: Environment, opts: SolverOptions, q0a: np.ndarray, dq0a: np.ndarray, z0: Any,
           meta: Mapping[str, Any] | None) -> dict[str, Any]:
@@ -176,7 +181,7 @@ def _meta(robot: Robot, controller: Controller, reference: Reference, actuator: 
     if meta is not None:
         if not isinstance(meta, Mapping):
             raise ConfigError(f"meta must be a dict (of JSON data), got {type(meta).__name__}")
-        taken = sorted(set(meta) & set(info) | set(meta) & {"environment"})
+        taken = sorted(set(meta) & RECORDED_META)
         if taken:  # they would replace the record of the inputs (replay_inputs, disturbance_torque read it)
             raise ConfigError(f"meta key(s) {taken} are the ones simulate() records the run's inputs under (robot, "
                               "controller, reference, actuator, environment, settings): use other names")
@@ -449,7 +454,7 @@ def simulate_batch(variants: Sequence[Mapping[str, Any]], *, keep_results: bool 
     for i, var in enumerate(variants):
         if not isinstance(var, Mapping):
             raise ConfigError(f"variant {i} must be a dict of simulate() arguments (e.g. {{'q0': [...]}}), got "
-                              f"{type(var).__name__} {_SHORT.repr(var)}")
+                              f"{type(var).__name__} {short_repr(var)}")
         bad = sorted(set(var) - allowed)
         if bad:
             raise UnknownKeywordError(f"variant {i}: unknown argument(s) {bad}{did_you_mean(bad, sorted(allowed))}")
