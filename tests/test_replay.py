@@ -4,11 +4,14 @@ reference; a changed input gives a changed run (the negative control), and a dam
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 import spacerobot as sr
 from spacerobot import scenarios
+from spacerobot.control.pd import LAYOUT as PD_LAYOUT
 from spacerobot.environment import Disturbance, Environment, MeasurementNoise
 from spacerobot.result import SimulationResult
 
@@ -72,3 +75,59 @@ def test_a_changed_input_changes_the_run_and_a_damaged_record_is_one_line() -> N
         sr.replay_inputs(bare)
     with pytest.raises(sr.ConfigError, match=r"^unknown reference type 'spline'"):
         sr.reference_from_dict({"type": "spline"})
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class ScaledPD(sr.PD):
+    """A user's subclass of a built-in controller, with a field of its own (its constructor takes its fields)."""
+
+    scale: float = 1.0
+
+    def __init__(self, kp, kd, scale=1.0):
+        super().__init__(kp=kp, kd=kd)
+        object.__setattr__(self, "scale", float(scale))
+
+    def pack(self, m):
+        return PD_LAYOUT.pack(kp=self.scale * sr.per_joint("kp", self.kp, m),
+                              kd=self.scale * sr.per_joint("kd", self.kd, m))
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Hold(sr.Reference):
+    """A user's reference of its own: a constant q_d (the sum-of-sines kernel with offsets only)."""
+
+    value: float = 0.2
+    kernel = sr.SumOfSines.kernel
+
+    def pack(self, m):
+        return sr.SumOfSines(0.0, 0.0, offset=self.value).pack(m)
+
+
+def test_a_users_subclass_and_reference_replay_as_themselves() -> None:
+    """A subclass of PD was recorded as a plain 'pd' and replayed as one, 0.094 rad off."""
+    ctl = ScaledPD(kp=100.0, kd=20.0, scale=3.0)
+    assert ctl.to_dict() == {"type": f"{__name__}:ScaledPD", "kp": [100.0], "kd": [20.0], "scale": 3.0}
+    res = sr.simulate(ROBOT, ctl, Hold(0.3), q0=[0.2, 0.1, 0.1], t_final=0.5)
+    inputs = sr.replay_inputs(res)
+    assert type(inputs["controller"]) is ScaledPD and type(inputs["reference"]) is Hold
+    _same(sr.simulate(**inputs), res)
+    plain = sr.simulate(ROBOT, sr.PD(kp=100.0, kd=20.0), Hold(0.3), q0=[0.2, 0.1, 0.1], t_final=0.5)
+    assert not np.array_equal(plain.q, res.q)  # the negative control: the parent would be another run
+    assert sr.PD(kp=1.0, kd=1.0).to_dict()["type"] == "pd"  # the built-in keeps its short type
+
+
+def test_meta_may_not_overwrite_the_recorded_inputs() -> None:
+    with pytest.raises(sr.ConfigError, match=r"^meta key\(s\) \['environment'\] are the ones simulate\(\) records"):
+        sr.simulate(ROBOT, sr.PD.default(ROBOT), q0=[0.0, 0.0, 0.0], t_final=0.01, meta={"environment": {}})
+    ok = sr.simulate(ROBOT, sr.PD.default(ROBOT), q0=[0.0, 0.0, 0.0], t_final=0.01, meta={"mine": 1})
+    assert sr.replay_inputs(ok)["meta"] == {"mine": 1}  # the caller's own keys are replayed
+
+
+def test_replayed_defaults_are_derived_again_and_given_ones_kept() -> None:
+    res = sr.simulate(ROBOT, sr.PD.default(ROBOT), q0=[0.2, 0.1, 0.1], t_final=0.2, dt=1e-3)
+    inputs = sr.replay_inputs(res)
+    assert "record_dt" not in inputs and "dt_min" not in inputs  # left to their defaults, as in the call
+    inputs["method"] = "dopri5"
+    assert sr.simulate(**inputs).meta["settings"]["dt_min"] == 1e-12 * 1.0  # derived for dopri5, not rk4's
+    given = sr.simulate(ROBOT, sr.PD.default(ROBOT), q0=[0.2, 0.1, 0.1], t_final=0.2, dt=1e-3, record_dt=0.01)
+    assert sr.replay_inputs(given)["record_dt"] == 0.01  # the negative control: a given value is kept
