@@ -172,7 +172,8 @@ class Actuator:
 
     ``free_base=True`` makes the robot *free-floating*: the base attitude has no actuator (its torque is 0
     whatever the controller commands), so the base turns only by the reaction to the arm, with the angular
-    momentum conserved. Controllers whose design needs the base actuated refuse it (``needs_base_actuation``).
+    momentum conserved unless an environment's disturbance puts a torque on the base (its first entry).
+    Controllers whose design needs the base actuated refuse it (``needs_base_actuation``).
     """
 
     dead_zone: DeadZone | None = None

@@ -1,10 +1,14 @@
-"""The operating environment of a run: external disturbance torques, measurement noise and controller delay.
+"""The operating environment of a run: disturbance torques, measurement noise and controller delay.
 
 Each part is an immutable, validated configuration, off by default, and applied in the compiled loop
 (sim/driver.py). With every part off a run is bit for bit what it was without this module.
 
-* :class:`Disturbance`: external torques added to the actuator's output on every coordinate [N m],
-  ``d_i(t) = offset_i + sum_k A_ik sin(w_ik t + p_ik)``. :meth:`Disturbance.constant`,
+* :class:`Disturbance`: generalised torques added to the actuator's output on every coordinate [N m],
+  ``d_i(t) = offset_i + sum_k A_ik sin(w_ik t + p_ik)``. ``d_i`` acts where the actuator ``tau_i`` acts: ``d_0``
+  is an external torque on the base (it changes the system's angular momentum by its integral), and ``d_i``,
+  i >= 1, is a torque at joint i, between link i and link i - 1 (internal: it leaves the angular momentum
+  unchanged, like a joint's friction or a motor's ripple). An external torque on link i is not one of these: it
+  is a torque ``tau`` on every coordinate ``k <= i`` (``d_k = tau``). :meth:`Disturbance.constant`,
   :meth:`Disturbance.sinusoid` and :meth:`Disturbance.band_limited` (a random process with a seed: a sum of
   ``n_terms`` sinusoids at random frequencies below the bandwidth with random phases, scaled to the requested RMS;
   smooth, so it suits both integrators) are the three kinds. The recorded torque ``tau`` stays the actuator's.
@@ -39,7 +43,11 @@ from .reference import SumOfSines
 @check_keywords
 @dataclass(frozen=True, eq=False)
 class Disturbance(ByValue):
-    """External torque ``d_i(t) = offset_i + sum_k amplitude[i,k] sin(frequency[i,k] t + phase[i,k])`` [N m].
+    """Disturbance torque ``d_i(t) = offset_i + sum_k amplitude[i,k] sin(frequency[i,k] t + phase[i,k])`` [N m].
+
+    A generalised torque on coordinate i, added where the actuator's ``tau_i`` acts: ``d_0`` on the base is
+    external (it changes the angular momentum), ``d_i`` for i >= 1 acts at joint i between links i - 1 and i
+    (internal). See the module's docstring for an external torque on a link.
 
     Arrays are (m, K) or (K,) (the same terms on every coordinate); ``offset`` is (m,) or a scalar. Frequencies
     in rad/s. ``description`` records how it was made (for tables and files): the factories
@@ -125,7 +133,9 @@ class Disturbance(ByValue):
 
         ``n_terms`` sinusoids per coordinate at frequencies drawn uniformly in (0, bandwidth] with uniform random
         phases, each of amplitude ``rms sqrt(2 / n_terms)`` (so the long-run RMS is ``rms``); reproducible from
-        ``seed`` (an integer >= 0); independent between coordinates.
+        ``seed`` (an integer >= 0); independent between coordinates. Over a run shorter than a few periods of the
+        lowest drawn frequency the RMS seen varies with the seed: over 30 s at a 2 Hz bandwidth, 0.81-1.14 times
+        ``rms`` for 50 seeds (a term drawn near 0 Hz acts as an offset).
 
         ``rms`` has one entry per coordinate, or one for all of them with ``n_coordinates`` (the robot's
         ``n_dof``) saying how many to draw. A single entry without ``n_coordinates`` is drawn once, for one

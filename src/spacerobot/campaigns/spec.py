@@ -61,6 +61,7 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from pydantic import BeforeValidator, Field, ValidationError
 
+from .._frozen import freeze
 from .._toml_files import parse_toml, read_text, shipped_file, shipped_stems
 from ..errors import ConfigError
 from ..metrics import JOINT_METRICS
@@ -347,6 +348,10 @@ class CampaignSpec:
     coordinates: tuple[str, ...] = field(default=())
     #: stored trajectories: the variables and the stride (every stride-th record), or None
     trajectories: tuple[tuple[str, ...], int] | None = None
+
+    def __post_init__(self) -> None:  # the parsed files are read-only too (_frozen.py): the hash stays true
+        object.__setattr__(self, "raw", freeze(self.raw))
+        object.__setattr__(self, "base_raw", freeze(self.base_raw))
 
     @property
     def grid_columns(self) -> tuple[Column, ...]:

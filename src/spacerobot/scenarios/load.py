@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 from pydantic import ValidationError
 
+from .._frozen import freeze
 from .._toml_files import parse_toml, read_text
 from ..control.base import Controller
 from ..environment import Environment
@@ -48,7 +49,8 @@ class Scenario:
         q0, dq0: initial state [rad, rad/s]; solver: :class:`SolverSettings`.
         environment: the ``[environment]`` section (disturbance, measurement noise, input delay) as an
             :class:`~spacerobot.environment.Environment`, or None when the file has none (every part off).
-        raw: the parsed TOML (a plain dict), from which :meth:`override` and :meth:`to_toml` work.
+        raw: the parsed TOML, from which :meth:`override` and :meth:`to_toml` work; read-only
+            (:mod:`spacerobot._frozen`): change a copy with :meth:`override`.
         source: where it was read from (a path or "<string>").
     """
 
@@ -65,6 +67,9 @@ class Scenario:
     raw: Mapping[str, Any]
     source: str = "<string>"
     environment: Environment | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "raw", freeze(self.raw))  # a deep, read-only copy: _frozen.py
 
     @property
     def controller_type(self) -> str:
@@ -119,14 +124,6 @@ class Scenario:
     def to_toml(self) -> str:
         """The scenario as TOML text (the same data as the file, comments not kept); loads back identically."""
         return dumps_toml(self.raw)
-
-
-def _deep_copy(x: Any) -> Any:
-    if isinstance(x, Mapping):
-        return {k: _deep_copy(v) for k, v in x.items()}
-    if isinstance(x, list):
-        return [_deep_copy(v) for v in x]
-    return x
 
 
 def _spec_errors(raw: Mapping[str, Any]) -> tuple[ScenarioSpec | None, list[str]]:
@@ -194,7 +191,7 @@ def _from_dict(raw: Mapping[str, Any], source: str) -> Scenario:
     dq0.setflags(write=False)
     return Scenario(name=spec.name, title=spec.title, description=spec.description, robot=robot,
                     controller=controller, actuator=actuator, reference=reference, q0=q0, dq0=dq0,
-                    solver=solver, raw=_deep_copy(dict(raw)), source=source, environment=environment)
+                    solver=solver, raw=raw, source=source, environment=environment)
 
 
 def _with_overrides(raw: Mapping[str, Any], overrides: Sequence[str], source: str) -> Scenario:

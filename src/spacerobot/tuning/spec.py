@@ -77,6 +77,7 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from pydantic import BeforeValidator, Field, ValidationError
 
+from .._frozen import freeze
 from .._toml_files import parse_toml, read_text, shipped_file, shipped_stems
 from ..campaigns.requirement import BOOL_METRICS, PER_COORDINATE, Requirement, parse_requirement
 from ..campaigns.spec import (
@@ -245,6 +246,9 @@ class Plant:
     name: str
     raw: Mapping[str, Any]
 
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "raw", freeze(self.raw))  # read-only (_frozen.py)
+
 
 @dataclass(frozen=True, eq=False)
 class TuneSpec:
@@ -280,6 +284,10 @@ class TuneSpec:
     source: str = "<string>"
     #: caveats to print before a search starts (plants on which dopri5 chatters: sim/chatter.py)
     notes: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:  # the parsed files are read-only too (_frozen.py): the hash stays true
+        object.__setattr__(self, "raw", freeze(self.raw))
+        object.__setattr__(self, "base_raw", freeze(self.base_raw))
 
     @property
     def dim(self) -> int:
