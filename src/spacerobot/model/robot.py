@@ -55,6 +55,9 @@ class Robot:
         lengths: body lengths [m], > 0.
         com_offsets: distance of each body's CoM from its proximal end [m], 0 <= d_i <= l_i.
 
+    ``masses`` sets the number of bodies, so it must list every one; ``inertias``, ``lengths`` and
+    ``com_offsets`` may each be one number for every body (``Robot(masses=[40, 4, 3], inertias=1.0, ...)``).
+
     The object is immutable; all derived quantities (barycentric vectors, packed kernel parameters) are
     computed once at construction.
     """
