@@ -9,9 +9,10 @@ from pathlib import Path
 from typing import Any
 
 from ._files import atomic_write
+from ._user_code import changed_code
 from .errors import ConfigError
 
-__all__ = ["check_resumable", "package_version", "read_manifest", "write_json"]
+__all__ = ["check_resumable", "check_user_code", "package_version", "read_manifest", "write_json"]
 
 
 def package_version() -> str:
@@ -53,3 +54,18 @@ def check_resumable(out: Path, manifest: dict[str, Any], spec_hash: str, what: s
     if manifest.get("package_version") != package_version():
         raise ConfigError(f"--out {out}: was started by spacerobot {manifest.get('package_version')}, this is "
                           f"{package_version()}; finish it with that version or start a new folder")
+
+
+def check_user_code(where: str, manifest: dict[str, Any], now: dict[str, str], what: str) -> None:
+    """Refuse, with a one-line ConfigError, to resume into ``out`` when the user's own code behind the spec (a
+    controller or reference class named by import path: :func:`spacerobot._user_code.user_code`) is not the code
+    the folder's rows were made with: its table would mix two laws under one name. ``where`` begins the message
+    (e.g. ``"out folder runs/"``). A manifest without the record (written before it existed) is not checked."""
+    recorded = manifest.get("user_code")
+    if not isinstance(recorded, dict):
+        return
+    changed = changed_code(recorded, now)
+    if changed:
+        raise ConfigError(f"{where}: its {what} was made with other code in {', '.join(changed)} (the source "
+                          "changed since; its rows would mix two versions of the law); use another folder, "
+                          "restore that code to resume, or delete the folder to start over")

@@ -24,8 +24,9 @@ from typing import Any
 import pandas as pd
 
 from .._files import atomic_write
-from .._manifest import check_resumable, package_version, write_json
+from .._manifest import check_resumable, check_user_code, package_version, write_json
 from .._manifest import read_manifest as read_folder_manifest
+from .._user_code import user_code
 from ..errors import ConfigError
 from .spec import TuneSpec
 
@@ -48,7 +49,9 @@ def open_folder(out: str | os.PathLike[str], spec: TuneSpec) -> bool:
     if d.exists() and not d.is_dir():
         raise ConfigError(f"--out {d}: exists and is not a folder")
     if (d / MANIFEST).exists():
-        check_resumable(d, read_manifest(d), spec.hash, "tuning run")
+        m = read_manifest(d)
+        check_resumable(d, m, spec.hash, "tuning run")
+        check_user_code(f"--out {d}", m, user_code(spec.base.controller, spec.base.reference), "tuning run")
         for sub in ("runs", "evals"):
             for tmp in (d / sub).glob(".tmp-*"):
                 tmp.unlink(missing_ok=True)
@@ -61,6 +64,7 @@ def open_folder(out: str | os.PathLike[str], spec: TuneSpec) -> bool:
         "format": FORMAT, "name": spec.name, "title": spec.title, "spec_hash": spec.hash,
         "package_version": package_version(), "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "spec": dict(spec.raw),
         "spec_source": spec.source, "base_scenario": dict(spec.base_raw),
+        "user_code": user_code(spec.base.controller, spec.base.reference),
         "gains": [{"name": g.name, "paths": list(g.paths), "low": g.low, "high": g.high, "scale": g.scale}
                   for g in spec.gains],
         "plants": [p.name for p in spec.plants], "sessions": []})
