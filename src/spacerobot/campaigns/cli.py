@@ -91,6 +91,8 @@ def run_cmd(
         raise ConfigError(f"--runs: must be >= 1, got {runs}")
     scheduler_address(scheduler)  # a malformed address fails at once, not after the spec's checks (seconds)
     sp = resolve(spec, runs=runs)
+    for note in sp.notes:
+        sys.stderr.write(f"spacerobot: note: {note}\n")
     t0 = time.perf_counter()
     with _progress_bar() as bar:
         task = None

@@ -69,6 +69,7 @@ from ..result import coordinate_names
 from ..scenarios import Scenario, get_path, set_path, shipped_names, shipped_text
 from ..scenarios import from_dict as scenario_from_dict
 from ..scenarios.errors import format_errors, join_messages
+from ..scenarios.notes import preset_per_plant_note
 from ..scenarios.paths import canonical
 from ..scenarios.types import Int, OptNum, Spec, Text, Texts, Vec, is_number, show
 from ..sim.chatter import chatter_reason
@@ -348,6 +349,8 @@ class CampaignSpec:
     coordinates: tuple[str, ...] = field(default=())
     #: stored trajectories: the variables and the stride (every stride-th record), or None
     trajectories: tuple[tuple[str, ...], int] | None = None
+    #: caveats to print before the runs start (scenarios.notes.preset_per_plant_note)
+    notes: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:  # the parsed files are read-only too (_frozen.py): the hash stays true
         object.__setattr__(self, "raw", freeze(self.raw))
@@ -668,11 +671,15 @@ def _from_dict(raw: Mapping[str, Any], *, base_dir: Path | None, runs: int | Non
     if spec.trajectories is not None:
         traj = _trajectories(spec.trajectories)
     data["runs"] = n_runs
+    notes = ()
+    if any(canonical(t.path).startswith("robot.") for c in columns for t in c.targets):
+        note = preset_per_plant_note(base, "run")
+        notes = (note,) if note else ()
     return CampaignSpec(name=spec.name, title=spec.title, description=spec.description, scenario=spec.scenario,
                         base=base, columns=tuple(columns), runs=n_runs, seed=spec.seed, chunk_size=spec.chunk_size,
                         sampling=spec.sampling, requirement=req, worst_by=spec.report.worst_by,
                         n_worst=spec.report.n_worst, raw=_plain(data), base_raw=_plain(braw), source=source,
-                        coordinates=coords, trajectories=traj)
+                        coordinates=coords, trajectories=traj, notes=notes)
 
 
 def _method_given(raw: Mapping[str, Any]) -> bool:

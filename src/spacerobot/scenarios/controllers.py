@@ -524,15 +524,19 @@ def _robot_tables(cls: type[Controller], table: Mapping[str, Any], path: str) ->
     for key, value in table.items():
         hint = hints.get(key)
         if isinstance(value, dict) and (hint is Robot or Robot in typing.get_args(hint)):
-            where = f"{path}.{key}"
-            wrapper = create_model("_RobotTable", __base__=Spec, section=(RobotSpec, ...))
-            try:
-                spec = wrapper.model_validate({"section": value}).section
-            except ValidationError as exc:
-                msgs = format_errors(exc, wrapper, {"section": value})
-                raise ConfigError("; ".join(where + m.removeprefix("section") for m in msgs)) from None
-            out[key] = robot(spec, where)
+            out[key] = _robot_from_table(value, f"{path}.{key}")
     return out
+
+
+def _robot_from_table(value: Mapping[str, Any], where: str) -> Robot:
+    """A ``[robot]``-like sub-table (e.g. ``[controller.nominal]``) as a Robot, its problems named by key."""
+    wrapper = create_model("_RobotTable", __base__=Spec, section=(RobotSpec, ...))
+    try:
+        spec = wrapper.model_validate({"section": value}).section
+    except ValidationError as exc:
+        msgs = format_errors(exc, wrapper, {"section": value})
+        raise ConfigError("; ".join(where + m.removeprefix("section") for m in msgs)) from None
+    return robot(spec, where)
 
 
 def _plugin_preset(cls: type[Controller], table: Mapping[str, Any], path: str, plant: Robot | None) -> Controller:
@@ -555,6 +559,10 @@ def _plugin_preset(cls: type[Controller], table: Mapping[str, Any], path: str, p
             design = plant
         if design is None:
             raise ConfigError(f"{path}.preset: no robot to design the gains for (give [{path}.nominal])")
+        if isinstance(design, Mapping):  # [controller.nominal] of a class without a Robot field: the preset's robot
+            design = _robot_from_table(design, f"{path}.nominal")
+            if "nominal" in own:
+                kw["nominal"] = design
         args = (design,)
     direct = {k: v for k, v in kw.items() if takes_any or k in own}
     late = {k: v for k, v in kw.items() if k not in direct}

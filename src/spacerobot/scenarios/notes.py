@@ -18,7 +18,7 @@ from ..model import Robot
 from ..sim.chatter import chatter_reason
 from .build import SolverSettings
 
-__all__ = ["environment_summary", "scenario_notes"]
+__all__ = ["environment_summary", "preset_per_plant_note", "scenario_notes"]
 
 _DEAD_ZONE_FIELDS = ("b_right", "b_left", "h_right", "h_left")
 
@@ -73,6 +73,19 @@ def _preset_note(sc: _ScenarioLike) -> str | None:
         return None
     return (f"controller.preset = {table['preset']!r} designs the {table.get('type', '')} gains for the plant "
             "[robot] itself (no [controller.nominal] given): they use the true inertia, not a model of it")
+
+
+def preset_per_plant_note(sc: _ScenarioLike, what: str) -> str | None:
+    """For a study that varies the plant (a campaign's runs, a tuning run's plants: ``what``): the base
+    scenario's preset without ``[controller.nominal]`` designs the gains anew for each plant, from its true
+    inertia, so the study does not test one set of gains against plant uncertainty. None otherwise."""
+    if _preset_note(sc) is None:
+        return None
+    table = sc.raw.get("controller", {})
+    return (f"controller.preset = {table['preset']!r} of the base scenario has no [controller.nominal], so it "
+            f"designs the {table.get('type', '')} gains anew for each {what}'s own [robot], from its true inertia: "
+            f"the {what}s do not test one set of gains against the plant's uncertainty; give [controller.nominal] "
+            "to design them once")
 
 
 def _chatter_note(sc: _ScenarioLike) -> str | None:

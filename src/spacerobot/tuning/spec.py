@@ -95,6 +95,7 @@ from ..result import coordinate_names
 from ..scenarios import Scenario, get_path, set_path
 from ..scenarios import from_dict as scenario_from_dict
 from ..scenarios.errors import format_errors, join_messages
+from ..scenarios.notes import preset_per_plant_note
 from ..scenarios.types import Int, Num, OptNum, Spec, Text, Texts, is_number, show
 from ..sim.chatter import chatter_reason
 
@@ -516,6 +517,9 @@ def _from_dict(raw: Mapping[str, Any], *, base_dir: Path | None, budget: int | N
             raise ConfigError(f"gain bounds: the scenario with every gain at its {which} bound is invalid: "
                               f"{exc}") from None
     plants, notes = _plants(spec, braw)
+    if any(p.raw.get("robot") != braw.get("robot") for p in plants):
+        note = preset_per_plant_note(base, "plant")
+        notes = notes + ((note,) if note else ())
     return TuneSpec(**{**tmp.__dict__, "plants": plants, "notes": notes})
 
 
