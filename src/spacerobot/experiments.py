@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from ._files import OUTPUT_MARKERS, check_replaceable, commit_folder, tmp_sibling
+from ._workers import exit_with_parent
 from .control.funnel import Funnel
 from .errors import warm_up_run
 from .metrics import RunMetrics, compute_metrics, write_metrics
@@ -146,7 +147,9 @@ ProgressCallback = Callable[[str, str, int, int], None]  # (phase, item, done, t
 
 def _pool(jobs: int) -> ProcessPoolExecutor:
     method = "fork" if sys.platform.startswith("linux") else "spawn"
-    return ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context(method))
+    # the workers end with this process, also after a kill -9 of it (_workers.py)
+    return ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context(method), initializer=exit_with_parent,
+                               initargs=(os.getpid(),))
 
 
 def _stop_workers(pool: ProcessPoolExecutor) -> None:

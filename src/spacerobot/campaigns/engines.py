@@ -16,6 +16,7 @@ from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import Executor, Future, ProcessPoolExecutor
 from dataclasses import dataclass, field
 
+from .._workers import exit_with_parent
 from ..errors import ConfigError
 
 __all__ = ["Engine", "engine", "environ", "failure_hint", "set_numba_threads", "usable_cores"]
@@ -36,36 +37,12 @@ def set_numba_threads(k: int | None) -> None:
     _THREADS_SET = True
 
 
-#: seconds between a pool worker's checks that its parent is still alive
-PARENT_POLL_S = 0.5
-
-
-def worker_init(threads: int) -> None:
+def worker_init(threads: int, parent: int) -> None:
     """Process-pool initializer: Ctrl-C is the parent's business; set the Numba thread count; exit when the
-    parent is gone (:func:`exit_with_parent`)."""
+    parent (pid ``parent``) is gone (:func:`spacerobot._workers.exit_with_parent`)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    exit_with_parent()
+    exit_with_parent(parent)
     set_numba_threads(threads)
-
-
-def exit_with_parent(poll_s: float = PARENT_POLL_S) -> None:
-    """Start a daemon thread that ends this process (``os._exit``) once its parent has died.
-
-    A ``kill -9`` of the campaign (or an out-of-memory kill) gives the pool no chance to stop its workers: they
-    were re-parented and stayed blocked on their call queue forever, holding ~300 MB each. The parent's death
-    shows as ``os.getppid()`` changing (to 1 or a subreaper)."""
-    import threading
-    import time
-
-    parent = os.getppid()
-
-    def watch() -> None:
-        while True:
-            time.sleep(poll_s)
-            if os.getppid() != parent:
-                os._exit(1)
-
-    threading.Thread(target=watch, name="spacerobot-exit-with-parent", daemon=True).start()
 
 
 # -- executors --------------------------------------------------------------------------------------------------
@@ -137,7 +114,7 @@ def _process_pool(workers: int | None) -> Engine:
     n = int(workers) if workers is not None else cores
     threads = max(1, cores // n)
     pool = ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn"), initializer=worker_init,
-                               initargs=(threads,))
+                               initargs=(threads, os.getpid()))
 
     def close(aborting: bool) -> None:
         if not aborting:
