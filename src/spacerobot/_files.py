@@ -130,6 +130,16 @@ def _check_writable(out: Path) -> None:
         raise ConfigError(f"cannot write {out}: {exc.strerror or exc} (in {anc})") from None
 
 
+#: what atomic_write and animate's mkstemp leave when a kill stops them mid-write: ``.tmp-`` and 8 random characters
+_LEFTOVER = re.compile(r"^\.tmp-[a-z0-9_]{8}(\.[A-Za-z0-9]+)?$")
+
+
+def _leftover(relative: str) -> bool:
+    """True for a temporary file spacerobot's own interrupted write left (not the user's: replaced with the
+    folder like the files it lists)."""
+    return bool(_LEFTOVER.match(Path(relative).name))
+
+
 def check_replaceable(out: Path) -> None:
     """Refuse to replace anything but a missing or empty folder, or one that spacerobot wrote and nobody added to.
 
@@ -138,7 +148,7 @@ def check_replaceable(out: Path) -> None:
     (:data:`FILE_LIST`): a file added since (the user's notes, a figure saved beside the results, a file copied
     in) is never deleted by replacing the folder; the replacement is refused, naming the files. A file spacerobot
     itself wrote there later (an animation: :func:`record_written`) is on the list, and is replaced with the
-    folder.
+    folder, as is the temporary file of one of its own writes that a kill interrupted (``.tmp-xxxxxxxx.mp4``).
     """
     _check_writable(out)
     if not out.exists():
@@ -151,7 +161,7 @@ def check_replaceable(out: Path) -> None:
     listing = out / FILE_LIST
     if listing.is_file():
         written = set(listing.read_text(encoding="utf-8").splitlines())
-        added = [f for f in _files_under(out) if f not in written and f != FILE_LIST]
+        added = [f for f in _files_under(out) if f not in written and f != FILE_LIST and not _leftover(f)]
         if added:
             more = f" and {len(added) - 3} more" if len(added) > 3 else ""
             raise ConfigError(f"refusing to replace {out}: it holds files spacerobot did not write there "

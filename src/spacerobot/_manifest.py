@@ -12,7 +12,7 @@ from ._files import atomic_write
 from ._user_code import changed_code
 from .errors import ConfigError
 
-__all__ = ["check_resumable", "check_user_code", "package_version", "read_manifest", "write_json"]
+__all__ = ["check_resumable", "check_user_code", "is_skeleton", "package_version", "read_manifest", "write_json"]
 
 
 def package_version() -> str:
@@ -69,3 +69,16 @@ def check_user_code(where: str, manifest: dict[str, Any], now: dict[str, str], w
         raise ConfigError(f"{where}: its {what} was made with other code in {', '.join(changed)} (the source "
                           "changed since; its rows would mix two versions of the law); use another folder, "
                           "restore that code to resume, or delete the folder to start over")
+
+
+def is_skeleton(d: Path, subfolders: tuple[str, ...]) -> bool:
+    """True if ``d`` holds nothing but empty ``subfolders`` (and leftover ``.tmp-*`` files): what a creation
+    that stopped before its manifest was written leaves (a full disk, a kill). Such a folder is free again."""
+    for p in d.iterdir():
+        if p.name.startswith(".tmp-") and p.is_file():
+            continue
+        if not (p.name in subfolders and p.is_dir() and not p.is_symlink()):
+            return False
+        if any(not (q.name.startswith(".tmp-") and q.is_file()) for q in p.iterdir()):
+            return False
+    return True

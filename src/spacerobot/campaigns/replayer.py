@@ -7,6 +7,7 @@ file and evaluated exactly as the campaign's worker did. Its metrics must equal 
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 from dataclasses import dataclass
@@ -57,6 +58,33 @@ def campaign_spec(out: str | os.PathLike[str]) -> CampaignSpec:
     return spec
 
 
+_MARK = "written by `spacerobot campaign replay`"
+
+
+def _user_dest(path: Path, folder: Path) -> Path:
+    """A destination the user chose for a replayed scenario, checked: a ``.toml`` file, not inside the campaign
+    folder's own files (only its ``replay/``), and either new or a scenario an earlier replay wrote (its first
+    line says so). Anything else would be replaced by the scenario: a one-line ConfigError instead."""
+    if path.suffix != ".toml":
+        raise ConfigError(f"--out {path}: a replayed scenario is a .toml file; give a name ending in .toml")
+    with contextlib.suppress(OSError):
+        inside = path.resolve().parent.is_relative_to(folder.resolve())
+        if inside and not path.resolve().parent == (folder / "replay").resolve():
+            raise ConfigError(f"--out {path}: inside the campaign folder {folder}, where only replay/ is for "
+                              "replayed scenarios; choose a path outside it or under its replay/")
+    if path.is_dir():
+        raise ConfigError(f"--out {path}: is a folder; give the scenario file's name")
+    if path.exists():
+        try:
+            first = path.read_text(encoding="utf-8").split("\n", 1)[0]
+        except (OSError, UnicodeDecodeError):
+            first = ""
+        if _MARK not in first:
+            raise ConfigError(f"--out {path}: exists and is not a scenario that spacerobot campaign replay wrote; "
+                              "it is left as it is: choose another name")
+    return path
+
+
 def replay(out: str | os.PathLike[str], run_id: int, dest: str | os.PathLike[str] | None = None) -> ReplayResult:
     """Replay run ``run_id`` of the campaign in ``out``; the scenario goes to ``dest`` (default
     ``out/replay/run-<id>.toml``)."""
@@ -79,9 +107,9 @@ def replay(out: str | os.PathLike[str], run_id: int, dest: str | os.PathLike[str
     if not np.array_equal(np.asarray(draws), expected):
         raise ConfigError(f"run {run_id}: the table's draws differ from the spec's (the folder was changed)")
     raw = spec.variant_raw(int(run_id), draws)
-    path = Path(dest) if dest is not None else d / "replay" / f"run-{int(run_id):06d}.toml"
+    path = d / "replay" / f"run-{int(run_id):06d}.toml" if dest is None else _user_dest(Path(dest), d)
     said = ", ".join(f"{c.name} = {int(x) if c.is_integer else x!r}" for c, x in zip(spec.columns, draws, strict=True))
-    text = (f"# Run {run_id} of campaign {spec.name} ({d}), written by `spacerobot campaign replay`.\n"
+    text = (f"# Run {run_id} of campaign {spec.name} ({d}), {_MARK}.\n"
             f"# Draws: {said}\n" + dumps_toml(raw))
     atomic_write(path, lambda fh: fh.write(text.encode("utf-8")))
     try:

@@ -33,7 +33,7 @@ import numpy as np
 import pandas as pd
 
 from .._files import atomic_write
-from .._manifest import check_user_code, package_version, write_json
+from .._manifest import check_user_code, is_skeleton, package_version, write_json
 from .._manifest import read_manifest as read_folder_manifest
 from .._user_code import user_code
 from ..errors import ConfigError
@@ -137,7 +137,7 @@ def folder_state(out: str | os.PathLike[str], spec: CampaignSpec) -> str:
     if d.exists() and not d.is_dir():
         raise ConfigError(f"out folder {d}: exists and is not a folder")
     if not (d / MANIFEST).exists():
-        if d.is_dir() and any(d.iterdir()):
+        if d.is_dir() and any(d.iterdir()) and not is_skeleton(d, (RUNS,)):
             raise ConfigError(f"out folder {d}: exists, is not empty and holds no campaign; choose a new folder")
         return "new"
     m = read_manifest(d)
@@ -186,11 +186,13 @@ def open_folder(out: str | os.PathLike[str], spec: CampaignSpec) -> dict[str, An
     records the new run count, spec, hash and chunk list (the finished shards stay: their runs are the same)."""
     d = Path(out)
     state = folder_state(d, spec)
-    if state == "new":
-        (d / RUNS).mkdir(parents=True, exist_ok=True)
+    if state == "new":  # the manifest first: a folder is a campaign's from its first file on
+        d.mkdir(parents=True, exist_ok=True)
         m = manifest_for(spec)
         write_json(d / MANIFEST, m)
+        (d / RUNS).mkdir(exist_ok=True)
         return m
+    (d / RUNS).mkdir(exist_ok=True)
     for tmp in (d / RUNS).glob(".tmp-*"):
         tmp.unlink(missing_ok=True)
     m = read_manifest(d)

@@ -24,7 +24,7 @@ from typing import Any
 import pandas as pd
 
 from .._files import atomic_write
-from .._manifest import check_resumable, check_user_code, package_version, write_json
+from .._manifest import check_resumable, check_user_code, is_skeleton, package_version, write_json
 from .._manifest import read_manifest as read_folder_manifest
 from .._user_code import user_code
 from ..errors import ConfigError
@@ -53,13 +53,13 @@ def open_folder(out: str | os.PathLike[str], spec: TuneSpec) -> bool:
         check_resumable(d, m, spec.hash, "tuning run")
         check_user_code(f"--out {d}", m, user_code(spec.base.controller, spec.base.reference), "tuning run")
         for sub in ("runs", "evals"):
+            (d / sub).mkdir(exist_ok=True)
             for tmp in (d / sub).glob(".tmp-*"):
                 tmp.unlink(missing_ok=True)
         return True
-    if d.is_dir() and any(d.iterdir()):
+    if d.is_dir() and any(d.iterdir()) and not is_skeleton(d, ("runs", "evals")):
         raise ConfigError(f"--out {d}: exists, is not empty and holds no tuning run; choose a new folder")
-    (d / "runs").mkdir(parents=True, exist_ok=True)
-    (d / "evals").mkdir(parents=True, exist_ok=True)
+    d.mkdir(parents=True, exist_ok=True)  # the manifest first: a folder is a tuning run's from its first file on
     write_json(d / MANIFEST, {
         "format": FORMAT, "name": spec.name, "title": spec.title, "spec_hash": spec.hash,
         "package_version": package_version(), "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "spec": dict(spec.raw),
@@ -68,6 +68,8 @@ def open_folder(out: str | os.PathLike[str], spec: TuneSpec) -> bool:
         "gains": [{"name": g.name, "paths": list(g.paths), "low": g.low, "high": g.high, "scale": g.scale}
                   for g in spec.gains],
         "plants": [p.name for p in spec.plants], "sessions": []})
+    (d / "runs").mkdir(exist_ok=True)
+    (d / "evals").mkdir(exist_ok=True)
     return False
 
 

@@ -1,0 +1,117 @@
+"""File safety found by the interruption probe (session 15): nothing a user or a campaign saved is replaced.
+
+1. ``campaign replay DIR RUN --out PATH`` replaced whatever PATH was, the campaign's own manifest.json included
+   (every later command then said "manifest.json: damaged"), or the user's notes. A chosen PATH must now end in
+   .toml, lie outside the campaign folder's own files (its replay/ is fine), and be new or a scenario an earlier
+   replay wrote. The negative controls: a new name, and a second replay onto the first one's file, work.
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import pytest
+
+from spacerobot import campaigns
+from spacerobot.errors import ConfigError
+
+SPEC = '''schema_version = 1
+name = "tiny"
+title = "tiny"
+scenario = "pd"
+runs = 2
+seed = 1
+overrides = ["solver.t_final=0.5"]
+[[parameter]]
+path = "plant.masses[1]"
+distribution = "uniform"
+low = -0.1
+high = 0.1
+mode = "relative"
+'''
+
+
+@pytest.fixture(scope="module")
+def folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    home = tmp_path_factory.mktemp("replay")
+    (home / "tiny.toml").write_text(SPEC, encoding="utf-8")
+    with ThreadPoolExecutor(1) as ex:
+        campaigns.run_campaign(home / "tiny.toml", home / "c", executor=ex, report=False)
+    return home
+
+
+def test_replay_refuses_to_replace_what_it_did_not_write(folder: Path) -> None:
+    out = folder / "c"
+    manifest = (out / "manifest.json").read_bytes()
+    notes = folder / "notes.toml"
+    notes.write_text("# my notes\n", encoding="utf-8")
+    for dest, said in [(out / "manifest.json", "a .toml file"), (folder / "notes.txt", "a .toml file"),
+                       (out / "runs" / "x.toml", "inside the campaign folder"),
+                       (notes, "is not a scenario that spacerobot campaign replay wrote"),
+                       (folder, "a .toml file")]:
+        with pytest.raises(ConfigError, match=said):
+            campaigns.replay(out, 1, dest)
+    assert (out / "manifest.json").read_bytes() == manifest and notes.read_text(encoding="utf-8") == "# my notes\n"
+    # negative controls: a new file, the same file again (a replay's own), and the folder's replay/
+    first = campaigns.replay(out, 1, folder / "r1.toml")
+    assert first.reproduces and first.path.read_text(encoding="utf-8").startswith("# Run 1 of campaign tiny")
+    assert campaigns.replay(out, 0, folder / "r1.toml").reproduces
+    assert campaigns.replay(out, 0, out / "replay" / "mine.toml").reproduces
+    assert campaigns.replay(out, 0).path == out / "replay" / "run-000000.toml"
+
+
+def test_a_folder_left_by_a_creation_that_stopped_before_its_manifest_is_free_again(folder: Path) -> None:
+    """2. A full disk (or a kill) between creating ``runs/`` and writing the manifest left a folder that the same
+    command then refused for ever ("exists, is not empty and holds no campaign"). The manifest is now written
+    first, and such a skeleton (empty ``runs/``, ``evals/``, leftover ``.tmp-*``) counts as free."""
+    from spacerobot import tuning
+    from spacerobot.campaigns.store import folder_state
+    from spacerobot.tuning.store import open_folder as open_tuning
+
+    spec = campaigns.load(folder / "tiny.toml")
+    skel = folder / "skel"
+    (skel / "runs").mkdir(parents=True)
+    (skel / "runs" / ".tmp-abc.parquet").write_bytes(b"half")
+    assert folder_state(skel, spec) == "new"
+    with ThreadPoolExecutor(1) as ex:
+        res = campaigns.run_campaign(spec, skel, executor=ex, report=False)
+    assert len(res.table) == 2
+    tspec = tuning.load_shipped("pd_uncertain_100nm", budget=4)
+    tskel = folder / "tskel"
+    (tskel / "runs").mkdir(parents=True)
+    (tskel / "evals").mkdir()
+    assert open_tuning(tskel, tspec) is False and (tskel / "manifest.json").is_file()
+    # negative controls: anything else in the folder is the user's, and refused as before
+    for name, mine in [("user1", "runs/data.csv"), ("user2", "notes.txt"), ("user3", "evals/x.parquet")]:
+        (folder / name / mine).parent.mkdir(parents=True, exist_ok=True)
+        (folder / name / mine).write_text("mine", encoding="utf-8")
+        with pytest.raises(ConfigError, match="holds no campaign"):
+            folder_state(folder / name, spec)
+    with pytest.raises(ConfigError, match="holds no tuning run"):
+        open_tuning(folder / "user2", tspec)
+
+
+def test_a_killed_writes_temporary_file_does_not_block_the_next_run(tmp_path: Path) -> None:
+    """3. A SIGKILLed ``spacerobot animate`` left ``.tmp-txa_29ln.mp4`` in the run folder, and the next ``run``
+    into it refused, blaming the user ("holds files spacerobot did not write there"). Such a leftover of
+    spacerobot's own atomic writes is replaced with the folder; a user's file, even one named like a temporary,
+    is still refused (negative controls)."""
+    from spacerobot._files import commit_folder, tmp_sibling
+
+    out = tmp_path / "o"
+    tmp = tmp_sibling(out)
+    (tmp / "run.json").write_text("{}")
+    commit_folder(tmp, out)
+    (out / ".tmp-txa_29ln.mp4").write_bytes(b"half an mp4")
+    tmp = tmp_sibling(out)
+    (tmp / "run.json").write_text('{"new": 1}')
+    commit_folder(tmp, out)
+    assert sorted(p.name for p in out.iterdir()) == [".spacerobot-files", "run.json"]
+    for mine in (".tmp-my-notes.txt", "tmp-abcdefgh.mp4"):
+        (out / mine).write_text("mine")
+        tmp = tmp_sibling(out)
+        (tmp / "run.json").write_text("{}")
+        with pytest.raises(ConfigError, match="holds files spacerobot did not write there"):
+            commit_folder(tmp, out)
+        (out / mine).unlink()
