@@ -100,3 +100,31 @@ def test_the_handler_waits_until_the_main_thread_is_out_of_llvmlites_callbacks()
     # negative control: in ordinary code the handler raises at once
     with pytest.raises(KeyboardInterrupt):
         _Interrupt.handler(signal.SIGINT, sys._getframe())
+
+
+def _early(cmd: list[str], tmp_path: Path, delay: float = 0.25) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONPATH": str(ROOT / "src"), "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    proc = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    time.sleep(delay)  # the package is still importing (Numba, SciPy: over a second)
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=120)
+    return subprocess.CompletedProcess(cmd, proc.returncode, stdout, stderr)
+
+
+def test_ctrl_c_while_the_command_is_still_starting_is_one_line(tmp_path):
+    """A Ctrl-C in the first second or two, while the package imports, printed the import machinery's traceback
+    and exited -2 (interruption probe): the handler of cli.main did not exist yet. spacerobot._start_guard sets
+    one for that window when the process is the command. Imported as a library, a Ctrl-C is still Python's
+    KeyboardInterrupt (the negative control)."""
+    script = Path(sys.executable).parent / "spacerobot"
+    commands = [[sys.executable, "-m", "spacerobot.cli", "run", "pd", "--no-figures", "--out", "o"]]
+    if script.is_file():
+        commands.append([str(script), "run", "pd", "--no-figures", "--out", "o"])
+    for cmd in commands:
+        p = _early(cmd, tmp_path)
+        assert p.returncode == 130, (cmd, p.returncode, p.stderr[-2000:])
+        assert "Traceback" not in p.stderr and p.stderr.strip().count("\n") == 0, p.stderr[-2000:]
+        assert p.stderr.startswith("spacerobot: error: interrupted"), p.stderr
+        assert not (tmp_path / "o").exists()
+    lib = _early([sys.executable, "-c", "import spacerobot, time; time.sleep(30)"], tmp_path)
+    assert lib.returncode != 130 and "KeyboardInterrupt" in lib.stderr

@@ -26,7 +26,7 @@ from spacerobot.scenarios import from_dict, shipped_text
 from spacerobot.scenarios.schema import dumps_toml
 
 sys.path.insert(0, str(Path(__file__).parent / "user_controllers"))
-import mistakes as M  # noqa: E402, N812
+import mistakes as M  # noqa: N812
 
 NOMINAL = {"masses": [30.0, 3.0, 2.0], "inertias": [12.0, 1.0, 1.0], "lengths": [1.0, 1.0, 1.0],
            "com_offsets": [0.5, 0.5, 0.5]}

@@ -9,7 +9,10 @@ Quick start::
     res.plot("errors")
 """
 
-from . import _jit_cache as _jit_cache  # first: clears a stale Numba cache before any kernel is imported
+from . import _start_guard as _start_guard  # first: a Ctrl-C while the command starts is one line, exit 130
+
+# isort: split
+from . import _jit_cache as _jit_cache  # clears a stale Numba cache before any kernel is imported
 from . import animation
 from .actuators import Actuator, DeadZone, Saturation
 from .control import (

@@ -1,0 +1,43 @@
+"""Ctrl-C while the ``spacerobot`` command is still starting: one line and exit 130, not a traceback.
+
+The command line turns an interruption into one line (cli.main), but its handler exists only once the package
+and its dependencies are imported, which takes one to two seconds (Numba, SciPy, Matplotlib). A Ctrl-C in that
+window printed the import machinery's traceback and exited -2. :func:`install`, run when this module is
+imported (the first thing the package imports), sets a handler for that window when this process is the command
+(the ``spacerobot`` script or ``python -m spacerobot``); cli.main replaces it with its own. Imported as a
+library, nothing changes.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+from typing import Any
+
+__all__ = ["install", "running_as_cli"]
+
+_LINE = b"spacerobot: error: interrupted while starting; nothing was run or written\n"
+
+
+def running_as_cli() -> bool:
+    """True if this process is the ``spacerobot`` command (its script, ``python -m spacerobot`` or
+    ``python -m spacerobot.cli``)."""
+    if sys.argv and os.path.basename(sys.argv[0]) in ("spacerobot", "spacerobot.exe"):
+        return True
+    orig = list(getattr(sys, "orig_argv", ()))
+    return "-m" in orig and orig[orig.index("-m") + 1:orig.index("-m") + 2] in (["spacerobot"], ["spacerobot.cli"])
+
+
+def _interrupted(signum: int, frame: Any) -> None:
+    os.write(2, _LINE)
+    os._exit(130)  # nothing has started that needs cleaning up
+
+
+def install() -> None:
+    """Set the start-up handler if this process is the command and SIGINT still has Python's default handler."""
+    if running_as_cli() and signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+        signal.signal(signal.SIGINT, _interrupted)
+
+
+install()
