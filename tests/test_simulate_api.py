@@ -303,10 +303,8 @@ def test_batch_table_holds_only_recorded_rows_and_works_without_per_run_results(
     assert set(df["status"]) == {"ok", "diverged"}
     first = df[df["run"] == 0]
     np.testing.assert_array_equal(first["e_joint2"].to_numpy(), batch.e[0, :, 2])
-    single = simulate(q0=Q0, **common).to_dataframe()  # the same signal columns as a single run's table, in order
-    assert [c for c in df.columns if c not in ("run", "status")] == [c for c in single.columns
-                                                                     if c.split("_")[0] in ("t", "q", "dq", "qd", "e",
-                                                                                            "v", "tau")]
+    single = simulate(q0=Q0, **common).to_dataframe()  # the same columns as a single run's table, in order
+    assert [c for c in df.columns if c not in ("run", "status")] == list(single.columns)
     np.testing.assert_array_equal(first["dq_base"].to_numpy(), single["dq_base"].to_numpy())
     with pytest.raises(ConfigError, match="keep_results=False"):
         batch[0]

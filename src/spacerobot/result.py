@@ -45,6 +45,25 @@ def table_columns(m: int) -> list[str]:
     return ["t"] + [f"{key}_{name}" for key in _TABLE_SIGNALS for name in coordinate_names(m)]
 
 
+def table_dict(t: np.ndarray, signals: dict[str, np.ndarray], z: np.ndarray,
+               state_labels: Sequence[str]) -> dict[str, np.ndarray]:
+    """The columns of :meth:`SimulationResult.to_dataframe` for one run, in order: ``t``, the
+    :func:`table_columns` of ``signals`` (each (N, m), keyed by q, dq, qd, dqd, ddqd, e, de, v, tau), then one
+    column per controller state, named by ``state_labels`` (``z0``, ``z1``, ... if there are none)."""
+    m = signals["q"].shape[1]
+    cols: dict[str, np.ndarray] = {"t": t}
+    for key in _TABLE_SIGNALS:
+        for j, name in enumerate(coordinate_names(m)):
+            cols[f"{key}_{name}"] = signals[key][:, j]
+    labels = tuple(state_labels) or tuple(f"z{i}" for i in range(z.shape[1]))
+    problem = state_label_problem(labels, m)
+    if problem is not None:  # simulate() refuses such labels: a result from elsewhere (an edited file)
+        raise ConfigError(f"this result's state labels {problem}: rename them to tabulate it")
+    for j, name in enumerate(labels):
+        cols[name] = z[:, j]
+    return cols
+
+
 def state_label_problem(labels: tuple[str, ...], m: int) -> str | None:
     """Why ``labels`` cannot name the controller's state columns of a result table (None if they can): each
     must be distinct and none may be one of :func:`table_columns` (it would overwrite that column)."""
@@ -188,18 +207,8 @@ class SimulationResult:
         """One row per record time; columns ``q_base``, ``dq_joint1``, ``e_base``, ``v_...``, ``tau_...``, ``z..``."""
         import pandas as pd
 
-        cols: dict[str, np.ndarray] = {"t": self.t}
-        for key in _TABLE_SIGNALS:
-            arr = getattr(self, key)
-            for j, name in enumerate(self.names):
-                cols[f"{key}_{name}"] = arr[:, j]
-        labels = self.state_labels or tuple(f"z{i}" for i in range(self.z.shape[1]))
-        problem = state_label_problem(tuple(labels), self.n_dof)
-        if problem is not None:  # simulate() refuses such labels: a result from elsewhere (an edited file)
-            raise ConfigError(f"this result's state labels {problem}: rename them to tabulate it")
-        for j, name in enumerate(labels):
-            cols[name] = self.z[:, j]
-        df = pd.DataFrame(cols)
+        df = pd.DataFrame(table_dict(self.t, {key: getattr(self, key) for key in _TABLE_SIGNALS}, self.z,
+                                     self.state_labels))
         df.attrs["status"] = self.status
         return df
 

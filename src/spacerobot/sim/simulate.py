@@ -33,7 +33,7 @@ from ..errors import (
 )
 from ..model import Robot
 from ..reference import Reference, SumOfSines
-from ..result import SimulationResult, coordinate_names, read_only_fields
+from ..result import SimulationResult, read_only_fields, table_dict
 from . import contract, driver, streaming
 from .chatter import chatter_reason
 from .options import SolverOptions
@@ -361,7 +361,8 @@ def simulate_metrics(
     return simulate(robot, controller, reference, metrics=request, **kwargs)
 
 
-_BATCH_ARRAYS = ("t", "q", "dq", "z", "qd", "v", "tau", "status_time", "n_recorded")  #: read-only in a BatchResult
+#: read-only in a BatchResult
+_BATCH_ARRAYS = ("t", "q", "dq", "z", "qd", "dqd", "ddqd", "v", "tau", "status_time", "n_recorded")
 
 
 @dataclass(frozen=True, eq=False)
@@ -373,6 +374,8 @@ class BatchResult:
     ``status_time`` say when and why it stopped.
 
     Every array is read-only, as in :class:`SimulationResult` (a read-only view: nothing is copied).
+    ``state_labels`` names the columns of ``z`` (as :attr:`SimulationResult.state_labels`; kept also with
+    ``keep_results=False``). ``dqd`` and ``ddqd`` are NaN in a batch built by hand without them.
     """
 
     t: np.ndarray  #: (N,) common record times [s]
@@ -386,8 +389,15 @@ class BatchResult:
     status_time: np.ndarray  #: (R,) when each run stopped [s] (t_final if it completed)
     n_recorded: np.ndarray  #: (R,) how many rows of each run are real records
     results: tuple[SimulationResult, ...]
+    dqd: np.ndarray | None = None  #: (R, N, m) reference rates [rad/s]
+    ddqd: np.ndarray | None = None  #: (R, N, m) reference accelerations [rad/s^2]
+    state_labels: tuple[str, ...] = ()  #: names of the nz controller states (default z0, z1, ...)
 
     def __post_init__(self) -> None:
+        for k in ("dqd", "ddqd"):
+            if getattr(self, k) is None:
+                object.__setattr__(self, k, np.full(np.shape(self.qd), np.nan))
+        object.__setattr__(self, "state_labels", tuple(self.state_labels))
         read_only_fields(self, _BATCH_ARRAYS)
         object.__setattr__(self, "status", tuple(self.status))
         object.__setattr__(self, "results", tuple(self.results))
@@ -408,22 +418,32 @@ class BatchResult:
         e.setflags(write=False)
         return e
 
+    @property
+    def de(self) -> np.ndarray:
+        """Error rates dq - dq_d [rad/s], (R, N, m) (read-only)."""
+        de = self.dq - self.dqd
+        de.setflags(write=False)
+        return de
+
     def to_dataframe(self) -> pd.DataFrame:
-        """A long table: one row per (run, record) that was really recorded, columns ``run``, ``t``, ``status``
-        and ``q_*``, ``dq_*``, ``qd_*``, ``e_*``, ``v_*``, ``tau_*`` per coordinate (base, joint1, ...) [rad, rad/s,
-        rad, rad, N m, N m], in :meth:`SimulationResult.to_dataframe`'s order."""
+        """A long table: one row per (run, record) that was really recorded, columns ``run`` and ``status``
+        besides the columns of :meth:`SimulationResult.to_dataframe`, in its order: ``t``, then ``q_*``, ``dq_*``,
+        ``qd_*``, ``dqd_*``, ``ddqd_*``, ``e_*``, ``de_*``, ``v_*``, ``tau_*`` per coordinate (base, joint1, ...)
+        [rad, rad/s, rad, rad/s, rad/s^2, rad, rad/s, N m, N m], then one column per controller state, named by
+        :attr:`state_labels`. Run r's rows (without ``run`` and ``status``) are ``self[r].to_dataframe()``."""
         import pandas as pd
 
-        names = coordinate_names(self.q.shape[2])
+        signals = {"q": self.q, "dq": self.dq, "qd": self.qd, "dqd": self.dqd, "ddqd": self.ddqd, "e": self.e,
+                   "de": self.de, "v": self.v, "tau": self.tau}
         frames = []
         for r in range(len(self)):
             k = int(self.n_recorded[r])
-            cols: dict[str, Any] = {"run": np.full(k, r), "t": self.t[:k], "status": [str(self.status[r])] * k}
-            for key, arr in (("q", self.q), ("dq", self.dq), ("qd", self.qd), ("e", self.e), ("v", self.v),
-                             ("tau", self.tau)):
-                for j, name in enumerate(names):
-                    cols[f"{key}_{name}"] = arr[r, :k, j]
-            frames.append(pd.DataFrame(cols))
+            cols: dict[str, Any] = {"run": np.full(k, r)}
+            cols.update(table_dict(self.t[:k], {key: arr[r, :k] for key, arr in signals.items()}, self.z[r, :k],
+                                   self.state_labels))
+            df = pd.DataFrame(cols)
+            df.insert(2, "status", [str(self.status[r])] * k)
+            frames.append(df)
         return pd.concat(frames, ignore_index=True)
 
 
@@ -476,6 +496,9 @@ def simulate_batch(variants: Sequence[Mapping[str, Any]], *, keep_results: bool 
         if p.shape_key != p0.shape_key:
             raise ConfigError(f"variant {i} differs from variant 0 in controller type, size or time grid; "
                               "a batch shares those")
+        if p.state_labels != p0.state_labels:
+            raise ConfigError(f"variant {i} labels its controller states {list(p.state_labels)}, variant 0 "
+                              f"{list(p0.state_labels)}; a batch shares one set of state labels")
     R = len(plans)
     outs = [_outputs(p) for p in plans]
     _run(plans[0], *outs[0])  # compiles (or loads) the driver and the law once, before any thread starts
@@ -501,5 +524,6 @@ def simulate_batch(variants: Sequence[Mapping[str, Any]], *, keep_results: bool 
     return BatchResult(
         t=t_grid, q=Y[:, :, :m], dq=Y[:, :, m : 2 * m], z=Y[:, :, 2 * m :], qd=REF[:, :, :m], v=V, tau=TAU,
         status=tuple(STATUS_BY_CODE[int(s)] for s in INFO[:, 0]), status_time=INFO[:, 1].copy(),
-        n_recorded=INFO[:, 3].astype(int), results=results,
+        n_recorded=INFO[:, 3].astype(int), results=results, dqd=REF[:, :, m : 2 * m], ddqd=REF[:, :, 2 * m :],
+        state_labels=p0.state_labels,
     )

@@ -1,0 +1,48 @@
+"""Results seen through every view (batch tables, `spacerobot run`'s figures, animation titles, overlays) carry a
+user controller's internal state and label as they carry a built-in one's (tests/user_controllers/pid.py: a
+PID whose state is the error integral, labelled ``integral_e0..``)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import spacerobot as sr
+
+sys.path.insert(0, str(Path(__file__).parent / "user_controllers"))
+from pid import PID
+
+ROBOT = sr.Robot.paper()
+Q0S = [[0.2, -0.1, 0.1], [0.1, 0.1, 0.1]]
+RUN = {"t_final": 0.2, "dt": 1e-3, "record_dt": 1e-2}
+
+
+# -- 1. BatchResult.to_dataframe has SimulationResult.to_dataframe's columns, states included -------------------
+
+@pytest.mark.parametrize("keep_results", [True, False])
+def test_batch_table_rows_are_each_runs_own_table(keep_results):
+    ctl = PID(ki=[50.0, 60.0, 70.0])
+    batch = sr.simulate_batch([{"q0": q} for q in Q0S], robot=ROBOT, controller=ctl, keep_results=keep_results,
+                              **RUN)
+    assert batch.state_labels == ("integral_e0", "integral_e1", "integral_e2")
+    df = batch.to_dataframe()
+    for r, q0 in enumerate(Q0S):
+        single = sr.simulate(ROBOT, ctl, q0=q0, **RUN).to_dataframe()
+        rows = df[df["run"] == r]
+        assert list(rows["status"]) == ["ok"] * len(single)
+        mine = rows.drop(columns=["run", "status"]).reset_index(drop=True)
+        pd.testing.assert_frame_equal(mine, single, check_exact=True)
+    assert list(df.columns[:3]) == ["run", "t", "status"]  # the run and its status lead, as before
+    assert np.any(df["integral_e0"].to_numpy() != 0.0)  # the state really is there, not a column of zeros
+    assert not (batch.dqd.flags.writeable or batch.ddqd.flags.writeable or batch.de.flags.writeable)
+
+
+def test_batch_of_a_stateless_controller_has_no_state_columns():  # negative control: nothing invented
+    batch = sr.simulate_batch([{"q0": q} for q in Q0S], robot=ROBOT, controller=sr.PD.from_inertia(ROBOT), **RUN)
+    single = sr.simulate(ROBOT, sr.PD.from_inertia(ROBOT), q0=Q0S[1], **RUN).to_dataframe()
+    assert batch.state_labels == ()
+    assert list(batch.to_dataframe().columns) == ["run", "t", "status", *single.columns[1:]]
