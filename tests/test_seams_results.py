@@ -16,6 +16,8 @@ import spacerobot as sr
 sys.path.insert(0, str(Path(__file__).parent / "user_controllers"))
 from pid import PID
 
+from cli_in_process import cli
+
 ROBOT = sr.Robot.paper()
 Q0S = [[0.2, -0.1, 0.1], [0.1, 0.1, 0.1]]
 RUN = {"t_final": 0.2, "dt": 1e-3, "record_dt": 1e-2}
@@ -46,3 +48,31 @@ def test_batch_of_a_stateless_controller_has_no_state_columns():  # negative con
     single = sr.simulate(ROBOT, sr.PD.from_inertia(ROBOT), q0=Q0S[1], **RUN).to_dataframe()
     assert batch.state_labels == ()
     assert list(batch.to_dataframe().columns) == ["run", "t", "status", *single.columns[1:]]
+
+
+# -- 2. `spacerobot run` draws a non-NN state with the states view, not the NN weights view ---------------------
+
+def _pid_scenario(folder: Path) -> Path:
+    import tomllib
+
+    from spacerobot import scenarios
+    from spacerobot.scenarios.schema import dumps_toml
+
+    raw = tomllib.loads(scenarios.shipped_text("pd"))
+    raw["controller"] = {"type": "pid:PID", "kp": 400.0, "kd": 200.0, "ki": 50.0}
+    raw["solver"]["t_final"] = 0.2
+    path = folder / "pid.toml"
+    path.write_text(dumps_toml(raw), encoding="utf-8")
+    return path
+
+
+def test_run_draws_a_user_controllers_integrator_with_the_states_view(tmp_path):
+    import json
+
+    p = cli("run", str(_pid_scenario(tmp_path)), "--out", str(tmp_path / "r"))
+    assert p.returncode == 0, p.stderr
+    figs = tmp_path / "r" / "figures"
+    assert json.loads((tmp_path / "r" / "run.json").read_text())["figures"] == ["tracking", "errors", "torque",
+                                                                              "states"]
+    assert (figs / "states.png").is_file() and not (figs / "weights.png").exists()
+

@@ -139,16 +139,27 @@ def _run_figures(sc: Any, res: Any, funnel: Any, figs: Path) -> list[str]:
     """Draw ``spacerobot run``'s figures of ``res`` into ``figs`` (PNG and SVG); returns their names."""
     from .control.base import controller_label
     from .motion_figures import motion_figures
-    from .plotting import Curve, error_figure, save_figure, torque_figure, tracking_figure, weights_figure
+    from .plotting import (
+        Curve,
+        error_figure,
+        save_figure,
+        states_figure,
+        torque_figure,
+        tracking_figure,
+        weights_figure,
+    )
 
     curve = Curve(res, controller_label(sc.controller_type), None)
     save_figure(tracking_figure([curve], f"{sc.name}: tracking"), figs, "tracking")
     save_figure(error_figure([curve], funnel, f"{sc.name}: errors"), figs, "errors")
     save_figure(torque_figure(curve, f"{sc.name}: control input", None), figs, "torque")
     names = ["tracking", "errors", "torque"]
-    if res.z.shape[1]:
+    if res.weights() is not None:  # the state is NN weights (labelled W[node,joint]): norms and weights
         save_figure(weights_figure(curve, f"{sc.name}: controller state"), figs, "weights")
         names.append("weights")
+    elif res.z.shape[1]:  # any other internal state (a user's integrator, ...): res.plot("states")'s view
+        save_figure(states_figure(curve, f"{sc.name}: controller state"), figs, "states")
+        names.append("states")
     return names + motion_figures(sc, res, figs)  # hand_path (task-space reference), base_drift (free base)
 
 
