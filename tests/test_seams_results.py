@@ -76,3 +76,27 @@ def test_run_draws_a_user_controllers_integrator_with_the_states_view(tmp_path):
                                                                               "states"]
     assert (figs / "states.png").is_file() and not (figs / "weights.png").exists()
 
+
+# -- 3. the animation's title is the controller's label, not its upper-cased import path ------------------------
+
+@pytest.fixture(scope="module")
+def pid_runs():
+    """Two short runs of the user's PID (the integrator states differ) and one of a built-in PD."""
+    return [sr.simulate(ROBOT, PID(ki=ki), q0=Q0S[0], **RUN) for ki in (50.0, 80.0)] + [
+        sr.simulate(ROBOT, sr.PD.from_inertia(ROBOT), q0=Q0S[0], **RUN)]
+
+
+def test_animation_and_stroboscope_titles_use_the_controller_label(pid_runs):
+    import dataclasses
+
+    from spacerobot import animation as an
+
+    pid, _, pd_run = pid_runs
+    assert pid.meta["controller"]["type"] == "pid:PID"
+    assert an.FrameRenderer(pid, fps=10).ax.get_title() == "PID"  # the class's label, not "PID:PID"
+    assert an.stroboscope(pid, count=2).axes[0].get_title().startswith("PID snapshots at t = ")
+    assert an.FrameRenderer(pd_run, fps=10).ax.get_title() == "PD"  # a built-in: its label, as before
+    # a result whose controller's module is not imported here (a file from elsewhere): the class name
+    meta = {**pid.meta, "controller": {**pid.meta["controller"], "type": "not_imported_here:MyPIDI"}}
+    assert an.FrameRenderer(dataclasses.replace(pid, meta=meta), fps=10).ax.get_title() == "MyPIDI"
+    assert an.FrameRenderer(pid, fps=10, title="mine").ax.get_title() == "mine"  # a title given is kept

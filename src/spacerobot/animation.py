@@ -37,6 +37,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import numpy as np
 
 from ._files import FILE_LIST, current_umask, record_written
+from .control.base import controller_label
 from .errors import ConfigError
 from .model import Robot
 
@@ -71,6 +72,15 @@ class FrameGeometry(NamedTuple):
     arm: np.ndarray  #: (..., n+1, 2) polyline of the links: joint 1, ..., joint n, end effector
     joints: np.ndarray  #: (..., n, 2) joints 1..n
     end_effector: np.ndarray  #: (..., 2)
+
+
+def _controller_title(result: Any) -> str:
+    """The default title: the run's controller label, as tables and plots show it (its class's ``label``, e.g.
+    "MBFT", "my PID-I"; else its class name), or "" if the result does not say."""
+    meta = result.meta if isinstance(result.meta, dict) else {}
+    controller = meta.get("controller")
+    name = str(controller.get("type", "")) if isinstance(controller, dict) else ""
+    return controller_label(name) if name else ""
 
 
 def default_base_width(robot: Robot) -> float:
@@ -205,7 +215,7 @@ class FrameRenderer:
         errors_inset: add a panel of the errors q - q_d with a time cursor below the robot.
         size: figure size in inches (rounded to an even number of pixels); dpi: pixels per inch.
         base_width: drawn width of the base [m] (default 0.7 l_0). title: text above the plot (default: the
-            controller's name).
+            controller's label, as in tables and plots: "MBFT", or a user class's ``label`` or class name).
     """
 
     def __init__(self, result: SimulationResult, *, robot: Robot | None = None, fps: float = 30.0,
@@ -265,7 +275,7 @@ class FrameRenderer:
         ax.set_xlabel("x [m]")
         ax.set_ylabel("y [m]")
         ax.grid(alpha=0.25)
-        label = title if title is not None else str(result.meta.get("controller", {}).get("type", "")).upper()
+        label = title if title is not None else _controller_title(result)
         suffix = f"  ({self.speed:g}x speed)" if self.speed != 1.0 else ""
         ax.set_title((label + suffix).strip(), fontsize="medium")
 
@@ -712,7 +722,7 @@ def stroboscope(result: SimulationResult, times: Sequence[float] | None = None, 
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.grid(alpha=0.25)
-    label = title if title is not None else str(result.meta.get("controller", {}).get("type", "")).upper()
+    label = title if title is not None else _controller_title(result)
     times_txt = ", ".join(f"{t:g}" for t in ts) if ts.size <= 10 else f"{ts.size} instants, {ts[0]:g}..{ts[-1]:g}"
     ax.set_title(f"{label} snapshots at t = {times_txt} s (faint: earliest)".strip(), fontsize="small")
     ax.legend(loc="best", fontsize="x-small")
