@@ -156,6 +156,7 @@ def test_overlay_compares_the_torques_of_several_runs():
     assert len([ln for ln in ax.get_lines() if ln.get_linewidth() == 1.1]) == 4
 
 
-def test_overlay_of_an_unknown_kind_lists_the_three():
-    with pytest.raises(ConfigError, match=r"overlay: kind must be one of \('tracking', 'errors', 'command'\)"):
+def test_overlay_of_an_unknown_kind_lists_the_kinds():
+    with pytest.raises(ConfigError, match=r"overlay: kind must be one of \('tracking', 'errors', 'command', "
+                                          r"'states'\)"):
         overlay([RES], "weights")

@@ -100,3 +100,42 @@ def test_animation_and_stroboscope_titles_use_the_controller_label(pid_runs):
     meta = {**pid.meta, "controller": {**pid.meta["controller"], "type": "not_imported_here:MyPIDI"}}
     assert an.FrameRenderer(dataclasses.replace(pid, meta=meta), fps=10).ax.get_title() == "MyPIDI"
     assert an.FrameRenderer(pid, fps=10, title="mine").ax.get_title() == "mine"  # a title given is kept
+
+
+# -- 4. overlay(..., "states") compares several runs' internal states -------------------------------------------
+
+def test_overlay_states_draws_one_panel_per_state_with_every_run(pid_runs):
+    from spacerobot.plotting import overlay
+
+    a, b, _ = pid_runs
+    fig = overlay([a, b], "states", labels=["ki 50", "ki 80"])
+    assert [ax.get_ylabel() for ax in fig.axes] == ["integral_e0", "integral_e1", "integral_e2"]
+    for k, ax in enumerate(fig.axes):
+        assert len(ax.lines) == 2
+        for line, res in zip(ax.lines, (a, b), strict=True):  # each run's state k, drawn as recorded
+            np.testing.assert_array_equal(line.get_ydata(), res.z[:, k])
+    assert [t.get_text() for t in fig.axes[0].get_legend().get_texts()] == ["ki 50", "ki 80"]
+    one = overlay([a, b], "states", ax=fig.axes[0])  # one Axes: every state of every run in it
+    assert one is fig and len(fig.axes[0].lines) == 2 + 6
+
+
+def test_overlay_states_refuses_runs_whose_states_differ_in_one_line(pid_runs):
+    from spacerobot.plotting import overlay
+
+    a, _, pd_run = pid_runs
+    with pytest.raises(sr.ConfigError, match=r"^overlay: kind 'states' needs runs whose controller states have the "
+                                             r"same labels; run 1 has \['integral_e0', .*\], run 2 \[\]$") as info:
+        overlay([a, pd_run], "states")
+    assert "\n" not in str(info.value)
+    with pytest.raises(sr.ConfigError, match=r"kind 'states' does not use coordinates"):
+        overlay([a, a], "states", coordinates=[0])
+
+
+def test_overlay_states_of_nn_weights_draws_one_panel_per_run():  # more states than MAX_STATE_PANELS
+    from spacerobot.plotting import MAX_STATE_PANELS, overlay
+
+    runs = [sr.simulate(ROBOT, sr.NNFT.paper(), q0=Q0S[0], t_final=0.05, dt=1e-3, record_dt=1e-2) for _ in range(2)]
+    nz = runs[0].z.shape[1]
+    assert nz > MAX_STATE_PANELS
+    fig = overlay(runs, "states")
+    assert len(fig.axes) == 2 and all(len(ax.lines) == nz for ax in fig.axes)

@@ -10,14 +10,17 @@ Views (each returns a :class:`matplotlib.figure.Figure`):
 * :func:`torque_figure`: command v and applied torque tau [N m], the peak, optionally an actuator limit;
 * :func:`weights_figure`: NN weight column norms and every weight [N m];
 * :func:`states_figure`: any controller internal state;
-* :func:`overlay`: several runs in one tracking, error or torque view (the report's comparison figures use it).
+* :func:`states_overlay_figure`: several runs' internal states (the same state labels), one panel per state;
+* :func:`overlay`: several runs in one tracking, error, torque or states view (the report's comparison figures
+  use it).
 
 Each per-coordinate view draws one panel per coordinate (base, joint1, ..., jointn: any number), or into axes
 you pass: one Axes (every selected coordinate in that one panel) or a sequence with one Axes per coordinate.
 
 Each keyword belongs to some views (``funnel``: "errors"; ``limit``: "command"; ``coordinates``: every view but
-"states"); a keyword given to a view that does not use it is a one-line ConfigError naming the keywords that view
-takes (it was silently ignored), and an unknown keyword an :class:`~spacerobot.errors.UnknownKeywordError`.
+"states", in plot and in overlay); a keyword given to a view that does not use it is a one-line ConfigError
+naming the keywords that view takes (it was silently ignored), and an unknown keyword an
+:class:`~spacerobot.errors.UnknownKeywordError`.
 
 The figures are plain :class:`~matplotlib.figure.Figure` objects, not registered with pyplot: nothing here
 imports pyplot or changes Matplotlib's backend, so drawing works under any backend (Jupyter inline included), and
@@ -54,7 +57,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
 KINDS = ("tracking", "errors", "command", "weights", "states")  #: views of SimulationResult.plot
 _ALIASES = {"commands": "command", "torque": "command", "torques": "command", "error": "errors"}
-OVERLAY_KINDS = ("tracking", "errors", "command")  #: views of overlay
+OVERLAY_KINDS = ("tracking", "errors", "command", "states")  #: views of overlay
 #: the keywords each view of SimulationResult.plot takes, besides ``kind``
 PLOT_KEYWORDS = {
     "tracking": ("ax", "coordinates", "title"),
@@ -68,7 +71,11 @@ OVERLAY_KEYWORDS = {
     "tracking": ("labels", "colors", "title", "ax", "coordinates"),
     "errors": ("labels", "colors", "funnel", "title", "ax", "coordinates", "zoom_before_ts"),
     "command": ("labels", "colors", "limit", "title", "ax", "coordinates"),
+    "states": ("labels", "colors", "title", "ax"),
 }
+#: overlay's "states" draws one panel per state up to this many states, and one panel per run (every state of
+#: the run, as ``plot("states")`` draws it) beyond (NN weights: n_nodes x m of them)
+MAX_STATE_PANELS = 12
 MAX_POINTS = 3000  #: points per drawn line (min/max envelope)
 FUNNEL_COLOR = "tab:green"  #: the funnel's bounds after Ts (and its shading)
 
@@ -511,6 +518,68 @@ def states_figure(curve: Curve, title: str = "", *, ax: Any = None) -> Figure:
     return fig
 
 
+def states_overlay_figure(curves: Sequence[Curve], title: str = "", *, ax: Any = None) -> Figure:
+    """Several runs' internal states z(t) [units of the controller's state] (:func:`overlay`'s "states" view).
+
+    The runs must label their states alike (a one-line ConfigError otherwise). Up to :data:`MAX_STATE_PANELS`
+    states: one panel per state, every run in its colour; beyond: one panel per run with all its states, as
+    ``plot("states")`` draws them. ``ax``: None, one Axes (every line in it) or a sequence of one Axes per panel.
+    """
+    results = [c.result for c in curves]
+    labels = [r.state_labels or tuple(f"z{i}" for i in range(r.z.shape[1])) for r in results]
+    differ = next((i for i, lab in enumerate(labels) if lab != labels[0]), None)
+    if differ is not None:
+        raise ConfigError(f"overlay: kind 'states' needs runs whose controller states have the same labels; run 1 "
+                          f"has {_short_labels(labels[0])}, run {differ + 1} {_short_labels(labels[differ])}")
+    names, nz = labels[0], len(labels[0])
+    colors = [c.color if c.color is not None else f"C{i % 10}" for i, c in enumerate(curves)]
+    if nz == 0:
+        fig, axes, _ = _panels(ax, 1)
+        axes[0, 0].text(0.5, 0.5, "these runs' controllers have no internal state", ha="center", va="center",
+                        transform=axes[0, 0].transAxes)
+        if ax is None and title:
+            fig.suptitle(title)
+        return fig
+    per_state = nz <= MAX_STATE_PANELS
+    fig, axes, one = _panels(ax, nz if per_state else len(curves))
+    several = (nz if per_state else len(curves)) > 1
+    for i, (c, color) in enumerate(zip(curves, colors, strict=True)):
+        r = c.result
+        for k in range(nz):
+            panel = 0 if one else (k if per_state else i)
+            a = axes[panel, 0]
+            tt, yy = envelope(r.t, r.z[:, k])
+            if per_state:
+                lab = _label(c.legend, names[k], one, several)
+                line_color = None if one and several else color
+            else:  # one legend entry per run
+                lab = c.legend if k == 0 else None
+                line_color = color
+            a.plot(tt, yy, lw=1.1 if per_state else 0.7, color=line_color, label=lab)
+            if per_state or k == 0:
+                _mark_stop(a, Curve(r, c.label, color), r.z[:, k])
+    for k in range(axes.shape[0]):
+        a = axes[k, 0]
+        if one:
+            a.set_ylabel("internal state [controller units]")
+        elif per_state:
+            a.set_ylabel(names[k])
+        else:
+            a.set_ylabel(f"{curves[k].label}: {nz} states")
+        a.grid(alpha=0.3)
+        if not per_state and not one and k:
+            a.legend(loc="upper right", fontsize="x-small")
+    return _finish(fig, axes, title, ax is None, "x-small")
+
+
+def _short_labels(labels: Sequence[str]) -> str:
+    """``labels`` as a list for a one-line message, the middle elided past 6 entries."""
+    labels = list(labels)
+    if len(labels) <= 6:
+        return str(labels)
+    return f"[{', '.join(map(repr, labels[:3]))}, ..., {', '.join(map(repr, labels[-2:]))}] ({len(labels)})"
+
+
 # -- entry points -------------------------------------------------------------------------------------------------
 def _resolve_funnel(funnel: Any, results: Sequence[SimulationResult]) -> Any:
     """None: the first result's controller funnel (or none); False: none; anything else: that funnel."""
@@ -532,7 +601,9 @@ def overlay(results: Sequence[SimulationResult], kind: str = "errors", *, labels
             ax: Any = None, coordinates: Sequence[int | str] | int | str | None = None,
             zoom_before_ts: float | None = None, limit: float | None = None, **unknown: Any) -> Figure:
     """Several runs in one view: ``kind`` = "tracking", "errors" or "command" (the applied torques tau and the
-    commands v, thin, in each run's colour, with each run's peak |tau|), one panel per coordinate.
+    commands v, thin, in each run's colour, with each run's peak |tau|), one panel per coordinate; or "states"
+    (the controllers' internal states z, :func:`states_overlay_figure`: one panel per state, or per run past
+    :data:`MAX_STATE_PANELS` states; the runs must label their states alike, a one-line ConfigError otherwise).
 
     Args:
         results: the runs (same number of coordinates).
@@ -570,6 +641,8 @@ def overlay(results: Sequence[SimulationResult], kind: str = "errors", *, labels
         return tracking_figure(curves, ttl, ax=ax, coordinates=coordinates)
     if kind == "command":
         return torques_figure(curves, ttl, limit, ax=ax, coordinates=coordinates)
+    if kind == "states":
+        return states_overlay_figure(curves, ttl, ax=ax)
     return error_figure(curves, _resolve_funnel(funnel, results), ttl, zoom_before_ts, ax=ax,
                         coordinates=coordinates)
 
