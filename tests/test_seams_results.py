@@ -139,3 +139,22 @@ def test_overlay_states_of_nn_weights_draws_one_panel_per_run():  # more states 
     assert nz > MAX_STATE_PANELS
     fig = overlay(runs, "states")
     assert len(fig.axes) == 2 and all(len(ax.lines) == nz for ax in fig.axes)
+
+
+# -- 5. with an input delay, res.v is the delayed command as it reaches the actuator (and the docs say so) -------
+
+def test_with_an_input_delay_v_is_the_law_k_samples_earlier_and_zero_before():
+    kp, kd, k = 60.0, 30.0, 3
+    res = sr.simulate(ROBOT, sr.PD(kp=kp, kd=kd), q0=Q0S[0], t_final=0.3, dt=1e-3, record_dt=1e-2,
+                      sample_period=1e-2, environment=sr.Environment(delay_samples=k))
+    law = -kp * res.e - kd * res.de  # what the law computed at each sample (no noise: it saw the recorded state)
+    assert res.ok and np.all(res.v[:k] == 0.0) and np.all(res.tau[:k] == 0.0)
+    np.testing.assert_allclose(res.v[k:], law[:-k], rtol=1e-13, atol=1e-12)
+    assert np.max(np.abs(res.v[k:] - law[k:])) > 1e-3  # negative control: not the law at the record time
+
+
+def test_the_docs_state_what_v_records_under_an_input_delay():
+    doc = sr.SimulationResult.__doc__
+    assert "v(t_j+k) = law(t_j)" in doc and "zeros before" in doc and "before the actuator)" not in doc
+    page = (Path(__file__).parent.parent / "docs" / "custom-controllers.md").read_text(encoding="utf-8")
+    assert "`v(t_j + k T) = law(t_j)`" in page and "*delayed* command as it" in page

@@ -93,9 +93,14 @@ class SimulationResult:
         t: (N,) record times.
         q, dq: (N, m) plant state; qd, dqd, ddqd: (N, m) reference.
         z: (N, nz) controller internal state (e.g. NN weights).
-        v: (N, m) controller command (before the actuator); tau: (N, m) actuator torque (after the dead zone
-            and saturation). An external disturbance d(t) (``meta["environment"]``) acts besides it: the torque on
-            the robot is tau + d.
+        v: (N, m) the command at the actuator's input (before its dead zone and saturation): the law at the
+            recorded state for a continuous controller; with ``sample_period``, the command of the latest sample
+            (held); with an input delay of k samples (``Environment(delay_samples=k)``), the command as it reaches
+            the actuator, i.e. the one the law computed k samples earlier, v(t_j+k) = law(t_j), and zeros before
+            the first one arrives (t < k T). It is then *not* what the law computed at the record time (that is
+            not recorded). tau: (N, m) actuator torque, tau = actuator(v) (after the dead zone and saturation).
+            An external disturbance d(t) (``meta["environment"]``) acts besides it: the torque on the robot is
+            tau + d.
         status: "ok", "diverged", "left the funnel", "step size too small" or "too many steps".
         status_time: time at which the run stopped [s] (t_final if it completed).
         message: a sentence saying what happened (empty when ok).
