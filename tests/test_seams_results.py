@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 import pandas as pd
@@ -14,6 +15,7 @@ import pytest
 import spacerobot as sr
 
 sys.path.insert(0, str(Path(__file__).parent / "user_controllers"))
+from computed_torque import ComputedTorque
 from pid import PID
 
 from cli_in_process import cli
@@ -158,3 +160,55 @@ def test_the_docs_state_what_v_records_under_an_input_delay():
     assert "v(t_j+k) = law(t_j)" in doc and "zeros before" in doc and "before the actuator)" not in doc
     page = (Path(__file__).parent.parent / "docs" / "custom-controllers.md").read_text(encoding="utf-8")
     assert "`v(t_j + k T) = law(t_j)`" in page and "*delayed* command as it" in page
+
+
+# -- 6. needs_base_actuation: a user's law that drives the base is refused on a free base, as the built-ins are --
+
+class BaseDrivingCT(ComputedTorque):
+    """tests/user_controllers' computed torque, declaring that it drives the base (docs/custom-controllers.md)."""
+
+    needs_base_actuation: ClassVar[bool] = True
+
+
+def _free_base_refusal(controller) -> str:
+    with pytest.raises(sr.ConfigError) as info:
+        sr.simulate(ROBOT, controller, q0=Q0S[0], t_final=0.1, dt=1e-3, actuator=sr.Actuator(free_base=True))
+    return str(info.value)
+
+
+def test_a_user_controller_needing_the_base_is_refused_on_a_free_base_like_the_builtins():
+    mine = _free_base_refusal(BaseDrivingCT(ROBOT))
+    builtin = _free_base_refusal(sr.SMC.default(ROBOT))
+    assert mine.startswith("BaseDrivingCT needs the base attitude actuated")
+    assert mine.replace("BaseDrivingCT", "X") == builtin.replace("SMC", "X") and "\n" not in mine
+    with pytest.raises(sr.ConfigError, match=r"^variant 0: BaseDrivingCT needs the base attitude actuated"):
+        sr.simulate_batch([{"q0": Q0S[0]}], robot=ROBOT, controller=BaseDrivingCT(ROBOT), t_final=0.1,
+                          actuator=sr.Actuator(free_base=True))
+    # negative control: the same law without the flag runs on the free base (what the docs warn of)
+    assert sr.simulate(ROBOT, ComputedTorque(ROBOT), q0=Q0S[0], t_final=0.1, dt=1e-3,
+                       actuator=sr.Actuator(free_base=True)).ok
+
+
+def test_a_scenario_naming_such_a_user_controller_is_refused_at_load_like_the_builtins():
+    import tomllib
+
+    from spacerobot import scenarios
+
+    nominal = {"masses": [40.0, 4.0, 3.0], "inertias": [16.67, 1.5, 1.5], "lengths": [1.0, 1.0, 1.0],
+               "com_offsets": [0.5, 0.5, 0.5]}
+    messages = {}
+    for name, controller in (("smc", None), ("pd", {"type": f"{__name__}:BaseDrivingCT", "nominal": nominal})):
+        raw = tomllib.loads(scenarios.shipped_text(name))
+        if controller is not None:
+            raw["controller"] = controller
+        raw.setdefault("actuator", {})["free_base"] = True
+        with pytest.raises(sr.ConfigError) as info:
+            scenarios.from_dict(raw, source="f.toml")
+        messages[name] = str(info.value)
+    assert "actuator.free_base: the smc controller needs the base attitude actuated" in messages["smc"]
+    assert messages["pd"].replace(f"{__name__}:BaseDrivingCT", "smc") == messages["smc"]
+
+
+def test_the_custom_controller_page_documents_needs_base_actuation():
+    page = (Path(__file__).parent.parent / "docs" / "custom-controllers.md").read_text(encoding="utf-8")
+    assert "needs_base_actuation: ClassVar[bool] = True" in page and "Actuator(free_base=True)" in page
