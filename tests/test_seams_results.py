@@ -212,3 +212,8 @@ def test_a_scenario_naming_such_a_user_controller_is_refused_at_load_like_the_bu
 def test_the_custom_controller_page_documents_needs_base_actuation():
     page = (Path(__file__).parent.parent / "docs" / "custom-controllers.md").read_text(encoding="utf-8")
     assert "needs_base_actuation: ClassVar[bool] = True" in page and "Actuator(free_base=True)" in page
+
+
+def test_the_animation_page_says_the_title_is_the_controller_label():
+    page = (Path(__file__).parent.parent / "docs" / "kinematics-and-animation.md").read_text(encoding="utf-8")
+    assert "* the title: the controller's label" in page
