@@ -115,3 +115,56 @@ def test_a_killed_writes_temporary_file_does_not_block_the_next_run(tmp_path: Pa
         with pytest.raises(ConfigError, match="holds files spacerobot did not write there"):
             commit_folder(tmp, out)
         (out / mine).unlink()
+
+
+def _full_disk_after(n_ok: int):
+    """A writer that works ``n_ok`` times, then fails as a full disk does (ENOSPC, naming its file)."""
+    import errno
+
+    calls = {"n": 0}
+
+    def wrap(original):
+        def write(out, k, *args):
+            calls["n"] += 1
+            if calls["n"] > n_ok:
+                raise OSError(errno.ENOSPC, "No space left on device", str(out / f"part-{k}.parquet"))
+            return original(out, k, *args)
+        return write
+    return wrap
+
+
+def test_a_full_disk_stops_a_campaign_and_a_tuning_run_with_one_line_that_says_what_is_kept(
+        folder: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """4. A full disk during a campaign was "spacerobot: error: No space left on device", exit 3: no file named,
+    nothing said about the finished chunks or the resume (which works). Now: one line naming the file, what is
+    kept and how to go on, exit 2; the same command then resumes (the negative control: with room it completes).
+    A read-only folder is refused before any work (it was exit 3 at the first shard)."""
+    from cli_in_process import cli
+    from spacerobot.campaigns import store as cstore
+    from spacerobot.tuning import store as tstore
+
+    (folder / "four.toml").write_text(SPEC.replace("runs = 2", "runs = 4\nchunk_size = 1"), encoding="utf-8")
+    monkeypatch.setattr(cstore, "write_shard", _full_disk_after(2)(cstore.write_shard))
+    p = cli("campaign", str(folder / "four.toml"), "--out", str(folder / "full"), "--workers", "1", "--no-report")
+    assert p.returncode == 2, p.stderr
+    line = p.stderr.strip()
+    assert "\n" not in line and "No space left on device" in line and "part-" in line, line
+    assert "2 of 4 chunks are finished and kept in" in line and "run the same command again to resume" in line
+    monkeypatch.undo()
+    p = cli("campaign", str(folder / "four.toml"), "--out", str(folder / "full"), "--workers", "1", "--no-report")
+    assert p.returncode == 0 and "2 already done" in p.stdout, p.stdout + p.stderr
+
+    monkeypatch.setattr(tstore, "write_batch", _full_disk_after(0)(tstore.write_batch))
+    p = cli("tune", "pd_uncertain_100nm", "--out", str(folder / "tfull"), "--budget", "2", "--workers", "1",
+            "--no-report")
+    assert p.returncode == 2 and "No space left on device" in p.stderr and "0 batches are kept in" in p.stderr, \
+        p.stderr
+
+    import tempfile
+
+    def refuse(*args, **kwargs):
+        raise PermissionError(13, "Permission denied")
+    monkeypatch.setattr(tempfile, "mkdtemp", refuse)
+    for cmd in (("campaign", str(folder / "four.toml")), ("tune", "pd_uncertain_100nm", "--budget", "2")):
+        p = cli(*cmd, "--out", str(folder / "full"))
+        assert p.returncode == 2 and "cannot write" in p.stderr and "Permission denied" in p.stderr, p.stderr

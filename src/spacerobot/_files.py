@@ -130,6 +130,27 @@ def _check_writable(out: Path) -> None:
         raise ConfigError(f"cannot write {out}: {exc.strerror or exc} (in {anc})") from None
 
 
+def check_folder_writable(out: Path) -> None:
+    """A one-line ConfigError, before any work, if the folder ``out`` cannot be written into: it is a file, or
+    this process may not create anything in it (an existing one: tried inside it), or where it would be made."""
+    if out.is_dir():
+        try:
+            os.rmdir(tempfile.mkdtemp(prefix=".probe-", dir=out))
+        except OSError as exc:
+            raise ConfigError(f"cannot write {out}: {exc.strerror or exc}") from None
+        return
+    if out.exists():
+        raise ConfigError(f"cannot write {out}: exists and is not a folder")
+    _check_writable(out)
+
+
+def write_failure(exc: OSError, kept: str) -> ConfigError:
+    """A resumable job's write that failed (a full disk, a folder made read-only): one line naming the file and
+    what is kept (``kept``, e.g. "4 of 10 chunks are finished and kept in runs/; ..."), as a ConfigError."""
+    where = f" writing {exc.filename}" if exc.filename else ""
+    return ConfigError(f"cannot go on{where}: {exc.strerror or exc}; {kept}")
+
+
 #: what atomic_write and animate's mkstemp leave when a kill stops them mid-write: ``.tmp-`` and 8 random characters
 _LEFTOVER = re.compile(r"^\.tmp-[a-z0-9_]{8}(\.[A-Za-z0-9]+)?$")
 

@@ -117,6 +117,14 @@ def run_cmd(
             bar.stop()
             raise Interrupted(f"interrupted: {n} of {sp.n_chunks} chunks are finished and kept in {out}; run the "
                               "same command again to resume") from None
+        except OSError as exc:  # a full disk, a folder made read-only: what is kept, and how to go on
+            from .._files import write_failure
+            from .store import finished_chunks
+
+            n = len(finished_chunks(out, sp.n_chunks)) if out.is_dir() else 0
+            bar.live.transient = True
+            raise write_failure(exc, f"{n} of {sp.n_chunks} chunks are finished and kept in {out}; make room "
+                                     "(or make it writable) and run the same command again to resume") from None
     lo, hi = res.success_interval()
     counts = res.table["status"].value_counts().to_dict()
     print(f"{sp.name}: {res.n_success} of {len(res.table)} runs met '{sp.requirement.text}': "

@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from .._files import atomic_write
+from .._files import atomic_write, check_folder_writable
 from .._manifest import check_user_code, is_skeleton, package_version, write_json
 from .._manifest import read_manifest as read_folder_manifest
 from .._user_code import user_code
@@ -186,6 +186,7 @@ def open_folder(out: str | os.PathLike[str], spec: CampaignSpec) -> dict[str, An
     records the new run count, spec, hash and chunk list (the finished shards stay: their runs are the same)."""
     d = Path(out)
     state = folder_state(d, spec)
+    check_folder_writable(d)  # read-only: one line now, not an OSError at the first shard
     if state == "new":  # the manifest first: a folder is a campaign's from its first file on
         d.mkdir(parents=True, exist_ok=True)
         m = manifest_for(spec)

@@ -96,6 +96,14 @@ def run_cmd(
             bar.stop()
             raise Interrupted(f"interrupted: {finished_batches(out)} batches are kept in {out}; run the same "
                               "command again to resume") from None
+        except OSError as exc:  # a full disk, a folder made read-only: what is kept, and how to go on
+            from .._files import write_failure
+            from .store import finished_batches
+
+            n = finished_batches(out) if out.is_dir() else 0
+            bar.live.transient = True
+            raise write_failure(exc, f"{n} batches are kept in {out}; make room (or make it writable) and run "
+                                     "the same command again to resume") from None
         except BaseException:
             bar.live.transient = True  # an error is its one line on stderr, without the bar above it
             raise

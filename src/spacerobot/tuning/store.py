@@ -23,7 +23,7 @@ from typing import Any
 
 import pandas as pd
 
-from .._files import atomic_write
+from .._files import atomic_write, check_folder_writable
 from .._manifest import check_resumable, check_user_code, is_skeleton, package_version, write_json
 from .._manifest import read_manifest as read_folder_manifest
 from .._user_code import user_code
@@ -48,6 +48,7 @@ def open_folder(out: str | os.PathLike[str], spec: TuneSpec) -> bool:
     d = Path(out)
     if d.exists() and not d.is_dir():
         raise ConfigError(f"--out {d}: exists and is not a folder")
+    check_folder_writable(d)  # read-only: one line now, not an OSError at the first batch
     if (d / MANIFEST).exists():
         m = read_manifest(d)
         check_resumable(d, m, spec.hash, "tuning run")
