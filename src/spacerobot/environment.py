@@ -17,7 +17,9 @@ Each part is an immutable, validated configuration, off by default, and applied 
   resolution (round to nearest, error within +-resolution/2). Needs a sampled controller.
 * :class:`Environment` bundles them with the controller's input delay ``delay_samples`` (whole samples of the
   zero-order-hold period ``sample_period``): the command computed at sample j is applied from sample j + k; before
-  the first delayed command arrives the actuators receive 0.
+  the first delayed command arrives the actuators receive 0. A result's ``v`` is the command as it reaches the
+  actuator (delayed: ``v(t_j+k)`` is what the law computed at ``t_j``); the law's own state derivative is not
+  delayed.
 
 Random parts are reproducible from their seed, also in batches (each variant carries its own environment).
 """
