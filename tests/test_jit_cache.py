@@ -184,3 +184,39 @@ def test_a_file_system_that_refuses_flock_leaves_the_cache_working(tmp_path: Pat
     folder.mkdir()
     caching.IndexDataCacheFile(str(folder), "f-1.py311", ("stamp", 1)).save(("signature", 1), "code")
     assert caching.IndexDataCacheFile(str(folder), "f-1.py311", ("stamp", 1)).load(("signature", 1)) == "code"
+
+
+def test_a_read_only_installs_user_wide_cache_is_kept_fresh_too(tmp_path: Path, monkeypatch) -> None:
+    """An install whose folders cannot be written (site-packages a user may not write) makes Numba cache in its
+    user-wide folder, ``~/.cache/numba/<folder>_<sha1>``. The guard looked only at ``__pycache__`` and
+    NUMBA_CACHE_DIR, so after a dependency kernel changed the old compiled driver kept running (install probe:
+    the run's end state stayed the old one). Now the user-wide folder is checked the same way (root ignores
+    permissions, so the read-only install is simulated)."""
+    root = _copy(tmp_path)
+    user = tmp_path / "user-cache" / "numba"
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    monkeypatch.setattr(_jit_cache, "_in_tree_writable", lambda r: False)
+    monkeypatch.setattr(_jit_cache, "user_wide_cache_dir", lambda: str(user))
+    assert _jit_cache.ensure_fresh_cache(root)  # first run: everything is new
+    stamp = _jit_cache._cache_folder(root, root, str(user)) / "numba-sources.json"
+    assert stamp.is_file() and not (root / "__pycache__" / "numba-sources.json").exists()
+    sim = _jit_cache._cache_folder(root, root / "sim", str(user))
+    sim.mkdir(parents=True)
+    driver = sim / "driver.run_rk4-260.py311.nbi"
+    driver.write_text("x")
+    assert _jit_cache.ensure_fresh_cache(root) == [] and driver.exists()  # negative control: fresh, kept
+    p = root / "model" / "kernels.py"
+    p.write_text(p.read_text() + "\n# an edit\n")
+    assert "sim/driver.py" in _jit_cache.ensure_fresh_cache(root)
+    assert not driver.exists()
+
+
+def test_numbas_user_wide_folder_is_where_the_guard_looks() -> None:
+    """The guard's idea of the user-wide folder is Numba's own (its UserWideCacheLocator)."""
+    from numba.core.caching import UserWideCacheLocator
+
+    def f() -> None:
+        pass
+
+    loc = UserWideCacheLocator(f, str(SRC / "sim" / "driver.py"))
+    assert Path(loc.get_cache_path()) == _jit_cache._cache_folder(SRC, SRC / "sim", _jit_cache.user_wide_cache_dir())

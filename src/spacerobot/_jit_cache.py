@@ -10,7 +10,8 @@ those: editing control/mbft.py recompiles MBFT's law, not the driver or the othe
 receives laws as first-class functions and imports none of them.
 
 The cache is the package's ``__pycache__`` folders, or, when ``NUMBA_CACHE_DIR`` is set, the package's folders
-inside it (Numba names each after its source folder and a hash of that folder's path). It costs a few
+inside it (Numba names each after its source folder and a hash of that folder's path), or, for an install whose
+folders cannot be written, the same layout in Numba's user-wide folder (``~/.cache/numba``). It costs a few
 milliseconds at import.
 
 Numba's cache index is not safe against two processes *writing* new specialisations of one function at the same
@@ -144,11 +145,40 @@ def _cache_files(root: Path, rel: str, cache_dir: str | None) -> Iterator[Path]:
         yield from folder.glob(pattern)
 
 
+def _in_tree_writable(root: Path) -> bool:
+    """Whether Numba can cache next to the sources (its first choice: it tries the same way, a temporary file in
+    ``__pycache__``). A read-only install (site-packages a user cannot write) makes it cache user-wide instead."""
+    try:
+        (root / "__pycache__").mkdir(exist_ok=True)
+        tempfile.TemporaryFile(dir=root / "__pycache__").close()
+    except OSError:
+        return False
+    return True
+
+
+def user_wide_cache_dir() -> str:
+    """Where Numba caches when it cannot write next to the sources (``~/.cache/numba`` on Linux), laid out as
+    ``NUMBA_CACHE_DIR`` is: one ``<folder>_<sha1 of its path>`` folder per source folder."""
+    from numba.misc.appdirs import AppDirs
+
+    return str(AppDirs(appname="numba", appauthor=False).user_cache_dir)
+
+
 def ensure_fresh_cache(root: Path = _ROOT, cache_dir: str | None = None) -> list[str]:
     """Delete the cached kernels of every source file whose digest changed since the cache was written; returns
-    the relative paths whose cache was cleared (empty when everything is fresh)."""
+    the relative paths whose cache was cleared (empty when everything is fresh).
+
+    The cache is where Numba puts it: ``cache_dir`` (default ``NUMBA_CACHE_DIR``), else the ``__pycache__``
+    folders when they can be written, else Numba's user-wide folder (:func:`user_wide_cache_dir`), whose record
+    of the digests sits in the package folder's own cache folder there (one per installation)."""
     cache_dir = os.environ.get("NUMBA_CACHE_DIR") if cache_dir is None else cache_dir
-    stamp = (Path(cache_dir) if cache_dir else root / "__pycache__") / _STAMP_NAME
+    if cache_dir:
+        stamp = Path(cache_dir) / _STAMP_NAME
+    elif _in_tree_writable(root):
+        stamp = root / "__pycache__" / _STAMP_NAME
+    else:  # a read-only install: before, its user-wide cache was never checked and ran stale kernels
+        cache_dir = user_wide_cache_dir()
+        stamp = _cache_folder(root, root, cache_dir) / _STAMP_NAME
     digests = source_digests(root)
     try:
         old = json.loads(stamp.read_text())
