@@ -168,3 +168,32 @@ def test_a_full_disk_stops_a_campaign_and_a_tuning_run_with_one_line_that_says_w
     for cmd in (("campaign", str(folder / "four.toml")), ("tune", "pd_uncertain_100nm", "--budget", "2")):
         p = cli(*cmd, "--out", str(folder / "full"))
         assert p.returncode == 2 and "cannot write" in p.stderr and "Permission denied" in p.stderr, p.stderr
+
+
+def test_the_reproductions_commit_is_spacerobots_not_the_users_repository(tmp_path: Path) -> None:
+    """5. An install inside the user's own git repository (its .venv) recorded the user's commit as
+    ``spacerobot_commit`` (install probe). Only a work tree that holds the package as src/spacerobot counts."""
+    import shutil
+    import subprocess
+
+    from spacerobot.experiments import _git_commit
+
+    if shutil.which("git") is None:
+        pytest.skip("git is not installed")
+
+    def repo(root: Path, package: Path) -> str:
+        package.mkdir(parents=True)
+        (package / "__init__.py").write_text("")
+        env = {"GIT_AUTHOR_NAME": "t", "GIT_AUTHOR_EMAIL": "t@t", "GIT_COMMITTER_NAME": "t",
+               "GIT_COMMITTER_EMAIL": "t@t", "PATH": "/usr/bin:/bin"}
+        for cmd in (["init", "-q"], ["add", "-A"], ["commit", "-qm", "x"]):
+            subprocess.run(["git", *cmd], cwd=root, check=True, env=env, capture_output=True)
+        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, text=True, capture_output=True,
+                              check=True).stdout.strip()
+
+    user = tmp_path / "userproj"
+    repo(user, user / ".venv" / "lib" / "python3.11" / "site-packages" / "spacerobot")
+    assert _git_commit(user / ".venv" / "lib" / "python3.11" / "site-packages" / "spacerobot") == "unknown"
+    checkout = tmp_path / "spacerobot-checkout"
+    head = repo(checkout, checkout / "src" / "spacerobot")
+    assert _git_commit(checkout / "src" / "spacerobot") == head  # negative control: spacerobot's own checkout

@@ -178,6 +178,7 @@ def run(
              "without loading Matplotlib (about 4 s less per run, for scripted use)")] = True,
 ) -> None:
     """Simulate one scenario; write its result, metrics (CSV, JSON) and figures into OUT."""
+    from ._manifest import package_version
     from .experiments import check_funnel, check_replaceable, commit_folder, tmp_sibling
     from .metrics import UNITS, compute_metrics, write_metrics
     from .motion_figures import motion_summary
@@ -216,7 +217,8 @@ def run(
         drawn = _run_figures(sc, res, funnel, tmp / "figures") if figures else []
         motion = motion_summary(sc, res)  # hand path (task-space reference), base drift (free base)
         (tmp / "run.json").write_text(json.dumps({
-            "scenario": sc.name, "source": sc.source, "overrides": overrides, "status": res.status,
+            "spacerobot_version": package_version(), "scenario": sc.name, "source": sc.source, "overrides": overrides,
+            "status": res.status,
             "message": res.message, "stats": res.stats, "wall_s": wall, "compile_load_s": compile_s,
             "environment": environment, "figures": drawn, **({"motion": motion} if motion else {}),
             "notes": notes + [n for n in rm.notes if n not in notes]}, indent=1), encoding="utf-8")

@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from ._files import OUTPUT_MARKERS, check_replaceable, commit_folder, tmp_sibling
+from ._manifest import package_version
 from ._workers import exit_with_parent
 from .control.funnel import Funnel
 from .errors import warm_up_run
@@ -189,9 +190,16 @@ def _warm_up(scenarios: Sequence[Scenario], quick: bool) -> None:
     rgba_to_yuv420p(np.zeros((2, 2, 4), dtype=np.uint8))
 
 
-def _git_commit() -> str:
+def _git_commit(here: Path | None = None) -> str:
+    """The commit of the spacerobot checkout this runs from ("+local changes" if it has some), or "unknown" for
+    an installed package: only a git work tree whose top holds this package as src/spacerobot counts (an install
+    inside the user's own repository, e.g. its .venv, is not spacerobot's checkout)."""
     try:
-        here = Path(__file__).resolve().parent
+        here = Path(__file__).resolve().parent if here is None else here.resolve()
+        top = subprocess.run(["git", "rev-parse", "--show-toplevel"], cwd=here, capture_output=True, text=True,
+                             timeout=5, check=False)
+        if top.returncode != 0 or Path(top.stdout.strip()).resolve() / "src" / "spacerobot" != here:
+            return "unknown"
         out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=here, capture_output=True, text=True,
                              timeout=5, check=False)
         dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=here,
@@ -338,6 +346,7 @@ def reproduce(out: str | os.PathLike[str], *, quick: bool = False, jobs: int | N
         rep.wall_time = time.perf_counter() - t_start
         manifest = {
             "generated": time.strftime("%Y-%m-%d %H:%M:%S %z"),
+            "spacerobot_version": package_version(),
             "spacerobot_commit": _git_commit(),
             "python": platform.python_version(),
             "machine": f"{platform.machine()}, {os.cpu_count()} cores",
