@@ -118,4 +118,12 @@ def __getattr__(name: str) -> object:  # run_campaign, tune on first use: campai
         from .tuning.run import tune
 
         return tune
+    if name in _LAZY_SUBPACKAGES:  # sr.campaigns.read_trajectories(...) without an `import spacerobot.campaigns`
+        import importlib
+
+        return importlib.import_module(f".{name}", __name__)
     raise AttributeError(f"module 'spacerobot' has no attribute {name!r}")
+
+
+#: subpackages that ``spacerobot.<name>`` imports on first use (they load pandas, pyarrow, scipy.stats)
+_LAZY_SUBPACKAGES = ("campaigns", "tuning", "scenarios", "experiments", "report", "plotting", "metrics")

@@ -256,6 +256,8 @@ def run_campaign(
     """
     t_start = time.perf_counter()
     sp = resolve(spec, runs=runs)
+    if sp.trajectories is not None:
+        store.zarr_module()  # without the extra: one line before the folder is made
     out_dir = Path(out)
     done = store.done_chunks(out_dir, sp) if store.check_folder(out_dir, sp) else set()
     todo = [k for k in range(sp.n_chunks) if k not in done]

@@ -765,11 +765,7 @@ def _trajectories(t: TrajectorySpec) -> tuple[tuple[str, ...], int]:
     for v in t.variables:
         if v not in TRAJECTORY_VARIABLES:
             raise ConfigError(f"trajectories.variables: {v!r} is not one of {', '.join(TRAJECTORY_VARIABLES)}")
-    try:
-        import zarr  # noqa: F401
-    except ImportError:
-        raise ConfigError("trajectories: storing trajectories needs zarr: pip install 'spacerobot[zarr]'") from None
-    return tuple(t.variables), int(t.stride)
+    return tuple(t.variables), int(t.stride)  # zarr itself is needed to run it (store.zarr_module), not to read it
 
 
 def _plain(x: Any) -> Any:

@@ -336,9 +336,18 @@ def trajectory_times(spec: CampaignSpec) -> np.ndarray:
     return t[::stride]
 
 
-def _traj_array(out: Path, spec: CampaignSpec, name: str) -> Any:
-    import zarr
+def zarr_module() -> Any:
+    """The zarr module, or a one-line ConfigError naming the extra to install."""
+    try:
+        import zarr
+    except ImportError:
+        raise ConfigError("trajectories: storing or reading a campaign's trajectories needs zarr: "
+                          "pip install 'spacerobot[zarr]'") from None
+    return zarr
 
+
+def _traj_array(out: Path, spec: CampaignSpec, name: str) -> Any:
+    zarr = zarr_module()
     n = trajectory_records(spec)
     m = len(spec.coordinates)
     return zarr.open_array(str(out / TRAJECTORIES / name), mode="a", shape=(spec.runs, n, m),
@@ -347,7 +356,7 @@ def _traj_array(out: Path, spec: CampaignSpec, name: str) -> Any:
 
 def write_trajectories(out: Path, spec: CampaignSpec, first_run: int, arrays: dict[str, np.ndarray]) -> None:
     """Write one chunk's trajectories into their region of the campaign's Zarr arrays (and ``t`` once)."""
-    import zarr
+    zarr = zarr_module()
 
     tpath = out / TRAJECTORIES / "t"
     if not tpath.exists():
@@ -359,9 +368,8 @@ def write_trajectories(out: Path, spec: CampaignSpec, first_run: int, arrays: di
 
 def read_trajectories(out: str | os.PathLike[str]) -> dict[str, Any]:
     """The stored trajectories as Zarr arrays (read lazily): ``{"t": ..., "e": (runs, records, m), ...}``."""
-    import zarr
-
     d = Path(out) / TRAJECTORIES
     if not d.is_dir():
         raise ConfigError(f"{out}: no trajectories stored (add [trajectories] to the spec)")
+    zarr = zarr_module()
     return {p.name: zarr.open_array(str(p), mode="r") for p in sorted(d.iterdir()) if p.is_dir()}

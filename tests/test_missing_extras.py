@@ -1,0 +1,76 @@
+"""Without the zarr extra (install probe): one line naming the extra where zarr is needed, and nothing asked of
+it where it is not.
+
+* ``read_trajectories`` was a bare ``ModuleNotFoundError: No module named 'zarr'``;
+* ``campaign replay`` of a campaign that stored trajectories was refused ("storing trajectories needs zarr"),
+  although a replay stores none;
+* a campaign with ``[trajectories]`` is still refused before its folder is made.
+
+``sys.modules["zarr"] = None`` makes ``import zarr`` fail as it does where the extra is not installed.
+"""
+
+from __future__ import annotations
+
+import sys
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import pytest
+
+from spacerobot import campaigns
+from spacerobot.errors import ConfigError
+
+SPEC = '''schema_version = 1
+name = "traj"
+title = "traj"
+scenario = "pd"
+runs = 2
+seed = 1
+overrides = ["solver.t_final=0.5"]
+[[parameter]]
+path = "plant.masses[1]"
+distribution = "uniform"
+low = -0.1
+high = 0.1
+mode = "relative"
+[trajectories]
+variables = ["e"]
+stride = 10
+'''
+
+
+@pytest.fixture(scope="module")
+def folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    home = tmp_path_factory.mktemp("traj")
+    (home / "traj.toml").write_text(SPEC, encoding="utf-8")
+    with ThreadPoolExecutor(1) as ex:  # with zarr: the folder holds trajectories
+        campaigns.run_campaign(home / "traj.toml", home / "c", executor=ex, report=False)
+    assert set(campaigns.read_trajectories(home / "c")) == {"t", "e"}
+    return home
+
+
+def test_without_zarr_each_need_is_one_line_and_replay_needs_none(folder: Path,
+                                                                 monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setitem(sys.modules, "zarr", None)
+    with pytest.raises(ConfigError, match=r"needs zarr: pip install 'spacerobot\[zarr\]'"):
+        campaigns.read_trajectories(folder / "c")
+    assert campaigns.replay(folder / "c", 1, folder / "r1.toml").reproduces
+    with ThreadPoolExecutor(1) as ex, pytest.raises(ConfigError, match=r"spacerobot\[zarr\]"):
+        campaigns.run_campaign(folder / "traj.toml", folder / "new", executor=ex, report=False)
+    assert not (folder / "new").exists()
+    monkeypatch.undo()  # negative control: with zarr the same reads work
+    assert campaigns.read_trajectories(folder / "c")["e"].shape[0] == 2
+
+
+def test_subpackages_are_reachable_from_the_package_without_importing_them() -> None:
+    """``sr.campaigns.read_trajectories(...)`` as the docs write it raised "module 'spacerobot' has no attribute
+    'campaigns'" unless the user imported spacerobot.campaigns first."""
+    import subprocess
+
+    code = "import spacerobot as sr; print(sr.campaigns.read_trajectories.__name__, sr.tuning.__name__)"
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0 and p.stdout.split() == ["read_trajectories", "spacerobot.tuning"], p.stderr
+    with pytest.raises(AttributeError, match="no attribute 'campaign'"):  # a typo is still an AttributeError
+        import spacerobot as sr
+
+        sr.campaign  # noqa: B018
