@@ -318,3 +318,24 @@ def test_reproduction_section_uses_the_shipped_tuned_scenarios() -> None:
     expected = pd_peak > params.actuator_limit
     assert (rec["claims"]["pd_torque_too_large"]["all_tuned"] == REPRODUCED) == expected
     assert set(rec["runs"]) >= {"nnft", "case1", "case2", "case3", "pd"}
+
+
+def test_de_stops_within_one_generation_of_a_small_budget() -> None:
+    """With a budget below one generation, scipy's DE evaluated its initial population and then a whole second
+    generation before its first callback: `--budget 8` ran 60 candidates where the docs promise at most
+    popsize - 1 beyond the budget (install probe). The objective now ends the search once the budget is spent;
+    a budget of whole generations is met exactly (negative control: nothing changes there)."""
+    from spacerobot.tuning.optimisers import default_popsize, run_de
+
+    sizes: list[int] = []
+
+    def evaluate(X, info):
+        sizes.append(X.shape[0])
+        return (X ** 2).sum(axis=1)
+
+    pop = default_popsize("de", 2)
+    for budget in (1, pop - 2, pop + 1, 3 * pop):
+        sizes.clear()
+        n = run_de(np.full(2, 0.5), evaluate, budget, seed=1, popsize=0)
+        assert n == sum(sizes) and budget <= n <= budget + pop - 1, (budget, sizes)
+    assert n == 3 * pop

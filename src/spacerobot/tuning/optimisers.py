@@ -103,6 +103,10 @@ def run_cma(x0: np.ndarray, evaluate: Evaluate, budget: int, *, seed: int, sigma
     return evals
 
 
+class _BudgetSpentError(Exception):
+    """Raised inside the objective to end a DE search whose budget is spent (scipy has no other way out)."""
+
+
 def run_de(x0: np.ndarray, evaluate: Evaluate, budget: int, *, seed: int, popsize: int) -> int:
     """Differential evolution (restarted with a new seed when it converges) until ``budget`` evaluations."""
     from scipy.optimize import differential_evolution
@@ -117,6 +121,8 @@ def run_de(x0: np.ndarray, evaluate: Evaluate, budget: int, *, seed: int, popsiz
 
         def func(xt: np.ndarray, _r: int = restart, _s: dict[str, int] = state) -> np.ndarray:
             nonlocal evals
+            if evals >= budget:  # scipy asks for a generation after the first before its first callback
+                raise _BudgetSpentError
             X = np.atleast_2d(np.asarray(xt, dtype=float).T)
             f = np.asarray(evaluate(X, {"restart": _r, "generation": _s["generation"], "regime": "de"}), dtype=float)
             evals += X.shape[0]
@@ -127,9 +133,13 @@ def run_de(x0: np.ndarray, evaluate: Evaluate, budget: int, *, seed: int, popsiz
             return evals >= budget
 
         before = evals
-        differential_evolution(func, [(0.0, 1.0)] * dim, vectorized=True, updating="deferred", popsize=mult,
-                               maxiter=10**9, seed=np.random.default_rng([int(seed), restart, 0xDE]), polish=False,
-                               init="latinhypercube", x0=x0 if restart == 0 else None, callback=callback)
+        try:
+            differential_evolution(func, [(0.0, 1.0)] * dim, vectorized=True, updating="deferred", popsize=mult,
+                                   maxiter=10**9, seed=np.random.default_rng([int(seed), restart, 0xDE]),
+                                   polish=False, init="latinhypercube", x0=x0 if restart == 0 else None,
+                                   callback=callback)
+        except _BudgetSpentError:
+            break
         if evals == before:  # pragma: no cover - scipy evaluated nothing
             break
         restart += 1
