@@ -74,3 +74,16 @@ def test_subpackages_are_reachable_from_the_package_without_importing_them() -> 
         import spacerobot as sr
 
         sr.campaign  # noqa: B018
+
+
+def test_without_dask_the_message_names_where_the_address_came_from(monkeypatch: pytest.MonkeyPatch) -> None:
+    """With DASK_SCHEDULER_ADDRESS set and no --scheduler, the missing-extra line began with "--scheduler:"
+    (install probe)."""
+    from spacerobot.campaigns.engines import engine
+
+    monkeypatch.setitem(sys.modules, "distributed", None)
+    monkeypatch.setenv("DASK_SCHEDULER_ADDRESS", "tcp://127.0.0.1:1")
+    with pytest.raises(ConfigError, match=r"^DASK_SCHEDULER_ADDRESS: running on a Dask cluster needs the dask"):
+        engine(None, None, None, 1.0)
+    with pytest.raises(ConfigError, match=r"^--scheduler: running on a Dask cluster needs the dask"):
+        engine(None, None, "tcp://127.0.0.1:2", 1.0)

@@ -39,6 +39,7 @@ def test_the_section_embeds_a_stroboscope_and_a_clip_that_decodes(runs: Path, tm
     img = re.search(r'<img [^>]*src="data:image/png;base64,([^"]+)"', page)
     assert img and base64.b64decode(img.group(1)) == m.strobe_png.read_bytes()
     assert f"{m.video.stat().st_size / 1e3:.0f} kB" in page  # the page states the size
+    assert "The clips are compressed H.264 videos embedded in this page" in page
     # the drawn motion is the run's: the first and last frames differ (the robot moved)
     reader = imageio_ffmpeg.read_frames(str(m.video))
     meta = next(reader)
@@ -57,4 +58,5 @@ def test_without_ffmpeg_the_section_keeps_the_figure_and_says_why(runs: Path, tm
     assert m.video is None and m.strobe_png.is_file()
     page = motion_section([m])
     assert "<video" not in page and "No animation: MP4 output needs imageio-ffmpeg" in page
+    assert "embedded in this page" not in page and "There are no clips" in page  # it said clips were embedded
     assert motion_section([]) == ""

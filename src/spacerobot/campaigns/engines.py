@@ -196,7 +196,9 @@ def _dask(address: str, timeout: float) -> Engine:
     try:
         from distributed import Client
     except ImportError:
-        raise ConfigError("--scheduler: running on a Dask cluster needs the dask extra: "
+        env = os.environ.get("DASK_SCHEDULER_ADDRESS", "").strip() == address  # the address came from there
+        who = "DASK_SCHEDULER_ADDRESS" if env else "--scheduler"
+        raise ConfigError(f"{who}: running on a Dask cluster needs the dask extra: "
                           "pip install 'spacerobot[dask]'") from None
     problem = _probe_scheduler(address, timeout)
     if problem is not None:

@@ -105,5 +105,8 @@ def motion_section(media: list[MotionMedia] | tuple[MotionMedia, ...]) -> str:
         cells.append(f'<div class="col"><h5>{_e(m.label)}</h5>{strobe}{clip}</div>')
     return ('<section id="motion"><h2>Robot motion</h2><p>The robot as it moves, drawn from the saved runs in the '
             "inertial frame with the system's centre of mass at the origin (+): the base as a rectangle, the links "
-            "and joints, the hand's path. The clips are compressed H.264 videos embedded in this page.</p>"
+            "and joints, the hand's path. "
+            + ("The clips are compressed H.264 videos embedded in this page." if any(m.video is not None
+                                                                                     for m in media)
+               else "There are no clips: see below why.") + "</p>"
             f'<div class="pair">{"".join(cells)}</div></section>')

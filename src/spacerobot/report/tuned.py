@@ -136,7 +136,8 @@ def tuned_section(baseline: Mapping[str, RunMetrics], paper_claims: Sequence[Cla
     solver = next(iter(scen.values())).solver
     text = (f"<p>Each controller was tuned by <code>spacerobot tune</code> with the same budget, on the same "
             f"plants, under the same limit of <b>{limit:g} N·m</b> on every coordinate (specs: <code>spacerobot "
-            f"tune list</code>; the search and its records: docs/tuning.md). Here the tuned scenarios are simulated "
+            f"tune list</code>; the search and its records: docs/tuning.md in spacerobot's source). Here the tuned "
+            f"scenarios are simulated "
             f"once more ({_e(solver.method)}, records every {solver.record_dt:g} s) on the reproduction's plant, "
             f"and their metrics are computed as for the paper's runs.</p>"
             f"<p>Within the limit on every coordinate: <b>{_e(', '.join(k.upper() for k in ok_kinds) or 'none')}"
