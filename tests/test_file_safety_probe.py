@@ -197,3 +197,65 @@ def test_the_reproductions_commit_is_spacerobots_not_the_users_repository(tmp_pa
     checkout = tmp_path / "spacerobot-checkout"
     head = repo(checkout, checkout / "src" / "spacerobot")
     assert _git_commit(checkout / "src" / "spacerobot") == head  # negative control: spacerobot's own checkout
+
+
+def test_two_jobs_in_one_folder_the_second_is_refused_while_the_first_runs(folder: Path, tmp_path: Path) -> None:
+    """6. Two `spacerobot campaign` processes with one --out both ran every chunk, and the check-then-create of
+    the manifest raced between them. A job now holds an advisory lock (``.NAME.lock`` beside the folder) for its
+    whole run; a second one is refused in one line naming the holder. The lock ends with its process, also
+    after a kill -9 (negative control: the folder is then free)."""
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    from spacerobot._manifest import job_lock
+
+    out = tmp_path / "busy"
+    with job_lock(out, "campaign"):
+        with pytest.raises(ConfigError, match=rf"another campaign is running in it \(process {os.getpid()}\)"):
+            campaigns.run_campaign(folder / "tiny.toml", out, report=False)
+        with pytest.raises(ConfigError, match="another tuning run is running in it"), job_lock(out, "tuning run"):
+            pass
+    assert not (tmp_path / ".busy.lock").exists() and not out.exists()  # released, removed, nothing made
+    holder = subprocess.Popen([sys.executable, "-c", (
+        "import sys, time; from pathlib import Path; from spacerobot._manifest import job_lock\n"
+        f"with job_lock(Path({str(out)!r}), 'campaign'):\n    print('held', flush=True); time.sleep(120)")],
+        stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"  # type: ignore[union-attr]
+        with pytest.raises(ConfigError, match=rf"process {holder.pid}"), job_lock(out, "campaign"):
+            pass
+    finally:
+        os.kill(holder.pid, signal.SIGKILL)
+        holder.wait(10)
+    with job_lock(out, "campaign"):  # the kill -9 released it
+        pass
+
+
+def test_sessions_say_when_a_report_or_a_search_was_interrupted(folder: Path, tmp_path: Path,
+                                                                monkeypatch: pytest.MonkeyPatch) -> None:
+    """7. A campaign Ctrl-C'd while writing its report had already recorded its session as "completed", and an
+    interrupted tuning run recorded no session at all."""
+    from spacerobot import tuning
+    from spacerobot.campaigns import report as creport
+    from spacerobot.campaigns.store import read_manifest
+    from spacerobot.tuning import run as trun
+    from spacerobot.tuning.store import read_manifest as read_tuning_manifest
+
+    def interrupt(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(creport, "write_report", interrupt)
+    with ThreadPoolExecutor(1) as ex, pytest.raises(KeyboardInterrupt):
+        campaigns.run_campaign(folder / "tiny.toml", tmp_path / "c", executor=ex)
+    assert read_manifest(tmp_path / "c")["sessions"][-1]["outcome"] == "interrupted while writing the report"
+    monkeypatch.setattr(trun, "run_de", interrupt)
+    monkeypatch.setattr(trun, "run_cma", interrupt)
+    with ThreadPoolExecutor(1) as ex, pytest.raises(KeyboardInterrupt):
+        tuning.tune(tuning.load_shipped("pd_uncertain_100nm", budget=2), tmp_path / "t", executor=ex)
+    assert read_tuning_manifest(tmp_path / "t")["sessions"][-1]["outcome"] == "interrupted"
+    monkeypatch.undo()  # negative control: uninterrupted, the sessions say completed
+    with ThreadPoolExecutor(1) as ex:
+        campaigns.run_campaign(folder / "tiny.toml", tmp_path / "c", executor=ex, report=False)
+    assert read_manifest(tmp_path / "c")["sessions"][-1]["outcome"] == "completed"

@@ -3,8 +3,10 @@ one-line errors, and checked before a run resumes into the folder."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -12,7 +14,8 @@ from ._files import atomic_write
 from ._user_code import changed_code
 from .errors import ConfigError
 
-__all__ = ["check_resumable", "check_user_code", "is_skeleton", "package_version", "read_manifest", "write_json"]
+__all__ = ["check_resumable", "check_user_code", "is_skeleton", "job_lock", "package_version", "read_manifest",
+           "write_json"]
 
 
 def package_version() -> str:
@@ -82,3 +85,58 @@ def is_skeleton(d: Path, subfolders: tuple[str, ...]) -> bool:
         if any(not (q.name.startswith(".tmp-") and q.is_file()) for q in p.iterdir()):
             return False
     return True
+
+
+@contextlib.contextmanager
+def job_lock(out: Path, what: str) -> Iterator[None]:
+    """Hold an exclusive advisory lock for a job writing into the folder ``out`` (a campaign, a tuning run), or
+    refuse with a one-line ConfigError while another process holds it: two jobs in one folder would both run
+    every chunk, and their manifests' checks race. The lock is the file ``.NAME.lock`` beside the folder (never
+    inside: the folder may still be refused as the user's), an ``fcntl.flock`` that ends with the process, even
+    after a ``kill -9``; the file is removed when the job ends. Where ``fcntl`` is missing (Windows), or the file
+    system refuses locks, nothing is locked."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX
+        yield
+        return
+    parent = out.parent
+    if not parent.is_dir():  # a folder that will be made with its parents: nobody else can be in it yet
+        yield
+        return
+    path = parent / f".{out.name}.lock"
+    while True:
+        try:
+            fh = open(path, "a+")  # noqa: SIM115 - held open for the whole job
+        except OSError:  # nothing may be written there: the job's own check says so in one line
+            yield
+            return
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            fh.seek(0)
+            holder = fh.read().strip() or "?"
+            fh.close()
+            raise ConfigError(f"--out {out}: another {what} is running in it (process {holder}); wait for it to "
+                              "end, or use another folder") from None
+        except OSError:  # a file system without flock: run unlocked, as before
+            fh.close()
+            yield
+            return
+        try:
+            same = os.fstat(fh.fileno()).st_ino == os.stat(path).st_ino
+        except OSError:
+            same = False
+        if same:
+            break
+        fh.close()  # the holder removed the file as we opened it: lock the new one
+    with fh:
+        fh.seek(0)
+        fh.truncate()
+        fh.write(str(os.getpid()))
+        fh.flush()
+        try:
+            yield
+        finally:
+            with contextlib.suppress(OSError):
+                path.unlink()

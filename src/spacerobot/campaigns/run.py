@@ -40,6 +40,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from .._manifest import job_lock
 from ..errors import ConfigError, warm_up_run
 from ..scenarios import Scenario, from_dict
 from . import store
@@ -259,49 +260,56 @@ def run_campaign(
     if sp.trajectories is not None:
         store.zarr_module()  # without the extra: one line before the folder is made
     out_dir = Path(out)
-    done = store.done_chunks(out_dir, sp) if store.check_folder(out_dir, sp) else set()
-    todo = [k for k in range(sp.n_chunks) if k not in done]
-    description = "nothing to run"
-    started = time.strftime("%Y-%m-%dT%H:%M:%S%z")
-    eng = engine(executor, workers, scheduler, connect_timeout) if todo else None  # a bad address: before any file
-    try:
-        store.open_folder(out_dir, sp)
-    except BaseException:
-        if eng is not None and eng.close is not None:
-            eng.close(True)
-        raise
-    runs_done = sum(len(sp.chunk_runs(k)) for k in done)
-    written: list[int] = []  # the chunks this session wrote
-    timing = {"compile_s": 0.0}
-    if eng is not None:
-        description = eng.description
-    try:
-        _run_chunks(sp, out_dir, eng, todo, runs_done, progress, written, timing)
-    except BaseException as exc:  # the session is recorded, then the error goes on (Ctrl-C, a failed chunk)
-        outcome = "interrupted" if isinstance(exc, KeyboardInterrupt) else f"failed ({type(exc).__name__})"
-        with contextlib.suppress(Exception):  # recording it must not hide the error
-            store.add_session(out_dir, {"started": started, "chunks_run": len(written), "chunks_skipped": len(done),
-                                        "wall_s": round(time.perf_counter() - t_start, 3),
-                                        "compile_s": round(timing["compile_s"], 3), "executor": description,
-                                        "outcome": outcome})
-        raise
-    compile_s = timing["compile_s"]
-    table = store.read_table(out_dir)
-    if len(table) != sp.runs or not np.array_equal(table["run_id"].to_numpy(), np.arange(sp.runs)):
-        raise RuntimeError(f"{out_dir}: the shards hold {len(table)} rows, expected runs 0..{sp.runs - 1}")
-    wall = time.perf_counter() - t_start
-    store.add_session(out_dir, {"started": started, "chunks_run": len(todo), "chunks_skipped": len(done),
-                                "wall_s": round(wall, 3), "compile_s": round(compile_s, 3), "executor": description,
-                                "outcome": "completed"})
-    report_path = None
-    if report:
-        from .report import write_report
+    with job_lock(out_dir, "campaign"):  # one campaign at a time in a folder
+        done = store.done_chunks(out_dir, sp) if store.check_folder(out_dir, sp) else set()
+        todo = [k for k in range(sp.n_chunks) if k not in done]
+        description = "nothing to run"
+        started = time.strftime("%Y-%m-%dT%H:%M:%S%z")
+        eng = engine(executor, workers, scheduler, connect_timeout) if todo else None  # a bad address: before any file
+        try:
+            store.open_folder(out_dir, sp)
+        except BaseException:
+            if eng is not None and eng.close is not None:
+                eng.close(True)
+            raise
+        runs_done = sum(len(sp.chunk_runs(k)) for k in done)
+        written: list[int] = []  # the chunks this session wrote
+        timing = {"compile_s": 0.0}
+        if eng is not None:
+            description = eng.description
+        try:
+            _run_chunks(sp, out_dir, eng, todo, runs_done, progress, written, timing)
+        except BaseException as exc:  # the session is recorded, then the error goes on (Ctrl-C, a failed chunk)
+            outcome = "interrupted" if isinstance(exc, KeyboardInterrupt) else f"failed ({type(exc).__name__})"
+            with contextlib.suppress(Exception):  # recording it must not hide the error
+                store.add_session(out_dir, {"started": started, "chunks_run": len(written), "chunks_skipped": len(done),
+                                            "wall_s": round(time.perf_counter() - t_start, 3),
+                                            "compile_s": round(timing["compile_s"], 3), "executor": description,
+                                            "outcome": outcome})
+            raise
+        compile_s = timing["compile_s"]
+        table = store.read_table(out_dir)
+        if len(table) != sp.runs or not np.array_equal(table["run_id"].to_numpy(), np.arange(sp.runs)):
+            raise RuntimeError(f"{out_dir}: the shards hold {len(table)} rows, expected runs 0..{sp.runs - 1}")
+        wall = time.perf_counter() - t_start
+        session = {"started": started, "chunks_run": len(todo), "chunks_skipped": len(done), "wall_s": round(wall, 3),
+                   "compile_s": round(compile_s, 3), "executor": description}
+        report_path = None
+        try:  # the session is "completed" once its report is written too, never before
+            if report:
+                from .report import write_report
 
-        report_path = write_report(out_dir, sp, table)
-    else:  # an earlier report would no longer describe the folder (more runs, another title): never leave it
-        (out_dir / "report.html").unlink(missing_ok=True)
-    return CampaignResult(out=out_dir, spec=sp, table=table, report=report_path, chunks_run=len(todo),
-                          chunks_skipped=len(done), wall_s=wall, compile_s=compile_s, executor=description)
+                report_path = write_report(out_dir, sp, table)
+            else:  # an earlier report would no longer describe the folder (more runs, another title): never leave it
+                (out_dir / "report.html").unlink(missing_ok=True)
+        except BaseException as exc:
+            what = "interrupted" if isinstance(exc, KeyboardInterrupt) else f"failed ({type(exc).__name__})"
+            with contextlib.suppress(Exception):
+                store.add_session(out_dir, {**session, "outcome": f"{what} while writing the report"})
+            raise
+        store.add_session(out_dir, {**session, "outcome": "completed"})
+        return CampaignResult(out=out_dir, spec=sp, table=table, report=report_path, chunks_run=len(todo),
+                              chunks_skipped=len(done), wall_s=wall, compile_s=compile_s, executor=description)
 
 
 def _run_chunks(sp: CampaignSpec, out_dir: Path, eng: Any, todo: Sequence[int], runs_done: int,

@@ -13,6 +13,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import time
@@ -25,6 +26,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from .._manifest import job_lock
 from ..campaigns.engines import scheduler_address
 from ..campaigns.variants import VariantPool
 from ..errors import ConfigError
@@ -170,8 +172,8 @@ def tune(spec: TuneSpec | str | os.PathLike[str], out: str | os.PathLike[str], *
     sp = resolve(spec, budget=budget)
     method, note = effective_method(sp)
     out_dir = Path(out)
-    with VariantPool(executor=executor, workers=workers, scheduler=scheduler,
-                     connect_timeout=connect_timeout) as pool:
+    with job_lock(out_dir, "tuning run"), VariantPool(executor=executor, workers=workers, scheduler=scheduler,
+                                                      connect_timeout=connect_timeout) as pool:
         if executor is None and scheduler_address(scheduler) is not None:
             pool.start()  # an unreachable scheduler is one line before the folder is written, as for a campaign
         resumed = store.open_folder(out_dir, sp)
@@ -185,11 +187,20 @@ def tune(spec: TuneSpec | str | os.PathLike[str], out: str | os.PathLike[str], *
         started = time.strftime("%Y-%m-%dT%H:%M:%S%z")
         x0 = np.array([g.initial for g in sp.gains], dtype=float)
         ev = _Evaluator(sp, out_dir, pool, progress)
-        if method == "cma":
-            run_cma(x0, ev, sp.budget, seed=sp.seed, sigma0=sp.sigma0, popsize=sp.popsize, restarts=sp.restarts,
-                    tolx=sp.tolx, tolfun=sp.tolfun)
-        else:
-            run_de(x0, ev, sp.budget, seed=sp.seed, popsize=sp.popsize)
+        try:
+            if method == "cma":
+                run_cma(x0, ev, sp.budget, seed=sp.seed, sigma0=sp.sigma0, popsize=sp.popsize,
+                        restarts=sp.restarts, tolx=sp.tolx, tolfun=sp.tolfun)
+            else:
+                run_de(x0, ev, sp.budget, seed=sp.seed, popsize=sp.popsize)
+        except BaseException as exc:  # the session is recorded, then the error goes on (Ctrl-C, a failed batch)
+            outcome = "interrupted" if isinstance(exc, KeyboardInterrupt) else f"failed ({type(exc).__name__})"
+            with contextlib.suppress(Exception):  # recording it must not hide the error
+                store.add_session(out_dir, {"started": started, "budget": sp.budget, "batches_run": ev.run,
+                                            "batches_replayed": ev.replayed,
+                                            "wall_s": round(time.perf_counter() - t0, 3),
+                                            "executor": pool.description, "method": method, "outcome": outcome})
+            raise
         description = pool.description
         # the search this budget makes: the batches the optimiser asked for (a folder searched further with a
         # larger budget keeps its later batches on disk, for a later larger budget, but they are not this search's)
@@ -211,7 +222,8 @@ def tune(spec: TuneSpec | str | os.PathLike[str], out: str | os.PathLike[str], *
     store.add_session(out_dir, {"started": started, "budget": sp.budget, "batches_run": ev.run,
                                 "batches_replayed": ev.replayed, "evaluations": len(evals),
                                 "evaluations_stored": len(stored), "wall_s": round(wall, 3),
-                                "cpu_s_driver": round(cpu, 3), "executor": description, "method": method})
+                                "cpu_s_driver": round(cpu, 3), "executor": description, "method": method,
+                                "outcome": "completed"})
     return TuneResult(out=out_dir, spec=sp, evals=evals, best=best, feasible=feasible, n_feasible=n_feasible,
                       method=method, note=note, scenario=scenario_path, report=report_path, batches_run=ev.run,
                       batches_replayed=ev.replayed, wall_s=wall, cpu_s=cpu, n_stored=len(stored))
