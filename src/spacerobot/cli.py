@@ -48,6 +48,22 @@ app = typer.Typer(
 )
 
 
+def _print_version(value: bool) -> None:
+    if value:
+        from ._version import __version__
+
+        print(f"spacerobot {__version__}")
+        raise typer.Exit(EXIT_OK)
+
+
+@app.callback()
+def _top_level(
+    version: Annotated[bool, typer.Option("--version", is_eager=True, callback=_print_version,
+                                          help="print the version and exit")] = False,
+) -> None:
+    """Simulate a free-floating space robot and reproduce Ai et al., Aerospace 2025, 12, 593."""
+
+
 class RunFailedError(Exception):
     """A single run did not complete (its outputs are written; the exit status says so)."""
 
