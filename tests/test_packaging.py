@@ -85,6 +85,7 @@ MINIMA = {
     "imageio-ffmpeg": ("0.7", "write_frames(fps=Fraction(...)) (animation.py); 0.5 and 0.6 assert a float"),
     "cma": ("3.4", "cma 3.3 fails on NumPy 2 (np.array(copy=False))"),
     "zarr": ("3.0", "the zarr 3 API (campaigns/trajectories.py)"),
+    "ruff": ("0.8", "ruff 0.5 reports UP027 on tests that 0.8 and later accept (make test lints)"),
 }
 
 
