@@ -87,3 +87,4 @@ def test_without_dask_the_message_names_where_the_address_came_from(monkeypatch:
         engine(None, None, None, 1.0)
     with pytest.raises(ConfigError, match=r"^--scheduler: running on a Dask cluster needs the dask"):
         engine(None, None, "tcp://127.0.0.1:2", 1.0)
+

@@ -102,6 +102,7 @@ class ChunkTask:
     coordinates: tuple[str, ...]
     numba_threads: int | None = None
     trajectories: tuple[str, ...] = ()  #: variables to return per run (every ``stride``-th record, float32)
+    widths: tuple[int, ...] = ()  #: each variable's columns (default: the coordinates; z: the state size)
     stride: int = 1
     n_records: int = 0  #: stored records per run (``ceil(records / stride)``)
 
@@ -152,11 +153,13 @@ def run_chunk(task: ChunkTask) -> tuple[pd.DataFrame, dict[str, np.ndarray] | No
                             stride=task.stride)
     traj = None
     if task.trajectories:
-        m = len(task.coordinates)
-        traj = {v: np.full((len(raws), task.n_records, m), np.nan, dtype=np.float32) for v in task.trajectories}
+        widths = task.widths or (len(task.coordinates),) * len(task.trajectories)
+        traj = {v: np.full((len(raws), task.n_records, w), np.nan, dtype=np.float32)
+                for v, w in zip(task.trajectories, widths, strict=True)}
         for k, res in enumerate(results):
             for v, arr in (res.pop("trajectory", None) or {}).items():
-                traj[v][k, : arr.shape[0]] = arr[: task.n_records]
+                if arr.ndim == 2 and arr.shape[1] == traj[v].shape[2]:  # a run whose state has another size: NaN
+                    traj[v][k, : arr.shape[0]] = arr[: task.n_records]
             res.pop("trajectory_t", None)
     rows = [{"run_id": int(rid), **{n: float(x) for n, x in zip(names, row, strict=True)}, **res}
             for rid, row, res in zip(task.run_ids, task.draws, results, strict=True)]
@@ -334,7 +337,8 @@ def _run_chunks(sp: CampaignSpec, out_dir: Path, eng: Any, todo: Sequence[int], 
                 task = ChunkTask(chunk=k, run_ids=tuple(ids), draws=sp.draws(ids), columns=sp.columns,
                                  base_raw=dict(sp.base_raw), campaign=sp.name, requirement=sp.requirement.text,
                                  coordinates=sp.coordinates, numba_threads=eng.numba_threads,
-                                 trajectories=traj_vars, stride=stride, n_records=n_traj)
+                                 trajectories=traj_vars, stride=stride, n_records=n_traj,
+                                 widths=tuple(len(store.trajectory_labels(sp, v)) for v in traj_vars))
                 futures[eng.executor.submit(run_chunk, task)] = k
         for fut in as_completed(futures):
             k = futures[fut]

@@ -670,6 +670,9 @@ def _from_dict(raw: Mapping[str, Any], *, base_dir: Path | None, runs: int | Non
     traj = None
     if spec.trajectories is not None:
         traj = _trajectories(spec.trajectories)
+        if "z" in traj[0] and base.controller.state_size(len(coords)) == 0:
+            raise ConfigError(f"trajectories.variables: 'z' is the controller's internal state, and the base "
+                              f"scenario's {base.controller_type} controller has none")
     data["runs"] = n_runs
     notes = ()
     if any(canonical(t.path).startswith("robot.") for c in columns for t in c.targets):
@@ -753,8 +756,9 @@ def refuse_chatter(base: Scenario, method_given: bool, variants: Iterable[tuple[
                               f"{sc.solver.dt:g} s)")
 
 
-#: the variables a campaign can store per run (each (records, coordinates), float32)
-TRAJECTORY_VARIABLES = ("q", "dq", "qd", "e", "v", "tau")
+#: the variables a campaign can store per run (each (records, coordinates), float32; ``z``, the controller's
+#: internal state, (records, state size))
+TRAJECTORY_VARIABLES = ("q", "dq", "qd", "e", "v", "tau", "z")
 
 
 def _trajectories(t: TrajectorySpec) -> tuple[tuple[str, ...], int]:

@@ -346,12 +346,23 @@ def zarr_module() -> Any:
     return zarr
 
 
+def trajectory_labels(spec: CampaignSpec, name: str) -> tuple[str, ...]:
+    """The columns of a stored trajectory: the coordinates, or for ``z`` the controller's state labels."""
+    if name == "z":
+        return tuple(spec.base.controller.state_labels(len(spec.coordinates)))
+    return tuple(spec.coordinates)
+
+
 def _traj_array(out: Path, spec: CampaignSpec, name: str) -> Any:
     zarr = zarr_module()
     n = trajectory_records(spec)
-    m = len(spec.coordinates)
-    return zarr.open_array(str(out / TRAJECTORIES / name), mode="a", shape=(spec.runs, n, m),
-                           chunks=(spec.chunk_size, n, m), dtype="float32", fill_value=np.nan)
+    labels = trajectory_labels(spec, name)
+    m = len(labels)
+    arr = zarr.open_array(str(out / TRAJECTORIES / name), mode="a", shape=(spec.runs, n, m),
+                          chunks=(spec.chunk_size, n, m), dtype="float32", fill_value=np.nan)
+    if "labels" not in arr.attrs:
+        arr.attrs["labels"] = list(labels)
+    return arr
 
 
 def write_trajectories(out: Path, spec: CampaignSpec, first_run: int, arrays: dict[str, np.ndarray]) -> None:
