@@ -49,6 +49,7 @@ from .paper import (
     Example,
     FigureSpec,
     Reproduction,
+    RobustRun,
     check_funnel,
     figure_jobs,
     labels,
@@ -57,6 +58,7 @@ from .paper import (
     quick_overrides,
     reference_funnel,
     report_parameters,
+    robustness_runs,
     roles,
     run_names,
     step_study_name,
@@ -92,6 +94,7 @@ __all__ = [
     "reference_funnel",
     "report_parameters",
     "reproduce",
+    "robust_task",
     "roles",
     "run_names",
     "run_task",
@@ -117,6 +120,50 @@ def run_task(name: str, toml_text: str, funnel: Mapping[str, Any], runs_dir: str
                          initial_window=initial_window, period=period)
     return {"name": name, "metrics": rm.to_dict(), "status": res.status, "message": res.message,
             "stats": res.stats, "wall_simulate": t_sim, "wall_total": time.perf_counter() - t0}
+
+
+def robust_task(name: str, kind: str, toml_text: str, funnel: Mapping[str, Any], initial_window: float,
+                period: float) -> dict[str, Any]:
+    """Simulate one run of the robustness section (:func:`spacerobot.paper.robustness_runs`); nothing is saved.
+
+    "ablation": a recorded run; returns its metrics, the largest network output ``max_t |W_i^T S(Z)|`` per joint
+    [N m] and the largest |W| on the record grid. "sweep", "tv": metric mode (the metrics computed in the loop, on
+    the scenario's record grid; for "tv" that grid is the integration step).
+    """
+    from .control.rbf import features_along
+    from .sim.streaming import MetricsRequest
+
+    t0 = time.perf_counter()
+    sc = loads(toml_text, source=f"{name}.toml")
+    f = _funnel_from(funnel)
+    out: dict[str, Any] = {"name": name, "kind": kind}
+    if kind == "ablation":
+        res = sc.simulate()
+        rm = compute_metrics(res, run=name, funnel=f, t_final=sc.solver.t_final, initial_window=initial_window,
+                             period=period)
+        ctrl = sc.controller
+        m = res.q.shape[1]
+        S = features_along(ctrl.network, res.q, res.dq, res.qd, res.dqd, res.ddqd)
+        W = ctrl.weights(res.z, m)
+        out["nn_output_max"] = np.abs(np.einsum("kjm,kj->km", W, S)).max(axis=0).tolist()
+        out["weight_abs_max"] = float(np.abs(W).max())
+        out["status"], out["stats"] = res.status, res.stats
+    else:
+        rm = sc.simulate(metrics=MetricsRequest(funnel=f, initial_window=initial_window, period=period, run=name))
+        out["status"], out["stats"] = rm.status, dict(rm.stats)
+    out["metrics"] = rm.to_dict()
+    out["wall"] = time.perf_counter() - t0
+    return out
+
+
+def robust_figure_task(sweep: Mapping[str, Any], fig_dir: str) -> dict[str, Any]:
+    """Draw the initial-error sweep's figure (report/robustness.py) and write PNG + SVG."""
+    from .plotting import save_figure
+    from .report.robustness import FIGURE_STEM, draw_sweep_figure
+
+    t0 = time.perf_counter()
+    paths = save_figure(draw_sweep_figure(sweep), fig_dir, FIGURE_STEM)
+    return {"stem": FIGURE_STEM, "png": str(paths["png"]), "svg": str(paths["svg"]), "wall": time.perf_counter() - t0}
 
 
 def figure_task(number: int, setting: str, stem: str, result_paths: Mapping[str, str],
@@ -164,7 +211,7 @@ def _stop_workers(pool: ProcessPoolExecutor) -> None:
             proc.terminate()
 
 
-def _warm_up(scenarios: Sequence[Scenario], quick: bool) -> None:
+def _warm_up(scenarios: Sequence[Scenario], quick: bool, robust: Sequence[RobustRun] = ()) -> None:
     """Compile (or load from Numba's cache) every compiled function the runs need, in this process, in turn.
 
     The driver is specialised per controller type. Doing this serially before the pool forks means each
@@ -179,6 +226,19 @@ def _warm_up(scenarios: Sequence[Scenario], quick: bool) -> None:
         seen.add(sc.controller_type)
         with warm_up_run():
             sc.simulate(t_final=4 * sc.solver.dt, record_dt=sc.solver.dt)
+    from .sim.streaming import MetricsRequest
+
+    for r in robust:  # the robustness runs' integrators and metric mode: one short run per combination
+        sc = r.scenario
+        key = (sc.controller_type, sc.solver.method, r.kind != "ablation")
+        if key in seen:
+            continue
+        seen.add(key)
+        kw: dict[str, Any] = {"t_final": 4 * sc.solver.dt, "record_dt": sc.solver.dt}
+        if key[2]:
+            kw["metrics"] = MetricsRequest(funnel=check_funnel(sc, quick))
+        with warm_up_run():
+            sc.simulate(**kw)
     f = reference_funnel(quick)
     f.xi(np.linspace(0.0, 1.0, 3), 3)
     from ._yuv import rgba_to_yuv420p  # the motion clips' colour conversion, drawn in two workers at once
@@ -225,6 +285,7 @@ def reproduce(out: str | os.PathLike[str], *, quick: bool = False, jobs: int | N
     study = load_step_study(scenarios[STEP_STUDY_SCENARIO])
     names = list(scenarios) + list(study)
     all_runs = {**scenarios, **study}
+    robust = robustness_runs(scenarios)
     n_jobs = max(1, min(jobs or (os.cpu_count() or 1), len(names)))
     tmp = tmp_sibling(out)
     timings: dict[str, float] = {}
@@ -237,7 +298,7 @@ def reproduce(out: str | os.PathLike[str], *, quick: bool = False, jobs: int | N
         for name, sc in all_runs.items():
             (sc_dir / f"{name}.toml").write_text(sc.to_toml(), encoding="utf-8")
         t0 = time.perf_counter()
-        _warm_up(list(scenarios.values()), quick)
+        _warm_up(list(scenarios.values()), quick, list(robust.values()))
         timings["compile_or_cache_load"] = time.perf_counter() - t0
         runs: dict[str, dict[str, Any]] = {}
         metrics: dict[str, RunMetrics] = {}
@@ -252,6 +313,8 @@ def reproduce(out: str | os.PathLike[str], *, quick: bool = False, jobs: int | N
             ("figure", (spec, setting), {roles(setting)[r] for r in spec.roles}) for spec, setting in jobs_]
         waiting += [("motion", (label, name), {name}) for label, name in motion_runs.items()]
         motion_done: dict[str, Any] = {}
+        robust_done: dict[str, dict[str, Any]] = {}
+        robust_figure: dict[str, Any] = {}
         funnel_dict = reference_funnel(quick).to_dict()
         cb("simulate", "", 0, len(names))
         cb("figures", "", 0, len(jobs_))
@@ -264,6 +327,12 @@ def reproduce(out: str | os.PathLike[str], *, quick: bool = False, jobs: int | N
                 fdict = check_funnel(sc, quick).to_dict()
                 futs[pool.submit(run_task, name, sc.to_toml(), fdict, str(runs_dir), params.initial_window,
                                  params.period)] = ("run", name)
+            # the robustness section's runs (report/robustness.py), longest (the record-every-step ones) first
+            for r in sorted(robust.values(), key=lambda r: r.kind != "tv"):
+                fdict = check_funnel(r.scenario, quick).to_dict()
+                futs[pool.submit(robust_task, r.name, r.kind, r.scenario.to_toml(), fdict, params.initial_window,
+                                 params.period)] = ("robust", r.name)
+            n_sweep = sum(1 for r in robust.values() if r.kind == "sweep")
 
             def submit_ready() -> set[Future]:
                 """Queue every waiting figure and clip whose runs are all saved; returns their futures."""
@@ -298,6 +367,20 @@ def reproduce(out: str | os.PathLike[str], *, quick: bool = False, jobs: int | N
                         if len(runs) == len(names):
                             timings["simulate"] = time.perf_counter() - t0
                         pending |= submit_ready()
+                    elif kind == "robust":
+                        r = f.result()
+                        robust_done[r["name"]] = r
+                        sweep_done = [robust[n] for n in robust_done if robust[n].kind == "sweep"]
+                        if n_sweep and len(sweep_done) == n_sweep:  # all in: draw the sweep's figure
+                            from .report.robustness import sweep_controllers
+
+                            g = pool.submit(robust_figure_task,
+                                            {"controllers": sweep_controllers(sweep_done, robust_done)},
+                                            str(fig_dir))
+                            futs[g] = ("robust_figure", "")
+                            pending.add(g)
+                    elif kind == "robust_figure":
+                        robust_figure.update(f.result())
                     elif kind == "figure":
                         figures.append(f.result())
                         cb("figures", figures[-1]["stem"], len(figures), len(jobs_))
@@ -326,12 +409,24 @@ def reproduce(out: str | os.PathLike[str], *, quick: bool = False, jobs: int | N
                                                  claims[SETTINGS[0]], params, quick)
         (tmp / "tuned.json").write_text(json.dumps(tuned_record, indent=1, default=str), encoding="utf-8")
         timings["tuned_comparison"] = time.perf_counter() - t1
+        t1 = time.perf_counter()  # the robustness section's record (report/robustness.py)
+        from .report.robustness import robustness_record
+
+        robustness = robustness_record(robust, robust_done, metrics, scenarios, study, quick)
+        robustness["runs"] = {n: {"kind": r.kind, "base": r.base, "changes": dict(r.changes),
+                                  "status": robust_done[n]["status"], "stats": robust_done[n]["stats"],
+                                  "wall_s": robust_done[n]["wall"]} for n, r in robust.items()}
+        if robust_figure:
+            robustness["figure"] = {k: str(Path(robust_figure[k]).relative_to(tmp)) for k in ("png", "svg")}
+        (tmp / "robustness.json").write_text(json.dumps(robustness, indent=1, allow_nan=False), encoding="utf-8")
+        timings["robustness_record"] = time.perf_counter() - t1
         (tmp / "claims.json").write_text(json.dumps(
             {"parameters": params.to_dict(), "claims": [c.to_dict() for s in SETTINGS for c in claims[s]]},
             indent=1, allow_nan=False), encoding="utf-8")
         figures.sort(key=lambda f: (f["number"], f["setting"]))
         rep = Reproduction(out=out, scenarios=scenarios, metrics=metrics, runs=runs, claims=claims,
-                           figures=figures, params=params, quick=quick, timings=timings, step_study=study)
+                           figures=figures, params=params, quick=quick, timings=timings, step_study=study,
+                           robustness=robustness)
         rep.wall_time = time.perf_counter() - t_start
         manifest = {
             "generated": time.strftime("%Y-%m-%d %H:%M:%S %z"),
@@ -342,10 +437,12 @@ def reproduce(out: str | os.PathLike[str], *, quick: bool = False, jobs: int | N
             "quick": quick,
             "timings_s": timings,
             "runs": {n: {k: v for k, v in r.items() if k != "metrics"} for n, r in runs.items()},
+            "robustness_runs": robustness["runs"],
         }
         data = ReportData(reproduction=rep, manifest=manifest,
                           steady_torque=steady_tracking_torque(scenarios[SHARED_ROLES["mbft"]]),
-                          fig_dir=fig_dir, motion=motion, tuned_html=tuned_html)
+                          fig_dir=fig_dir, motion=motion, tuned_html=tuned_html,
+                          robustness_figure=dict(robust_figure))
         html_text = render_report(data)
         (tmp / "report.html").write_text(html_text, encoding="utf-8")
         timings["report"] = time.perf_counter() - t0

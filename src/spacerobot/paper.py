@@ -284,6 +284,77 @@ def report_parameters(quick: bool = False, actuator_limit: float | None = None) 
     return ReportParameters(**kw)
 
 
+# -- how robust are the conclusions (report/robustness.py) ------------------------------------------------------
+#: the integrator of the new runs whose numbers do not depend on the step (smooth phases, or statistics of the
+#: chaotic one): dopri5 at a tight tolerance, far cheaper than RK4 at 1e-4 s
+ROBUST_DOPRI5 = {"solver.method": "dopri5", "solver.rtol": 1e-8, "solver.atol": 1e-10}
+#: ablation: NNFT's update gain Gamma in the frozen-network runs (Gamma > 0 is required; from W(0) = 0 the weights
+#: then stay of order 1e-9, so the network's output is nil)
+FROZEN_GAMMA = 1e-9
+ABLATION_SCENARIOS = tuple(roles(s)["nnft"] for s in SETTINGS)  #: one NNFT run per setting, network on and frozen
+#: "unchanged" in the ablation of a run that tracks: every compared metric changes by at most this (relative)
+ABLATION_TOLERANCE = 0.05
+#: initial-error sweep: q0 = k q0(paper) for these k, MBFT and NNFT (strong gains), short runs
+SWEEP_SCENARIOS = (SHARED_ROLES["mbft"], roles(SETTINGS[1])["nnft"])
+SWEEP_K = (0.25, 0.5, 1.0, 1.5, 2.0, 2.5)
+SWEEP_T_FINAL = 6.0  #: [s]: the transient is over by then (the settling times are below 2.5 s)
+#: chattering at the integration step: these runs again, recorded every integration step (record_dt = dt); each
+#: costs as much as a main run, so NNFT only with the paper's gains (whose claim-9 check fails on the record grid)
+TV_SCENARIOS = (SHARED_ROLES["smc"], roles(SETTINGS[0])["nnft"])
+
+
+@dataclass(frozen=True)
+class RobustRun:
+    """One new run of the robustness section: ``base`` (a catalogue scenario) with ``changes`` (override paths)."""
+
+    name: str
+    kind: Literal["ablation", "sweep", "tv"]
+    base: str
+    changes: Mapping[str, Any]
+    scenario: Scenario
+    k: float | None = None  #: sweep: the initial-error factor
+    frozen: bool | None = None  #: ablation: the network frozen
+
+
+def _variant(sc: Scenario, changes: Mapping[str, Any], name: str) -> Scenario:
+    from .scenarios import from_dict, set_path
+
+    raw: Mapping[str, Any] = sc.raw
+    for key, value in {**changes, "name": name}.items():
+        raw = set_path(raw, key, value, create=True)
+    return from_dict(raw, source=sc.source)
+
+
+def robustness_runs(scenarios: Mapping[str, Scenario]) -> dict[str, RobustRun]:
+    """The new runs of the robustness section, from the (quick-mode shortened, if so) catalogue scenarios.
+
+    ablation: each of :data:`ABLATION_SCENARIOS` with dopri5, network on (Gamma as in the file) and frozen
+    (Gamma = :data:`FROZEN_GAMMA`); sweep: :data:`SWEEP_SCENARIOS` from ``k q0`` for k in :data:`SWEEP_K`, dopri5,
+    :data:`SWEEP_T_FINAL` s (or the scenario's length if shorter, as in quick mode); tv: :data:`TV_SCENARIOS`
+    with their own integrator and step, recorded every step (metrics computed in the loop, no trajectory kept).
+    """
+    out: dict[str, RobustRun] = {}
+
+    def add(name: str, kind: Any, base: str, changes: dict[str, Any], **kw: Any) -> None:
+        out[name] = RobustRun(name, kind, base, changes, _variant(scenarios[base], changes, name), **kw)
+
+    for base in ABLATION_SCENARIOS:
+        add(f"{base}_dopri5", "ablation", base, dict(ROBUST_DOPRI5), frozen=False)
+        m = scenarios[base].robot.n_dof
+        add(f"{base}_frozen_dopri5", "ablation", base, {"controller.gamma": [FROZEN_GAMMA] * m, **ROBUST_DOPRI5},
+            frozen=True)
+    for base in SWEEP_SCENARIOS:
+        sc = scenarios[base]
+        t_final = min(SWEEP_T_FINAL, sc.solver.t_final)
+        for k in SWEEP_K:
+            q0 = [float(k * x) for x in sc.q0]
+            add(f"{base}_q0x{k:g}".replace(".", "p"), "sweep", base,
+                {"initial_state.q0": q0, "solver.t_final": t_final, **ROBUST_DOPRI5}, k=float(k))
+    for base in TV_SCENARIOS:
+        add(f"{base}_record_every_step", "tv", base, {"solver.record_dt": scenarios[base].solver.dt})
+    return out
+
+
 # -- what a reproduction made ---------------------------------------------------------------------------------------
 @dataclass
 class Reproduction:
@@ -298,6 +369,7 @@ class Reproduction:
         figures: one dict per drawn figure (stem, number, setting, png, svg, wall [s]).
         params: the report's thresholds; quick: quick mode.
         wall_time: [s]; timings: phase -> [s].
+        robustness: what report/robustness.py computed from the new runs (written as ``robustness.json``).
     """
 
     out: Path
@@ -311,3 +383,4 @@ class Reproduction:
     wall_time: float = 0.0
     timings: dict[str, float] = field(default_factory=dict)
     step_study: dict[str, Scenario] = field(default_factory=dict)
+    robustness: dict[str, Any] = field(default_factory=dict)  #: the robustness section's record (robustness.json)

@@ -44,6 +44,7 @@ from ._format import table as _table
 from ._format import vec as _vec
 from .claims import NOT_EVALUABLE, NOT_REPRODUCED, PARTLY, REPRODUCED, ClaimResult
 from .motion import MotionMedia, motion_section
+from .robustness import robustness_section
 
 __all__ = ["PAPER", "ReportData", "render_report", "steady_tracking_torque"]
 
@@ -60,6 +61,7 @@ class ReportData:
     fig_dir: Path
     motion: Sequence[MotionMedia] = ()  #: stroboscopes and clips of MBFT and NNFT (report/motion.py)
     tuned_html: str = ""  #: the same-limit comparison of the tuned controllers (report/tuned.py)
+    robustness_figure: dict[str, Any] | None = None  #: the initial-error sweep's figure (stem, png, svg)
 
 
 def steady_tracking_torque(sc: Scenario, samples: int = 2001) -> np.ndarray:
@@ -223,8 +225,12 @@ def _setup_section(rep: Reproduction, data: ReportData) -> str:
         except Exception as exc:  # the bound is informative only; a failure is shown, not hidden
             bounds.append(f"{_e(name)}: not computed ({_e(type(exc).__name__)}: {_e(exc)})")
     if bounds:
-        items.append(("fixed-time bounds of Theorems 1-2 (corrected; control/bounds.py, for the simulated "
-                      "plant, default assumptions), for comparison with Ts", "; ".join(bounds)))
+        items.append(("fixed-time bounds of Theorems 1-2 (corrected; control/bounds.py, default assumptions), "
+                      "for comparison with Ts", "; ".join(bounds)
+                      + ". The formulas evaluated with the plant's λmax(D), not a bound on the simulated loop: the "
+                        "theorems assume c = 0 and (Theorem 1) a controller model equal to the plant, which the "
+                        "perturbed plant does not satisfy. They bound the time for V2 (η and e2; Theorem 2: V3 to "
+                        "its residual set) to reach zero, not the time for e1 to enter the funnel."))
     lst = "".join(f"<tr><th>{_e(k)}</th><td>{v}</td></tr>" for k, v in items)
     return (f'<section id="setup"><h2>Set-up</h2><p>The paper\'s robot (section 4) as the controllers\' nominal '
             f"model; the simulated plant is perturbed (model uncertainty). All runs share the plant, dead zone, "
@@ -369,18 +375,27 @@ def render_report(data: ReportData) -> str:
             f"Python {_e(man.get('python'))}, {_e(man.get('machine'))}, {man.get('workers')} worker process(es). "
             f"{len(rep.metrics)} runs ({n_stopped} stopped early), {len(rep.figures)} figures. "
             f"Wall time {rep.wall_time:.1f} s ({_e(timings)}).</p>"
-            '<nav><a href="#claims">claims</a><a href="#runs">runs</a><a href="#setup">set-up</a>'
+            '<nav><a href="#claims">claims</a>'
+            + ('<a href="#robustness">robustness</a>' if getattr(rep, "robustness", None) else "")
+            + '<a href="#runs">runs</a><a href="#setup">set-up</a>'
             '<a href="#choices">open choices</a>'
             + "".join(f'<a href="#{_e(ex.id)}">{_e(ex.title.split(" (")[0])}</a>' for ex in EXAMPLES)
             + ('<a href="#motion">robot motion</a>' if data.motion else "")
             + '<a href="#steps">step size</a><a href="#definitions">definitions</a></nav>')
     defs = (f'<section id="definitions"><h2>Metric definitions</h2><pre>{_e(plain_doc(metrics_mod.__doc__))}</pre>'
             "<p>Files next to this report: <code>metrics.csv</code>, <code>metrics.json</code>, "
-            "<code>claims.json</code>, <code>figures/*.png|svg</code>, <code>runs/*.npz</code> (every recorded "
+            "<code>claims.json</code>, <code>robustness.json</code> (the section \u201cHow robust are the "
+            "conclusions?\u201d: its numbers with their units, its sentences and its runs' inputs), "
+            "<code>tuned.json</code>, <code>figures/*.png|svg</code>, <code>runs/*.npz</code> (every recorded "
             "array; <code>SimulationResult.load</code>), <code>scenarios/*.toml</code> (the exact inputs), "
             "<code>manifest.json</code>.</p></section>")
     foot = '<footer><p id="figure-check" data-loaded="0" data-total="0">figures loaded: (script not run)</p></footer>'
+    rob_fig = ""
+    if data.robustness_figure:
+        rob_fig = _figure_html(data.robustness_figure, "Initial-error sweep: settling time (max over coordinates) "
+                                                        "and peak |τ| against k")
     body = (head + _claims_section(rep) + data.tuned_html
+            + robustness_section(getattr(rep, "robustness", {}) or {}, rob_fig)
             + _runs_section(rep) + _setup_section(rep, data) + _choices_section(rep)
             + _examples_section(rep) + motion_section(tuple(data.motion)) + _step_section(rep) + defs + foot)
     return (f'<!DOCTYPE html><html lang="en"><head><meta charset="utf-8"><meta name="viewport" '
