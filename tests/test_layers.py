@@ -98,8 +98,8 @@ def test_the_layers_of_the_reproduction_point_downward():
     assert "spacerobot.paper" in g["spacerobot.experiments"]
     assert "spacerobot.paper" in g["spacerobot.report.html"]
     assert "spacerobot.paper" in g["spacerobot.report.figures"]
-    for mod in ("spacerobot.paper", "spacerobot.report.html", "spacerobot.report.figures", "spacerobot.report.robustness",
-                "spacerobot.report.claims", "spacerobot.plotting", "spacerobot.result"):
+    for mod in ("spacerobot.paper", "spacerobot.report.html", "spacerobot.report.figures",
+                "spacerobot.report.robustness", "spacerobot.report.claims", "spacerobot.plotting", "spacerobot.result"):
         assert "spacerobot.experiments" not in g[mod], mod
         assert "spacerobot.cli" not in g[mod], mod
     # the generic plotting stack knows nothing of the paper or the report
