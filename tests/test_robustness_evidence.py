@@ -46,7 +46,7 @@ def _ablation_entry() -> dict:
     frozen = {**copy.deepcopy(run), "rmse_after_ts": [2.16e-3, 2.06e-3, 1.14e-3], "nn_output_max": [3e-9] * 3,
               "weight_abs_max": 1e-9}
     return {"label": "NNFT (strong gains)", "normal": run, "frozen": frozen,
-            "spread": {k: [0.0, 0.0, 0.0] for k in ABLATION_METRICS}}
+            "spread": {k: [0.0, 0.0, 0.0] for k in ABLATION_METRICS}, "spread_runs": ["main", "dopri5"]}
 
 
 def test_ablation_sentence_follows_its_numbers():
@@ -56,7 +56,8 @@ def test_ablation_sentence_follows_its_numbers():
     bad = copy.deepcopy(e)
     bad["frozen"]["peak_torque"][1] = 2.0 * bad["normal"]["peak_torque"][1]  # fabricated: freezing doubles it
     s2 = ablation_findings(bad, ABLATION_TOLERANCE, NAMES)
-    assert "changes the peak |τ| on joint1" in s2 and "not by the network" not in s2
+    assert "unchanged but changes the peak |τ| on joint1" in s2 and "not by the network" not in s2
+    assert "not ruled out" in s2 and "RMSE after Ts and settling time unchanged" in s2
     # the same change inside the spread between integrators counts as unchanged (the chaotic case)
     bad["spread"]["peak_torque"][1] = 2000.0
     assert "unchanged on every coordinate" in ablation_findings(bad, ABLATION_TOLERANCE, NAMES)
@@ -91,8 +92,10 @@ def test_chattering_sentence_follows_its_numbers():
     c9 = {"label": "NNFT (paper gains)", "smc_more_record_grid": [False, False, False],
           "smc_more_step": [False, True, True]}
     s = chattering_findings(smc, nn, c9, NAMES)
-    assert "5.6-11.1x" in s and "1.01-1.2x" in s
-    assert "depends on the grid: at the integration step SMC chatters more on joint1 and joint2" in s
+    assert "5.6-11.1x" in s and "1.01-1.20x" in s
+    assert "depends on the grid: at the integration step SMC chatters more on joint1 and joint2." in s
+    both = {**c9, "smc_more_record_grid": [False, False, True]}
+    assert "SMC chatters more on joint1 as well." in chattering_findings(smc, nn, both, NAMES)
     same = {**c9, "smc_more_step": [False, False, False]}  # fabricated: the step changes nothing
     s2 = chattering_findings(smc, nn, same, NAMES)
     assert "does not depend on the grid" in s2 and "depends on the grid:" not in s2

@@ -250,8 +250,8 @@ def ablation_findings(entry: Mapping[str, Any], tolerance: float, names: Sequenc
                 f"the network.")
     kept = f"leaves the {_names(same)} unchanged but " if same else ""
     return (f"{label}: freezing the network {kept}changes the {'; the '.join(changed)} by more than "
-            f"{tolerance:.0%} and more than the spread between integrators; {net}. The network does change this "
-            f"column's numbers there.")
+            f"{tolerance:.0%} and more than the learning run's spread across its {len(entry['spread_runs'])} "
+            f"integrations; {net}. For these numbers an effect of the network is not ruled out.")
 
 
 def sweep_findings(c: Mapping[str, Any]) -> str:
@@ -299,7 +299,7 @@ def chattering_findings(smc: Mapping[str, Any], nn: Mapping[str, Any], c9: Mappi
     less = [n for n in grid if n not in step]
     tail = "claim 9's verdict (computed on the record grid) depends on the grid"
     if more:
-        tail += f": at the integration step SMC chatters more on {_names(more)} as well"
+        tail += f": at the integration step SMC chatters more on {_names(more)}{' as well' if grid else ''}"
     if less:
         tail += f"{':' if not more else ';'} at the integration step SMC no longer chatters more on {_names(less)}"
     return head + tail + "."
