@@ -168,7 +168,7 @@ def test_quick_reproduction_has_the_section_and_the_file(quick):
             assert t.replace("'", "&#x27;") in html
     assert "<code>robustness.json</code>" in html
     for k in ("png", "svg"):
-        assert (quick / rec["figure"][k]).is_file()
+        assert (quick / rec["figure"][k]).is_file() and rec["figure"][k].startswith("figures/robustness/")
 
 
 def test_robustness_runs_leave_the_other_outputs_alone(quick):

@@ -376,7 +376,7 @@ def reproduce(out: str | os.PathLike[str], *, quick: bool = False, jobs: int | N
 
                             g = pool.submit(robust_figure_task,
                                             {"controllers": sweep_controllers(sweep_done, robust_done)},
-                                            str(fig_dir))
+                                            str(fig_dir / "robustness"))
                             futs[g] = ("robust_figure", "")
                             pending.add(g)
                     elif kind == "robust_figure":
