@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import copy
 import json
+from html import escape as html_escape
 
 import numpy as np
 import pytest
@@ -165,7 +166,7 @@ def test_quick_reproduction_has_the_section_and_the_file(quick):
     for texts in (rec["ablation"]["findings"].values(), sw["findings"],
                   rec["chattering_at_step"]["findings"].values()):
         for t in texts:  # the generated sentences are in the report, as written to the file
-            assert t.replace("'", "&#x27;") in html
+            assert html_escape(t) in html
     assert "<code>robustness.json</code>" in html
     for k in ("png", "svg"):
         assert (quick / rec["figure"][k]).is_file() and rec["figure"][k].startswith("figures/robustness/")
