@@ -46,7 +46,8 @@ def test_the_report_renders_with_every_figure_loaded(report, tmp_path):
     assert p.returncode == 0, p.stderr[-2000:]
     dom = p.stdout
     loaded, total = figure_check(dom)
-    assert total == 32 == len(re.findall(r"<img ", dom))  # 30 figures + the MBFT and NNFT stroboscopes
+    # 30 figures + the MBFT and NNFT stroboscopes + the robustness section's initial-error sweep
+    assert total == 33 == len(re.findall(r"<img ", dom))
     assert len(re.findall(r'<video [^>]*src="data:video/mp4;base64,', dom)) == 2  # their clips (report/motion.py)
     assert loaded == total
     # the claims table rendered with a computed verdict in every cell
@@ -93,7 +94,7 @@ def test_a_damaged_figure_is_detected_by_the_same_check(report, tmp_path):
     p = chromium(bad.as_uri(), tmp_path / "profile", "--dump-dom")
     assert p.returncode == 0, p.stderr[-2000:]
     loaded, total = figure_check(p.stdout)
-    assert (loaded, total) == (31, 32)  # 30 figures + 2 stroboscopes (report/motion.py), one broken
+    assert (loaded, total) == (32, 33)  # 30 figures + 2 stroboscopes (report/motion.py) + the sweep, one broken
 
 
 def test_the_report_screenshot_is_a_non_blank_page(report, tmp_path):
