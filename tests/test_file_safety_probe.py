@@ -58,6 +58,7 @@ def test_replay_refuses_to_replace_what_it_did_not_write(folder: Path) -> None:
     assert first.reproduces and first.path.read_text(encoding="utf-8").startswith("# Run 1 of campaign tiny")
     assert campaigns.replay(out, 0, folder / "r1.toml").reproduces
     assert campaigns.replay(out, 0, out / "replay" / "mine.toml").reproduces
+    assert campaigns.replay(out, 0, out / "replay" / "sub" / "deeper.toml").reproduces  # under replay/: fine
     assert campaigns.replay(out, 0).path == out / "replay" / "run-000000.toml"
 
 
@@ -259,3 +260,55 @@ def test_sessions_say_when_a_report_or_a_search_was_interrupted(folder: Path, tm
     with ThreadPoolExecutor(1) as ex:
         campaigns.run_campaign(folder / "tiny.toml", tmp_path / "c", executor=ex, report=False)
     assert read_manifest(tmp_path / "c")["sessions"][-1]["outcome"] == "completed"
+
+
+def test_the_job_lock_is_the_real_folders_whatever_the_path_says(tmp_path: Path,
+                                                                 monkeypatch: pytest.MonkeyPatch) -> None:
+    """Re-probe: ``--out .`` put the lock inside the folder (so it was 'not empty' and refused), and a symlinked
+    alias or a folder whose parent did not exist yet slipped past the lock: two campaigns ran every chunk."""
+    import os
+
+    from spacerobot._manifest import job_lock
+
+    (tmp_path / "dot").mkdir()
+    monkeypatch.chdir(tmp_path / "dot")
+    with job_lock(Path("."), "campaign"):
+        assert list((tmp_path / "dot").iterdir()) == [] and (tmp_path / ".dot.lock").is_file()
+        with pytest.raises(ConfigError, match="is running in it"), job_lock(tmp_path / "dot", "x"):
+            pass
+    (tmp_path / "real").mkdir()
+    os.symlink(tmp_path / "real", tmp_path / "alias")
+    with job_lock(tmp_path / "real", "campaign"), pytest.raises(ConfigError, match="is running in it"), \
+            job_lock(tmp_path / "alias", "x"):
+        pass
+    deep = tmp_path / "not" / "yet" / "c"
+    with job_lock(deep, "campaign"), pytest.raises(ConfigError, match="is running in it"), job_lock(deep, "x"):
+        pass
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["alias", "dot", "not", "real"]  # no lock left
+
+
+def test_the_start_up_handler_is_only_the_commands_and_only_while_it_starts(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Re-probe: spawned pool workers inherit the command's sys.argv and set the start-up handler too (a Ctrl-C
+    then printed 'interrupted while starting' from a worker), and cli.main's restore at its end brought the
+    handler back (a Ctrl-C after the command said 'interrupted while starting', exit 130)."""
+    import multiprocessing
+    import signal
+    import sys
+
+    from spacerobot import _start_guard
+
+    monkeypatch.setattr(sys, "argv", ["/venv/bin/spacerobot", "run", "pd"])
+    assert _start_guard.running_as_cli()
+    monkeypatch.setattr(multiprocessing, "parent_process", lambda: object())  # as in a pool's worker
+    assert not _start_guard.running_as_cli()
+    previous = signal.getsignal(signal.SIGINT)
+    try:
+        signal.signal(signal.SIGINT, _start_guard._interrupted)
+        _start_guard.uninstall()
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+        mine = lambda signum, frame: None  # noqa: E731
+        signal.signal(signal.SIGINT, mine)
+        _start_guard.uninstall()  # negative control: another handler is left alone
+        assert signal.getsignal(signal.SIGINT) is mine
+    finally:
+        signal.signal(signal.SIGINT, previous)

@@ -96,13 +96,30 @@ def test_frozen_data_behaves_as_plain_data_elsewhere() -> None:
     assert f == {"a": [1.0, {"b": [2, 3]}], "c": {"d": "e"}}  # == with plain dicts and lists (tuples become lists)
     assert isinstance(f, FrozenDict) and isinstance(f["a"], FrozenList) and isinstance(f["a"][1]["b"], FrozenList)
     assert json.loads(json.dumps(f)) == f
-    for g in (pickle.loads(pickle.dumps(f)), copy.deepcopy(f), copy.copy(f)):
+    for g in (pickle.loads(pickle.dumps(f)), copy.copy(f)):
         assert g == f and isinstance(g, FrozenDict) and isinstance(g["a"], FrozenList)
         with pytest.raises(TypeError):
             g["c"]["d"] = "x"
+    plain = copy.deepcopy(f)  # a deep copy is for changing: plain and mutable (a re-probe used it so)
+    assert plain == f and type(plain) is dict and type(plain["a"]) is list and type(plain["a"][1]) is dict
+    plain["c"]["d"] = "x"
+    assert f["c"]["d"] == "e"
     assert freeze(f) is f
     data["c"]["d"] = "changed"  # the frozen copy is deep: the source stays the user's
     assert f["c"]["d"] == "e"
     with pytest.raises(TypeError):
         f |= {"x": 1}
     assert (f | {"x": 1})["x"] == 1  # `|` makes a new plain dict, as for any dict
+
+
+def test_a_deep_copy_of_a_configuration_object_is_itself_and_stays_read_only() -> None:
+    """Immutable objects are not copied (as tuples are not): their raw stays read-only in the 'copy'."""
+    sc = scenarios.load_shipped("pd")
+    assert copy.deepcopy(sc) is sc
+    spec = campaigns.load_shipped("mbft_uncertain", runs=4)
+    assert copy.deepcopy(spec) is spec
+    t = tuning.load_shipped("pd_uncertain_100nm", budget=4)
+    assert copy.deepcopy(t) is t and copy.deepcopy(t.plants[0]) is t.plants[0]
+    r = copy.deepcopy(sc.raw)
+    r["controller"]["kp"] = 1.0  # the usual idiom for a changed copy works
+    assert scenarios.from_dict(r).raw["controller"]["kp"] == 1.0

@@ -97,3 +97,25 @@ def test_tuning_resume_refuses_a_changed_user_law(tmp_path: Path, monkeypatch: p
         open_tuning(out, tuning.load(home / "tune.toml"))
     module.write_text(original, encoding="utf-8")
     assert open_tuning(out, tuning.load(home / "tune.toml")) is True
+
+
+def test_a_change_in_a_helper_module_the_law_imports_is_seen(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A re-probe changed ``mygains.SCALE``, which the controller's module imports, and the campaign extended its
+    table with the new law. The user's own modules that the controller's module imports (transitively) are
+    hashed too; installed packages (numpy here) and the standard library are not."""
+    home = _user_folder(tmp_path)
+    module = _own_module(home, "my_helped_controllers")
+    (home / "my_gains_helper.py").write_text("SCALE = 1.0\n", encoding="utf-8")
+    module.write_text(module.read_text(encoding="utf-8") + "\nimport my_gains_helper  # noqa: E402, F401\n",
+                      encoding="utf-8")
+    monkeypatch.syspath_prepend(str(home))
+    spec = campaigns.load(home / "camp.toml")
+    recorded = user_code(spec.base.controller, spec.base.reference)
+    assert sorted(recorded) == ["my_gains_helper", "my_helped_controllers"]
+    out = tmp_path / "c"
+    open_folder(out, spec)
+    (home / "my_gains_helper.py").write_text("SCALE = 2.0\n", encoding="utf-8")
+    with pytest.raises(ConfigError, match="other code in my_gains_helper"):
+        folder_state(out, campaigns.load(home / "camp.toml"))
+    (home / "my_gains_helper.py").write_text("SCALE = 1.0\n", encoding="utf-8")
+    assert folder_state(out, campaigns.load(home / "camp.toml")) == "resume"  # negative control

@@ -5,8 +5,9 @@ A configuration object is immutable (docs/conventions.md), and that includes the
 campaign's hash says, but not the validated controller. :func:`freeze` makes a deep copy whose tables are
 :class:`FrozenDict` and whose arrays are :class:`FrozenList`. They are ``dict`` and ``list`` subclasses, so JSON,
 TOML, pydantic and ``==`` treat them as the plain types; every method that would change one raises a TypeError
-that says how to get a changed copy. ``dict(x)`` / ``list(x)`` give a plain shallow copy, and
-:func:`spacerobot.scenarios.set_path` a plain deep one.
+that says how to get a changed copy. ``copy.deepcopy(x)`` (and :func:`thaw`) give a plain, mutable deep copy,
+as does :func:`spacerobot.scenarios.set_path`; ``dict(x)`` / ``list(x)`` only a shallow one (the tables inside
+stay read-only). The configuration objects that keep them are immutable, so ``copy.deepcopy`` of one returns it.
 """
 
 from __future__ import annotations
@@ -14,10 +15,10 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any, NoReturn
 
-__all__ = ["FrozenDict", "FrozenList", "freeze"]
+__all__ = ["FrozenDict", "FrozenList", "freeze", "thaw"]
 
-_HOW = ("a parsed file kept by a configuration object is read-only; change a copy "
-        "(Scenario.override, spacerobot.scenarios.set_path, or dict(...)) and validate it again")
+_HOW = ("a parsed file kept by a configuration object is read-only; change a copy (copy.deepcopy(...) gives a "
+        "plain one; or Scenario.override, spacerobot.scenarios.set_path) and validate it again")
 
 
 def _refuse(self: Any, *args: Any, **kwargs: Any) -> NoReturn:
@@ -36,8 +37,8 @@ class FrozenDict(dict):  # type: ignore[type-arg]
     def __copy__(self) -> FrozenDict:
         return self
 
-    def __deepcopy__(self, memo: dict[int, Any]) -> FrozenDict:
-        return self
+    def __deepcopy__(self, memo: dict[int, Any]) -> dict[Any, Any]:  # a copy is for changing: plain, mutable
+        return thaw(self)
 
 
 class FrozenList(list):  # type: ignore[type-arg]
@@ -53,8 +54,8 @@ class FrozenList(list):  # type: ignore[type-arg]
     def __copy__(self) -> FrozenList:
         return self
 
-    def __deepcopy__(self, memo: dict[int, Any]) -> FrozenList:
-        return self
+    def __deepcopy__(self, memo: dict[int, Any]) -> list[Any]:
+        return thaw(self)
 
 
 def freeze(x: Any) -> Any:
@@ -66,4 +67,13 @@ def freeze(x: Any) -> Any:
         return FrozenDict({k: freeze(v) for k, v in x.items()})
     if isinstance(x, list | tuple):
         return FrozenList(freeze(v) for v in x)
+    return x
+
+
+def thaw(x: Any) -> Any:
+    """A plain, mutable deep copy (dicts and lists) of parsed data, frozen or not."""
+    if isinstance(x, Mapping):
+        return {k: thaw(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [thaw(v) for v in x]
     return x

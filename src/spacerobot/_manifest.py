@@ -100,11 +100,14 @@ def job_lock(out: Path, what: str) -> Iterator[None]:
     except ImportError:  # pragma: no cover - not POSIX
         yield
         return
-    parent = out.parent
-    if not parent.is_dir():  # a folder that will be made with its parents: nobody else can be in it yet
+    real = Path(os.path.realpath(out))  # "." and a symlinked alias lock the one real folder's lock
+    parent = real.parent
+    try:
+        parent.mkdir(parents=True, exist_ok=True)  # the job makes them anyway; without it a second job slipped in
+    except OSError:  # nothing may be made there: the job's own check says so in one line
         yield
         return
-    path = parent / f".{out.name}.lock"
+    path = parent / f".{real.name}.lock"
     while True:
         try:
             fh = open(path, "a+")  # noqa: SIM115 - held open for the whole job
@@ -131,11 +134,12 @@ def job_lock(out: Path, what: str) -> Iterator[None]:
             break
         fh.close()  # the holder removed the file as we opened it: lock the new one
     with fh:
-        fh.seek(0)
-        fh.truncate()
-        fh.write(str(os.getpid()))
-        fh.flush()
         try:
+            with contextlib.suppress(OSError):  # the holder's pid, for the refusal's message (a full disk: none)
+                fh.seek(0)
+                fh.truncate()
+                fh.write(str(os.getpid()))
+                fh.flush()
             yield
         finally:
             with contextlib.suppress(OSError):

@@ -15,14 +15,18 @@ import signal
 import sys
 from typing import Any
 
-__all__ = ["install", "running_as_cli"]
+__all__ = ["install", "running_as_cli", "uninstall"]
 
 _LINE = b"spacerobot: error: interrupted while starting; nothing was run or written\n"
 
 
 def running_as_cli() -> bool:
     """True if this process is the ``spacerobot`` command (its script, ``python -m spacerobot`` or
-    ``python -m spacerobot.cli``)."""
+    ``python -m spacerobot.cli``), not one of its pool's workers (which inherit its ``sys.argv``)."""
+    import multiprocessing
+
+    if multiprocessing.parent_process() is not None:
+        return False
     if sys.argv and os.path.basename(sys.argv[0]) in ("spacerobot", "spacerobot.exe"):
         return True
     orig = list(getattr(sys, "orig_argv", ()))
@@ -32,6 +36,13 @@ def running_as_cli() -> bool:
 def _interrupted(signum: int, frame: Any) -> None:
     os.write(2, _LINE)
     os._exit(130)  # nothing has started that needs cleaning up
+
+
+def uninstall() -> None:
+    """Give SIGINT back to Python's default handler if the start-up handler is still set (cli.main calls this
+    before it sets its own, so that its restore at the end does not bring the start-up message back)."""
+    if signal.getsignal(signal.SIGINT) is _interrupted:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 def install() -> None:

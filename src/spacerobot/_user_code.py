@@ -3,15 +3,19 @@
 A campaign or tuning folder is resumed only with the spec it was started with; the spec names a user's controller
 by import path (``type = "mypkg.ctl:ComputedTorque"``), so a changed law behind the same name would otherwise mix
 rows of two laws in one table. :func:`user_code` hashes the source files of every module outside the package that
-defines a class of the controller or the reference (their bases too) or the controller's law, and the folders
-record it; :func:`changed_code` says what differs. The package's own modules are covered by its version.
+defines a class of the controller or the reference (their bases too) or the controller's law, and of the
+user's own modules those import, and the folders record it; :func:`changed_code` says what differs. The
+package's own modules are covered by its version.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import inspect
+import os
 import sys
+import types
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -46,10 +50,53 @@ def _digest(module: str) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
+def _installed_roots() -> tuple[str, ...]:
+    """The folders of the standard library and of installed packages (site-packages): code there is covered by
+    its version, not hashed."""
+    import site
+    import sysconfig
+
+    roots = {sysconfig.get_paths().get(k, "") for k in ("stdlib", "platstdlib", "purelib", "platlib")}
+    with contextlib.suppress(AttributeError):
+        roots.update(site.getsitepackages())
+    with contextlib.suppress(AttributeError):
+        roots.add(site.getusersitepackages())
+    return tuple(os.path.realpath(r) + os.sep for r in roots if r)
+
+
+def _local(module: str, roots: tuple[str, ...]) -> bool:
+    """A module of the user's own, from a source file outside the standard library and installed packages."""
+    if not _is_users(module):
+        return False
+    mod = sys.modules.get(module)
+    path = getattr(mod, "__file__", None)
+    if not path or not str(path).endswith(".py"):
+        return False
+    return not os.path.realpath(path).startswith(roots)
+
+
+def _referenced_modules(module: str) -> set[str]:
+    """The modules a module's globals refer to: imported modules, and the modules of imported functions,
+    classes and compiled functions (``from helpers import f``, ``import gains``)."""
+    mod = sys.modules.get(module)
+    out: set[str] = set()
+    for value in list(vars(mod).values()) if mod is not None else ():
+        if isinstance(value, types.ModuleType):
+            out.add(value.__name__)
+        else:
+            name = _module_of(value)
+            if name and name != module:
+                out.add(name)
+    return out
+
+
 def user_code(*objects: Any) -> dict[str, str]:
     """``{module: sha256 of its source file}`` for each of the user's modules behind ``objects`` (controllers,
-    references): the modules of their classes and base classes, and of a controller's ``law``, outside the
-    package. ``{}`` for the package's own classes."""
+    references): the modules of their classes and base classes and of a controller's ``law`` (outside the
+    package), and, transitively, the user's own modules those import (source files outside the standard library
+    and installed packages: ``import gains``, ``from helpers import f``). ``{}`` for the package's own classes.
+
+    Not seen: code reached only at run time (``importlib.import_module`` inside a function), and data files."""
     modules: set[str] = set()
     for obj in objects:
         if obj is None:
@@ -61,7 +108,15 @@ def user_code(*objects: Any) -> dict[str, str]:
             name = _module_of(fn) if fn is not None else None
             if name:
                 modules.add(name)
-    return {m: _digest(m) for m in sorted(modules) if _is_users(m)}
+    found = {m for m in modules if _is_users(m)}
+    roots = _installed_roots()
+    todo = list(found)
+    while todo:
+        for ref in _referenced_modules(todo.pop()):
+            if ref not in found and _local(ref, roots):
+                found.add(ref)
+                todo.append(ref)
+    return {m: _digest(m) for m in sorted(found)}
 
 
 def changed_code(recorded: Mapping[str, str], now: Mapping[str, str]) -> list[str]:

@@ -24,6 +24,7 @@ from typing import Annotated, Any
 
 import typer
 
+from . import _start_guard
 from .errors import (
     ChatterWarning,
     ConfigError,
@@ -432,6 +433,7 @@ def main(argv: list[str] | None = None) -> None:
     args = sys.argv[1:] if argv is None else argv
     _use_agg_backend()
     _working_folder_importable()
+    _start_guard.uninstall()  # the start-up window is over: from here on this handler says what was kept
     previous = _Interrupt.install()
     Interrupted.last = ""
     shown = warnings.showwarning

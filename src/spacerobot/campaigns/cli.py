@@ -121,10 +121,11 @@ def run_cmd(
             from .._files import write_failure
             from .store import finished_chunks
 
-            n = len(finished_chunks(out, sp.n_chunks)) if out.is_dir() else 0
+            kept = (f"{len(finished_chunks(out, sp.n_chunks))} of {sp.n_chunks} chunks are finished and kept in "
+                    f"{out}" if (out / "manifest.json").is_file() else f"nothing was written into {out}")
             bar.live.transient = True
-            raise write_failure(exc, f"{n} of {sp.n_chunks} chunks are finished and kept in {out}; make room "
-                                     "(or make it writable) and run the same command again to resume") from None
+            raise write_failure(exc, f"{kept}; make room (or make it writable) and run the same command again to "
+                                     "resume") from None
     lo, hi = res.success_interval()
     counts = res.table["status"].value_counts().to_dict()
     print(f"{sp.name}: {res.n_success} of {len(res.table)} runs met '{sp.requirement.text}': "

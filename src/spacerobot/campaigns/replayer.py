@@ -63,13 +63,14 @@ _MARK = "written by `spacerobot campaign replay`"
 
 def _user_dest(path: Path, folder: Path) -> Path:
     """A destination the user chose for a replayed scenario, checked: a ``.toml`` file, not inside the campaign
-    folder's own files (only its ``replay/``), and either new or a scenario an earlier replay wrote (its first
-    line says so). Anything else would be replaced by the scenario: a one-line ConfigError instead."""
+    folder's own files (its ``replay/`` and folders under it are fine), and either new or a scenario an earlier
+    replay wrote (its first line says so: such a file is replaced, edits included). Anything else would be
+    replaced by the scenario: a one-line ConfigError instead."""
     if path.suffix != ".toml":
         raise ConfigError(f"--out {path}: a replayed scenario is a .toml file; give a name ending in .toml")
     with contextlib.suppress(OSError):
         inside = path.resolve().parent.is_relative_to(folder.resolve())
-        if inside and not path.resolve().parent == (folder / "replay").resolve():
+        if inside and not path.resolve().parent.is_relative_to((folder / "replay").resolve()):
             raise ConfigError(f"--out {path}: inside the campaign folder {folder}, where only replay/ is for "
                               "replayed scenarios; choose a path outside it or under its replay/")
     if path.is_dir():

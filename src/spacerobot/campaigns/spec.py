@@ -356,6 +356,9 @@ class CampaignSpec:
         object.__setattr__(self, "raw", freeze(self.raw))
         object.__setattr__(self, "base_raw", freeze(self.base_raw))
 
+    def __deepcopy__(self, memo: dict[int, Any]) -> Any:  # immutable: a copy would be the same object
+        return self
+
     @property
     def grid_columns(self) -> tuple[Column, ...]:
         return tuple(c for c in self.columns if c.is_grid)

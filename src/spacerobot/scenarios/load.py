@@ -71,6 +71,9 @@ class Scenario:
     def __post_init__(self) -> None:
         object.__setattr__(self, "raw", freeze(self.raw))  # a deep, read-only copy: _frozen.py
 
+    def __deepcopy__(self, memo: dict[int, Any]) -> Any:  # immutable: a copy would be the same object
+        return self
+
     @property
     def controller_type(self) -> str:
         return str(self.raw["controller"]["type"])

@@ -100,10 +100,11 @@ def run_cmd(
             from .._files import write_failure
             from .store import finished_batches
 
-            n = finished_batches(out) if out.is_dir() else 0
+            kept = (f"{finished_batches(out)} batches are kept in {out}" if (out / "manifest.json").is_file()
+                    else f"nothing was written into {out}")
             bar.live.transient = True
-            raise write_failure(exc, f"{n} batches are kept in {out}; make room (or make it writable) and run "
-                                     "the same command again to resume") from None
+            raise write_failure(exc, f"{kept}; make room (or make it writable) and run the same command again to "
+                                     "resume") from None
         except BaseException:
             bar.live.transient = True  # an error is its one line on stderr, without the bar above it
             raise

@@ -151,6 +151,16 @@ class _Evaluator:
         return f
 
 
+def _record_stop(out_dir: Path, exc: BaseException, where: str, started: str, sp: TuneSpec, ev: Any, t0: float,
+                 executor: str, method: str) -> None:
+    """Record a session that an error or a Ctrl-C stopped (never hiding that error)."""
+    what = "interrupted" if isinstance(exc, KeyboardInterrupt) else f"failed ({type(exc).__name__})"
+    with contextlib.suppress(Exception):
+        store.add_session(out_dir, {"started": started, "budget": sp.budget, "batches_run": ev.run,
+                                    "batches_replayed": ev.replayed, "wall_s": round(time.perf_counter() - t0, 3),
+                                    "executor": executor, "method": method, "outcome": what + where})
+
+
 def tune(spec: TuneSpec | str | os.PathLike[str], out: str | os.PathLike[str], *, budget: int | None = None,
          workers: int | None = None, scheduler: str | None = None, executor: Executor | None = None,
          progress: Progress | None = None, report: bool = True, connect_timeout: float = 10.0) -> TuneResult:
@@ -194,12 +204,7 @@ def tune(spec: TuneSpec | str | os.PathLike[str], out: str | os.PathLike[str], *
             else:
                 run_de(x0, ev, sp.budget, seed=sp.seed, popsize=sp.popsize)
         except BaseException as exc:  # the session is recorded, then the error goes on (Ctrl-C, a failed batch)
-            outcome = "interrupted" if isinstance(exc, KeyboardInterrupt) else f"failed ({type(exc).__name__})"
-            with contextlib.suppress(Exception):  # recording it must not hide the error
-                store.add_session(out_dir, {"started": started, "budget": sp.budget, "batches_run": ev.run,
-                                            "batches_replayed": ev.replayed,
-                                            "wall_s": round(time.perf_counter() - t0, 3),
-                                            "executor": pool.description, "method": method, "outcome": outcome})
+            _record_stop(out_dir, exc, "", started, sp, ev, t0, pool.description, method)
             raise
         description = pool.description
         # the search this budget makes: the batches the optimiser asked for (a folder searched further with a
@@ -210,14 +215,18 @@ def tune(spec: TuneSpec | str | os.PathLike[str], out: str | os.PathLike[str], *
         n_feasible = int((evals["feasible"].to_numpy(dtype=bool) & np.isfinite(evals["cost"].to_numpy(float))).sum())
         from .outputs import write_outputs
 
-        scenario_path = write_outputs(out_dir, sp, evals, best, feasible)
         report_path = None
-        if report:
-            from .report import write_report
+        try:  # the session is "completed" once its outputs and report are written too, never before
+            scenario_path = write_outputs(out_dir, sp, evals, best, feasible)
+            if report:
+                from .report import write_report
 
-            report_path = write_report(out_dir, sp, evals, best, feasible, pool, method=method, note=note)
-        else:  # an earlier report would describe another search (a larger budget, say): never leave it
-            (out_dir / "report.html").unlink(missing_ok=True)
+                report_path = write_report(out_dir, sp, evals, best, feasible, pool, method=method, note=note)
+            else:  # an earlier report would describe another search (a larger budget, say): never leave it
+                (out_dir / "report.html").unlink(missing_ok=True)
+        except BaseException as exc:
+            _record_stop(out_dir, exc, " while writing the outputs", started, sp, ev, t0, description, method)
+            raise
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     store.add_session(out_dir, {"started": started, "budget": sp.budget, "batches_run": ev.run,
                                 "batches_replayed": ev.replayed, "evaluations": len(evals),

@@ -250,6 +250,9 @@ class Plant:
     def __post_init__(self) -> None:
         object.__setattr__(self, "raw", freeze(self.raw))  # read-only (_frozen.py)
 
+    def __deepcopy__(self, memo: dict[int, Any]) -> Any:  # immutable: a copy would be the same object
+        return self
+
 
 @dataclass(frozen=True, eq=False)
 class TuneSpec:
@@ -289,6 +292,9 @@ class TuneSpec:
     def __post_init__(self) -> None:  # the parsed files are read-only too (_frozen.py): the hash stays true
         object.__setattr__(self, "raw", freeze(self.raw))
         object.__setattr__(self, "base_raw", freeze(self.base_raw))
+
+    def __deepcopy__(self, memo: dict[int, Any]) -> Any:  # immutable: a copy would be the same object
+        return self
 
     @property
     def dim(self) -> int:
