@@ -109,20 +109,4 @@ def test_exit_with_parent_exits_at_once_for_a_dead_parent_and_not_for_a_live_one
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 def test_pool_workers_exit_when_their_parent_is_killed(tmp_path: Path) -> None:
-    script = tmp_path / "parent.py"
-    script.write_text(_PARENT, encoding="utf-8")
-    proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True, cwd=tmp_path)
-    try:
-        line = proc.stdout.readline()  # type: ignore[union-attr]
-        workers = [int(p) for p in line.split()]
-        assert len(workers) == 2 and all(_alive(p) for p in workers), line
-    finally:
-        os.kill(proc.pid, signal.SIGKILL)
-        proc.wait(10)
-    deadline = time.time() + 10
-    while time.time() < deadline and any(_alive(p) for p in workers):
-        time.sleep(0.1)
-    left = [p for p in workers if _alive(p)]
-    for p in left:  # do not leave them behind if the check fails
-        os.kill(p, signal.SIGKILL)
-    assert not left, f"workers {left} outlived their parent"
+    assert not _outlive(tmp_path, _PARENT), "workers outlived their parent"

@@ -19,24 +19,12 @@ import pytest
 
 from spacerobot import campaigns
 from spacerobot.errors import ConfigError
+from test_file_safety_probe import SPEC as TINY
 
-SPEC = '''schema_version = 1
-name = "traj"
-title = "traj"
-scenario = "pd"
-runs = 2
-seed = 1
-overrides = ["solver.t_final=0.5"]
-[[parameter]]
-path = "plant.masses[1]"
-distribution = "uniform"
-low = -0.1
-high = 0.1
-mode = "relative"
-[trajectories]
+SPEC = TINY + """[trajectories]
 variables = ["e"]
 stride = 10
-'''
+"""
 
 
 @pytest.fixture(scope="module")

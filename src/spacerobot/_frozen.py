@@ -15,7 +15,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any, NoReturn
 
-__all__ = ["FrozenDict", "FrozenList", "freeze", "thaw"]
+__all__ = ["FrozenDict", "FrozenList", "KeepsParsedFiles", "freeze", "thaw"]
 
 _HOW = ("a parsed file kept by a configuration object is read-only; change a copy (copy.deepcopy(...) gives a "
         "plain one; or Scenario.override, spacerobot.scenarios.set_path) and validate it again")
@@ -77,3 +77,18 @@ def thaw(x: Any) -> Any:
     if isinstance(x, list | tuple):
         return [thaw(v) for v in x]
     return x
+
+
+class KeepsParsedFiles:
+    """Mixin of the frozen dataclasses that keep parsed files (a scenario, a campaign or tuning spec): their
+    fields named in ``_PARSED`` are made read-only deep copies on construction, and, being immutable, a deep copy
+    of one is the object itself."""
+
+    _PARSED: tuple[str, ...] = ("raw",)
+
+    def __post_init__(self) -> None:
+        for name in self._PARSED:
+            object.__setattr__(self, name, freeze(getattr(self, name)))
+
+    def __deepcopy__(self, memo: dict[int, Any]) -> Any:
+        return self

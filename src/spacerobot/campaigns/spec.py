@@ -61,7 +61,7 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from pydantic import BeforeValidator, Field, ValidationError
 
-from .._frozen import freeze
+from .._frozen import KeepsParsedFiles
 from .._toml_files import parse_toml, read_text, shipped_file, shipped_stems
 from ..errors import ConfigError
 from ..metrics import JOINT_METRICS
@@ -326,9 +326,12 @@ class Column:
 
 
 @dataclass(frozen=True, eq=False)
-class CampaignSpec:
+class CampaignSpec(KeepsParsedFiles):
     """A validated campaign (immutable). ``raw`` is the parsed file (with a ``--runs`` change applied) and
-    ``base_raw`` the base scenario after the campaign's overrides and solver changes."""
+    ``base_raw`` the base scenario after the campaign's overrides and solver changes (both read-only: the hash
+    stays true)."""
+
+    _PARSED = ("raw", "base_raw")
 
     name: str
     title: str
@@ -351,13 +354,6 @@ class CampaignSpec:
     trajectories: tuple[tuple[str, ...], int] | None = None
     #: caveats to print before the runs start (scenarios.notes.preset_per_plant_note)
     notes: tuple[str, ...] = ()
-
-    def __post_init__(self) -> None:  # the parsed files are read-only too (_frozen.py): the hash stays true
-        object.__setattr__(self, "raw", freeze(self.raw))
-        object.__setattr__(self, "base_raw", freeze(self.base_raw))
-
-    def __deepcopy__(self, memo: dict[int, Any]) -> Any:  # immutable: a copy would be the same object
-        return self
 
     @property
     def grid_columns(self) -> tuple[Column, ...]:

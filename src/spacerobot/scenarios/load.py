@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 from pydantic import ValidationError
 
-from .._frozen import freeze
+from .._frozen import KeepsParsedFiles
 from .._toml_files import parse_toml, read_text
 from ..control.base import Controller
 from ..environment import Environment
@@ -39,7 +39,7 @@ __all__ = ["Scenario", "ScenarioSummary", "from_dict", "load", "loads", "summari
 
 
 @dataclass(frozen=True, eq=False)
-class Scenario:
+class Scenario(KeepsParsedFiles):
     """One validated simulation run (immutable).
 
     Attributes:
@@ -67,12 +67,6 @@ class Scenario:
     raw: Mapping[str, Any]
     source: str = "<string>"
     environment: Environment | None = None
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "raw", freeze(self.raw))  # a deep, read-only copy: _frozen.py
-
-    def __deepcopy__(self, memo: dict[int, Any]) -> Any:  # immutable: a copy would be the same object
-        return self
 
     @property
     def controller_type(self) -> str:

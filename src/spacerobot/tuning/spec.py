@@ -77,7 +77,7 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from pydantic import BeforeValidator, Field, ValidationError
 
-from .._frozen import freeze
+from .._frozen import KeepsParsedFiles
 from .._toml_files import parse_toml, read_text, shipped_file, shipped_stems
 from ..campaigns.requirement import BOOL_METRICS, PER_COORDINATE, Requirement, parse_requirement
 from ..campaigns.spec import (
@@ -241,23 +241,19 @@ class Gain:
 
 
 @dataclass(frozen=True)
-class Plant:
-    """One plant of the robust set: its name and its raw scenario (the base with the plant's changes)."""
+class Plant(KeepsParsedFiles):
+    """One plant of the robust set: its name and its raw scenario (the base with the plant's changes; read-only)."""
 
     name: str
     raw: Mapping[str, Any]
 
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "raw", freeze(self.raw))  # read-only (_frozen.py)
-
-    def __deepcopy__(self, memo: dict[int, Any]) -> Any:  # immutable: a copy would be the same object
-        return self
-
 
 @dataclass(frozen=True, eq=False)
-class TuneSpec:
+class TuneSpec(KeepsParsedFiles):
     """A validated tuning spec (immutable). ``raw``: the parsed file (with a ``--budget`` change applied);
-    ``base_raw``: the base scenario after the overrides and solver changes."""
+    ``base_raw``: the base scenario after the overrides and solver changes (both read-only: the hash stays true)."""
+
+    _PARSED = ("raw", "base_raw")
 
     name: str
     title: str
@@ -288,13 +284,6 @@ class TuneSpec:
     source: str = "<string>"
     #: caveats to print before a search starts (plants on which dopri5 chatters: sim/chatter.py)
     notes: tuple[str, ...] = ()
-
-    def __post_init__(self) -> None:  # the parsed files are read-only too (_frozen.py): the hash stays true
-        object.__setattr__(self, "raw", freeze(self.raw))
-        object.__setattr__(self, "base_raw", freeze(self.base_raw))
-
-    def __deepcopy__(self, memo: dict[int, Any]) -> Any:  # immutable: a copy would be the same object
-        return self
 
     @property
     def dim(self) -> int:
