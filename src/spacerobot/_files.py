@@ -144,13 +144,6 @@ def check_folder_writable(out: Path) -> None:
     _check_writable(out)
 
 
-def write_failure(exc: OSError, kept: str) -> ConfigError:
-    """A resumable job's write that failed (a full disk, a folder made read-only): one line naming the file and
-    what is kept (``kept``, e.g. "4 of 10 chunks are finished and kept in runs/; ..."), as a ConfigError."""
-    where = f" writing {exc.filename}" if exc.filename else ""
-    return ConfigError(f"cannot go on{where}: {exc.strerror or exc}; {kept}")
-
-
 #: what atomic_write and animate's mkstemp leave when a kill stops them mid-write: ``.tmp-`` and 8 random characters
 _LEFTOVER = re.compile(r"^\.tmp-[a-z0-9_]{8}(\.[A-Za-z0-9]+)?$")
 

@@ -15,7 +15,7 @@ from ._user_code import changed_code
 from .errors import ConfigError
 
 __all__ = ["check_resumable", "check_user_code", "is_skeleton", "job_lock", "package_version", "read_manifest",
-           "write_json"]
+           "write_failure", "write_json"]
 
 
 def package_version() -> str:
@@ -144,3 +144,13 @@ def job_lock(out: Path, what: str) -> Iterator[None]:
         finally:
             with contextlib.suppress(OSError):
                 path.unlink()
+
+
+def write_failure(exc: OSError, out: Path, kept: str) -> ConfigError:
+    """A resumable job's write that failed (a full disk, a folder made read-only), as a one-line ConfigError:
+    the file, what is kept (``kept``, e.g. "4 of 10 chunks are finished and kept in runs/", once the folder has
+    its manifest; else that nothing was written) and how to go on."""
+    where = f" writing {exc.filename}" if exc.filename else ""
+    said = kept if (out / "manifest.json").is_file() else f"nothing was written into {out}"
+    return ConfigError(f"cannot go on{where}: {exc.strerror or exc}; {said}; make room (or make it writable) and "
+                       "run the same command again to resume")

@@ -20,7 +20,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-__all__ = ["changed_code", "user_code"]
+__all__ = ["changed_code", "scenario_code", "user_code"]
 
 _PACKAGE = __name__.split(".")[0]
 
@@ -101,13 +101,10 @@ def user_code(*objects: Any) -> dict[str, str]:
     for obj in objects:
         if obj is None:
             continue
-        for cls in type(obj).__mro__:
-            modules.add(cls.__module__)
-        for attr in ("law",):
-            fn = getattr(type(obj), attr, None)
-            name = _module_of(fn) if fn is not None else None
-            if name:
-                modules.add(name)
+        modules.update(cls.__module__ for cls in type(obj).__mro__)
+        law = _module_of(getattr(type(obj), "law", None))
+        if law:
+            modules.add(law)
     found = {m for m in modules if _is_users(m)}
     roots = _installed_roots()
     todo = list(found)
@@ -117,6 +114,11 @@ def user_code(*objects: Any) -> dict[str, str]:
                 found.add(ref)
                 todo.append(ref)
     return {m: _digest(m) for m in sorted(found)}
+
+
+def scenario_code(scenario: Any) -> dict[str, str]:
+    """:func:`user_code` of a scenario's controller and reference (what a campaign or tuning folder records)."""
+    return user_code(scenario.controller, scenario.reference)
 
 
 def changed_code(recorded: Mapping[str, str], now: Mapping[str, str]) -> list[str]:

@@ -118,14 +118,12 @@ def run_cmd(
             raise Interrupted(f"interrupted: {n} of {sp.n_chunks} chunks are finished and kept in {out}; run the "
                               "same command again to resume") from None
         except OSError as exc:  # a full disk, a folder made read-only: what is kept, and how to go on
-            from .._files import write_failure
+            from .._manifest import write_failure
             from .store import finished_chunks
 
-            kept = (f"{len(finished_chunks(out, sp.n_chunks))} of {sp.n_chunks} chunks are finished and kept in "
-                    f"{out}" if (out / "manifest.json").is_file() else f"nothing was written into {out}")
             bar.live.transient = True
-            raise write_failure(exc, f"{kept}; make room (or make it writable) and run the same command again to "
-                                     "resume") from None
+            raise write_failure(exc, out, f"{len(finished_chunks(out, sp.n_chunks))} of {sp.n_chunks} chunks are "
+                                          f"finished and kept in {out}") from None
     lo, hi = res.success_interval()
     counts = res.table["status"].value_counts().to_dict()
     print(f"{sp.name}: {res.n_success} of {len(res.table)} runs met '{sp.requirement.text}': "

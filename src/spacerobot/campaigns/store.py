@@ -35,7 +35,7 @@ import pandas as pd
 from .._files import atomic_write, check_folder_writable
 from .._manifest import check_user_code, is_skeleton, package_version, write_json
 from .._manifest import read_manifest as read_folder_manifest
-from .._user_code import user_code
+from .._user_code import scenario_code
 from ..errors import ConfigError
 from .spec import _NOT_HASHED, CampaignSpec
 
@@ -79,7 +79,7 @@ def manifest_for(spec: CampaignSpec) -> dict[str, Any]:
         "spec": dict(spec.raw),
         "spec_source": spec.source,
         "base_scenario": dict(spec.base_raw),
-        "user_code": user_code(spec.base.controller, spec.base.reference),
+        "user_code": scenario_code(spec.base),
         "columns": [c.name for c in spec.columns],
         "chunks": [{"id": k, "first_run": r.start, "n_runs": len(r), "file": str(shard_path(Path(), k))}
                    for k in range(spec.n_chunks) for r in (spec.chunk_runs(k),)],
@@ -164,7 +164,7 @@ def folder_state(out: str | os.PathLike[str], spec: CampaignSpec) -> str:
             raise ConfigError(f"{said}, but its stored trajectories (trajectories.zarr) are sized for {old_runs} "
                               "runs: use another folder")
         state = "extend"
-    check_user_code(f"out folder {d}", m, user_code(spec.base.controller, spec.base.reference), "campaign")
+    check_user_code(f"out folder {d}", m, scenario_code(spec.base), "campaign")
     if m.get("package_version") != package_version():
         raise ConfigError(f"out folder {d}: was started by spacerobot {m.get('package_version')}, this is "
                           f"{package_version()}; finish it with that version or start a new folder")

@@ -97,14 +97,11 @@ def run_cmd(
             raise Interrupted(f"interrupted: {finished_batches(out)} batches are kept in {out}; run the same "
                               "command again to resume") from None
         except OSError as exc:  # a full disk, a folder made read-only: what is kept, and how to go on
-            from .._files import write_failure
+            from .._manifest import write_failure
             from .store import finished_batches
 
-            kept = (f"{finished_batches(out)} batches are kept in {out}" if (out / "manifest.json").is_file()
-                    else f"nothing was written into {out}")
             bar.live.transient = True
-            raise write_failure(exc, f"{kept}; make room (or make it writable) and run the same command again to "
-                                     "resume") from None
+            raise write_failure(exc, out, f"{finished_batches(out)} batches are kept in {out}") from None
         except BaseException:
             bar.live.transient = True  # an error is its one line on stderr, without the bar above it
             raise

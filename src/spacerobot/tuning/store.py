@@ -26,7 +26,7 @@ import pandas as pd
 from .._files import atomic_write, check_folder_writable
 from .._manifest import check_resumable, check_user_code, is_skeleton, package_version, write_json
 from .._manifest import read_manifest as read_folder_manifest
-from .._user_code import user_code
+from .._user_code import scenario_code
 from ..errors import ConfigError
 from .spec import TuneSpec
 
@@ -52,7 +52,7 @@ def open_folder(out: str | os.PathLike[str], spec: TuneSpec) -> bool:
     if (d / MANIFEST).exists():
         m = read_manifest(d)
         check_resumable(d, m, spec.hash, "tuning run")
-        check_user_code(f"--out {d}", m, user_code(spec.base.controller, spec.base.reference), "tuning run")
+        check_user_code(f"--out {d}", m, scenario_code(spec.base), "tuning run")
         for sub in ("runs", "evals"):
             (d / sub).mkdir(exist_ok=True)
             for tmp in (d / sub).glob(".tmp-*"):
@@ -65,7 +65,7 @@ def open_folder(out: str | os.PathLike[str], spec: TuneSpec) -> bool:
         "format": FORMAT, "name": spec.name, "title": spec.title, "spec_hash": spec.hash,
         "package_version": package_version(), "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "spec": dict(spec.raw),
         "spec_source": spec.source, "base_scenario": dict(spec.base_raw),
-        "user_code": user_code(spec.base.controller, spec.base.reference),
+        "user_code": scenario_code(spec.base),
         "gains": [{"name": g.name, "paths": list(g.paths), "low": g.low, "high": g.high, "scale": g.scale}
                   for g in spec.gains],
         "plants": [p.name for p in spec.plants], "sessions": []})
