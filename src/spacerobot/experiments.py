@@ -216,13 +216,22 @@ def _stop_workers(pool: ProcessPoolExecutor) -> None:
 
 
 def _warm_up(scenarios: Sequence[Scenario], quick: bool, robust: Sequence[RobustRun] = ()) -> None:
-    """Compile (or load from Numba's cache) every compiled function the runs need, in this process, in turn.
+    """Compile (or load from Numba's cache) every compiled function the runs need, in this process (what is
+    missing from the cache shared with one helper process: :mod:`spacerobot._compile_ahead`).
 
-    The driver is specialised per controller type. Doing this serially before the pool forks means each
-    specialisation is compiled once, and never by two processes at once: Numba's cache index is not safe
-    against two processes adding different specialisations of one function at the same moment. The forked
-    workers inherit the compiled code.
+    Doing this before the pool starts means each function is compiled once, not once per worker: the forked
+    workers inherit the compiled code. One short run per controller type (and per integrator and mode of the
+    robustness runs) then loads what the helper compiled and checks that each combination runs.
     """
+    from ._compile_ahead import compile_ahead
+    from .sim.simulate import compile_units
+
+    # everything the runs below compile, shared with a helper process first (a cold cache on two cores)
+    compile_ahead([u for sc in scenarios for u in compile_units(
+        sc.controller, sc.reference, method=sc.solver.method, sampled=sc.solver.sample_period is not None)]
+        + [u for r in robust for u in compile_units(
+            r.scenario.controller, r.scenario.reference, method=r.scenario.solver.method,
+            metric=r.kind != "ablation", sampled=r.scenario.solver.sample_period is not None)])
     seen = set()
     for sc in scenarios:
         if sc.controller_type in seen:

@@ -133,12 +133,17 @@ def _compile_cause(exc: BaseException) -> str:
     return text.strip().splitlines()[0] if text.strip() else type(exc).__name__
 
 
+def declared_law(controller: Controller) -> Any:
+    """The class attribute ``law`` of the controller's class, unchecked (None if it has none)."""
+    law = type(controller).__dict__.get("law") or getattr(type(controller), "law", None)
+    return getattr(law, "__func__", law)  # a plain function assigned without staticmethod
+
+
 def law_of(controller: Controller) -> Any:
     """The controller's law, checked: a compiled law must compile for :data:`LAW_SIGNATURE` (a one-line
     ConfigError that says why if not, e.g. the undefined name, or the value that cannot be returned as int64)."""
     name = type(controller).__name__
-    law = type(controller).__dict__.get("law") or getattr(type(controller), "law", None)
-    law = getattr(law, "__func__", law)  # a plain function assigned without staticmethod
+    law = declared_law(controller)
     if law is None or not callable(law):
         raise ConfigError(f"{name} has no law: set the class attribute law = staticmethod(compiled_or_python_"
                           "function)")

@@ -779,6 +779,13 @@ def helpers(metric: bool, sampled: bool, *, compiled: bool = True) -> tuple[obje
     return tuple(_locked(n, *_HELPERS[n]) for n in names)
 
 
+def compile_units(method: str, metric: bool, sampled: bool) -> list[tuple[object, object]]:
+    """The ``(dispatcher, signature)`` pairs a run of ``method`` compiles (or loads) besides its law and reference:
+    the entry and the helpers of :func:`helpers` (for :func:`spacerobot._compile_ahead.compile_ahead`)."""
+    names = ("store_metrics" if metric else "store", "sample" if sampled else "no_sample", "stages", "record")
+    return [(ENTRIES[method], RUN_SIGNATURE), *(_HELPERS[n] for n in names)]
+
+
 def compiled_driver(method: str):
     """The entry of ``method`` ("rk4" or "dopri5"), compiled (or loaded from Numba's cache) once for
     :data:`RUN_SIGNATURE`, then locked.

@@ -18,10 +18,11 @@ from typing import TYPE_CHECKING, Any, overload
 import numpy as np
 from numba.core.dispatcher import Dispatcher
 
+from .._compile_ahead import compile_ahead
 from .._jit import fast_function_argument, python_twin
 from .._validate import did_you_mean, short_repr, vector
 from ..actuators import Actuator
-from ..control.base import Controller
+from ..control.base import LAW_SIGNATURE, Controller
 from ..environment import NO_ENVIRONMENT, Environment, samples_before
 from ..errors import (
     ChatterWarning,
@@ -32,7 +33,7 @@ from ..errors import (
     UnknownKeywordError,
 )
 from ..model import Robot
-from ..reference import Reference, SumOfSines
+from ..reference import REFERENCE_SIGNATURE, Reference, SumOfSines
 from ..result import SimulationResult, read_only_fields, table_dict
 from . import contract, driver, streaming
 from .chatter import chatter_reason
@@ -76,6 +77,7 @@ def _plan(
     environment: Environment | None = None,
     meta: Mapping[str, Any] | None = None,
     with_meta: bool = True,
+    metric: bool = False,
     **solver: Any,
 ) -> _Plan:
     if not isinstance(robot, Robot):
@@ -120,6 +122,7 @@ def _plan(
         warnings.warn(chatter, ChatterWarning, stacklevel=3)
     q0a = vector("q0", q0, m, broadcast=False)
     dq0a = np.zeros(m) if dq0 is None else vector("dq0", dq0, m, broadcast=False)
+    _compile_first_use(controller, reference, opts, metric)
     law = contract.law_of(controller)
     contract.dry_run(controller, law, m, parts, q0a, dq0a)
     y0 = np.concatenate([q0a, dq0a, parts.z0]).astype(np.float64)
@@ -133,6 +136,34 @@ def _plan(
                                 opts.record_dt, opts.sample_period),
         meta=info, state_labels=parts.labels,
     )
+
+
+_FIRST_USE_DONE: set[tuple[Any, ...]] = set()  # (law, reference kernel, method, metric, sampled) seen
+
+
+def compile_units(controller: Controller, reference: Reference | None = None, *, method: str = "rk4",
+                  metric: bool = False, sampled: bool = False) -> list[tuple[Any, Any]]:
+    """The ``(compiled function, signature)`` pairs a run compiles (or loads from Numba's cache) on first use in
+    a process: the controller's law, the reference's kernel, the driver's entry for ``method`` and its helpers
+    (``metric``: metric mode; ``sampled``: a ``sample_period``). Empty for a law in plain Python (it runs the
+    interpreted driver). For :func:`spacerobot._compile_ahead.compile_ahead` over several runs at once."""
+    law = contract.declared_law(controller)
+    if not isinstance(law, Dispatcher):
+        return []
+    ref = SumOfSines.paper() if reference is None else reference
+    return [(law, LAW_SIGNATURE), (type(ref).kernel, REFERENCE_SIGNATURE),
+            *driver.compile_units(method, metric, sampled)]
+
+
+def _compile_first_use(controller: Controller, reference: Reference, opts: SolverOptions, metric: bool) -> None:
+    """Before the first run of this combination in this process: compile what is missing from Numba's cache on
+    two cores (:mod:`spacerobot._compile_ahead`); the ordinary path then loads it. Once per combination."""
+    key = (contract.declared_law(controller), type(reference).kernel, opts.method, metric, opts.zoh_every > 0)
+    if key in _FIRST_USE_DONE:
+        return
+    _FIRST_USE_DONE.add(key)
+    compile_ahead(compile_units(controller, reference, method=opts.method, metric=metric,
+                                sampled=opts.zoh_every > 0))
 
 
 def _resolution_warnings(environment: Environment, opts: SolverOptions) -> None:
@@ -310,7 +341,7 @@ def simulate(
         if not isinstance(request, MetricsRequest):
             raise ConfigError(f"metrics must be a MetricsRequest, True or None, got {type(metrics).__name__}")
         plan = _plan(robot, controller, reference, q0=q0, dq0=dq0, z0=z0, actuator=actuator,
-                     environment=environment, with_meta=False, **solver)
+                     environment=environment, with_meta=False, metric=True, **solver)
         funnel = request.funnel_for(controller)
         mp = streaming.metric_parameters(funnel, plan.m, plan.state_labels, plan.nz, request.initial_window)
         out = streaming.buffers(mp, plan.m, plan.y0.shape[0], plan.options.n_records)

@@ -1,0 +1,251 @@
+"""Compile what a run needs on two cores at once: a helper process shares a cold cache's compile work.
+
+A first run on an empty Numba cache spends nearly all its time compiling a handful of independent *units*: the
+driver's entry, its stage and record helpers, the controller's law and the reference kernel, each compiled for a
+fixed signature (first-class function arguments: none needs another compiled first). Numba compiles one function
+at a time in a process (one compiler lock, and mostly Python), so :func:`compile_ahead` starts one helper
+process that compiles some units into the shared on-disk cache while this process compiles the others; this
+process then loads the helper's units from the cache as any warm run does. The code is the same either way: a
+cached function is the compiled function.
+
+The work is shared dynamically. Both processes walk the units in the same order, largest first (a static
+estimate from the bytecode size, :func:`estimated_seconds`), and take the next one not taken by creating its
+claim file (``O_CREAT | O_EXCL``). The helper starts about a second later (it imports the package), so this
+process takes the largest unit and the helper the next, as in list scheduling.
+
+Nothing depends on the helper: a unit it failed to compile, or one it claimed when it crashed, is compiled here
+by the ordinary path afterwards (which also reports a law that does not compile, in one line). The helper is
+started only when it can help: two or more usable cores, at least two units missing from the cache (one of them
+importable by name in a fresh interpreter: not defined in ``__main__`` or inside a function) and at least
+:data:`MIN_SECONDS` of estimated work. A warm cache starts nothing (it costs one index read per unit, once per
+process and combination). ``SPACEROBOT_COMPILE_AHEAD=0`` turns the helper off. The helper ends with this process
+(:func:`spacerobot._workers.exit_with_parent`) and is killed if this process is interrupted while waiting.
+
+Measured on this 2-core machine (docs/derivation.md section 14): the first PD ``simulate()`` on an empty cache,
+import included, took 0.6-0.7 of its serial time.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dis
+import os
+import pickle
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from numba.core.dispatcher import Dispatcher
+
+__all__ = ["MIN_SECONDS", "CompileReport", "compile_ahead", "estimated_seconds", "last_report"]
+
+#: the environment variable that turns the helper process off ("0")
+ENV = "SPACEROBOT_COMPILE_AHEAD"
+#: the least estimated compile work [s] worth a helper (its start-up costs about a second of a core)
+MIN_SECONDS = 2.5
+#: how long [s] this process waits for the helper after finishing its own units before it stops the helper and
+#: compiles what is left itself
+HELPER_TIMEOUT_S = 600.0
+
+_SECONDS_PER_BYTE = 8e-4  # fitted on the driver's units and the built-in laws (2-core machine, 2026-12-21)
+_SECONDS_BASE = 0.15
+
+_CHILD_CODE = ("import pickle, sys; job = pickle.load(open(sys.argv[1], 'rb')); sys.path[:] = job['path']; "
+               "from spacerobot._compile_ahead import _helper_main; _helper_main(sys.argv[1], job)")
+
+
+@dataclass(frozen=True)
+class CompileReport:
+    """What one :func:`compile_ahead` call did: the units (``module.qualname``) found missing, those the helper
+    process compiled, and the wall time [s] (0 when nothing was missing)."""
+
+    missing: tuple[str, ...] = ()
+    by_helper: tuple[str, ...] = ()
+    helper_started: bool = False
+    wall_s: float = 0.0
+    notes: tuple[str, ...] = field(default=())
+
+
+_LAST: list[CompileReport] = [CompileReport()]
+_DONE: set[tuple[Any, ...]] = set()  # (id(fn), sig) pairs known compiled or cached in this process
+
+
+def last_report() -> CompileReport:
+    """The report of the last :func:`compile_ahead` call in this process that found something missing."""
+    return _LAST[0]
+
+
+def _name(fn: Dispatcher) -> str:
+    return f"{fn.py_func.__module__}.{fn.py_func.__qualname__}"
+
+
+def estimated_seconds(fn: Dispatcher) -> float:
+    """A static estimate of ``fn``'s compile time [s] on this machine kind: bytecode size of ``fn`` and of every
+    compiled function it names, transitively (Numba's front end costs roughly per statement). Used only to order
+    and gate the work, never for a result."""
+    seen: set[int] = set()
+    size = 0
+    todo = [fn]
+    while todo:
+        f = todo.pop()
+        if id(f) in seen:
+            continue
+        seen.add(id(f))
+        code = f.py_func.__code__
+        size += len(code.co_code)
+        glb = f.py_func.__globals__
+        for ins in dis.get_instructions(code):
+            if ins.opname in ("LOAD_GLOBAL", "LOAD_NAME") and isinstance(glb.get(ins.argval), Dispatcher):
+                todo.append(glb[ins.argval])
+    return _SECONDS_BASE + _SECONDS_PER_BYTE * size
+
+
+def _cached(fn: Dispatcher, sig: Any) -> bool | None:
+    """Whether ``fn`` is compiled for ``sig`` in this process or in Numba's cache: True, False, or None when
+    that cannot be told (no on-disk cache for it, or a Numba whose cache is laid out otherwise)."""
+    if sig.args in fn.overloads:
+        return True
+    try:
+        cache = fn._cache
+        index = cache._cache_file
+        key = cache._index_key(sig, fn.targetctx.codegen())
+        return key in index._load_index()
+    except Exception:  # NullCache (cache=False), or another Numba layout: leave it to the ordinary path
+        return None
+
+
+def _importable(fn: Dispatcher) -> bool:
+    py = fn.py_func
+    return py.__module__ not in ("__main__", "__mp_main__") and "<locals>" not in py.__qualname__
+
+
+def _usable_cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
+
+
+def compile_ahead(units: Iterable[tuple[Dispatcher, Any]]) -> CompileReport:
+    """Make sure every ``(dispatcher, signature)`` in ``units`` is compiled in this process, sharing a cold
+    cache's work with one helper process (module docstring). Compile errors are not raised here: the caller's
+    ordinary compile of that unit raises them. Returns what it did (also :func:`last_report`)."""
+    todo = []
+    seen: set[tuple[int, Any]] = set()
+    for fn, sig in units:
+        if not isinstance(fn, Dispatcher) or (id(fn), sig) in _DONE or not getattr(fn, "_can_compile", True):
+            continue
+        if (id(fn), sig) in seen:  # the same unit named by several runs
+            continue
+        seen.add((id(fn), sig))
+        state = _cached(fn, sig)
+        if state:
+            _DONE.add((id(fn), sig))
+        elif state is False:
+            todo.append((fn, sig))
+    if len(todo) < 2:
+        return CompileReport()
+    t0 = time.perf_counter()
+    todo.sort(key=lambda u: -estimated_seconds(u[0]))
+    names = tuple(_name(fn) for fn, _ in todo)
+    farm = [i for i, (fn, _) in enumerate(todo) if _importable(fn)]
+    why = _no_helper_reason(todo, farm)
+    if why:
+        report = CompileReport(missing=names, notes=(why,))
+    else:
+        try:
+            report = _with_helper(todo, farm, names)
+        except OSError as exc:  # no temporary folder or no process to start: the ordinary path compiles it all
+            report = CompileReport(missing=names, notes=(f"no helper process: {exc}",))
+    report = CompileReport(missing=report.missing, by_helper=report.by_helper, helper_started=report.helper_started,
+                           wall_s=time.perf_counter() - t0, notes=report.notes)
+    _LAST[0] = report
+    return report
+
+
+def _no_helper_reason(todo: Sequence[tuple[Dispatcher, Any]], farm: Sequence[int]) -> str:
+    if os.environ.get(ENV, "1").strip() == "0":
+        return f"{ENV}=0"
+    if _usable_cores() < 2:
+        return "one usable core"
+    if not farm:
+        return "no missing unit can be imported by name"
+    if sum(estimated_seconds(fn) for fn, _ in todo) < MIN_SECONDS:
+        return "too little work"
+    return ""
+
+
+def _claim(folder: str, i: int) -> bool:
+    try:
+        os.close(os.open(os.path.join(folder, f"{i}.claim"), os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+    except FileExistsError:
+        return False
+    return True
+
+
+def _with_helper(todo: list[tuple[Dispatcher, Any]], farm: list[int], names: tuple[str, ...]) -> CompileReport:
+    folder = tempfile.mkdtemp(prefix="spacerobot-compile-")
+    proc = None
+    try:
+        job = {"path": list(sys.path), "parent": os.getpid(),
+               "units": [(i, todo[i][0].py_func.__module__, todo[i][0].py_func.__qualname__,
+                          todo[i][0].py_func.__code__.co_filename, todo[i][1]) for i in farm]}
+        job_file = os.path.join(folder, "job.pickle")
+        with open(job_file, "wb") as f:
+            pickle.dump(job, f)
+        env = {**os.environ, ENV: "0"}
+        with open(os.path.join(folder, "helper.log"), "wb") as log:
+            proc = subprocess.Popen([sys.executable, "-c", _CHILD_CODE, job_file], env=env, stdin=subprocess.DEVNULL,
+                                    stdout=log, stderr=log)
+        for i, (fn, sig) in enumerate(todo):
+            if _claim(folder, i):
+                with contextlib.suppress(Exception):  # the ordinary path compiles it again and says why
+                    fn.compile(sig)
+        try:
+            proc.wait(timeout=HELPER_TIMEOUT_S)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+        by_helper = tuple(names[i] for i in farm if os.path.exists(os.path.join(folder, f"{i}.done")))
+        for fn, sig in todo:
+            if (id(fn), sig) not in _DONE and sig.args in fn.overloads:
+                _DONE.add((id(fn), sig))
+        return CompileReport(missing=names, by_helper=by_helper, helper_started=True)
+    finally:
+        if proc is not None and proc.poll() is None:  # interrupted while waiting: the helper goes too
+            proc.kill()
+            with contextlib.suppress(Exception):
+                proc.wait(timeout=10)
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+def _helper_main(job_file: str, job: dict[str, Any]) -> None:
+    """The helper process: compile the units it claims into Numba's cache, then exit."""
+    import importlib
+
+    from ._workers import exit_with_parent
+
+    exit_with_parent(job["parent"])
+    folder = os.path.dirname(job_file)
+    for i, module, qualname, filename, sig in job["units"]:
+        if not _claim(folder, i):
+            continue
+        try:
+            obj: Any = importlib.import_module(module)
+            for part in qualname.split("."):
+                obj = getattr(obj, part)
+            obj = getattr(obj, "__func__", obj)
+            if not isinstance(obj, Dispatcher) or obj.py_func.__code__.co_filename != filename:
+                print(f"{module}.{qualname}: not the parent's compiled function", file=sys.stderr)
+                continue
+            obj.compile(sig)
+        except Exception as exc:  # the parent compiles it again and reports it
+            print(f"{module}.{qualname}: {type(exc).__name__}: {exc}", file=sys.stderr)
+            continue
+        with open(os.path.join(folder, f"{i}.done"), "wb"):
+            pass

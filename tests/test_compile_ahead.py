@@ -1,0 +1,241 @@
+"""The helper process that shares a cold cache's compile work (spacerobot/_compile_ahead.py).
+
+Small kernels in a module written to a fresh folder stand for the driver's units, so each test starts from an
+empty cache in a second or two; one test runs the real first ``simulate()`` on an empty cache and compares it,
+bit for bit, with this process's own run."""
+
+from __future__ import annotations
+
+import importlib
+import json
+import os
+import subprocess
+import sys
+import textwrap
+import time
+import uuid
+from pathlib import Path
+
+import numpy as np
+import pytest
+from numba import types
+
+from spacerobot import _compile_ahead as ca
+
+SIG = types.float64(types.float64[::1])
+
+KERNELS = """
+import numpy as np
+from numba import njit
+
+@njit(cache=True)
+def total(a):
+    s = 0.0
+    for x in a:
+        s += x
+    return s
+
+@njit(cache=True)
+def norm2(a):
+    s = 0.0
+    for x in a:
+        s += x * x
+    return np.sqrt(s)
+
+@njit(cache=True)
+def peak(a):
+    s = 0.0
+    for x in a:
+        if abs(x) > s:
+            s = abs(x)
+    return s
+
+@njit(cache=True)
+def broken(a):
+    return undefined_name + a[0]  # noqa: F821 - a typing error, on purpose
+"""
+
+
+@pytest.fixture
+def kernels(tmp_path, monkeypatch):
+    """A fresh module of four kernels (three good, one that does not compile), importable by name, with an empty
+    cache; MIN_SECONDS 0 so that their little work still starts a helper."""
+    name = f"ahead_{uuid.uuid4().hex[:8]}"
+    (tmp_path / f"{name}.py").write_text(KERNELS)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setattr(ca, "MIN_SECONDS", 0.0)
+    monkeypatch.delenv(ca.ENV, raising=False)
+    mod = importlib.import_module(name)
+    yield mod
+    sys.modules.pop(name, None)
+
+
+def good_units(mod):
+    return [(mod.total, SIG), (mod.norm2, SIG), (mod.peak, SIG)]
+
+
+def _wait_for_the_helper(monkeypatch, fn):
+    """Make this process's compile of ``fn`` wait (up to 60 s) until the helper has finished a unit: three small
+    kernels otherwise all compile here before a loaded machine has started the helper."""
+    folders = []
+    real_mkdtemp = ca.tempfile.mkdtemp
+
+    def mkdtemp(*a, **k):
+        folders.append(real_mkdtemp(*a, **k))
+        return folders[-1]
+
+    real_compile = fn.compile
+
+    def compile_after_the_helper(sig):
+        t0 = time.monotonic()
+        while folders and not list(Path(folders[-1]).glob("*.done")) and time.monotonic() - t0 < 60:
+            time.sleep(0.05)
+        folders.clear()  # once: a later compile (the ordinary path's) does not wait
+        return real_compile(sig)
+
+    monkeypatch.setattr(ca.tempfile, "mkdtemp", mkdtemp)
+    monkeypatch.setattr(fn, "compile", compile_after_the_helper)
+
+
+def test_helper_compiles_part_of_the_work_and_this_process_loads_it(kernels, monkeypatch):
+    first = max(good_units(kernels), key=lambda u: ca.estimated_seconds(u[0]))[0]  # this process's first claim
+    _wait_for_the_helper(monkeypatch, first)
+    rep = ca.compile_ahead(good_units(kernels))
+    assert rep.helper_started and len(rep.missing) == 3
+    assert rep.by_helper, "the helper compiled nothing"
+    for fn, sig in good_units(kernels):
+        fn.compile(sig)  # the ordinary path: compiled here, or loaded from the helper's cache entry
+    hits = {f"{kernels.__name__}.{fn.__name__}" for fn, sig in good_units(kernels) if fn.stats.cache_hits}
+    assert hits == set(rep.by_helper)  # what the helper did, this process loaded instead of compiling
+    a = np.array([3.0, -4.0])
+    assert (kernels.total(a), kernels.norm2(a), kernels.peak(a)) == (-1.0, 5.0, 4.0)
+    assert ca.last_report() == rep
+
+
+def test_a_warm_cache_starts_no_helper(kernels):
+    ca.compile_ahead(good_units(kernels))
+    for fn, sig in good_units(kernels):
+        fn.compile(sig)
+    again = ca.compile_ahead(good_units(kernels))
+    assert again.missing == () and not again.helper_started
+
+
+def test_turned_off_by_the_environment(kernels, monkeypatch):
+    monkeypatch.setenv(ca.ENV, "0")
+    rep = ca.compile_ahead(good_units(kernels))
+    assert not rep.helper_started and rep.notes == (f"{ca.ENV}=0",) and len(rep.missing) == 3
+    assert all(SIG.args not in fn.overloads for fn, _ in good_units(kernels))  # left to the ordinary path
+
+
+def test_a_unit_that_does_not_compile_is_left_to_the_ordinary_path(kernels):
+    units = [*good_units(kernels), (kernels.broken, SIG)]
+    rep = ca.compile_ahead(units)  # raises nothing
+    assert rep.helper_started and len(rep.missing) == 4
+    assert f"{kernels.__name__}.broken" not in rep.by_helper
+    assert SIG.args not in kernels.broken.overloads
+    with pytest.raises(Exception, match="undefined_name"):
+        kernels.broken.compile(SIG)  # the caller's own compile reports it
+
+
+@pytest.mark.parametrize("executable", ["/nonexistent/python", "/bin/false"])
+def test_a_helper_that_cannot_start_or_dies_leaves_the_work_here(kernels, monkeypatch, executable):
+    if executable == "/bin/false" and not Path(executable).exists():
+        pytest.skip("no /bin/false")
+    monkeypatch.setattr(ca.sys, "executable", executable)
+    rep = ca.compile_ahead(good_units(kernels))
+    assert rep.by_helper == ()
+    if executable == "/bin/false":  # started, exited at once: this process claimed and compiled every unit
+        assert rep.helper_started
+        assert all(SIG.args in fn.overloads for fn, _ in good_units(kernels))
+    else:
+        assert not rep.helper_started and rep.notes[0].startswith("no helper process")
+
+
+def test_functions_of_main_or_inside_functions_stay_here(kernels, monkeypatch):
+    monkeypatch.setattr(kernels.total.py_func, "__module__", "__main__")
+    assert not ca._importable(kernels.total)
+    assert ca._importable(kernels.norm2)
+
+    def local():
+        from numba import njit
+
+        @njit
+        def f(a):
+            return a[0]
+
+        return f
+
+    assert not ca._importable(local())
+
+
+def _children() -> set[int]:
+    out: set[int] = set()
+    for task in Path(f"/proc/{os.getpid()}/task").iterdir():
+        text = (task / "children").read_text().split()
+        out.update(int(p) for p in text)
+    return out
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").exists(), reason="Linux /proc")
+def test_an_interrupt_stops_the_helper_and_removes_the_claims(kernels, monkeypatch, tmp_path):
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    monkeypatch.setattr(ca.tempfile, "tempdir", str(tmp))
+    before = _children()
+
+    def interrupted(sig):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(kernels.norm2, "compile", interrupted)  # this process's first unit (the order: by size)
+    monkeypatch.setattr(kernels.total, "compile", interrupted)
+    monkeypatch.setattr(kernels.peak, "compile", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        ca.compile_ahead(good_units(kernels))
+    assert _children() <= before, "the helper outlived the interrupt"
+    assert list(tmp.iterdir()) == []
+
+
+def test_the_cost_estimate_follows_the_code_size():
+    from spacerobot.control.mbft import mbft_law
+    from spacerobot.control.pd import pd_law
+    from spacerobot.sim import driver
+
+    assert ca.estimated_seconds(mbft_law) > 5 * ca.estimated_seconds(pd_law)
+    assert ca.estimated_seconds(driver._rk_stages) > ca.estimated_seconds(driver._split_state)
+
+
+FIRST_RUN = """
+import json, sys
+import spacerobot as sr
+from spacerobot import _compile_ahead as ca
+robot = sr.Robot.paper()
+res = sr.simulate(robot, sr.PD.default(robot), q0=[1.5, 1.0, 1.0], t_final=0.5, dt=1e-3,
+                  actuator=sr.Actuator.paper())
+rep = ca.last_report()
+print(json.dumps({"q": res.q.tolist(), "started": rep.helper_started, "missing": list(rep.missing),
+                  "by_helper": list(rep.by_helper)}))
+"""
+
+
+def test_the_first_simulate_on_an_empty_cache_shares_its_compile_and_runs_the_same(tmp_path):
+    import spacerobot as sr
+
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    env.pop(ca.ENV, None)
+    out = subprocess.run([sys.executable, "-c", FIRST_RUN], env=env, capture_output=True, text=True, check=True)
+    got = json.loads(out.stdout)
+    assert got["started"] and got["by_helper"]
+    assert "spacerobot.sim.driver.run_rk4" in got["missing"] and "spacerobot.control.pd.pd_law" in got["missing"]
+    robot = sr.Robot.paper()
+    here = sr.simulate(robot, sr.PD.default(robot), q0=[1.5, 1.0, 1.0], t_final=0.5, dt=1e-3,
+                       actuator=sr.Actuator.paper())
+    assert np.array_equal(np.array(got["q"]), here.q)  # bit for bit (JSON keeps every digit of a float64)
+    warm = subprocess.run([sys.executable, "-c", FIRST_RUN], env=env, capture_output=True, text=True, check=True)
+    again = json.loads(warm.stdout)
+    assert not again["started"] and again["missing"] == []
+
+
+def test_the_helper_code_is_one_statement_line():
+    # it runs as ``python -c``: a syntax error there would only ever show as "the helper compiled nothing"
+    compile(ca._CHILD_CODE, "<helper>", "exec")
+    assert textwrap.dedent(ca._CHILD_CODE) == ca._CHILD_CODE
