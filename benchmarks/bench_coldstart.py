@@ -4,7 +4,8 @@ Cases, each next to its target (this 2-core machine; the load average is printed
 every figure):
 
 * the first ``simulate()`` of every built-in controller, import included (1 s of the paper's scenario, RK4):
-  <= 8 s;
+  <= 8 s; each next to the same case without the compile helper process (spacerobot/_compile_ahead.py), the
+  baseline, in interleaved runs;
 * a user's new law (tests/user_controllers/computed_torque.py) once the driver is cached: <= 4 s more;
 * ``spacerobot reproduce`` cold (empty cache) and warm: <= 45 s and <= 15 s (``--full`` only; it takes minutes);
 * whether editing one law recompiles the others: after a PD run, a run of PD again in a process whose cache
@@ -52,9 +53,10 @@ print("total", time.perf_counter() - t0)
 """
 
 
-def run_case(names: list[str], cache: str, method: str = "rk4") -> dict[str, float]:
-    """Run the first-simulate script in a fresh interpreter with NUMBA_CACHE_DIR = cache; seconds per step."""
-    env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+def run_case(names: list[str], cache: str, method: str = "rk4", helper: bool = True) -> dict[str, float]:
+    """Run the first-simulate script in a fresh interpreter with NUMBA_CACHE_DIR = cache; seconds per step.
+    ``helper=False``: without the compile helper process (SPACEROBOT_COMPILE_AHEAD=0), the baseline."""
+    env = {**os.environ, "NUMBA_CACHE_DIR": cache, "SPACEROBOT_COMPILE_AHEAD": "1" if helper else "0"}
     code = FIRST_RUN.format(names=names, user=str(USER_DIR), method=method)
     t0 = time.perf_counter()
     out = subprocess.run([sys.executable, "-c", code], env=env, check=True, capture_output=True, text=True)
@@ -75,15 +77,18 @@ def main() -> None:
     args = parser.parse_args()
     print(f"Cold start, each case a fresh process with its own empty NUMBA_CACHE_DIR (median of {args.repeat}); "
           f"load average {os.getloadavg()[0]:.2f}")
-    print("  first simulate() of a built-in controller, import included, 1 s RK4 (target <= 8 s):")
+    print("  first simulate() of a built-in controller, import included, 1 s RK4 (target <= 8 s); with the compile "
+          "helper process (the default) and, interleaved, without it (SPACEROBOT_COMPILE_AHEAD=0):")
     for name in ("pd", "open_loop", "smc", "pnn", "mbft", "nnft"):
-        walls = []
+        walls: dict[bool, list[float]] = {True: [], False: []}
         for _ in range(args.repeat):
-            with tempfile.TemporaryDirectory() as cache:
-                walls.append(run_case([name], cache)["wall"])
-        w = median(walls)
-        print(f"    {name:<10s} {w:6.2f} s  (runs {', '.join(f'{x:.1f}' for x in walls)})  "
-              f"{'PASS' if w <= 8.0 else 'MISS'}")
+            for helper in (True, False):
+                with tempfile.TemporaryDirectory() as cache:
+                    walls[helper].append(run_case([name], cache, helper=helper)["wall"])
+        w, w0 = median(walls[True]), median(walls[False])
+        print(f"    {name:<10s} {w:6.2f} s  (runs {', '.join(f'{x:.1f}' for x in walls[True])})  "
+              f"{'PASS' if w <= 8.0 else 'MISS'};  without the helper {w0:6.2f} s  "
+              f"(runs {', '.join(f'{x:.1f}' for x in walls[False])}), ratio {w / w0:.2f}")
     extra = []
     for _ in range(args.repeat):
         with tempfile.TemporaryDirectory() as cache:

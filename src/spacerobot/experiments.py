@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from ._compile_ahead import compile_ahead
 from ._files import OUTPUT_MARKERS, check_replaceable, commit_folder, tmp_sibling
 from ._manifest import package_version
 from ._workers import exit_with_parent
@@ -67,6 +68,7 @@ from .paper import (
 )
 from .report.claims import evaluate
 from .scenarios import Scenario, loads
+from .sim.simulate import compile_units
 
 __all__ = [
     "EXAMPLES",
@@ -223,9 +225,6 @@ def _warm_up(scenarios: Sequence[Scenario], quick: bool, robust: Sequence[Robust
     workers inherit the compiled code. One short run per controller type (and per integrator and mode of the
     robustness runs) then loads what the helper compiled and checks that each combination runs.
     """
-    from ._compile_ahead import compile_ahead
-    from .sim.simulate import compile_units
-
     # everything the runs below compile, shared with a helper process first (a cold cache on two cores)
     compile_ahead([u for sc in scenarios for u in compile_units(
         sc.controller, sc.reference, method=sc.solver.method, sampled=sc.solver.sample_period is not None)]

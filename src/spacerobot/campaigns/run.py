@@ -40,9 +40,11 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from .._compile_ahead import compile_ahead
 from .._manifest import job_lock
 from ..errors import ConfigError, warm_up_run
 from ..scenarios import Scenario, from_dict
+from ..sim.simulate import compile_units
 from . import store
 from .engines import engine, environ, failure_hint, set_numba_threads
 from .evaluation import RUN_FIELDS, evaluate, metric_columns
@@ -222,6 +224,10 @@ def compile_once(base: Scenario) -> float:
     compiles (or loads) the loop and both record stores (sim/driver.py ``helpers``) before any worker starts."""
     t0 = time.perf_counter()
     dt = base.solver.dt
+    sampled = base.solver.sample_period is not None
+    # both modes' units at once: what a cold cache misses is shared with a helper process (_compile_ahead)
+    compile_ahead([u for metric in (False, True) for u in compile_units(
+        base.controller, base.reference, method=base.solver.method, metric=metric, sampled=sampled)])
     with warm_up_run():
         base.simulate(t_final=dt, record_dt=dt)
         base.simulate(t_final=dt, record_dt=dt, metrics=True)
