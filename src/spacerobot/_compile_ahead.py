@@ -21,8 +21,8 @@ importable by name in a fresh interpreter: not defined in ``__main__`` or inside
 process and combination). ``SPACEROBOT_COMPILE_AHEAD=0`` turns the helper off. The helper ends with this process
 (:func:`spacerobot._workers.exit_with_parent`) and is killed if this process is interrupted while waiting.
 
-Measured on this 2-core machine (docs/derivation.md section 14): the first PD ``simulate()`` on an empty cache,
-import included, took 0.6-0.7 of its serial time.
+Measured on this 2-core machine (docs/derivation.md section 14, ``make bench``): the first ``simulate()`` of a
+built-in controller on an empty cache, import included, took 0.55-0.77 of the time it takes without the helper.
 """
 
 from __future__ import annotations
