@@ -137,18 +137,30 @@ def test_a_unit_that_does_not_compile_is_left_to_the_ordinary_path(kernels):
         kernels.broken.compile(SIG)  # the caller's own compile reports it
 
 
-@pytest.mark.parametrize("executable", ["/nonexistent/python", "/bin/false"])
-def test_a_helper_that_cannot_start_or_dies_leaves_the_work_here(kernels, monkeypatch, executable):
-    if executable == "/bin/false" and not Path(executable).exists():
-        pytest.skip("no /bin/false")
+@pytest.mark.parametrize("executable", ["/nonexistent/python", "python-that-fails"])
+def test_a_helper_that_cannot_start_or_dies_leaves_the_work_here(kernels, monkeypatch, tmp_path, executable):
+    if executable == "python-that-fails":  # a "Python" that exits at once with an error
+        if not Path("/bin/false").exists():
+            pytest.skip("no /bin/false")
+        executable = str(tmp_path / "python3")
+        Path(executable).symlink_to("/bin/false")
     monkeypatch.setattr(ca.sys, "executable", executable)
     rep = ca.compile_ahead(good_units(kernels))
     assert rep.by_helper == ()
-    if executable == "/bin/false":  # started, exited at once: this process claimed and compiled every unit
+    if executable.endswith("python3"):  # started, exited at once: this process claimed and compiled every unit
         assert rep.helper_started
         assert all(SIG.args in fn.overloads for fn, _ in good_units(kernels))
     else:
         assert not rep.helper_started and rep.notes[0].startswith("no helper process")
+
+
+def test_no_helper_from_an_embedded_interpreter(kernels, monkeypatch):
+    # sys.executable of an interpreter embedded in an application names the application: never start it
+    monkeypatch.setattr(ca.sys, "executable", "/opt/blender/blender")
+    rep = ca.compile_ahead(good_units(kernels))
+    assert not rep.helper_started and "not a Python interpreter" in rep.notes[0]
+    assert ca._is_python("/usr/bin/python3.11") and ca._is_python(r"C:\Py\python.exe") and ca._is_python("pypy3")
+    assert not ca._is_python("") and not ca._is_python("/usr/bin/false")
 
 
 def test_functions_of_main_or_inside_functions_stay_here(kernels, monkeypatch):

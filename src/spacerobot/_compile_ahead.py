@@ -15,7 +15,8 @@ process takes the largest unit and the helper the next, as in list scheduling.
 
 Nothing depends on the helper: a unit it failed to compile, or one it claimed when it crashed, is compiled here
 by the ordinary path afterwards (which also reports a law that does not compile, in one line). The helper is
-started only when it can help: two or more usable cores, at least two units missing from the cache (one of them
+started only when it can help and is safe to start: two or more usable cores, ``sys.executable`` a Python
+interpreter (not the host application of an embedded one), at least two units missing from the cache (one of them
 importable by name in a fresh interpreter: not defined in ``__main__`` or inside a function) and at least
 :data:`MIN_SECONDS` of estimated work. A warm cache starts nothing (it costs one index read per unit, once per
 process and combination). ``SPACEROBOT_COMPILE_AHEAD=0`` turns the helper off. The helper ends with this process
@@ -124,6 +125,12 @@ def _importable(fn: Dispatcher) -> bool:
     return py.__module__ not in ("__main__", "__mp_main__") and "<locals>" not in py.__qualname__
 
 
+def _is_python(executable: str) -> bool:
+    """Whether ``executable`` names a Python interpreter (python, python3.11, python.exe, pypy3, ...)."""
+    name = (executable or "").replace("\\", "/").rsplit("/", 1)[-1].lower()
+    return name.startswith(("python", "pypy"))
+
+
 def _usable_cores() -> int:
     try:
         return len(os.sched_getaffinity(0))
@@ -173,6 +180,8 @@ def _no_helper_reason(todo: Sequence[tuple[Dispatcher, Any]], farm: Sequence[int
         return f"{ENV}=0"
     if _usable_cores() < 2:
         return "one usable core"
+    if not _is_python(sys.executable):  # an embedded interpreter: sys.executable may be the host application
+        return f"sys.executable ({sys.executable or 'empty'}) is not a Python interpreter"
     if not farm:
         return "no missing unit can be imported by name"
     if sum(estimated_seconds(fn) for fn, _ in todo) < MIN_SECONDS:
