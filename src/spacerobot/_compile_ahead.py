@@ -211,26 +211,37 @@ def _with_helper(todo: list[tuple[Dispatcher, Any]], farm: list[int], names: tup
         with open(os.path.join(folder, "helper.log"), "wb") as log:
             proc = subprocess.Popen([sys.executable, "-c", _CHILD_CODE, job_file], env=env, stdin=subprocess.DEVNULL,
                                     stdout=log, stderr=log)
+        mine = []
         for i, (fn, sig) in enumerate(todo):
             if _claim(folder, i):
+                mine.append(i)
                 with contextlib.suppress(Exception):  # the ordinary path compiles it again and says why
                     fn.compile(sig)
-        try:
-            proc.wait(timeout=HELPER_TIMEOUT_S)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+        _wait_for(proc, folder, [i for i in range(len(todo)) if i not in mine])
         by_helper = tuple(names[i] for i in farm if os.path.exists(os.path.join(folder, f"{i}.done")))
         for fn, sig in todo:
             if (id(fn), sig) not in _DONE and sig.args in fn.overloads:
                 _DONE.add((id(fn), sig))
         return CompileReport(missing=names, by_helper=by_helper, helper_started=True)
     finally:
-        if proc is not None and proc.poll() is None:  # interrupted while waiting: the helper goes too
+        if proc is not None and proc.poll() is None:  # done with it (or interrupted while waiting)
             proc.kill()
             with contextlib.suppress(Exception):
                 proc.wait(timeout=10)
         shutil.rmtree(folder, ignore_errors=True)
+
+
+def _wait_for(proc: subprocess.Popen[bytes], folder: str, theirs: Sequence[int]) -> None:
+    """Wait until the helper has ended every unit it claimed (its ``.done`` or ``.failed`` marker, written after
+    Numba's cache save), or has exited, or :data:`HELPER_TIMEOUT_S` has passed. Not for its exit: a process that
+    has loaded Numba takes about half a second to end, and every unit is claimed by now, so it has nothing left
+    to do; the caller stops it."""
+    t0 = time.monotonic()
+    while proc.poll() is None and time.monotonic() - t0 < HELPER_TIMEOUT_S:
+        if all(os.path.exists(os.path.join(folder, f"{i}.done")) or os.path.exists(os.path.join(folder, f"{i}.failed"))
+               for i in theirs):
+            return
+        time.sleep(0.01)
 
 
 def _helper_main(job_file: str, job: dict[str, Any]) -> None:
@@ -250,11 +261,12 @@ def _helper_main(job_file: str, job: dict[str, Any]) -> None:
                 obj = getattr(obj, part)
             obj = getattr(obj, "__func__", obj)
             if not isinstance(obj, Dispatcher) or obj.py_func.__code__.co_filename != filename:
-                print(f"{module}.{qualname}: not the parent's compiled function", file=sys.stderr)
-                continue
+                raise TypeError("not the parent's compiled function")
             obj.compile(sig)
         except Exception as exc:  # the parent compiles it again and reports it
             print(f"{module}.{qualname}: {type(exc).__name__}: {exc}", file=sys.stderr)
-            continue
-        with open(os.path.join(folder, f"{i}.done"), "wb"):
+            end = "failed"
+        else:
+            end = "done"
+        with open(os.path.join(folder, f"{i}.{end}"), "wb"):
             pass
