@@ -20,7 +20,8 @@ interpreter (not the host application of an embedded one), at least two units mi
 importable by name in a fresh interpreter: not defined in ``__main__`` or inside a function) and at least
 :data:`MIN_SECONDS` of estimated work. A warm cache starts nothing (it costs one index read per unit, once per
 process and combination). ``SPACEROBOT_COMPILE_AHEAD=0`` turns the helper off. The helper ends with this process
-(:func:`spacerobot._workers.exit_with_parent`) and is killed if this process is interrupted while waiting.
+(:func:`spacerobot._workers.exit_with_parent`); it is stopped once it has ended every unit it took, or when
+this process is interrupted.
 
 Measured on this 2-core machine (docs/derivation.md section 14, ``make bench``): the first ``simulate()`` of a
 built-in controller on an empty cache, import included, took 0.55-0.77 of the time it takes without the helper.
@@ -38,7 +39,7 @@ import sys
 import tempfile
 import time
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 from numba.core.dispatcher import Dispatcher
@@ -63,13 +64,14 @@ _CHILD_CODE = ("import pickle, sys; job = pickle.load(open(sys.argv[1], 'rb')); 
 @dataclass(frozen=True)
 class CompileReport:
     """What one :func:`compile_ahead` call did: the units (``module.qualname``) found missing, those the helper
-    process compiled, and the wall time [s] (0 when nothing was missing)."""
+    process compiled, whether it was started, the wall time [s] (0 when nothing was missing) and why no helper
+    was started (``notes``)."""
 
     missing: tuple[str, ...] = ()
     by_helper: tuple[str, ...] = ()
     helper_started: bool = False
     wall_s: float = 0.0
-    notes: tuple[str, ...] = field(default=())
+    notes: tuple[str, ...] = ()
 
 
 _LAST: list[CompileReport] = [CompileReport()]
@@ -155,13 +157,13 @@ def compile_ahead(units: Iterable[tuple[Dispatcher, Any]]) -> CompileReport:
             _DONE.add((id(fn), sig))
         elif state is False:
             todo.append((fn, sig))
-    if len(todo) < 2:
+    if not todo:
         return CompileReport()
     t0 = time.perf_counter()
     todo.sort(key=lambda u: -estimated_seconds(u[0]))
     names = tuple(_name(fn) for fn, _ in todo)
     farm = [i for i, (fn, _) in enumerate(todo) if _importable(fn)]
-    why = _no_helper_reason(todo, farm)
+    why = "one missing unit" if len(todo) < 2 else _no_helper_reason(todo, farm)
     if why:
         report = CompileReport(missing=names, notes=(why,))
     else:
