@@ -64,6 +64,7 @@ def kernels(tmp_path, monkeypatch):
     (tmp_path / f"{name}.py").write_text(KERNELS)
     monkeypatch.syspath_prepend(str(tmp_path))
     monkeypatch.setattr(ca, "MIN_SECONDS", 0.0)
+    monkeypatch.setattr(ca, "FARMED_PACKAGES", ("spacerobot", name))  # stands for a module of the package
     monkeypatch.delenv(ca.ENV, raising=False)
     mod = importlib.import_module(name)
     yield mod
@@ -118,6 +119,7 @@ def test_a_warm_cache_starts_no_helper(kernels):
         fn.compile(sig)
     again = ca.compile_ahead(good_units(kernels))
     assert again.missing == () and not again.helper_started
+    assert ca.last_report() == again
 
 
 def test_turned_off_by_the_environment(kernels, monkeypatch):
@@ -132,9 +134,27 @@ def test_a_unit_that_does_not_compile_is_left_to_the_ordinary_path(kernels):
     rep = ca.compile_ahead(units)  # raises nothing
     assert rep.helper_started and len(rep.missing) == 4
     assert f"{kernels.__name__}.broken" not in rep.by_helper
+    assert rep.notes == (f"{kernels.__name__}.broken did not compile: the rest was left to the ordinary path",)
     assert SIG.args not in kernels.broken.overloads
     with pytest.raises(Exception, match="undefined_name"):
         kernels.broken.compile(SIG)  # the caller's own compile reports it
+
+
+def test_a_unit_that_does_not_compile_ends_the_sharing_at_once(kernels, monkeypatch, tmp_path):
+    # the largest unit (so this process's first) does not compile: no further unit is compiled here, the helper
+    # is not waited for, and the report names it, so that the caller's own compile reports the error at once
+    big = "\n".join(f"    s += a[{i % 2}] * {i}.0" for i in range(120))
+    name = f"ahead_big_{uuid.uuid4().hex[:8]}"
+    (tmp_path / f"{name}.py").write_text("from numba import njit\n\n@njit(cache=True)\ndef bad(a):\n"
+                                         f"    s = 0.0\n{big}\n    return s + missing_name\n")
+    monkeypatch.setattr(ca, "FARMED_PACKAGES", (*ca.FARMED_PACKAGES, name))
+    bad = importlib.import_module(name).bad
+    assert ca.estimated_seconds(bad) > max(ca.estimated_seconds(fn) for fn, _ in good_units(kernels))
+    rep = ca.compile_ahead([(bad, SIG), *good_units(kernels)])
+    sys.modules.pop(name, None)
+    assert rep.helper_started and rep.notes == (f"{name}.bad did not compile: the rest was left to the ordinary "
+                                                "path",)
+    assert all(SIG.args not in fn.overloads for fn, _ in good_units(kernels))  # none compiled here after it
 
 
 @pytest.mark.parametrize("executable", ["/nonexistent/python", "python-that-fails"])
@@ -163,10 +183,15 @@ def test_no_helper_from_an_embedded_interpreter(kernels, monkeypatch):
     assert not ca._is_python("") and not ca._is_python("/usr/bin/false")
 
 
-def test_functions_of_main_or_inside_functions_stay_here(kernels, monkeypatch):
+def test_only_the_packages_own_module_level_functions_go_to_the_helper(kernels, monkeypatch):
+    from spacerobot.control.pd import pd_law
+
+    assert ca._farmable(pd_law) and ca._farmable(kernels.norm2)  # the fixture's module stands for the package's
     monkeypatch.setattr(kernels.total.py_func, "__module__", "__main__")
-    assert not ca._importable(kernels.total)
-    assert ca._importable(kernels.norm2)
+    assert not ca._farmable(kernels.total)
+    monkeypatch.setattr(ca, "FARMED_PACKAGES", ("spacerobot",))
+    assert not ca._farmable(kernels.norm2)  # a user's module
+    assert ca._farmable(pd_law)
 
     def local():
         from numba import njit
@@ -177,7 +202,148 @@ def test_functions_of_main_or_inside_functions_stay_here(kernels, monkeypatch):
 
         return f
 
-    assert not ca._importable(local())
+    assert not ca._farmable(local())
+
+
+GLOBALS = """
+from numba import njit
+
+GAIN = 1.0
+
+@njit(cache=True)
+def scaled(a):
+    return GAIN * a[0]
+
+@njit(cache=True)
+def bigger(a):
+    s = 0.0
+    for x in a:
+        s += x * x + 2.0 * x + 1.0
+    for x in a:
+        s -= x
+    return s
+"""
+
+
+@pytest.mark.parametrize("farmed", [False, True])
+def test_a_users_module_global_set_at_run_time_is_compiled_here(tmp_path, monkeypatch, farmed):
+    # Numba freezes a module global when it compiles: a helper importing the user's module afresh would compile
+    # GAIN = 1.0 from the file, not the 0.5 the script set. farmed=True is the negative control: the same module
+    # treated as the package's gives the file's value (which is why a user's module stays in this process)
+    name = f"user_globals_{uuid.uuid4().hex[:8]}"
+    (tmp_path / f"{name}.py").write_text(GLOBALS)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setattr(ca, "MIN_SECONDS", 0.0)
+    monkeypatch.delenv(ca.ENV, raising=False)
+    mod = importlib.import_module(name)
+    mod.GAIN = 0.5
+    if farmed:
+        monkeypatch.setattr(ca, "FARMED_PACKAGES", ("spacerobot", name))
+        _wait_for_the_helper(monkeypatch, mod.bigger)  # this process's first unit: the helper takes "scaled"
+    rep = ca.compile_ahead([(mod.bigger, SIG), (mod.scaled, SIG)])
+    mod.scaled.compile(SIG)
+    sys.modules.pop(name, None)
+    if farmed:
+        assert rep.by_helper == (f"{name}.scaled",)
+        assert mod.scaled(np.array([2.0])) == 2.0  # the file's GAIN: what the rule prevents
+    else:
+        assert not rep.helper_started and "user's own functions" in rep.notes[0]
+        assert mod.scaled(np.array([2.0])) == 1.0  # the script's GAIN
+
+
+STALLS = """
+import os, time
+from numba import njit
+
+if os.environ.get("SPACEROBOT_COMPILE_AHEAD") == "0":  # only in the helper: it stalls after claiming this unit
+    time.sleep(120)
+
+@njit(cache=True)
+def slow_to_import(a):
+    return a[0] + 1.0
+"""
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").exists(), reason="Linux /proc")
+def test_a_stalled_helper_is_stopped_and_its_unit_compiled_here(kernels, tmp_path, monkeypatch):
+    name = f"ahead_stall_{uuid.uuid4().hex[:8]}"
+    (tmp_path / f"{name}.py").write_text(STALLS)
+    monkeypatch.setattr(ca, "FARMED_PACKAGES", (*ca.FARMED_PACKAGES, name))
+    monkeypatch.setattr(ca, "HELPER_WAIT_S", 1.0)
+    stall = importlib.import_module(name).slow_to_import
+    units = [*good_units(kernels), (stall, SIG)]
+    order = sorted(units, key=lambda u: -ca.estimated_seconds(u[0]))
+    assert order[1][0] is stall or ca.estimated_seconds(stall) < ca.estimated_seconds(order[0][0])
+    # hold this process's first unit until the helper has claimed the stalling one
+    folders = []
+    real_mkdtemp = ca.tempfile.mkdtemp
+    monkeypatch.setattr(ca.tempfile, "mkdtemp", lambda *a, **k: folders.append(real_mkdtemp(*a, **k)) or folders[-1])
+    first = order[0][0]
+    real_compile = first.compile
+    idx = [u[0] for u in order].index(stall)
+
+    def held(sig):
+        t0 = time.monotonic()
+        while not all(Path(folders[-1], f"{i}.claim").exists() for i in range(idx + 1)) and time.monotonic() - t0 < 60:
+            time.sleep(0.05)
+        return real_compile(sig)
+
+    monkeypatch.setattr(first, "compile", held)
+    before = _children()
+    t0 = time.monotonic()
+    rep = ca.compile_ahead(units)
+    wall = time.monotonic() - t0
+    sys.modules.pop(name, None)
+    assert rep.helper_started and f"{name}.slow_to_import" not in rep.by_helper
+    assert wall < 30, f"waited {wall:.1f} s for a stalled helper"
+    assert _children() <= before
+    stall.compile(SIG)  # the ordinary path
+    assert stall(np.array([1.0])) == 2.0
+
+
+def test_claim_folders_of_dead_processes_are_swept(tmp_path, monkeypatch):
+    monkeypatch.setattr(ca.tempfile, "tempdir", str(tmp_path))
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True,
+                          check=True).stdout.strip()
+    for pid in (dead, str(os.getppid()), str(os.getpid())):
+        (tmp_path / f"spacerobot-compile-{pid}-abcd").mkdir()
+    (tmp_path / "spacerobot-compile-x-abcd").mkdir()
+    (tmp_path / "other-123").mkdir()
+    ca._sweep_stale_folders()
+    left = sorted(p.name for p in tmp_path.iterdir())
+    assert f"spacerobot-compile-{dead}-abcd" not in left
+    assert {f"spacerobot-compile-{os.getppid()}-abcd", f"spacerobot-compile-{os.getpid()}-abcd",
+            "spacerobot-compile-x-abcd", "other-123"} <= set(left)
+
+
+def test_a_helper_whose_parent_died_removes_the_claim_folder(tmp_path):
+    folder = tmp_path / "claims"
+    folder.mkdir()
+    code = ("import sys\nfrom spacerobot._workers import exit_with_parent\nimport shutil\n"
+            f"exit_with_parent(-1, cleanup=lambda: shutil.rmtree({str(folder)!r}))\nprint('not reached')\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 1 and "not reached" not in out.stdout
+    assert not folder.exists()
+
+
+def test_a_cgroup_cpu_quota_counts_as_cores(tmp_path, kernels, monkeypatch):
+    v2 = tmp_path / "v2"
+    v2.mkdir()
+    (v2 / "cpu.max").write_text("max 100000\n")
+    assert ca._cgroup_cpu_quota(str(v2)) is None
+    (v2 / "cpu.max").write_text("150000 100000\n")
+    assert ca._cgroup_cpu_quota(str(v2)) == 1.5
+    v1 = tmp_path / "v1"
+    (v1 / "cpu").mkdir(parents=True)
+    (v1 / "cpu" / "cpu.cfs_quota_us").write_text("-1\n")
+    (v1 / "cpu" / "cpu.cfs_period_us").write_text("100000\n")
+    assert ca._cgroup_cpu_quota(str(v1)) is None
+    (v1 / "cpu" / "cpu.cfs_quota_us").write_text("300000\n")
+    assert ca._cgroup_cpu_quota(str(v1)) == 3.0
+    assert ca._cgroup_cpu_quota(str(tmp_path / "none")) is None
+    monkeypatch.setattr(ca, "_cgroup_cpu_quota", lambda: 1.0)  # docker --cpus=1 on a 2-core host
+    rep = ca.compile_ahead(good_units(kernels))
+    assert not rep.helper_started and rep.notes == ("fewer than two usable cores",)
 
 
 def _children() -> set[int]:

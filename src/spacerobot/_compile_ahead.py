@@ -14,7 +14,9 @@ claim file (``O_CREAT | O_EXCL``). The helper starts about a second later (it im
 process takes the largest unit and the helper the next, as in list scheduling.
 
 Nothing depends on the helper: a unit it failed to compile, or one it claimed when it crashed, is compiled here
-by the ordinary path afterwards (which also reports a law that does not compile, in one line). The helper is
+by the ordinary path afterwards (which also reports a law that does not compile, in one line). A unit that does
+not compile, in either process, ends the sharing at once (this process starts no further unit and does not wait
+for the helper), so that a user's law with an error is reported about as soon as without the helper. The helper is
 started only when it can help and is safe to start: two or more usable cores, ``sys.executable`` a Python
 interpreter (not the host application of an embedded one), at least two units missing from the cache (one of them
 importable by name in a fresh interpreter: not defined in ``__main__`` or inside a function) and at least
@@ -48,11 +50,15 @@ __all__ = ["MIN_SECONDS", "CompileReport", "compile_ahead", "estimated_seconds",
 
 #: the environment variable that turns the helper process off ("0")
 ENV = "SPACEROBOT_COMPILE_AHEAD"
+#: the packages whose compiled functions the helper may compile (:func:`_farmable`)
+FARMED_PACKAGES: tuple[str, ...] = ("spacerobot",)
 #: the least estimated compile work [s] worth a helper (its start-up costs about a second of a core)
 MIN_SECONDS = 2.5
-#: how long [s] this process waits for the helper after finishing its own units before it stops the helper and
-#: compiles what is left itself
-HELPER_TIMEOUT_S = 600.0
+#: how long [s] this process waits for the helper after finishing its own units, beyond 4 times the estimated
+#: compile time of the units the helper has not ended, before it stops the helper and compiles them itself
+HELPER_WAIT_S = 20.0
+#: the longest this process ever waits for the helper [s]
+HELPER_TIMEOUT_S = 300.0
 
 _SECONDS_PER_BYTE = 8e-4  # fitted on the driver's units and the built-in laws (2-core machine, 2026-12-21)
 _SECONDS_BASE = 0.15
@@ -79,7 +85,8 @@ _DONE: set[tuple[Any, ...]] = set()  # (id(fn), sig) pairs known compiled or cac
 
 
 def last_report() -> CompileReport:
-    """The report of the last :func:`compile_ahead` call in this process that found something missing."""
+    """The report of the last :func:`compile_ahead` call in this process (a first run of a combination makes one;
+    a later run of the same combination in the process none)."""
     return _LAST[0]
 
 
@@ -122,9 +129,17 @@ def _cached(fn: Dispatcher, sig: Any) -> bool | None:
         return None
 
 
-def _importable(fn: Dispatcher) -> bool:
+def _farmable(fn: Dispatcher) -> bool:
+    """Whether the helper may compile ``fn``: a module-level function of one of :data:`FARMED_PACKAGES`.
+
+    A user's module stays here. Numba freezes the module globals a function reads when it compiles it, and the
+    helper imports the module afresh: a global the user's script has set (``mymodule.GAIN = 0.5``) would be
+    compiled, and then loaded here, with its value in the file. Importing a user's module again would also run
+    its top-level code a second time (side effects, slow imports)."""
     py = fn.py_func
-    return py.__module__ not in ("__main__", "__mp_main__") and "<locals>" not in py.__qualname__
+    module = py.__module__ or ""
+    return (any(module == p or module.startswith(p + ".") for p in FARMED_PACKAGES)
+            and "<locals>" not in py.__qualname__)
 
 
 def _is_python(executable: str) -> bool:
@@ -133,11 +148,34 @@ def _is_python(executable: str) -> bool:
     return name.startswith(("python", "pypy"))
 
 
-def _usable_cores() -> int:
+def _usable_cores() -> float:
+    """The cores this process may use: its CPU affinity, and a cgroup CPU quota (a container's ``--cpus``), which
+    the affinity does not show."""
     try:
-        return len(os.sched_getaffinity(0))
+        cores: float = len(os.sched_getaffinity(0))
     except (AttributeError, OSError):  # pragma: no cover - not Linux
-        return os.cpu_count() or 1
+        cores = os.cpu_count() or 1
+    quota = _cgroup_cpu_quota()
+    return min(cores, quota) if quota is not None else cores
+
+
+def _cgroup_cpu_quota(root: str = "/sys/fs/cgroup") -> float | None:
+    """The CPU quota in cores of cgroup v2 (``cpu.max``: "QUOTA PERIOD" or "max PERIOD") or v1
+    (``cpu/cpu.cfs_quota_us`` / ``cpu.cfs_period_us``, -1 for none); None without a quota or a readable file."""
+    try:
+        with open(os.path.join(root, "cpu.max")) as f:
+            quota, period = f.read().split()[:2]
+        return None if quota == "max" else float(quota) / float(period)
+    except (OSError, ValueError):
+        pass
+    try:
+        with open(os.path.join(root, "cpu", "cpu.cfs_quota_us")) as f:
+            q = float(f.read())
+        with open(os.path.join(root, "cpu", "cpu.cfs_period_us")) as f:
+            per = float(f.read())
+        return None if q <= 0 or per <= 0 else q / per
+    except (OSError, ValueError):
+        return None
 
 
 def compile_ahead(units: Iterable[tuple[Dispatcher, Any]]) -> CompileReport:
@@ -158,12 +196,13 @@ def compile_ahead(units: Iterable[tuple[Dispatcher, Any]]) -> CompileReport:
         elif state is False:
             todo.append((fn, sig))
     if not todo:
-        return CompileReport()
+        _LAST[0] = CompileReport()
+        return _LAST[0]
     t0 = time.perf_counter()
-    todo.sort(key=lambda u: -estimated_seconds(u[0]))
+    todo.sort(key=lambda u: (_farmable(u[0]), -estimated_seconds(u[0])))
     names = tuple(_name(fn) for fn, _ in todo)
-    farm = [i for i, (fn, _) in enumerate(todo) if _importable(fn)]
-    why = "one missing unit" if len(todo) < 2 else _no_helper_reason(todo, farm)
+    farm = [i for i, (fn, _) in enumerate(todo) if _farmable(fn)]
+    why = _no_helper_reason(todo, farm)
     if why:
         report = CompileReport(missing=names, notes=(why,))
     else:
@@ -180,12 +219,14 @@ def compile_ahead(units: Iterable[tuple[Dispatcher, Any]]) -> CompileReport:
 def _no_helper_reason(todo: Sequence[tuple[Dispatcher, Any]], farm: Sequence[int]) -> str:
     if os.environ.get(ENV, "1").strip() == "0":
         return f"{ENV}=0"
+    if len(todo) < 2:
+        return "one missing unit"
     if _usable_cores() < 2:
-        return "one usable core"
+        return "fewer than two usable cores"
     if not _is_python(sys.executable):  # an embedded interpreter: sys.executable may be the host application
         return f"sys.executable ({sys.executable or 'empty'}) is not a Python interpreter"
     if not farm:
-        return "no missing unit can be imported by name"
+        return "no missing unit of the package (a user's own functions are compiled here)"
     if sum(estimated_seconds(fn) for fn, _ in todo) < MIN_SECONDS:
         return "too little work"
     return ""
@@ -193,14 +234,34 @@ def _no_helper_reason(todo: Sequence[tuple[Dispatcher, Any]], farm: Sequence[int
 
 def _claim(folder: str, i: int) -> bool:
     try:
-        os.close(os.open(os.path.join(folder, f"{i}.claim"), os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+        os.close(os.open(os.path.join(folder, f"{i}.claim"), os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644))
     except FileExistsError:
         return False
     return True
 
 
+_FOLDER_PREFIX = "spacerobot-compile-"
+
+
+def _sweep_stale_folders() -> None:
+    """Remove claim folders whose parent (the pid in the name) and helper both died without removing them."""
+    with contextlib.suppress(OSError):
+        for entry in os.scandir(tempfile.gettempdir()):
+            head, _, rest = entry.name.partition(_FOLDER_PREFIX)
+            pid = rest.split("-", 1)[0]
+            if head or not pid.isdigit() or int(pid) == os.getpid() or not entry.is_dir(follow_symlinks=False):
+                continue
+            try:
+                os.kill(int(pid), 0)
+            except ProcessLookupError:
+                shutil.rmtree(entry.path, ignore_errors=True)
+            except OSError:  # alive (another user's), or cannot tell: leave it
+                pass
+
+
 def _with_helper(todo: list[tuple[Dispatcher, Any]], farm: list[int], names: tuple[str, ...]) -> CompileReport:
-    folder = tempfile.mkdtemp(prefix="spacerobot-compile-")
+    _sweep_stale_folders()
+    folder = tempfile.mkdtemp(prefix=f"{_FOLDER_PREFIX}{os.getpid()}-")
     proc = None
     try:
         job = {"path": list(sys.path), "parent": os.getpid(),
@@ -214,17 +275,27 @@ def _with_helper(todo: list[tuple[Dispatcher, Any]], farm: list[int], names: tup
             proc = subprocess.Popen([sys.executable, "-c", _CHILD_CODE, job_file], env=env, stdin=subprocess.DEVNULL,
                                     stdout=log, stderr=log)
         mine = []
+        failed = ""
         for i, (fn, sig) in enumerate(todo):
+            failed = failed or _failed_in_helper(folder, farm, names)
+            if failed:  # a unit does not compile: the caller's own compile says why, now, not after the others
+                break
             if _claim(folder, i):
                 mine.append(i)
-                with contextlib.suppress(Exception):  # the ordinary path compiles it again and says why
+                try:
                     fn.compile(sig)
-        _wait_for(proc, folder, [i for i in range(len(todo)) if i not in mine])
+                except Exception:  # the ordinary path compiles it again and says why
+                    failed = names[i]
+        if not failed:
+            theirs = [i for i in range(len(todo)) if i not in mine]
+            _wait_for(proc, folder, theirs, HELPER_WAIT_S + 4.0 * sum(estimated_seconds(todo[i][0]) for i in theirs))
+            failed = _failed_in_helper(folder, farm, names)
         by_helper = tuple(names[i] for i in farm if os.path.exists(os.path.join(folder, f"{i}.done")))
         for fn, sig in todo:
             if (id(fn), sig) not in _DONE and sig.args in fn.overloads:
                 _DONE.add((id(fn), sig))
-        return CompileReport(missing=names, by_helper=by_helper, helper_started=True)
+        notes = (f"{failed} did not compile: the rest was left to the ordinary path",) if failed else ()
+        return CompileReport(missing=names, by_helper=by_helper, helper_started=True, notes=notes)
     finally:
         if proc is not None and proc.poll() is None:  # done with it (or interrupted while waiting)
             proc.kill()
@@ -233,13 +304,18 @@ def _with_helper(todo: list[tuple[Dispatcher, Any]], farm: list[int], names: tup
         shutil.rmtree(folder, ignore_errors=True)
 
 
-def _wait_for(proc: subprocess.Popen[bytes], folder: str, theirs: Sequence[int]) -> None:
+def _failed_in_helper(folder: str, farm: Sequence[int], names: Sequence[str]) -> str:
+    """The name of a unit the helper could not compile ("" if none so far)."""
+    return next((names[i] for i in farm if os.path.exists(os.path.join(folder, f"{i}.failed"))), "")
+
+
+def _wait_for(proc: subprocess.Popen[bytes], folder: str, theirs: Sequence[int], limit_s: float) -> None:
     """Wait until the helper has ended every unit it claimed (its ``.done`` or ``.failed`` marker, written after
-    Numba's cache save), or has exited, or :data:`HELPER_TIMEOUT_S` has passed. Not for its exit: a process that
-    has loaded Numba takes about half a second to end, and every unit is claimed by now, so it has nothing left
-    to do; the caller stops it."""
+    Numba's cache save), or has exited, or ``limit_s`` has passed (a stalled helper: the caller stops it and the
+    ordinary path compiles what it did not end). Not for its exit: a process that has loaded Numba takes about
+    half a second to end, and every unit is claimed by now, so it has nothing left to do."""
     t0 = time.monotonic()
-    while proc.poll() is None and time.monotonic() - t0 < HELPER_TIMEOUT_S:
+    while proc.poll() is None and time.monotonic() - t0 < min(limit_s, HELPER_TIMEOUT_S):
         if all(os.path.exists(os.path.join(folder, f"{i}.done")) or os.path.exists(os.path.join(folder, f"{i}.failed"))
                for i in theirs):
             return
@@ -252,8 +328,9 @@ def _helper_main(job_file: str, job: dict[str, Any]) -> None:
 
     from ._workers import exit_with_parent
 
-    exit_with_parent(job["parent"])
     folder = os.path.dirname(job_file)
+    # a parent killed outright (SIGKILL, SIGTERM, SIGHUP) cannot remove the claim folder: the helper does
+    exit_with_parent(job["parent"], poll_s=0.2, cleanup=lambda: shutil.rmtree(folder, ignore_errors=True))
     for i, module, qualname, filename, sig in job["units"]:
         if not _claim(folder, i):
             continue
