@@ -8,25 +8,33 @@ process that compiles some units into the shared on-disk cache while this proces
 process then loads the helper's units from the cache as any warm run does. The code is the same either way: a
 cached function is the compiled function.
 
-The work is shared dynamically. Both processes walk the units in the same order, largest first (a static
-estimate from the bytecode size, :func:`estimated_seconds`), and take the next one not taken by creating its
-claim file (``O_CREAT | O_EXCL``). The helper starts about a second later (it imports the package), so this
-process takes the largest unit and the helper the next, as in list scheduling.
+The work is shared dynamically. Both processes walk the units in the same order and take the next one not taken
+by creating its claim file (``O_CREAT | O_EXCL``): first the units only this process may compile, then the rest
+largest first (a static estimate from the bytecode size, :func:`estimated_seconds`). The helper starts about a
+second later (it imports the package), so this process takes the largest unit and the helper the next, as in
+list scheduling.
 
-Nothing depends on the helper: a unit it failed to compile, or one it claimed when it crashed, is compiled here
-by the ordinary path afterwards (which also reports a law that does not compile, in one line). A unit that does
-not compile, in either process, ends the sharing at once (this process starts no further unit and does not wait
-for the helper), so that a user's law with an error is reported about as soon as without the helper. The helper is
-started only when it can help and is safe to start: two or more usable cores, ``sys.executable`` a Python
-interpreter (not the host application of an embedded one), at least two units missing from the cache (one of them
-importable by name in a fresh interpreter: not defined in ``__main__`` or inside a function) and at least
-:data:`MIN_SECONDS` of estimated work. A warm cache starts nothing (it costs one index read per unit, once per
-process and combination). ``SPACEROBOT_COMPILE_AHEAD=0`` turns the helper off. The helper ends with this process
-(:func:`spacerobot._workers.exit_with_parent`); it is stopped once it has ended every unit it took, or when
-this process is interrupted.
+**Only the package's own functions go to the helper** (:data:`FARMED_PACKAGES`, :func:`_farmable`). Numba
+freezes the module globals a function reads when it compiles it, and the helper imports the module afresh: a
+user's law reading a global that the user's script has set would be compiled there with the file's value and
+then loaded here (a probe measured exactly that), and the user's module's top-level code would run twice. A
+user's law is compiled here, first.
+
+Nothing depends on the helper: a unit it failed to compile, one it claimed when it crashed or stalled, is
+compiled here by the ordinary path afterwards (which also reports a law that does not compile, in one line). A
+unit that does not compile, in either process, ends the sharing at once, so that an error is reported about as
+soon as without the helper. This process waits for the helper's unfinished units at most :data:`HELPER_WAIT_S`
+plus four times their estimate. The helper is started only when it can help and is safe to start: two or more
+usable cores (the CPU affinity and a cgroup quota), ``sys.executable`` a Python interpreter (not the host
+application of an embedded one), at least two units missing from the cache, one of them the package's, and at
+least :data:`MIN_SECONDS` of estimated work. A warm cache starts nothing (it costs one index read per unit, once
+per process and combination). ``SPACEROBOT_COMPILE_AHEAD=0`` turns the helper off. The helper ends with this
+process (:func:`spacerobot._workers.exit_with_parent`), removing the claim folder if this process was killed
+outright, and it is stopped once it has ended every unit it took, or when this process is interrupted. Its
+output goes to a log in the claim folder, never to the terminal.
 
 Measured on this 2-core machine (docs/derivation.md section 14, ``make bench``): the first ``simulate()`` of a
-built-in controller on an empty cache, import included, took 0.55-0.77 of the time it takes without the helper.
+built-in controller on an empty cache, import included, took 0.55-0.82 of the time it takes without the helper.
 """
 
 from __future__ import annotations
