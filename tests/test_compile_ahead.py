@@ -75,9 +75,10 @@ def good_units(mod):
     return [(mod.total, SIG), (mod.norm2, SIG), (mod.peak, SIG)]
 
 
-def _wait_for_the_helper(monkeypatch, fn):
-    """Make this process's compile of ``fn`` wait (up to 60 s) until the helper has finished a unit: three small
-    kernels otherwise all compile here before a loaded machine has started the helper."""
+def _wait_for_the_helper(monkeypatch, fn, ready=lambda folder: bool(list(folder.glob("*.done")))):
+    """Make this process's compile of ``fn`` wait (up to 60 s) until ``ready(claim folder)``, by default until the
+    helper has finished a unit: three small kernels otherwise all compile here before a loaded machine has
+    started the helper."""
     folders = []
     real_mkdtemp = ca.tempfile.mkdtemp
 
@@ -89,7 +90,7 @@ def _wait_for_the_helper(monkeypatch, fn):
 
     def compile_after_the_helper(sig):
         t0 = time.monotonic()
-        while folders and not list(Path(folders[-1]).glob("*.done")) and time.monotonic() - t0 < 60:
+        while folders and not ready(Path(folders[-1])) and time.monotonic() - t0 < 60:
             time.sleep(0.05)
         folders.clear()  # once: a later compile (the ordinary path's) does not wait
         return real_compile(sig)
@@ -275,20 +276,9 @@ def test_a_stalled_helper_is_stopped_and_its_unit_compiled_here(kernels, tmp_pat
     order = sorted(units, key=lambda u: -ca.estimated_seconds(u[0]))
     assert order[1][0] is stall or ca.estimated_seconds(stall) < ca.estimated_seconds(order[0][0])
     # hold this process's first unit until the helper has claimed the stalling one
-    folders = []
-    real_mkdtemp = ca.tempfile.mkdtemp
-    monkeypatch.setattr(ca.tempfile, "mkdtemp", lambda *a, **k: folders.append(real_mkdtemp(*a, **k)) or folders[-1])
-    first = order[0][0]
-    real_compile = first.compile
     idx = [u[0] for u in order].index(stall)
-
-    def held(sig):
-        t0 = time.monotonic()
-        while not all(Path(folders[-1], f"{i}.claim").exists() for i in range(idx + 1)) and time.monotonic() - t0 < 60:
-            time.sleep(0.05)
-        return real_compile(sig)
-
-    monkeypatch.setattr(first, "compile", held)
+    _wait_for_the_helper(monkeypatch, order[0][0],
+                         ready=lambda folder: all((folder / f"{i}.claim").exists() for i in range(idx + 1)))
     before = _children()
     t0 = time.monotonic()
     rep = ca.compile_ahead(units)

@@ -49,7 +49,7 @@ import sys
 import tempfile
 import time
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 from numba.core.dispatcher import Dispatcher
@@ -207,27 +207,28 @@ def compile_ahead(units: Iterable[tuple[Dispatcher, Any]]) -> CompileReport:
         _LAST[0] = CompileReport()
         return _LAST[0]
     t0 = time.perf_counter()
-    todo.sort(key=lambda u: (_farmable(u[0]), -estimated_seconds(u[0])))
+    # units only this process may compile first (False sorts first), then the rest largest first
+    ranked = sorted((_farmable(fn), -estimated_seconds(fn), k) for k, (fn, _) in enumerate(todo))
+    todo = [todo[k] for _, _, k in ranked]
+    seconds = [-minus for _, minus, _ in ranked]
+    farm = [i for i, (farmable, _, _) in enumerate(ranked) if farmable]
     names = tuple(_name(fn) for fn, _ in todo)
-    farm = [i for i, (fn, _) in enumerate(todo) if _farmable(fn)]
-    why = _no_helper_reason(todo, farm)
+    why = _no_helper_reason(len(todo), farm, sum(seconds))
     if why:
         report = CompileReport(missing=names, notes=(why,))
     else:
         try:
-            report = _with_helper(todo, farm, names)
+            report = _with_helper(todo, farm, names, seconds)
         except OSError as exc:  # no temporary folder or no process to start: the ordinary path compiles it all
             report = CompileReport(missing=names, notes=(f"no helper process: {exc}",))
-    report = CompileReport(missing=report.missing, by_helper=report.by_helper, helper_started=report.helper_started,
-                           wall_s=time.perf_counter() - t0, notes=report.notes)
-    _LAST[0] = report
+    _LAST[0] = report = replace(report, wall_s=time.perf_counter() - t0)
     return report
 
 
-def _no_helper_reason(todo: Sequence[tuple[Dispatcher, Any]], farm: Sequence[int]) -> str:
+def _no_helper_reason(n_missing: int, farm: Sequence[int], seconds: float) -> str:
     if os.environ.get(ENV, "1").strip() == "0":
         return f"{ENV}=0"
-    if len(todo) < 2:
+    if n_missing < 2:
         return "one missing unit"
     if _usable_cores() < 2:
         return "fewer than two usable cores"
@@ -235,14 +236,14 @@ def _no_helper_reason(todo: Sequence[tuple[Dispatcher, Any]], farm: Sequence[int
         return f"sys.executable ({sys.executable or 'empty'}) is not a Python interpreter"
     if not farm:
         return "no missing unit of the package (a user's own functions are compiled here)"
-    if sum(estimated_seconds(fn) for fn, _ in todo) < MIN_SECONDS:
+    if seconds < MIN_SECONDS:
         return "too little work"
     return ""
 
 
 def _claim(folder: str, i: int) -> bool:
     try:
-        os.close(os.open(os.path.join(folder, f"{i}.claim"), os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644))
+        os.close(os.open(_marker(folder, i, "claim"), os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644))
     except FileExistsError:
         return False
     return True
@@ -267,7 +268,17 @@ def _sweep_stale_folders() -> None:
                 pass
 
 
-def _with_helper(todo: list[tuple[Dispatcher, Any]], farm: list[int], names: tuple[str, ...]) -> CompileReport:
+def _marker(folder: str, i: int, kind: str) -> str:
+    """The path of unit ``i``'s marker: "claim" (taken), "done" or "failed" (ended by the helper)."""
+    return os.path.join(folder, f"{i}.{kind}")
+
+
+def _ended(folder: str, i: int) -> bool:
+    return os.path.exists(_marker(folder, i, "done")) or os.path.exists(_marker(folder, i, "failed"))
+
+
+def _with_helper(todo: list[tuple[Dispatcher, Any]], farm: list[int], names: tuple[str, ...],
+                 seconds: list[float]) -> CompileReport:
     _sweep_stale_folders()
     folder = tempfile.mkdtemp(prefix=f"{_FOLDER_PREFIX}{os.getpid()}-")
     proc = None
@@ -296,9 +307,9 @@ def _with_helper(todo: list[tuple[Dispatcher, Any]], farm: list[int], names: tup
                     failed = names[i]
         if not failed:
             theirs = [i for i in range(len(todo)) if i not in mine]
-            _wait_for(proc, folder, theirs, HELPER_WAIT_S + 4.0 * sum(estimated_seconds(todo[i][0]) for i in theirs))
+            _wait_for(proc, folder, theirs, HELPER_WAIT_S + 4.0 * sum(seconds[i] for i in theirs))
             failed = _failed_in_helper(folder, farm, names)
-        by_helper = tuple(names[i] for i in farm if os.path.exists(os.path.join(folder, f"{i}.done")))
+        by_helper = tuple(names[i] for i in farm if os.path.exists(_marker(folder, i, "done")))
         for fn, sig in todo:
             if (id(fn), sig) not in _DONE and sig.args in fn.overloads:
                 _DONE.add((id(fn), sig))
@@ -314,7 +325,7 @@ def _with_helper(todo: list[tuple[Dispatcher, Any]], farm: list[int], names: tup
 
 def _failed_in_helper(folder: str, farm: Sequence[int], names: Sequence[str]) -> str:
     """The name of a unit the helper could not compile ("" if none so far)."""
-    return next((names[i] for i in farm if os.path.exists(os.path.join(folder, f"{i}.failed"))), "")
+    return next((names[i] for i in farm if os.path.exists(_marker(folder, i, "failed"))), "")
 
 
 def _wait_for(proc: subprocess.Popen[bytes], folder: str, theirs: Sequence[int], limit_s: float) -> None:
@@ -324,8 +335,7 @@ def _wait_for(proc: subprocess.Popen[bytes], folder: str, theirs: Sequence[int],
     half a second to end, and every unit is claimed by now, so it has nothing left to do."""
     t0 = time.monotonic()
     while proc.poll() is None and time.monotonic() - t0 < min(limit_s, HELPER_TIMEOUT_S):
-        if all(os.path.exists(os.path.join(folder, f"{i}.done")) or os.path.exists(os.path.join(folder, f"{i}.failed"))
-               for i in theirs):
+        if all(_ended(folder, i) for i in theirs):
             return
         time.sleep(0.01)
 
@@ -355,5 +365,5 @@ def _helper_main(job_file: str, job: dict[str, Any]) -> None:
             end = "failed"
         else:
             end = "done"
-        with open(os.path.join(folder, f"{i}.{end}"), "wb"):
+        with open(_marker(folder, i, end), "wb"):
             pass
