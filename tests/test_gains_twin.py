@@ -1,11 +1,11 @@
 """The baseline presets' inertia scale, diag D(0), comes from the mass-matrix kernel's interpreted twin
-(control/gains.py::inertia_diagonal), so that constructing ``PD.default`` / ``SMC.default`` / ``PNN.default``
-compiles nothing on a cold cache.
+(``Robot.mass_matrix(q, compiled=False)``, control/gains.py::inertia_diagonal), so that constructing
+``PD.default`` / ``SMC.default`` / ``PNN.default`` compiles nothing on a cold cache.
 
-Checked against the compiled kernel bit for bit, on robots of 1 to 6 links and random link parameters; a
-negative control shows that the comparison sees a change of one ulp. A fresh process shows that the presets
-leave the kernel uncompiled and unloaded, and that the same probe sees the kernel once it is called (the
-negative control of that check).
+Checked against the compiled kernel bit for bit at q = 0, and to 1e-15 at any q, on robots of 1 to 6 links and
+random link parameters; negative controls show that the comparisons see a change of one ulp (or 1e-6 rad). A
+fresh process shows that the presets leave the kernel uncompiled and unloaded, and that the same probe sees the
+kernel once it is called (the negative control of that check).
 """
 
 from __future__ import annotations
@@ -41,6 +41,19 @@ def test_the_twin_gives_the_compiled_mass_matrix_diagonal_bit_for_bit(n_links: i
         assert np.array_equal(twin, compiled), (twin - compiled)
         # negative control: the comparison sees a one-ulp change
         assert not np.array_equal(np.nextafter(twin, np.inf), compiled)
+
+
+@pytest.mark.parametrize("n_links", [1, 2, 4])
+def test_the_interpreted_mass_matrix_agrees_with_the_compiled_one_at_any_configuration(n_links: int) -> None:
+    rng = np.random.default_rng(7 + n_links)
+    robot = _random_robot(rng, n_links)
+    for _ in range(20):
+        q = rng.uniform(-np.pi, np.pi, robot.n_dof)
+        D = robot.mass_matrix(q, compiled=False)
+        np.testing.assert_allclose(D, robot.mass_matrix(q), rtol=1e-15, atol=1e-15 * np.abs(D).max())
+    # negative control: the same comparison rejects the matrix of a configuration 1e-6 rad away
+    assert not np.allclose(robot.mass_matrix(q + 1e-6, compiled=False), robot.mass_matrix(q), rtol=1e-15,
+                           atol=1e-15 * np.abs(D).max())
 
 
 def test_the_paper_robot_keeps_its_documented_scale_and_the_presets_use_it() -> None:

@@ -22,6 +22,7 @@ import types
 from functools import partial
 from typing import Any
 
+from numba import config as numba_config
 from numba import njit
 from numba import types as nbtypes
 from numba.core import cgutils
@@ -150,6 +151,10 @@ def _memoised_address(original: Any) -> Any:
     return address
 
 
+def _identity_borrow(a: Any) -> Any:
+    return a
+
+
 def _install_address_memo() -> None:
     """Replace Numba's two address lookups by their memoised versions (idempotent; a Numba without them, or with
     another layout, is left alone)."""
@@ -164,6 +169,11 @@ def _install_address_memo() -> None:
 
 
 _install_address_memo()
+
+if numba_config.DISABLE_JIT:  # pragma: no cover - tested in a subprocess (tests/test_disable_jit.py)
+    # NUMBA_DISABLE_JIT=1 (Numba's debugging switch): every kernel is its plain Python function, and an
+    # intrinsic cannot run in Python, so borrow is what it is in the interpreted twin: the identity
+    borrow = _identity_borrow
 
 
 def python_twin(fn: Any) -> Any:

@@ -39,7 +39,9 @@ import hashlib
 import json
 import os
 import re
+import stat
 import tempfile
+import warnings
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -273,5 +275,82 @@ def unlock_numba_cache() -> None:
         cls._spacerobot_locked = False
 
 
+def _writable(folder: Path) -> bool:
+    """Whether ``folder`` can be created and written (Numba's own test: a temporary file in it)."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        tempfile.TemporaryFile(dir=folder).close()
+    except OSError:
+        return False
+    return True
+
+
+def _private_temp_folder() -> Path:
+    """``<tmp>/spacerobot-numba-cache-<uid>``, created mode 0o700, used only if it is a real folder that this
+    user owns and nobody else can write (another user could otherwise plant compiled code in it); else a new
+    ``mkdtemp`` folder. Raises OSError if the temporary folder cannot be written either."""
+    getuid = getattr(os, "getuid", None)
+    if getuid is not None:
+        path = Path(tempfile.gettempdir()) / f"spacerobot-numba-cache-{getuid()}"
+        with contextlib.suppress(FileExistsError):
+            path.mkdir(mode=0o700)
+        with contextlib.suppress(OSError):
+            st = path.lstat()
+            if stat.S_ISDIR(st.st_mode) and st.st_uid == getuid() and not st.st_mode & 0o022 and _writable(path):
+                return path
+    return Path(tempfile.mkdtemp(prefix="spacerobot-numba-cache-"))
+
+
+def ensure_cache_location(root: Path = _ROOT) -> str | None:
+    """Make the folder Numba caches compiled code in the one this module checks, and give Numba one if it has
+    none; returns the folder when it is not the one asked for (None: Numba caches where the user or the default
+    says).
+
+    Numba tries ``NUMBA_CACHE_DIR``, then the package's ``__pycache__`` folders, then ``~/.cache/numba``, each
+    only if it can be written. Two consequences were wrong:
+
+    * a ``NUMBA_CACHE_DIR`` that cannot be written was passed over in silence, and :func:`ensure_fresh_cache`
+      checked that folder while Numba cached in the package's folders, unchecked (stale kernels after an edit).
+      Now the variable is dropped for this process, so both use the same folder, with a warning;
+    * with none writable, decorating the first cached kernel raised ("no locator available"), so ``import
+      spacerobot`` failed with a traceback in a read-only install run by a user whose home cannot be written (a
+      locked-down cluster node or container). Now the cache goes to a private temporary folder
+      (:func:`_private_temp_folder`), set as ``NUMBA_CACHE_DIR`` for this process and the processes it starts
+      (compile helper, workers), with a warning that names it. If the temporary folder cannot be written either,
+      the import fails with one line that says what to set.
+
+    Each case warns once, with a :class:`~spacerobot.errors.CacheLocationWarning`.
+    """
+    from numba.core import config
+
+    asked = os.environ.get("NUMBA_CACHE_DIR")
+    if asked and _writable(Path(asked)):
+        return None
+    if asked:  # Numba ignores it: so does this process, and so do the processes it starts
+        del os.environ["NUMBA_CACHE_DIR"]
+        config.CACHE_DIR = ""
+    if _in_tree_writable(root):
+        folder = f"the package's __pycache__ folders under {root}"
+    elif _writable(Path(user_wide_cache_dir())):
+        folder = user_wide_cache_dir()
+    else:
+        try:
+            folder = str(_private_temp_folder())
+        except OSError as exc:
+            raise ImportError(f"spacerobot: no writable folder for Numba's compiled code (NUMBA_CACHE_DIR, the "
+                              f"package folder, ~/.cache/numba and the temporary folder: {exc.strerror or exc}); "
+                              f"set NUMBA_CACHE_DIR to a writable folder") from None
+        os.environ["NUMBA_CACHE_DIR"] = config.CACHE_DIR = folder
+    if not asked and not os.environ.get("NUMBA_CACHE_DIR"):
+        return None  # the default, and Numba can write it
+    from .errors import CacheLocationWarning
+
+    tried = f"NUMBA_CACHE_DIR={asked}" if asked else f"{root}, {user_wide_cache_dir()}"
+    warnings.warn(f"Numba cannot write its compiled code to {tried}: it is kept in {folder} instead; set "
+                  f"NUMBA_CACHE_DIR to a writable folder of your choice", CacheLocationWarning, stacklevel=2)
+    return folder
+
+
 lock_numba_cache()  # on import, before any kernel of the package is compiled or loaded
+ensure_cache_location()  # before any kernel is decorated: Numba raises at decoration if it has nowhere to cache
 ensure_fresh_cache()  # on import, i.e. before any kernel of the package is imported (see spacerobot/__init__.py)

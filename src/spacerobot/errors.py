@@ -65,3 +65,10 @@ def warm_up_run() -> Iterator[None]:
 class ChatterWarning(UserWarning):
     """An adaptive integrator (dopri5) was given a law whose torque jumps (see ``Controller.discontinuity``): its
     step control will shrink the step at every jump, so the run is very slow; use rk4."""
+
+
+class CacheLocationWarning(UserWarning):
+    """Numba's compiled code is not cached where asked: ``NUMBA_CACHE_DIR`` cannot be written (the package's own
+    folders are used, as Numba itself would), or no folder Numba looks in can be written (a read-only install run
+    by a user without a writable home: a private temporary folder is used). The message names the folder
+    (spacerobot/_jit_cache.py::ensure_cache_location)."""

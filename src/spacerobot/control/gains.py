@@ -34,9 +34,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._jit import python_twin
 from .._validate import positive_scalar
-from ..model import Robot, kernels
+from ..model import Robot
 
 # -- the paper (section 4) ---------------------------------------------------------------------------------
 PAPER_K1 = 2.5  #: virtual-control unit-vector gain [rad/s]
@@ -68,16 +67,12 @@ PNN_GAMMA = 10.0  #: gradient update gain Gamma [-]
 def inertia_diagonal(robot: Robot) -> np.ndarray:
     """diag D(0) [kg m^2]: the scale of every baseline gain (33.54, 9.85, 2.20 for the paper's robot).
 
-    Evaluated by the mass-matrix kernel's interpreted twin (:func:`spacerobot._jit.python_twin`: the same
-    source, run by Python, about 0.1 ms), equal bit for bit to ``robot.mass_matrix`` (tests/test_gains_twin.py).
-    A preset such as ``PD.default(robot)`` therefore compiles nothing: on an empty Numba cache the kernel's
-    compile (about 0.7 s) would otherwise run alone, before the first ``simulate()`` shares its compile work
-    with a helper process (spacerobot/_compile_ahead.py).
+    Evaluated by the mass-matrix kernel's interpreted twin (``Robot.mass_matrix(q, compiled=False)``), equal bit
+    for bit to the compiled kernel (tests/test_gains_twin.py). A preset such as ``PD.default(robot)`` therefore
+    compiles nothing: on an empty Numba cache the kernel's compile (about 0.7 s) would otherwise run alone,
+    before the first ``simulate()`` shares its compile work with a helper process (spacerobot/_compile_ahead.py).
     """
-    m = robot.n_dof
-    D = np.empty((m, m))
-    python_twin(kernels.mass_matrix_into)(robot.packed, np.zeros(m), D)
-    return np.diag(D).copy()
+    return np.diag(robot.mass_matrix(np.zeros(robot.n_dof), compiled=False)).copy()
 
 
 def pd_gains(robot: Robot, wn: float = PD_WN, zeta: float = PD_ZETA) -> tuple[np.ndarray, np.ndarray]:

@@ -20,6 +20,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from .._jit import python_twin
 from .._validate import (
     ArrayLike,
     check_call_keywords,
@@ -201,10 +202,17 @@ class Robot:
     def _state(self, name: str, x: ArrayLike) -> np.ndarray:
         return np.ascontiguousarray(vector(name, x, self.n_dof, broadcast=False))
 
-    def mass_matrix(self, q: ArrayLike) -> np.ndarray:
-        """D(q) [kg m^2], symmetric positive definite, (n+1) x (n+1)."""
+    def mass_matrix(self, q: ArrayLike, *, compiled: bool = True) -> np.ndarray:
+        """D(q) [kg m^2], symmetric positive definite, (n+1) x (n+1).
+
+        ``compiled=False`` evaluates the same kernel's interpreted twin (:func:`spacerobot._jit.python_twin`: the
+        same source run by Python, about 0.1 ms): nothing is compiled, which on an empty Numba cache saves the
+        kernel's 0.7 s compile for a one-off evaluation (the baseline presets' gains use it), with the same
+        numbers up to libm's rounding of cos (bit for bit at q = 0; tests/test_gains_twin.py).
+        """
         D = np.empty((self.n_dof, self.n_dof))
-        kernels.mass_matrix_into(self._packed, self._state("q", q), D)
+        fn = kernels.mass_matrix_into if compiled else python_twin(kernels.mass_matrix_into)
+        fn(self._packed, self._state("q", q), D)
         return D
 
     def coriolis_matrix(self, q: ArrayLike, dq: ArrayLike) -> np.ndarray:

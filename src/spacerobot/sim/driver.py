@@ -45,6 +45,7 @@ import types as pytypes
 
 import numpy as np
 from numba import types
+from numba.core.dispatcher import Dispatcher
 
 from .._jit import borrow, fast_function_argument, kernel, python_twin
 from ..actuators import actuate_into
@@ -304,6 +305,8 @@ def _inlined_twin(fn, name: str):
     """Kernel ``fn`` compiled again under ``name``, to be inlined by LLVM into its callers: the same Python code
     (one source), its own Numba cache entry (Numba names those by the function's qualified name), no reference
     counting and no wrappers of its own (nothing calls it from Python or as a first-class function)."""
+    if not isinstance(fn, Dispatcher):  # NUMBA_DISABLE_JIT=1: every kernel is its plain Python function
+        return fn
     py = fn.py_func
     twin = pytypes.FunctionType(py.__code__, py.__globals__, name, py.__defaults__, py.__closure__)
     twin.__qualname__ = name
