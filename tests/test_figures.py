@@ -301,3 +301,32 @@ def test_save_figure_writes_the_svg_with_the_png_layout_and_keeps_the_engine(tmp
     for x0, y0, w, h in png_boxes:
         want = np.array([x0 * W, (1.0 - y0 - h) * H, w * W, h * H])
         assert min(np.max(np.abs(np.array(r) - want)) for r in rects) < 1e-2, (want, rects[:8])
+
+
+def test_save_figure_writes_the_bytes_savefig_writes_with_the_layout_engine(tmp_path, monkeypatch):
+    """save_figure lays a figure out itself and draws both files without the engine (two draws fewer than
+    savefig with the engine set): the PNG and the SVG are the bytes that savefig with the engine writes (PNG) and
+    the SVG drawn with the PNG's layout (the previous save_figure). Negative control: the same comparison tells
+    a figure saved without its layout apart."""
+    import matplotlib
+
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", "0")  # the SVG's date
+    spec = FIGURE_SPECS[6]
+
+    def reference(fig, stem):
+        fig.savefig(tmp_path / f"{stem}.png", dpi=110)
+        engine = fig.get_layout_engine()
+        fig.set_layout_engine("none")
+        fig.savefig(tmp_path / f"{stem}.svg")
+        fig.set_layout_engine(engine)
+        return {k: tmp_path / f"{stem}.{k}" for k in ("png", "svg")}
+
+    with matplotlib.rc_context({"svg.hashsalt": "test"}):  # the SVG's element ids
+        want = reference(draw(spec), "reference")
+        got = save_figure(draw(spec), tmp_path, "ours")
+        unlaid = draw(spec)
+        unlaid.set_layout_engine("none")
+        bare = reference(unlaid, "unlaid")
+    for kind in ("png", "svg"):
+        assert got[kind].read_bytes() == want[kind].read_bytes(), kind
+        assert bare[kind].read_bytes() != want[kind].read_bytes(), kind  # negative control

@@ -37,6 +37,7 @@ Layer: this module imports nothing of spacerobot but its errors; it reads result
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import os
 from collections.abc import Sequence
@@ -44,6 +45,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+import matplotlib
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
@@ -155,21 +157,36 @@ def figure_grid(nrows: int, ncols: int = 1, height: float = 2.1, width: float = 
 
 
 def save_figure(fig: Figure, directory: str | os.PathLike[str], stem: str, dpi: int = 110) -> dict[str, Path]:
-    """Write ``stem.png`` and ``stem.svg`` into ``directory``; returns both paths."""
+    """Write ``stem.png`` and ``stem.svg`` into ``directory``; returns both paths.
+
+    A figure with a layout engine (constrained layout) is laid out once, at the PNG's dpi, and both files are
+    drawn with that layout and no engine (restored afterwards). ``savefig`` with an engine set first draws the
+    whole figure once without output for the engine to lay it out; for two files that was two extra draws (the
+    second one for the SVG, which kept the PNG's layout anyway), about a quarter of the reproduction's figure
+    time. The files are the same bytes as ``savefig`` with the engine writes them (tests/test_figures.py).
+    """
     d = Path(directory)
     d.mkdir(parents=True, exist_ok=True)
     out = {"png": d / f"{stem}.png", "svg": d / f"{stem}.svg"}
-    fig.savefig(out["png"], dpi=dpi)
-    # The SVG keeps the layout the PNG was just drawn with: a constrained layout computed again costs ~0.3 s a
-    # figure, a fifth of the reproduction's figure time (the engine is restored afterwards).
     engine = fig.get_layout_engine()
-    if engine is not None:
-        fig.set_layout_engine("none")
+    if engine is None:
+        fig.savefig(out["png"], dpi=dpi)
+        fig.savefig(out["svg"])
+        return out
+    dpi0 = fig.dpi
     try:
+        fig.set_dpi(dpi)
+        if fig.axes:  # what savefig's first, silent draw does for the engine (the first step of Figure.draw)
+            with contextlib.suppress(ValueError):  # as Figure.draw: a figure too small to lay out is drawn as is
+                engine.execute(fig)
+        fig.set_dpi(dpi0)
+        with matplotlib.rc_context({"figure.autolayout": False, "figure.constrained_layout.use": False}):
+            fig.set_layout_engine(None)  # None reads these two settings; both off means "no engine"
+        fig.savefig(out["png"], dpi=dpi)
         fig.savefig(out["svg"])
     finally:
-        if engine is not None:
-            fig.set_layout_engine(engine)
+        fig.set_dpi(dpi0)
+        fig.set_layout_engine(engine)
     return out
 
 
