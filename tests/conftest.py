@@ -14,14 +14,24 @@ from __future__ import annotations
 import fcntl
 import json
 import os
+import signal
 import subprocess
 import sys
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
 
 os.environ["NUMBA_CACHE_DIR"] = str(Path(__file__).resolve().parent.parent / ".pytest_cache" / "numba" / "shared")
+
+# A suite started as a background command without job control (`make test &` in a script, `(make test &)`)
+# inherits SIGINT ignored, and so does every process it starts: the tests that send a command SIGINT
+# (test_interrupt.py, test_campaigns.py, test_file_safety_probe.py) would then see it ignored, as the command
+# rightly does (cli._Interrupt.install). Python's own handler here means the processes the tests start begin with
+# SIGINT's default action, as from a terminal.
+if threading.current_thread() is threading.main_thread() and signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 # --- one quick reproduction per test session, shared by every xdist worker --------------------------------------

@@ -128,3 +128,40 @@ def test_ctrl_c_while_the_command_is_still_starting_is_one_line(tmp_path):
         assert not (tmp_path / "o").exists()
     lib = _early([sys.executable, "-c", "import spacerobot, time; time.sleep(30)"], tmp_path)
     assert lib.returncode != 130 and "KeyboardInterrupt" in lib.stderr
+
+
+def _sigint_ignored(pid: int) -> bool:
+    """Whether process ``pid`` ignores SIGINT (the SigIgn mask of /proc/PID/status)."""
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("SigIgn:"):
+            return bool(int(line.split()[1], 16) >> (signal.SIGINT - 1) & 1)
+    raise AssertionError("no SigIgn line")
+
+
+@pytest.mark.skipif(not Path("/proc/self/status").is_file(), reason="reads /proc/PID/status")
+def test_a_command_started_with_sigint_ignored_keeps_it_ignored_as_python_does(tmp_path):
+    """A POSIX shell starts a script's background commands with SIGINT ignored, so that a Ctrl-C meant for the
+    script's foreground command does not stop them; Python then sets no KeyboardInterrupt handler. The command
+    used to set its own handler regardless, once it reached main(). Negative control: started normally, the same
+    command has replaced the default action by its handler at the same point."""
+    start_ignored = ("import os, signal, sys; signal.signal(signal.SIGINT, signal.SIG_IGN); "
+                     "os.execv(sys.executable, [sys.executable, *sys.argv[1:]])")
+    env = {**os.environ, "PYTHONPATH": str(ROOT / "src")}
+    seen = {}
+    for ignored in (True, False):
+        out = tmp_path / f"out-{ignored}"
+        cmd = [sys.executable, *(["-c", start_ignored] if ignored else []), "-m", "spacerobot.cli", "run", "pd",
+               "--no-figures", "--set", "solver.t_final=120", "--out", str(out)]
+        proc = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                env=env)
+        _wait_for(lambda o=out: any(p.name.startswith(f".{o.name}.tmp-") for p in tmp_path.iterdir()), 300, proc)
+        seen[ignored] = _sigint_ignored(proc.pid)  # main() has set (or kept) its handler before the folder
+        proc.send_signal(signal.SIGINT)
+        _, stderr = proc.communicate(timeout=300)
+        if ignored:
+            assert proc.returncode == 0, stderr[-2000:]
+            assert (out / "run.json").is_file()
+        else:
+            assert proc.returncode == 130, stderr[-2000:]
+            assert not out.exists()
+    assert seen == {True: True, False: False}

@@ -367,9 +367,15 @@ class _Interrupt:
 
     @classmethod
     def install(cls) -> Any:
-        """Install the handler (main thread only); returns the previous handler, or None."""
+        """Install the handler (main thread only); returns the previous handler, or None.
+
+        A process that started with SIGINT ignored keeps it ignored (None), as Python itself does: POSIX shells
+        start a script's background commands (``spacerobot campaign a.toml &``) that way, so that a Ctrl-C for
+        the script's foreground command does not stop them."""
         cls.received = False
         if threading.current_thread() is not threading.main_thread():
+            return None
+        if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
             return None
         return signal.signal(signal.SIGINT, cls.handler)
 
