@@ -88,16 +88,14 @@ def reproduce(
         "--actuator-limit", help="the report's actuator limit on every coordinate [N m]")] = 100.0,
 ) -> None:
     """Run the paper's Examples 1-4 and write figures, metrics, claims and report.html into OUT."""
-    from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+    from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
 
+    from ._progress_bar import progress_bar
     from .experiments import reproduce as run_all
 
-    console = Console(stderr=True)
     t0 = time.perf_counter()
-    with Progress(TextColumn("{task.description:<12}"), BarColumn(), MofNCompleteColumn(),
-                  TextColumn("{task.fields[item]}"), TimeElapsedColumn(), console=console,
-                  transient=False) as prog:
+    with progress_bar(TextColumn("{task.description:<12}"), BarColumn(), MofNCompleteColumn(),
+                      TextColumn("{task.fields[item]}"), TimeElapsedColumn()) as prog:
         tasks: dict[str, Any] = {}
 
         def cb(phase: str, item: str, done: int, total: int) -> None:

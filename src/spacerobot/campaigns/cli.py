@@ -22,6 +22,7 @@ from typing import Annotated, Any
 import typer
 from typer.core import TyperGroup
 
+from .._progress_bar import stop as stop_bar
 from ..errors import Interrupted
 
 __all__ = ["campaign_app"]
@@ -47,12 +48,12 @@ campaign_app = typer.Typer(
 
 def _progress_bar() -> Any:
     """A rich progress bar with the runs per second of this session and the time left at that rate."""
-    from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+    from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
 
-    return Progress(TextColumn("runs"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[rate]}"),
-                    TextColumn("ETA {task.fields[eta]}"), TimeElapsedColumn(), console=Console(stderr=True),
-                    transient=False)
+    from .._progress_bar import progress_bar
+
+    return progress_bar(TextColumn("runs"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[rate]}"),
+                        TextColumn("ETA {task.fields[eta]}"), TimeElapsedColumn())
 
 
 def _rate_and_eta(done_now: int, total: int, t0: float) -> tuple[str, str]:
@@ -114,14 +115,13 @@ def run_cmd(
             from .store import finished_chunks
 
             n = len(finished_chunks(out, sp.n_chunks))
-            bar.stop()
+            stop_bar(bar)  # its last state stays above the line
             raise Interrupted(f"interrupted: {n} of {sp.n_chunks} chunks are finished and kept in {out}; run the "
                               "same command again to resume") from None
         except OSError as exc:  # a full disk, a folder made read-only: what is kept, and how to go on
             from .._manifest import write_failure
             from .store import finished_chunks
 
-            bar.live.transient = True
             raise write_failure(exc, out, f"{len(finished_chunks(out, sp.n_chunks))} of {sp.n_chunks} chunks are "
                                           f"finished and kept in {out}") from None
     lo, hi = res.success_interval()

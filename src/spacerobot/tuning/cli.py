@@ -22,6 +22,7 @@ from typing import Annotated, Any
 import typer
 from typer.core import TyperGroup
 
+from .._progress_bar import stop as stop_bar
 from ..errors import Interrupted
 
 __all__ = ["tune_app"]
@@ -60,9 +61,9 @@ def run_cmd(
                                                                    "report.html is removed")] = False,
 ) -> None:
     """Run (or resume) a search; write DIR/tuned.toml, top.csv, convergence.png, tradeoff.png, report.html."""
-    from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+    from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
 
+    from .._progress_bar import progress_bar
     from ..campaigns.engines import scheduler_address
     from ..errors import ConfigError
     from .run import effective_method, tune
@@ -76,9 +77,8 @@ def run_cmd(
     for n in ((note,) if note else ()) + sp.notes:
         sys.stderr.write(f"spacerobot: note: {n}\n")
     t0 = time.perf_counter()
-    bar = Progress(TextColumn("evaluations"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[info]}"),
-                   TimeElapsedColumn(), console=Console(stderr=True), transient=False)
-    with bar:
+    with progress_bar(TextColumn("evaluations"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[info]}"),
+                      TimeElapsedColumn()) as bar:
         task = bar.add_task("tune", total=sp.budget, info="")
 
         def progress(done: int, total: int, info: dict[str, Any]) -> None:
@@ -93,18 +93,14 @@ def run_cmd(
         except KeyboardInterrupt:
             from .store import finished_batches
 
-            bar.stop()
+            stop_bar(bar)  # its last state stays above the line
             raise Interrupted(f"interrupted: {finished_batches(out)} batches are kept in {out}; run the same "
                               "command again to resume") from None
         except OSError as exc:  # a full disk, a folder made read-only: what is kept, and how to go on
             from .._manifest import write_failure
             from .store import finished_batches
 
-            bar.live.transient = True
             raise write_failure(exc, out, f"{finished_batches(out)} batches are kept in {out}") from None
-        except BaseException:
-            bar.live.transient = True  # an error is its one line on stderr, without the bar above it
-            raise
     n = len(res.evals)
     beyond = res.n_stored - n
     kept = (f"; the folder holds {res.n_stored} candidates, the {beyond} beyond this budget are kept for a larger "
