@@ -20,6 +20,14 @@ define install
 	$(PY) -m pip install --quiet --upgrade pip && $(PY) -m pip install --quiet $(1); fi
 endef
 
+# The editable install's own source tree gets no bytecode from the install, and where PYTHONDONTWRITEBYTECODE is
+# set (this machine kind, and so CI) Python never writes it: every process then compiled the package's modules
+# from source: in a fresh clone `import spacerobot` took 0.49-0.61 s without them and 0.39-0.41 s with them (6
+# fresh processes each, in the order without, with, without; 2026-12-21). Every test subprocess, campaign worker
+# and cold start pays that. compileall writes the .pyc files explicitly before each job and skips those that are
+# up to date (0.06 s then).
+BYTECODE = $(PY) -m compileall -q src
+
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(call install,-e .)
@@ -35,13 +43,16 @@ $(VENV)/.installed-test: $(VENV)/.installed pyproject.toml
 	touch $@
 
 reproduce: $(VENV)/.installed-reproduce
+	@$(BYTECODE)
 	$(VENV)/bin/spacerobot reproduce --out $(OUT)
 
 test: $(VENV)/.installed-test
+	@$(BYTECODE)
 	$(PY) -m ruff check src tests benchmarks
 	$(PY) -m pytest -n 2 --dist loadfile
 
 bench: $(VENV)/.installed-test
+	@$(BYTECODE)
 	$(PY) benchmarks/bench_simulator.py
 	$(PY) benchmarks/bench_controllers.py
 	$(PY) benchmarks/bench_animation.py
