@@ -25,8 +25,8 @@ endef
 # from source: in a fresh clone `import spacerobot` took 0.49-0.61 s without them and 0.39-0.41 s with them (6
 # fresh processes each, in the order without, with, without; 2026-12-21). Every test subprocess, campaign worker
 # and cold start pays that. compileall writes the .pyc files explicitly before each job and skips those that are
-# up to date (0.06 s then).
-BYTECODE = $(PY) -m compileall -q src
+# up to date (0.06 s then). It never stops a job: a file it cannot write is compiled at import, as before.
+BYTECODE = $(PY) -m compileall -q src >/dev/null 2>&1
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -43,16 +43,16 @@ $(VENV)/.installed-test: $(VENV)/.installed pyproject.toml
 	touch $@
 
 reproduce: $(VENV)/.installed-reproduce
-	@$(BYTECODE)
+	@$(BYTECODE) || true
 	$(VENV)/bin/spacerobot reproduce --out $(OUT)
 
 test: $(VENV)/.installed-test
-	@$(BYTECODE)
+	@$(BYTECODE) || true
 	$(PY) -m ruff check src tests benchmarks
 	$(PY) -m pytest -n 2 --dist loadfile
 
 bench: $(VENV)/.installed-test
-	@$(BYTECODE)
+	@$(BYTECODE) || true
 	$(PY) benchmarks/bench_simulator.py
 	$(PY) benchmarks/bench_controllers.py
 	$(PY) benchmarks/bench_animation.py
