@@ -18,14 +18,12 @@ import numpy as np
 import pytest
 
 import spacerobot as sr
+from full_planar_model import random_robot_parameters
 from spacerobot.control import gains
 
 
 def _random_robot(rng: np.random.Generator, n_links: int) -> sr.Robot:
-    n = n_links + 1
-    lengths = rng.uniform(0.3, 2.0, n)
-    return sr.Robot(masses=rng.uniform(0.5, 50.0, n), inertias=rng.uniform(0.05, 20.0, n), lengths=lengths,
-                    com_offsets=lengths * rng.uniform(0.1, 0.9, n))
+    return sr.Robot(**random_robot_parameters(rng, n_links))
 
 
 @pytest.mark.parametrize("n_links", [1, 2, 3, 4, 6])

@@ -151,10 +151,6 @@ def _memoised_address(original: Any) -> Any:
     return address
 
 
-def _identity_borrow(a: Any) -> Any:
-    return a
-
-
 def _install_address_memo() -> None:
     """Replace Numba's two address lookups by their memoised versions (idempotent; a Numba without them, or with
     another layout, is left alone)."""
@@ -169,11 +165,6 @@ def _install_address_memo() -> None:
 
 
 _install_address_memo()
-
-if numba_config.DISABLE_JIT:  # pragma: no cover - tested in a subprocess (tests/test_disable_jit.py)
-    # NUMBA_DISABLE_JIT=1 (Numba's debugging switch): every kernel is its plain Python function, and an
-    # intrinsic cannot run in Python, so borrow is what it is in the interpreted twin: the identity
-    borrow = _identity_borrow
 
 
 def python_twin(fn: Any) -> Any:
@@ -199,6 +190,11 @@ def _identity(a: Any) -> Any:
 
 
 _PY_INTRINSICS: dict[int, Any] = {id(borrow): _identity}  # intrinsics -> what they are in interpreted code
+
+if numba_config.DISABLE_JIT:  # pragma: no cover - tested in a subprocess (tests/test_disable_jit.py)
+    # NUMBA_DISABLE_JIT=1 (Numba's debugging switch): every kernel is its plain Python function, and an
+    # intrinsic cannot run in Python, so borrow is what it is in the interpreted twin
+    borrow = _PY_INTRINSICS[id(borrow)]
 
 
 _TWINS: dict[Any, Any] = {}

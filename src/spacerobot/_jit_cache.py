@@ -147,15 +147,20 @@ def _cache_files(root: Path, rel: str, cache_dir: str | None) -> Iterator[Path]:
         yield from folder.glob(pattern)
 
 
-def _in_tree_writable(root: Path) -> bool:
-    """Whether Numba can cache next to the sources (its first choice: it tries the same way, a temporary file in
-    ``__pycache__``). A read-only install (site-packages a user cannot write) makes it cache user-wide instead."""
+def _writable(folder: Path) -> bool:
+    """Whether ``folder`` can be created and written (Numba's own test: a temporary file in it)."""
     try:
-        (root / "__pycache__").mkdir(exist_ok=True)
-        tempfile.TemporaryFile(dir=root / "__pycache__").close()
+        folder.mkdir(parents=True, exist_ok=True)
+        tempfile.TemporaryFile(dir=folder).close()
     except OSError:
         return False
     return True
+
+
+def _in_tree_writable(root: Path) -> bool:
+    """Whether Numba can cache next to the sources (its first choice: it tries the same way, a temporary file in
+    ``__pycache__``). A read-only install (site-packages a user cannot write) makes it cache user-wide instead."""
+    return _writable(root / "__pycache__")
 
 
 def user_wide_cache_dir() -> str:
@@ -273,16 +278,6 @@ def unlock_numba_cache() -> None:
         for n in ("save", "load", "flush"):
             setattr(cls, n, getattr(cls, n).__wrapped__)
         cls._spacerobot_locked = False
-
-
-def _writable(folder: Path) -> bool:
-    """Whether ``folder`` can be created and written (Numba's own test: a temporary file in it)."""
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        tempfile.TemporaryFile(dir=folder).close()
-    except OSError:
-        return False
-    return True
 
 
 def _private_temp_folder() -> Path:
