@@ -129,3 +129,21 @@ def test_a_mistyped_base_scenario_suggests_the_close_shipped_name() -> None:
     with pytest.raises(ConfigError, match=r"^<string>: scenario: no shipped scenario named 'zzz' \(known: "):
         campaigns.from_dict(_spec("zzz", parameter=[{"path": "plant.masses[1]", "distribution": "uniform",
                                                     "low": -0.1, "high": 0.1, "mode": "relative"}], runs=2))
+
+
+@pytest.mark.parametrize("name", campaigns.shipped_campaigns())
+def test_a_runs_scenario_is_the_base_with_each_draw_set_in_turn(name: str) -> None:
+    """variant_raw sets every target with one copy (set_paths); the result is that of chained set_path calls."""
+    from spacerobot.campaigns.spec import run_scenario_name
+    from spacerobot.scenarios import set_path
+
+    sp = campaigns.load_shipped(name)
+    for run_id, row in enumerate(sp.draws([0, 1, 2])):
+        chained = dict(sp.base_raw)
+        for col, x in zip(sp.columns, row, strict=True):
+            for t in col.targets:
+                chained = set_path(chained, t.path, t.value(col.mode, float(x)))
+        chained["name"] = run_scenario_name(sp.name, run_id)
+        chained["title"] = f"campaign {sp.name}, run {run_id} (base: {sp.base_raw.get('name', '?')})"
+        assert sp.variant_raw(run_id, row) == chained
+        assert run_id == 0 or sp.variant_raw(run_id, row) != sp.variant_raw(0, sp.draws([0])[0])  # can fail

@@ -114,3 +114,23 @@ def test_parse_override_reads_toml_values() -> None:
         parse_override("solver t_final=3")
     with pytest.raises(ConfigError, match="is not a TOML value"):
         parse_override("solver.t_final=3\nname = 'x'")
+
+
+def test_set_paths_equals_chained_set_path_with_one_copy(raw) -> None:
+    from spacerobot.scenarios import set_paths
+
+    items = [("controller.funnel.lower_offset[2]", 0.3),  # a broadcast number expanded, as set_path does
+             ("plant.masses[1]", 5.0), ("robot.masses[1]", 6.0),  # a later path sees the earlier one
+             ("initial.q0", [0.1, 0.2, 0.3]), ("dead_zone.b_right[0]", 4.0)]
+    chained = raw
+    for path, value in items:
+        chained = set_path(chained, path, value)
+    before = copy.deepcopy(raw)
+    new = set_paths(raw, items)
+    assert new == chained and raw == before
+    assert new["robot"]["masses"][1] == 6.0
+    assert set_paths(raw, items[:1]) != set_paths(raw, items[:2])  # negative control: the comparison can fail
+    with pytest.raises(ConfigError, match="no key 'nope'"):
+        set_paths(raw, [("robot.masses[0]", 1.0), ("robot.nope", 1.0)])
+    with pytest.raises(ConfigError, match="empty value path"):
+        parse_path(["robot"])  # not a string: the same one-line error as before the cache

@@ -66,7 +66,7 @@ from .._toml_files import parse_toml, read_text, shipped_file, shipped_stems
 from ..errors import ConfigError
 from ..metrics import JOINT_METRICS
 from ..result import coordinate_names
-from ..scenarios import Scenario, get_path, set_path, shipped_names, shipped_text
+from ..scenarios import Scenario, get_path, set_paths, shipped_names, shipped_text
 from ..scenarios import from_dict as scenario_from_dict
 from ..scenarios.errors import format_errors, join_messages
 from ..scenarios.notes import preset_per_plant_note
@@ -408,13 +408,13 @@ def variant_raw(base_raw: Mapping[str, Any], columns: Sequence[Column], row: Seq
                 run_id: int) -> dict[str, Any]:
     """``base_raw`` with each column's draw applied to its targets; name and title say which run it is."""
     new: dict[str, Any] = dict(base_raw)  # tables are replaced, never changed in place: base_raw stays intact
-    for col, x in zip(columns, row, strict=True):
-        for t in col.targets:
-            # set_path copies what it is given: give it only the target's table (and the robot table, from which
-            # a broadcast funnel parameter reads the number of coordinates), not the whole scenario
-            top = t.table
-            part = {k: new[k] for k in (top, "robot") if k in new}
-            new[top] = set_path(part, t.path, t.value(col.mode, float(x)))[top]
+    items = [(t.path, t.value(col.mode, float(x))) for col, x in zip(columns, row, strict=True) for t in col.targets]
+    tables = dict.fromkeys(t.table for col in columns for t in col.targets)
+    # set_paths copies what it is given, once: give it only the targets' tables (and the robot table, from which
+    # a broadcast funnel parameter reads the number of coordinates), not the whole scenario
+    part = set_paths({k: new[k] for k in (*tables, "robot") if k in new}, items)
+    for top in tables:
+        new[top] = part[top]
     new["name"] = run_scenario_name(campaign, run_id)
     new["title"] = f"campaign {campaign}, run {run_id} (base: {base_raw.get('name', '?')})"
     return new

@@ -16,7 +16,7 @@ from .._toml_files import shipped_file, shipped_stems
 from .build import SolverSettings
 from .load import Scenario, ScenarioSummary, from_dict, load, loads, summarize
 from .notes import environment_summary, scenario_notes
-from .paths import get_path, parse_override, set_path
+from .paths import get_path, parse_override, set_path, set_paths
 from .toml import dumps_toml
 
 __all__ = [
@@ -33,6 +33,7 @@ __all__ = [
     "parse_override",
     "scenario_notes",
     "set_path",
+    "set_paths",
     "shipped_names",
     "shipped_path",
     "shipped_text",

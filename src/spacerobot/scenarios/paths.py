@@ -20,14 +20,15 @@ that. Every function raises a one-line :class:`~spacerobot.errors.ConfigError` n
 
 from __future__ import annotations
 
+import functools
 import re
 import tomllib
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from typing import Any
 
 from ..errors import ConfigError
 
-__all__ = ["ALIASES", "BROADCAST", "canonical", "get_path", "parse_override", "parse_path", "set_path"]
+__all__ = ["ALIASES", "BROADCAST", "canonical", "get_path", "parse_override", "parse_path", "set_path", "set_paths"]
 
 #: Alias -> table path it stands for (only as the first part of a path).
 ALIASES: dict[str, tuple[str, ...]] = {
@@ -82,7 +83,14 @@ def parse_path(path: str) -> tuple[Token, ...]:
     >>> parse_path("plant.masses[1]")
     ('plant', 'masses', 1)
     """
-    if not isinstance(path, str) or not path.strip():
+    if not isinstance(path, str):
+        raise ConfigError(f"{path!r}: empty value path (expected e.g. solver.t_final or robot.masses[1])")
+    return _parse_path(path)
+
+
+@functools.lru_cache(maxsize=4096)  # a pure function of a string, called for every value a campaign run sets
+def _parse_path(path: str) -> tuple[Token, ...]:
+    if not path.strip():
         raise ConfigError(f"{path!r}: empty value path (expected e.g. solver.t_final or robot.masses[1])")
     out: list[Token] = []
     for part in path.strip().split("."):
@@ -211,10 +219,16 @@ def set_path(raw: Mapping[str, Any], path: str, value: Any, *, create: bool = Fa
     any missing tables on the way) is added, e.g. ``solver.rtol`` for a file that omits it; validation of the
     new scenario then rejects a key the schema does not know.
     """
-    tokens = _resolve(parse_path(path))
+    return set_paths(raw, [(path, value)], create=create)
+
+
+def set_paths(raw: Mapping[str, Any], items: Iterable[tuple[str, Any]], *, create: bool = False) -> dict[str, Any]:
+    """A copy of ``raw`` with each ``(path, value)`` of ``items`` set in turn: the same as chaining
+    :func:`set_path` (a later path sees the earlier values), with one copy of ``raw`` instead of one per path."""
     new = _deep_copy(raw)
-    container, last = _walk(new, path, tokens, write=True, create=create)
-    container[last] = _deep_copy(value)
+    for path, value in items:
+        container, last = _walk(new, path, _resolve(parse_path(path)), write=True, create=create)
+        container[last] = _deep_copy(value)
     return new
 
 
