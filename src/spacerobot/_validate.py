@@ -40,7 +40,12 @@ def _not_a_number(value: Any) -> str | None:
     if isinstance(value, np.ndarray):
         return {"b": "a boolean array", "U": "an array of strings", "S": "an array of strings"}.get(value.dtype.kind)
     if isinstance(value, list | tuple):
-        return next((f"{why} entry" for why in map(_not_a_number, value) if why is not None), None)
+        for v in value:
+            if type(v) is float or type(v) is int:  # the common case, without the checks above (bool is not int)
+                continue
+            why = _not_a_number(v)
+            if why is not None:
+                return f"{why} entry"
     return None
 
 
@@ -94,7 +99,7 @@ def vector(name: str, value: ArrayLike, size: int | None = None, *, broadcast: b
         raise ConfigError(f"{name} must be a vector, got an array of shape {arr.shape}")
     if size is not None and arr.shape[0] != size:
         raise ConfigError(f"{name} must have {size} entries, got {arr.shape[0]}")
-    if not np.all(np.isfinite(arr)):
+    if not np.isfinite(arr).all():
         raise ConfigError(f"{name} must be finite, got {arr.tolist()}")
     return frozen(arr)
 
@@ -102,7 +107,7 @@ def vector(name: str, value: ArrayLike, size: int | None = None, *, broadcast: b
 def positive(name: str, value: ArrayLike, size: int | None = None) -> np.ndarray:
     """A finite vector whose every entry is > 0."""
     arr = vector(name, value, size)
-    if np.any(arr <= 0):
+    if (arr <= 0).any():
         raise ConfigError(f"{name} must be > 0 in every entry, got {arr.tolist()}")
     return arr
 
@@ -110,7 +115,7 @@ def positive(name: str, value: ArrayLike, size: int | None = None) -> np.ndarray
 def nonnegative(name: str, value: ArrayLike, size: int | None = None) -> np.ndarray:
     """A finite vector whose every entry is >= 0."""
     arr = vector(name, value, size)
-    if np.any(arr < 0):
+    if (arr < 0).any():
         raise ConfigError(f"{name} must be >= 0 in every entry, got {arr.tolist()}")
     return arr
 
