@@ -73,3 +73,37 @@ def test_a_momentum_change_without_a_disturbance_is_called_integration_error() -
     assert abs(angular_momentum_change(res, sc.robot)) > 1e-6  # the case: not conserved to the threshold
     title = base_drift_figure(res, sc.robot).axes[0].get_title()
     assert "the integration error (no external torque acts) changed it by" in title, title
+
+
+def test_a_run_that_starts_spinning_is_predicted_with_its_angular_momentum() -> None:
+    """A free-floating run with dq0 != 0 carries L0 = D[0, :] dq0 != 0 for ever: the base turns by L0 / H_bb on
+    top of the joints' share. The summary used the L = 0 line integral and reported a 1.2-1.9 rad "prediction
+    error" with the momentum conserved to 1e-12. Independent check: free_floating_base_rate at L0 integrated
+    along the recorded path; negative control: the L = 0 prediction, which misses by far."""
+    from scipy.integrate import cumulative_trapezoid
+
+    from spacerobot.model.kinematics import free_floating_base_rate
+    from spacerobot.motion_figures import base_drift, base_drift_figure
+
+    dq0 = [0.3, 0.5, -0.3]
+    res = sr.simulate(ROBOT, PD, REF, q0=[0.0, 0.0, 0.0], dq0=dq0, t_final=4.0, dt=1e-3, record_dt=1e-3,
+                      actuator=sr.Actuator.free_floating())
+    assert res.ok
+    L0 = float(ROBOT.mass_matrix(res.q[0])[0] @ res.dq[0])
+    L = np.array([ROBOT.mass_matrix(q)[0] @ dq for q, dq in zip(res.q, res.dq, strict=True)])
+    assert abs(L0) > 1.0 and np.max(np.abs(L - L0)) < 1e-9  # spinning, and conserved
+    independent = cumulative_trapezoid(free_floating_base_rate(ROBOT, res.q, res.dq[:, 1:], angular_momentum=L0),
+                                       res.t, initial=0.0)
+    pred, L_abs = base_drift(res, ROBOT)
+    assert L_abs == pytest.approx(abs(L0), rel=1e-12)
+    drift = float(np.max(np.abs(res.q[:, 0])))
+    assert drift > 0.5
+    assert np.max(np.abs(pred - res.q[:, 0])) < 1e-5 * drift  # trapezoid over 1 ms records
+    assert np.max(np.abs(pred - independent)) < 1e-5 * drift
+    at_rest = free_floating_base_attitude(ROBOT, res.q[:, 1:], base0=0.0)  # L = 0: the old prediction
+    assert np.max(np.abs(at_rest - res.q[:, 0])) > 0.1 * drift
+    assert "int L(0) / H_bb dt" in base_drift_figure(res, ROBOT).axes[0].get_legend_handles_labels()[1][1]
+    with pytest.raises(sr.ConfigError, match="needs the sample times t"):
+        free_floating_base_attitude(ROBOT, res.q[:, 1:], angular_momentum=L0)
+    with pytest.raises(sr.ConfigError, match="t must be 4001 finite, increasing"):
+        free_floating_base_attitude(ROBOT, res.q[:, 1:], angular_momentum=L0, t=res.t[::-1])

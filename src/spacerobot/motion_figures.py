@@ -6,7 +6,7 @@ reference's desired path, and the drift of a free-floating base against the gene
 (:meth:`TaskSpaceReference.desired_hand` at the record times) and the distance between the two [mm] against time.
 :func:`base_drift_figure` draws the recorded base attitude of a free-floating run against
 :func:`~spacerobot.model.kinematics.free_floating_base_attitude` of the recorded joint path (the line integral of
-``-H_bb^-1 H_bm dq_m`` at the run's initial angular momentum, 0 here: the prediction needs L = 0).
+``-H_bb^-1 H_bm dq_m``, plus ``int L0 / H_bb dt`` when the run starts with an angular momentum L0 != 0).
 :func:`motion_summary` computes the summary figures of whichever applies to a scenario's run, and
 :func:`motion_figures` writes the figures too (``spacerobot run``; ``--no-figures`` computes the summary only).
 Figures are Matplotlib ``Figure`` objects, never pyplot.
@@ -73,9 +73,12 @@ def hand_path_figure(result: SimulationResult, reference: TaskSpaceReference, ro
 
 def base_drift(result: SimulationResult, robot: Robot) -> tuple[np.ndarray, float]:
     """(predicted base attitude [rad] (N,), |angular momentum| at the start [kg m^2/s]) for a free-floating run:
-    :func:`free_floating_base_attitude` of the recorded joint path from the recorded initial attitude."""
-    L0 = abs(robot.angular_momentum(result.q[0], result.dq[0]))
-    return free_floating_base_attitude(robot, result.q[:, 1:], base0=float(result.q[0, 0])), L0
+    :func:`free_floating_base_attitude` of the recorded joint path from the recorded initial attitude, at the
+    run's initial angular momentum L0 (``int L0 / H_bb dt`` over the record times is added when L0 != 0)."""
+    L0 = float(robot.angular_momentum(result.q[0], result.dq[0]))
+    pred = free_floating_base_attitude(robot, result.q[:, 1:], base0=float(result.q[0, 0]), angular_momentum=L0,
+                                       t=result.t)
+    return pred, abs(L0)
 
 
 #: |change of the angular momentum| [kg m^2/s] below which a run counts as conserving it (integration error only)
@@ -93,11 +96,12 @@ def base_drift_figure(result: SimulationResult, robot: Robot, title: str = "") -
     """The base attitude of a free-floating run against the generalised Jacobian's prediction, and the joints."""
     from matplotlib.figure import Figure
 
-    pred, _ = base_drift(result, robot)
+    pred, L0 = base_drift(result, robot)
     fig = Figure(figsize=(8.0, 5.2), layout="constrained")
     ax, ax2 = fig.subplots(2, 1, sharex=True)
     ax.plot(result.t, result.q[:, 0], color="tab:blue", lw=2.2, label="base attitude q_0 (simulated)")
-    ax.plot(result.t, pred, color="k", lw=1.0, ls="--", label="predicted: q_0(0) + int -H_bb^-1 H_bm dq_m")
+    rest = " + int L(0) / H_bb dt" if L0 != 0.0 else ""
+    ax.plot(result.t, pred, color="k", lw=1.0, ls="--", label=f"predicted: q_0(0) + int -H_bb^-1 H_bm dq_m{rest}")
     ax.set_ylabel("q_0 [rad]")
     ax.grid(alpha=0.3)
     ax.legend(fontsize="small")

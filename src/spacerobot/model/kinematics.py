@@ -256,14 +256,17 @@ def free_floating_base_rate(robot: Robot, q: ArrayLike, dq_joints: ArrayLike,
     return L / Hbb + np.einsum("...i,...i->...", Jb, dqm)
 
 
-def free_floating_base_attitude(robot: Robot, q_joints: ArrayLike, base0: float = 0.0) -> np.ndarray:
-    """Base attitude [rad] along a joint path of the free-floating robot at zero angular momentum, shape (K,).
+def free_floating_base_attitude(robot: Robot, q_joints: ArrayLike, base0: float = 0.0, *,
+                                angular_momentum: float = 0.0, t: ArrayLike | None = None) -> np.ndarray:
+    """Base attitude [rad] along a joint path of the free-floating robot, shape (K,).
 
-    With ``L = 0`` the base turns by ``dq_0 = Jb(q_m) . dq_m`` (``Jb = base_attitude_jacobian``, which depends on
-    the joint angles only), so its attitude is the line integral ``q_0 = base0 + int Jb(q_m) . dq_m`` along the
-    path ``q_joints`` (K, n) [rad]: it depends on the path, not on how fast it is followed (a closed joint cycle
-    leaves the base turned; the non-holonomic effect). Integrated with the trapezoidal rule between samples
-    (error ~ the square of the step between samples).
+    The base turns at ``dq_0 = L / H_bb(q_m) + Jb(q_m) . dq_m`` (:func:`free_floating_base_rate`; ``Jb =
+    base_attitude_jacobian``; both depend on the joint angles only), so its attitude is
+    ``q_0 = base0 + int Jb(q_m) . dq_m + int L / H_bb dt`` along the path ``q_joints`` (K, n) [rad]. With the
+    default ``angular_momentum`` L = 0 [kg m^2/s] only the line integral remains: it depends on the path, not on
+    how fast it is followed (a closed joint cycle leaves the base turned; the non-holonomic effect). With L != 0
+    the sample times ``t`` (K,) [s] are needed too. Integrated with the trapezoidal rule between samples (error
+    ~ the square of the step between samples).
     """
     qm = np.asarray(q_joints, dtype=np.float64)
     n = robot.n_links if isinstance(robot, Robot) else -1
@@ -273,8 +276,21 @@ def free_floating_base_attitude(robot: Robot, q_joints: ArrayLike, base0: float 
     b0 = float(base0)
     if not np.isfinite(b0):
         raise ConfigError(f"base0 must be finite, got {base0!r}")
-    Jb = base_attitude_jacobian(robot, np.concatenate([np.zeros((qm.shape[0], 1)), qm], axis=1))
+    L = float_array("angular_momentum", angular_momentum, "a number [kg m^2/s]")
+    if L.shape != () or not np.isfinite(L):
+        raise ConfigError(f"angular_momentum must be one finite number [kg m^2/s], got {angular_momentum!r}")
+    _, Jb, Hbb = _generalized(robot, np.concatenate([np.zeros((qm.shape[0], 1)), qm], axis=1))
     steps = np.einsum("ki,ki->k", 0.5 * (Jb[1:] + Jb[:-1]), np.diff(qm, axis=0))
+    if float(L) != 0.0:
+        if t is None:
+            raise ConfigError("a non-zero angular_momentum needs the sample times t [s] (the base then turns at "
+                              "L / H_bb besides the joints' share, which depends on time, not only on the path)")
+        ts = float_array("t", t)
+        if ts.shape != (qm.shape[0],) or not np.all(np.isfinite(ts)) or np.any(np.diff(ts) <= 0.0):
+            raise ConfigError(f"t must be {qm.shape[0]} finite, increasing sample times [s] (one per row of "
+                              f"q_joints), got shape {ts.shape}")
+        rate = float(L) / Hbb
+        steps = steps + 0.5 * (rate[1:] + rate[:-1]) * np.diff(ts)
     return b0 + np.concatenate([[0.0], np.cumsum(steps)])
 
 
