@@ -147,3 +147,37 @@ def test_a_runs_scenario_is_the_base_with_each_draw_set_in_turn(name: str) -> No
         chained["title"] = f"campaign {sp.name}, run {run_id} (base: {sp.base_raw.get('name', '?')})"
         assert sp.variant_raw(run_id, row) == chained
         assert run_id == 0 or sp.variant_raw(run_id, row) != sp.variant_raw(0, sp.draws([0])[0])  # can fail
+
+
+def _uniform(path: str, low: float, high: float) -> dict:
+    return {"path": path, "distribution": "uniform", "mode": "absolute", "low": low, "high": high}
+
+
+@pytest.mark.parametrize("order", ["entry first", "whole first"])
+def test_a_draw_on_a_whole_value_and_one_of_its_entries_is_refused(order: str) -> None:
+    """arm4_mbft writes K3 as one number for every coordinate: a draw on controller.K3[1] and another on
+    controller.K3 used to be accepted, and the whole value's draw replaced the entry's in every run (the table
+    held K3[1] in 5.0-5.5 while every run simulated one K3 near 0.56)."""
+    entry, whole = _uniform("controller.K3[1]", 5.0, 6.0), _uniform("controller.K3", 0.5, 0.6)
+    items = [entry, whole] if order == "entry first" else [whole, entry]
+    with pytest.raises(ConfigError, match=r"^<string>: parameter\[1\]\.path: controller\.K3(\[1\])? overlaps "
+                                          r"controller\.K3(\[1\])?, which parameter\[0\] already sets"):
+        campaigns.from_dict(_spec("arm4_mbft", parameter=items, runs=2))
+    grid = [{"path": "controller.K3[1]", "mode": "absolute", "values": [2.0, 8.0]}]
+    with pytest.raises(ConfigError, match=r"^<string>: parameter\[0\]\.path: controller\.K3 overlaps "
+                                          r"controller\.K3\[1\]"):
+        campaigns.from_dict(_spec("arm4_mbft", grid=grid, parameter=[whole], runs=2))
+    # negative control: two different entries of the same one-number value are two draws, both applied
+    sp = campaigns.from_dict(_spec("arm4_mbft", parameter=[entry, _uniform("controller.K3[2]", 7.0, 8.0)], runs=2))
+    raw = sp.variant_raw(0, sp.draws([0])[0])
+    k3 = raw["controller"]["K3"]
+    assert 5.0 <= k3[1] <= 6.0 and 7.0 <= k3[2] <= 8.0 and k3[0] == k3[3] == 1.0
+
+
+def test_a_grid_of_one_point_between_different_ends_is_refused() -> None:
+    grid = [{"path": "plant.masses[1]", "mode": "absolute", "start": 0.1, "stop": 0.5, "num": 1}]
+    with pytest.raises(ConfigError, match=r"num = 1 gives one point, but start \(0.1\) and stop \(0.5\) differ"):
+        campaigns.from_dict(_spec("pd", grid=grid))
+    point = {"path": "plant.masses[1]", "mode": "absolute", "start": 0.5, "stop": 0.5, "num": 1}
+    one = campaigns.from_dict(_spec("pd", grid=[point]))
+    assert one.runs == 1  # start == stop with one point stays valid

@@ -191,6 +191,9 @@ def grid_values(values: Sequence[float] | None, start: float | None, stop: float
             raise ConfigError(f"{where}.num: must be >= 1, got {num}")
         if num > 1 and start == stop:
             raise ConfigError(f"{where}: start and stop are equal ({start}) but num = {num}")
+        if num == 1 and start != stop:  # linspace would give start alone: stop would be dropped without a word
+            raise ConfigError(f"{where}: num = 1 gives one point, but start ({start}) and stop ({stop}) differ; "
+                              f"set num >= 2, or values = [{start}] for one point")
         out = tuple(float(v) for v in np.linspace(start, stop, num))
     for v in out:
         if not math.isfinite(v):

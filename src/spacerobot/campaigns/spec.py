@@ -454,6 +454,11 @@ def _entries(path: str, nominal: float | tuple[float, ...]) -> list[str]:
     return [f"{c}[{i}]" for i in range(len(nominal))] if isinstance(nominal, tuple) else [c]
 
 
+def _contains(outer: str, inner: str) -> bool:
+    """True if the canonical path ``inner`` lies inside ``outer`` (``robot.masses[1]`` inside ``robot.masses``)."""
+    return inner.startswith(outer) and inner[len(outer):len(outer) + 1] in ("[", ".")
+
+
 def _columns_of(spec: ParameterSpec | GridSpec, mode: str, where: str, raw: Mapping[str, Any], shared: bool,
                 dist: Distribution | None, grid: tuple[float, ...] | None) -> list[Column]:
     parsed: list[tuple[str, bool, float | tuple[float, ...], bool]] = []
@@ -643,6 +648,12 @@ def _from_dict(raw: Mapping[str, Any], *, base_dir: Path | None, runs: int | Non
                     for entry in _entries(t.path, t.nominal):
                         if entry in owner:
                             raise ConfigError(f"{where}.path: {entry} is already set by {owner[entry]}")
+                        # a whole value and one of its entries (K3 and K3[1], K3 one number for every coordinate):
+                        # the later write would silently replace the other's draw
+                        other = next((e for e in owner if _contains(e, entry) or _contains(entry, e)), None)
+                        if other is not None:
+                            raise ConfigError(f"{where}.path: {entry} overlaps {other}, which {owner[other]} already "
+                                              "sets (draw the whole value, or each entry apart)")
                         owner[entry] = where
             columns.extend(cols)
     # runs
