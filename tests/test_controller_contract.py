@@ -83,6 +83,14 @@ def test_state_labels_that_would_overwrite_table_columns_are_refused():
     assert list(df.columns[-3:]) == list(res.state_labels)
 
 
+def test_a_state_whose_derivative_is_never_written_is_refused():
+    """A declared state entry whose dz the law never writes used to be accepted silently (v is checked): the entry
+    kept whatever was left in the buffer, so z drifted on a stale derivative. Negative control: DeclaredState,
+    which writes every dz[i], runs."""
+    _refused(M.ForgottenState(), "never writes dz[2]", "state_size(3) = 3")
+    assert sr.simulate(ROBOT, M.DeclaredState(), **RUN).ok
+
+
 def test_plain_python_law_mistakes():
     _refused(M.RebindsV(), "never writes v[0, 1, 2]", "v[:] = ...")
     _refused(M.NoReturn(), "must return an integer status", "None")

@@ -107,3 +107,18 @@ def test_campaigns_and_tuning_say_when_the_preset_designs_for_each_plant(tmp_pat
             plant_draws[0] and "give [controller.nominal]" in plant_draws[0]
         assert len(tune_notes) == 1 and "for each plant's own [robot]" in tune_notes[0]
     assert campaigns.load(tmp_path / "q0.toml").notes == ()  # draws that leave the plant alone: no note
+
+
+@pytest.mark.parametrize(("cls", "said"), [
+    ("CheckCompatibleBug", "controller: CheckCompatibleBug.check_compatible(3) failed: AttributeError: 'list' "
+                           "object has no attribute 'shape'"),
+    ("InitBug", "controller: InitBug.from_dict failed: KeyError: 'gains'"),
+])
+def test_a_bug_in_a_users_class_is_its_one_line_config_error_not_an_internal_error(cls: str, said: str) -> None:
+    """An exception other than ConfigError/TypeError/ValueError from a user's __init__ or check_compatible ended
+    a scenario file's run as "internal error (AttributeError)", exit 3, blaming the package. It is now a
+    ConfigError (exit 2) naming the class and the method. Negative control: the correct class builds."""
+    with pytest.raises(sr.ConfigError) as info:
+        from_dict(_raw({"type": f"mistakes:{cls}"}))
+    assert str(info.value) == f"<string>: {said}"
+    assert isinstance(from_dict(_raw({"type": "mistakes:RightPD"})).controller, M.RightPD)

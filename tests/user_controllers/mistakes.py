@@ -36,6 +36,17 @@ def pd_law_with_state(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws):
 
 
 @njit(cache=True)
+def pd_law_with_a_forgotten_state(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws):
+    """pd_law_with_state that writes the derivative of every state entry but the last."""
+    okp, okd = int(cp[KP]), int(cp[KD])
+    for i in range(q.shape[0]):
+        v[i] = -cp[okp + i] * (q[i] - qd[i]) - cp[okd + i] * (dq[i] - dqd[i]) - z[i]
+        if i < q.shape[0] - 1:
+            dz[i] = q[i] - qd[i]
+    return 0
+
+
+@njit(cache=True)
 def pd_law_with_scratch(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws):
     okp, okd = int(cp[KP]), int(cp[KD])
     m = q.shape[0]
@@ -177,6 +188,12 @@ class DeclaredState(UndeclaredState):
         return m
 
 
+class ForgottenState(DeclaredState):
+    """Declares m states and never writes the last one's derivative."""
+
+    law = staticmethod(pd_law_with_a_forgotten_state)
+
+
 class RepeatedLabels(DeclaredState):
     """Two states share a label (one column of the result table would hold both)."""
 
@@ -271,3 +288,18 @@ class Terms(sr.Controller):
 
     def workspace_size(self, m: int) -> int:
         return 4
+
+
+class CheckCompatibleBug(RightPD):
+    """check_compatible with a user's bug (calls .shape on a list): an AttributeError, not a ConfigError."""
+
+    def check_compatible(self, m: int) -> None:
+        [self.kp.tolist()][0].shape  # noqa: B018 - the bug is the point
+
+
+class InitBug(RightPD):
+    """__init__ with a user's bug: a KeyError."""
+
+    def __init__(self, kp: float | list[float] = 400.0, kd: float | list[float] = 200.0) -> None:
+        super().__init__(kp, kd)
+        {}["gains"]  # the bug is the point

@@ -595,12 +595,21 @@ def _build_plugin(table: Mapping[str, Any], m: int, path: str, plant: Robot | No
             return ConfigError(f"{path}.{head}: {rest}")
         return ConfigError(f"{path}: {msg}")
 
+    step = f"{cls.__name__}.from_dict"
     try:
         table = _robot_tables(cls, table, path)
-        ctrl = _plugin_preset(cls, table, path, plant) if "preset" in table else cls.from_dict(dict(table))
+        if "preset" in table:
+            step = f"{cls.__name__}.{table['preset']}"
+            ctrl = _plugin_preset(cls, table, path, plant)
+        else:
+            ctrl = cls.from_dict(dict(table))
+        step = f"{cls.__name__}.check_compatible({m})"
         ctrl.check_compatible(m)
     except ConfigError as exc:
         raise located(exc) from None
     except (TypeError, ValueError) as exc:  # a constructor that raises something else: still one line
         raise ConfigError(f"{path}: {cls.__name__}: {exc}") from None
+    except Exception as exc:  # a user's code (a typo, an IndexError...): its fault, named, not an internal error
+        text = " ".join(str(exc).split())
+        raise ConfigError(f"{path}: {step} failed: {type(exc).__name__}: {text[:300]}") from None
     return ctrl

@@ -17,7 +17,7 @@ Two checks stand between such a mistake and a result:
   ``IndexError`` here, reported with the sizes the controller declared. A write into an input (q, dq, z, the
   reference, cp: the simulator's own buffers, so such a write changes the plant or the record) is refused too.
   Its return value must be an integer
-  status, and with status 0 it must have written every entry of ``v`` in place; a plain Python law (the
+  status, and with status 0 it must have written every entry of ``v`` and ``dz`` in place; a plain Python law (the
   prototyping path) is also checked for its call signature and for any exception it raises. Only structural
   mistakes are reported: the outcome does not depend on the state's values, so the same controller is accepted
   or refused whatever the initial state (campaign draws, batch variants). The built-in controllers are not
@@ -191,7 +191,8 @@ def dry_run(controller: Controller, law: Any, m: int, parts: ControllerParts, q0
     """Evaluate ``law`` once, interpreted, at (t = 0, q0, dq0, z0, a zero reference) on exactly sized arrays.
 
     Raises a one-line ConfigError for a structural mistake (see the module docstring): an index past an array's
-    declared size, a write into an input, a return value that is not an integer, entries of ``v`` never written;
+    declared size, a write into an input, a return value that is not an integer, entries of ``v`` or ``dz`` never
+    written;
     for a plain Python law also a call that fails. Anything else a compiled law's interpreted twin raises is left
     to the compiled run (some Numba code is not valid Python). Skipped for the built-in controllers; runs once per
     (law, m, sizes, parameter vector).
@@ -221,16 +222,17 @@ def dry_run(controller: Controller, law: Any, m: int, parts: ControllerParts, q0
             pass
     inputs = {"q": q0, "dq": dq0, "z": parts.z0, "qd": ref[0], "dqd": ref[1], "ddqd": ref[2], "cp": parts.cp}
 
-    def call(fill: float, read_only: tuple[str, ...] = tuple(inputs)) -> tuple[Any, np.ndarray]:
+    def call(fill: float, read_only: tuple[str, ...] = tuple(inputs)) -> tuple[Any, np.ndarray, np.ndarray]:
         """The law on fresh arrays: inputs read-only (those named), outputs prefilled with ``fill``."""
         given = {k: np.array(a, dtype=np.float64) for k, a in inputs.items()}
         for k in read_only:
             given[k].setflags(write=False)
         v = np.full(m, fill)
+        dz = np.full(parts.nz, fill)
         with np.errstate(all="ignore"):
             status = fn(0.0, given["q"], given["dq"], given["z"], given["qd"], given["dqd"], given["ddqd"],
-                        given["cp"], v, np.full(parts.nz, fill), np.full(parts.nws, np.nan))
-        return status, v
+                        given["cp"], v, dz, np.full(parts.nws, np.nan))
+        return status, v, dz
 
     def read_only_refusal(exc: BaseException) -> bool:
         return isinstance(exc, ValueError) and "read-only" in str(exc)
@@ -270,4 +272,9 @@ def dry_run(controller: Controller, law: Any, m: int, parts: ControllerParts, q0
     if int(status) == 0 and unwritten:
         raise ConfigError(f"{name}'s law never writes v{unwritten}: write the command into the array it is given "
                           "(v[:] = ... or v[i] = ...; v = ... only rebinds the name)")
+    unwritten = [i for i in range(parts.nz) if np.isnan(outs[0][2][i]) and outs[1][2][i] == _SENTINEL]
+    if int(status) == 0 and unwritten:
+        raise ConfigError(f"{name}'s law never writes dz{unwritten}: write the derivative of every state entry "
+                          f"(state_size({m}) = {parts.nz}) into the array it is given at every call, 0.0 for one that "
+                          "does not change (an entry not written keeps whatever the last call left there)")
     _CHECKED.add(key)
