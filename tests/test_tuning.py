@@ -215,6 +215,10 @@ BAD = [
     ("[optimiser]", "[optimiser]\nspeed = 2", "optimiser.speed: unknown key"),
     ("low = 0.1", "low = -1.0", "gain[0].low: a log-scale gain needs low > 0"),
     ('method = "cma"', 'method = "pso"', "optimiser.method"),
+    # a quantile without plants = "quantile" used to be ignored without a word (the same search ran)
+    ("rmse = 1.0 }", 'rmse = 1.0 }\nplants = "max"\nquantile = 0.5',
+     'cost.quantile: only used by plants = "quantile" (here plants = "max")'),
+    ("rmse = 1.0 }", "rmse = 1.0 }\nquantile = 0.5", 'cost.quantile: only used by plants = "quantile"'),
 ]
 
 

@@ -28,7 +28,7 @@ A tuning file::
     weights = { rmse_after_ts = 1.0, peak_torque = 1e-5 }
     coordinates = "max"               # how a metric is reduced over the coordinates: max | mean | sum
     plants = "max"                    # how the per-plant cost is reduced over the plants: max | mean | quantile
-    quantile = 0.9                    # for plants = "quantile"
+    # quantile = 0.9                  # only with plants = "quantile" (an error otherwise)
 
     [constraints]     # judged on every plant: a candidate is feasible when every plant meets every constraint
     peak_torque = 100.0               # max |tau| [N m] on every coordinate (optional)
@@ -464,6 +464,9 @@ def _from_dict(raw: Mapping[str, Any], *, base_dir: Path | None, budget: int | N
             raise ConfigError(f"optimiser.{key}: must be > 0, got {getattr(o, key)!r}")
     if spec.cost.plants == "quantile" and not 0 <= spec.cost.quantile <= 1:
         raise ConfigError(f"cost.quantile: must be in [0, 1], got {spec.cost.quantile:g}")
+    if spec.cost.plants != "quantile" and "quantile" in spec.cost.model_fields_set:
+        raise ConfigError(f"cost.quantile: only used by plants = \"quantile\" (here plants = "
+                          f"\"{spec.cost.plants}\"); remove it, or set plants = \"quantile\"")
     c = spec.constraints
     if c.peak_torque is not None and not (c.peak_torque > 0 and math.isfinite(c.peak_torque)):
         raise ConfigError(f"constraints.peak_torque: must be a finite number > 0 N·m, got {c.peak_torque!r}")
