@@ -134,3 +134,12 @@ def test_set_paths_equals_chained_set_path_with_one_copy(raw) -> None:
         set_paths(raw, [("robot.masses[0]", 1.0), ("robot.nope", 1.0)])
     with pytest.raises(ConfigError, match="empty value path"):
         parse_path(["robot"])  # not a string: the same one-line error as before the cache
+
+
+def test_contains_says_which_paths_set_the_same_numbers() -> None:
+    from spacerobot.scenarios.paths import contains
+
+    assert contains("plant.masses", "robot.masses[1]") and contains("robot.masses[1]", "plant.masses[1]")
+    assert contains("controller.funnel", "controller.funnel.Ts")
+    assert not contains("controller.K3[1]", "controller.K3")  # the entry does not hold the whole value
+    assert not contains("controller.K3", "controller.K30") and not contains("robot.masses[1]", "robot.masses[10]")

@@ -10,6 +10,7 @@ kd* = sqrt(kp J) (not the critically damped 2 sqrt(kp J), which is the negative 
 from __future__ import annotations
 
 import math
+import re
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -343,3 +344,18 @@ def test_de_stops_within_one_generation_of_a_small_budget() -> None:
         n = run_de(np.full(2, 0.5), evaluate, budget, seed=1, popsize=0)
         assert n == sum(sizes) and budget <= n <= budget + pop - 1, (budget, sizes)
     assert n == 3 * pop
+
+
+@pytest.mark.parametrize(("second", "said"), [
+    ('path = "controller.kd"\nname = "kd_all"', "gain[1].path: controller.kd overlaps controller.kd[1], which "
+                                                 "gain[0] already tunes"),
+    ('path = "controller.kd[1]"\nname = "kd_again"', "gain[1].path: controller.kd[1] is already tuned by gain[0]"),
+])
+def test_two_gains_on_the_same_number_are_refused(tmp_path: Path, second: str, said: str) -> None:
+    """A gain on controller.kd and another on controller.kd[1] used to be accepted (the keys were compared as
+    written): the whole value's write replaced the entry's gain in every candidate, which the search then tuned
+    for nothing. Negative control: kd[1] with kp[1] (two numbers) loads."""
+    other = KD_GAIN + "\n[[gain]]\n" + second + "\nlow = 0.1\nhigh = 100.0\n"
+    with pytest.raises(ConfigError, match=re.escape(said)):
+        load(_spec(tmp_path, gains=other))
+    assert [g.name for g in load(_spec(tmp_path, gains=KD_GAIN + KP_GAIN)).gains] == ["kd", "kp"]

@@ -70,7 +70,7 @@ from ..scenarios import Scenario, get_path, set_paths, shipped_names, shipped_te
 from ..scenarios import from_dict as scenario_from_dict
 from ..scenarios.errors import format_errors, join_messages
 from ..scenarios.notes import preset_per_plant_note
-from ..scenarios.paths import canonical
+from ..scenarios.paths import canonical, contains
 from ..scenarios.types import Int, OptNum, Spec, Text, Texts, Vec, is_number, show
 from ..sim.chatter import chatter_reason
 from .requirement import PER_COORDINATE, Requirement, parse_requirement
@@ -454,11 +454,6 @@ def _entries(path: str, nominal: float | tuple[float, ...]) -> list[str]:
     return [f"{c}[{i}]" for i in range(len(nominal))] if isinstance(nominal, tuple) else [c]
 
 
-def _contains(outer: str, inner: str) -> bool:
-    """True if the canonical path ``inner`` lies inside ``outer`` (``robot.masses[1]`` inside ``robot.masses``)."""
-    return inner.startswith(outer) and inner[len(outer):len(outer) + 1] in ("[", ".")
-
-
 def _columns_of(spec: ParameterSpec | GridSpec, mode: str, where: str, raw: Mapping[str, Any], shared: bool,
                 dist: Distribution | None, grid: tuple[float, ...] | None) -> list[Column]:
     parsed: list[tuple[str, bool, float | tuple[float, ...], bool]] = []
@@ -650,7 +645,7 @@ def _from_dict(raw: Mapping[str, Any], *, base_dir: Path | None, runs: int | Non
                             raise ConfigError(f"{where}.path: {entry} is already set by {owner[entry]}")
                         # a whole value and one of its entries (K3 and K3[1], K3 one number for every coordinate):
                         # the later write would silently replace the other's draw
-                        other = next((e for e in owner if _contains(e, entry) or _contains(entry, e)), None)
+                        other = next((e for e in owner if contains(e, entry) or contains(entry, e)), None)
                         if other is not None:
                             raise ConfigError(f"{where}.path: {entry} overlaps {other}, which {owner[other]} already "
                                               "sets (draw the whole value, or each entry apart)")

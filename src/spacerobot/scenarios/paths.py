@@ -28,7 +28,8 @@ from typing import Any
 
 from ..errors import ConfigError
 
-__all__ = ["ALIASES", "BROADCAST", "canonical", "get_path", "parse_override", "parse_path", "set_path", "set_paths"]
+__all__ = ["ALIASES", "BROADCAST", "canonical", "contains", "get_path", "parse_override", "parse_path", "set_path",
+           "set_paths"]
 
 #: Alias -> table path it stands for (only as the first part of a path).
 ALIASES: dict[str, tuple[str, ...]] = {
@@ -109,6 +110,14 @@ def _parse_path(path: str) -> tuple[Token, ...]:
 def canonical(path: str) -> str:
     """The path with an alias replaced by the table's own name: ``plant.masses[1]`` -> ``robot.masses[1]``."""
     return _join(_resolve(parse_path(path)))
+
+
+def contains(outer: str, inner: str) -> bool:
+    """True if the value at path ``inner`` is, or lies inside, the value at path ``outer`` (aliases resolved):
+    ``contains("plant.masses", "robot.masses[1]")`` is True. Two paths that set the same number overlap when
+    either contains the other, whether the value is written as a list or as one number for every entry."""
+    a, b = canonical(outer), canonical(inner)
+    return b == a or (b.startswith(a) and b[len(a)] in "[.")
 
 
 def _resolve(tokens: tuple[Token, ...]) -> tuple[Token, ...]:

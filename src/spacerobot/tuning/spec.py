@@ -96,6 +96,7 @@ from ..scenarios import Scenario, get_path, set_path
 from ..scenarios import from_dict as scenario_from_dict
 from ..scenarios.errors import format_errors, join_messages
 from ..scenarios.notes import preset_per_plant_note
+from ..scenarios.paths import canonical, contains
 from ..scenarios.types import Int, Num, OptNum, Spec, Text, Texts, is_number, show
 from ..sim.chatter import chatter_reason
 
@@ -493,10 +494,14 @@ def _from_dict(raw: Mapping[str, Any], *, base_dir: Path | None, budget: int | N
     owner: dict[str, str] = {}
     for i, g in enumerate(gains):
         for p in g.paths:
-            key = p.replace(" ", "")
-            if key in owner:
-                raise ConfigError(f"gain[{i}].path: {p} is already tuned by {owner[key]}")
-            owner[key] = f"gain[{i}]"
+            # the same number twice, under an alias (plant. / robot.) or as a whole value and one of its entries
+            # (controller.kd and controller.kd[1]): the later write would replace the other gain in every run
+            other = next((q for q in owner if contains(q, p) or contains(p, q)), None)
+            if other is not None:
+                same = canonical(other) == canonical(p)
+                raise ConfigError(f"gain[{i}].path: {p} is already tuned by {owner[other]}" if same else
+                                  f"gain[{i}].path: {p} overlaps {other}, which {owner[other]} already tunes")
+            owner[p] = f"gain[{i}]"
     req = parse_requirement(c.requirement, coords, "constraints.requirement") if c.requirement else None
     tmp = TuneSpec(name=spec.name, title=spec.title, description=spec.description, scenario=spec.scenario, base=base,
                    gains=gains, weights=tuple(spec.cost.weights.items()), coord_agg=spec.cost.coordinates,
