@@ -104,3 +104,43 @@ def test_the_documented_column_names_are_the_tables() -> None:
     assert ("gives the columns `dead_zone[0]`, `dead_zone[1]` and `dead_zone[2]`; without `name` they would be "
             "`dead_zone.b_right[0]`") in text
     assert "optional `name`" in " ".join((DOCS / "tuning.md").read_text(encoding="utf-8").split())
+
+
+def test_warnings_of_the_spec_and_of_the_workers_are_one_line_each_once(tmp_path: Path) -> None:
+    """The funnel's order = 1 note (a plain UserWarning of a configuration check) was printed raw, with its
+    source line, once by the command and once more by the pool's worker; a warning only a run raises (rk4 too
+    coarse for the disturbance) came from the worker's stderr alone, raw, through the progress bar. The workers
+    now return their warnings and the command prints each text once, as `spacerobot run` does."""
+    spec = tmp_path / "warn.toml"
+    spec.write_text(
+        'schema_version = 1\nname = "warn"\ntitle = "t"\nscenario = "arm1_mbft"\nchunk_size = 2\n'
+        'requirement = "ok"\noverrides = ["environment.disturbance.kind=\\"sinusoid\\"", '
+        '"environment.disturbance.amplitude=0.1", "environment.disturbance.frequency=5000.0"]\n'
+        '[solver]\nmethod = "rk4"\nt_final = 0.05\n'
+        '[[grid]]\npath = "controller.funnel.order"\nmode = "absolute"\nvalues = [1, 2]\n', encoding="utf-8")
+    p = subprocess.run([sys.executable, "-m", "spacerobot.cli", "campaign", str(spec), "--out", str(tmp_path / "o"),
+                        "--workers", "1", "--no-report"], capture_output=True, text=True, timeout=300,
+                       env={**os.environ, "COLUMNS": "160", "NO_COLOR": "1"}, check=False)
+    assert p.returncode == 0, p.stderr
+    lines = [ln for ln in p.stderr.splitlines() if ln.strip() and "━" not in ln]
+    assert "UserWarning" not in p.stderr and "ResolutionWarning" not in p.stderr, p.stderr
+    assert sum(ln.startswith("warning: Funnel order = 1") for ln in lines) == 1, p.stderr
+    assert sum(ln.startswith("warning: the disturbance has a term at 5000 rad/s") for ln in lines) == 1, p.stderr
+
+
+def test_a_worker_collects_its_warnings_and_the_parents_own_threads_do_not() -> None:
+    import warnings
+
+    from spacerobot.campaigns.engines import collecting_warnings, reissue
+    from spacerobot.errors import ResolutionWarning
+
+    def noisy(x: int) -> int:
+        for _ in range(3):
+            warnings.warn("coarse grid", ResolutionWarning, stacklevel=1)
+        return x + 1
+
+    assert collecting_warnings(-1, noisy, 1) == (2, ((ResolutionWarning, "coarse grid"),))  # another process
+    with pytest.warns(ResolutionWarning, match="coarse grid"):  # this process: nothing collected, shown here
+        assert collecting_warnings(os.getpid(), noisy, 1) == (2, ())
+    with pytest.warns(ResolutionWarning, match="coarse grid"):
+        reissue(((ResolutionWarning, "coarse grid"),))

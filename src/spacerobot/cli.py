@@ -454,14 +454,28 @@ def main(argv: list[str] | None = None) -> None:
 _OWN_WARNINGS = (ChatterWarning, InputDelayWarning, ResolutionWarning)
 
 
+_PACKAGE_DIR = os.path.dirname(os.path.abspath(__file__)) + os.sep
+
+
 def _one_line_warning(default: Any) -> Any:
-    """A ``warnings.showwarning`` that prints spacerobot's own warnings as one line and passes others on."""
+    """A ``warnings.showwarning`` that prints spacerobot's own warnings as one line, each text once per command
+    (a campaign's workers raise the same warning for many runs), and passes the others on.
+
+    spacerobot's own: its warning classes, and any warning issued from its source files (a configuration check's
+    plain UserWarning, such as the funnel's order = 1 note)."""
+    said: set[str] = set()
+
     def show(message: Any, category: type[Warning], filename: str, lineno: int, file: Any = None,
              line: str | None = None) -> None:
-        if issubclass(category, _OWN_WARNINGS):
-            (file or sys.stderr).write(f"warning: {' '.join(str(message).split())}\n")
-        else:
+        own = issubclass(category, _OWN_WARNINGS) or (
+            issubclass(category, UserWarning) and os.path.abspath(filename).startswith(_PACKAGE_DIR))
+        if not own:
             default(message, category, filename, lineno, file, line)
+            return
+        text = " ".join(str(message).split())
+        if text not in said:
+            said.add(text)
+            (file or sys.stderr).write(f"warning: {text}\n")
     return show
 
 

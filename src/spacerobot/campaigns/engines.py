@@ -12,9 +12,11 @@ import contextlib
 import os
 import re
 import signal
+import warnings
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import Executor, Future, ProcessPoolExecutor
 from dataclasses import dataclass, field
+from typing import Any
 
 from .._workers import exit_with_parent
 from ..errors import ConfigError
@@ -22,6 +24,30 @@ from ..errors import ConfigError
 __all__ = ["Engine", "engine", "environ", "failure_hint", "set_numba_threads", "usable_cores"]
 
 _THREADS_SET = False
+
+
+def collecting_warnings(parent: int, fn: Callable[..., Any], *args: Any
+                        ) -> tuple[Any, tuple[tuple[type[Warning], str], ...]]:
+    """Worker side: ``fn(*args)`` and the warnings it raised, each distinct (category, message) once, instead of
+    written to the worker's stderr (a pool worker's would cut through the progress bar; a Dask worker's stderr
+    is not the user's terminal at all). The parent passes them to :func:`reissue`.
+
+    In the parent's own process (``parent``: its pid; an executor of threads) nothing is collected: the warnings
+    go where the parent's go, and ``warnings.catch_warnings``, which is not thread-safe, is never entered from
+    two of its threads at once."""
+    if os.getpid() == parent:
+        return fn(*args), ()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        out = fn(*args)
+    return out, tuple(dict.fromkeys((w.category, str(w.message)) for w in caught))
+
+
+def reissue(said: Iterable[tuple[type[Warning], str]]) -> None:
+    """Parent side: issue a worker's warnings (from :func:`collecting_warnings`) in this process, where the
+    command line prints each text once."""
+    for category, text in said:
+        warnings.warn(text, category, stacklevel=2)
 
 
 def set_numba_threads(k: int | None) -> None:

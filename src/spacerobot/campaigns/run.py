@@ -46,7 +46,7 @@ from ..errors import ConfigError, warm_up_run
 from ..scenarios import Scenario, from_dict
 from ..sim.simulate import compile_units
 from . import store
-from .engines import engine, environ, failure_hint, set_numba_threads
+from .engines import collecting_warnings, engine, environ, failure_hint, reissue, set_numba_threads
 from .evaluation import RUN_FIELDS, evaluate, metric_columns
 from .requirement import parse_requirement
 from .spec import CampaignSpec, Column, resolve, variant_raw
@@ -345,11 +345,11 @@ def _run_chunks(sp: CampaignSpec, out_dir: Path, eng: Any, todo: Sequence[int], 
                                  coordinates=sp.coordinates, numba_threads=eng.numba_threads,
                                  trajectories=traj_vars, stride=stride, n_records=n_traj,
                                  widths=tuple(len(store.trajectory_labels(sp, v)) for v in traj_vars))
-                futures[eng.executor.submit(run_chunk, task)] = k
+                futures[eng.executor.submit(collecting_warnings, os.getpid(), run_chunk, task)] = k
         for fut in as_completed(futures):
             k = futures[fut]
             try:
-                table, traj = fut.result()
+                (table, traj), said = fut.result()
             except WorkerSetupError as exc:  # the workers' environment, not the draws: one line, exit 2
                 n_done = len(store.finished_chunks(out_dir, sp.n_chunks))
                 raise ConfigError(f"chunk {k}: {exc}. The {n_done} finished shards are kept; run the same "
@@ -359,6 +359,7 @@ def _run_chunks(sp: CampaignSpec, out_dir: Path, eng: Any, todo: Sequence[int], 
                 raise RuntimeError(f"chunk {k} failed ({type(exc).__name__}: {exc}); the {n_done} finished "
                                    "shards are kept, run the same command again to resume."
                                    + failure_hint(exc)) from exc
+            reissue(said)  # the worker's warnings, here
             if traj is not None:  # the trajectories first: the shard, written last, commits the chunk
                 store.write_trajectories(out_dir, sp, sp.chunk_runs(k).start, traj)
             store.write_shard(out_dir, k, table)

@@ -14,6 +14,7 @@ call and kept until :meth:`VariantPool.close`; the closed loop is compiled once 
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Mapping, Sequence
 from concurrent.futures import Executor, as_completed
@@ -24,7 +25,7 @@ import pandas as pd
 from ..errors import ConfigError
 from ..result import coordinate_names
 from ..scenarios import from_dict
-from .engines import Engine, engine, environ, failure_hint, set_numba_threads
+from .engines import Engine, collecting_warnings, engine, environ, failure_hint, reissue, set_numba_threads
 from .evaluation import metric_columns
 from .requirement import parse_requirement
 from .run import compile_once, evaluate_raws, require_controller_types, typed
@@ -121,10 +122,15 @@ class VariantPool:
         t0 = time.perf_counter()
         types = _importable_types(items)
         with environ(**eng.env):
-            futures = {eng.executor.submit(evaluate_variant_chunk, items[i:i + size], i, eng.numba_threads,
-                                           types): i for i in range(0, n, size)}
+            futures = {eng.executor.submit(collecting_warnings, os.getpid(), evaluate_variant_chunk,
+                                           items[i:i + size], i, eng.numba_threads, types): i
+                       for i in range(0, n, size)}
         try:
-            parts = [f.result() for f in as_completed(futures)]
+            parts = []
+            for f in as_completed(futures):
+                part, said = f.result()
+                reissue(said)  # the worker's warnings, here
+                parts.append(part)
         except Exception as exc:
             hint = failure_hint(exc)
             if not hint:
