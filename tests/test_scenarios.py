@@ -187,6 +187,10 @@ BAD = [
     ("pd", "robot.inertias", [18.337, 1.8], "robot.inertias: must have 3 entries"),
     ("pd", "robot", "heavy", "robot: must be a table"),
     ("pd", "controller.type", "lqr", "controller.type: unknown controller type 'lqr'; expected one of"),
+    # not a string, or left out: the same choices (pydantic's own list left out open_loop and import paths)
+    ("pd", "controller.type", 123, "controller.type: must be a string, got 123 (an integer); choose one of "
+                                   "['mbft', 'nnft', 'open_loop', 'pd', 'pnn', 'smc'] or an import path"),
+    ("pd", "controller.type", _DELETE, "controller.type: missing; choose one of ['mbft', 'nnft', 'open_loop',"),
     ("pd", "controller.kp", [-1.0, 1.0, 1.0], "controller.kp"),
     ("pd", "initial_state.q0", [1.5, "a", 1.0], "initial_state.q0: entry 1 must be a number"),
     ("pd", "initial_state", _DELETE, "initial_state: missing (required)"),

@@ -60,7 +60,7 @@ import numpy as np
 from pydantic import Field, ValidationError, create_model
 
 from ..actuators import DeadZone
-from ..control.base import Controller, config_from_table
+from ..control.base import Controller, builtin_names, config_from_table
 from ..control.base import controller_class as controller_class_by_name
 from ..errors import ConfigError
 from ..model import Robot
@@ -295,6 +295,9 @@ def _plugin_class(table: Mapping[str, Any], path: str) -> type[Controller]:
 
 def controller_spec_errors(table: Mapping[str, Any], path: str = "controller") -> list[str]:
     """The key and type problems of a ``[controller]`` table, one ``path.key: ...`` message each ([] if none)."""
+    if not isinstance(table.get("type"), str):  # the same choices as for an unknown name (pydantic's list lacks some)
+        got = "missing" if "type" not in table else f"must be a string, got {show(table['type'])}"
+        return [f"{path}.type: {got}; choose one of {builtin_names()} or an import path 'package.module:Class'"]
     if _plugin(table):
         try:
             _plugin_class(table, path)
