@@ -191,6 +191,8 @@ BAD = [
     ("pd", "controller.type", 123, "controller.type: must be a string, got 123 (an integer); choose one of "
                                    "['mbft', 'nnft', 'open_loop', 'pd', 'pnn', 'smc'] or an import path"),
     ("pd", "controller.type", _DELETE, "controller.type: missing; choose one of ['mbft', 'nnft', 'open_loop',"),
+    ("pd", "controller.type", "spacerobot:PD", "controller.type: 'spacerobot:PD' is the built-in PD: write type = "
+                                               "\"pd\""),
     ("pd", "controller.kp", [-1.0, 1.0, 1.0], "controller.kp"),
     ("pd", "initial_state.q0", [1.5, "a", 1.0], "initial_state.q0: entry 1 must be a number"),
     ("pd", "initial_state", _DELETE, "initial_state: missing (required)"),

@@ -288,9 +288,13 @@ def _plugin(table: Mapping[str, Any]) -> bool:
 
 def _plugin_class(table: Mapping[str, Any], path: str) -> type[Controller]:
     try:
-        return controller_class_by_name(table["type"])
+        cls = controller_class_by_name(table["type"])
     except ConfigError as exc:
         raise ConfigError(f"{path}.type: {exc}") from None
+    if cls.__module__.startswith("spacerobot.") and cls.type_name != table["type"]:  # a built-in, by import path
+        raise ConfigError(f"{path}.type: {table['type']!r} is the built-in {cls.__name__}: write type = "
+                          f"\"{cls.type_name}\" (its scenario table is checked key by key)")
+    return cls
 
 
 def controller_spec_errors(table: Mapping[str, Any], path: str = "controller") -> list[str]:
