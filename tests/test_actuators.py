@@ -181,3 +181,17 @@ def test_dead_zone_parameters_are_read_only() -> None:
         dz.b_right[0] = 1.0
     with pytest.raises(AttributeError):
         dz.b_right = np.array([1.0])  # type: ignore[misc]
+
+
+def test_a_bad_entry_is_named_by_its_coordinate_the_base_first() -> None:
+    """Coordinate 0 is the base attitude: the messages called it "joint 0" while every other message says base."""
+    with pytest.raises(ConfigError, match=r"^dead zone of the base: left breakpoint b_left = 6.0"):
+        DeadZone(b_right=[5.0, 5.0, 5.0], b_left=[6.0, -5.0, -5.0])
+    with pytest.raises(ConfigError, match=r"^dead zone of joint 2: left breakpoint"):
+        DeadZone(b_right=[5.0, 5.0, 5.0], b_left=[-5.0, -5.0, 6.0])
+    with pytest.raises(ConfigError, match=r"^dead zone: left breakpoint"):  # one number for every coordinate
+        DeadZone(b_right=1.0, b_left=2.0)
+    with pytest.raises(ConfigError, match=r"^torque limits of the base: lower = 2.0 must be below upper = 1.0"):
+        Saturation(upper=[1.0, 2.0, 3.0], lower=[2.0, 0.0, 0.0])
+    with pytest.raises(ConfigError, match=r"^upper = -1.0 \(the base\) must be > 0"):
+        Saturation(upper=[-1.0, 2.0, 3.0])

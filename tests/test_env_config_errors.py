@@ -212,7 +212,7 @@ def test_a_negative_upper_without_lower_says_what_was_written_and_the_rule() -> 
         Saturation(upper=-5)
     with pytest.raises(ConfigError, match=r"^upper = 0.0 \(joint 1\) must be > 0"):
         Saturation(upper=[5.0, 0.0, 2.0])
-    with pytest.raises(ConfigError, match=r"joint 0: lower = -3\.0 must be below upper = -5\.0"):
+    with pytest.raises(ConfigError, match=r"^torque limits: lower = -3\.0 must be below upper = -5\.0"):
         Saturation(upper=-5, lower=-3)
     s = Saturation(upper=-1.0, lower=-4.0)  # limits below 0, written with both bounds
     assert s(np.array([0.0]))[0] == -1.0

@@ -25,6 +25,13 @@ from ._validate import ArrayLike, check_call_keywords, check_keywords, from_tabl
 from .errors import ConfigError
 
 
+def _of_coordinate(i: int, size: int) -> str:
+    """" of the base" / " of joint i" for entry i of a per-coordinate array of ``size`` entries (coordinate 0 is
+    the base attitude), "" for one number shared by every coordinate."""
+    if size <= 1:
+        return ""
+    return " of the base" if i == 0 else f" of joint {i}"
+
 @check_keywords
 @dataclass(frozen=True, eq=False)
 class DeadZone(ByValue):
@@ -63,7 +70,7 @@ class DeadZone(ByValue):
         if bad.size:
             i = int(bad[0])
             raise ConfigError(
-                f"dead zone of joint {i}: left breakpoint b_left = {bl[i]} is above the right breakpoint "
+                f"dead zone{_of_coordinate(i, size)}: left breakpoint b_left = {bl[i]} is above the right breakpoint "
                 f"b_right = {br[i]} (need b_left <= b_right)"
             )
         for name, a in (("b_right", br), ("b_left", bl), ("h_right", hr), ("h_left", hl)):
@@ -135,7 +142,7 @@ class Saturation(ByValue):
         up = vector("upper", upper)
         if lower is None and np.any(up <= 0):
             i = int(np.nonzero(up <= 0)[0][0])
-            where = f" (joint {i})" if up.shape[0] > 1 else ""
+            where = f" ({_of_coordinate(i, up.shape[0]).removeprefix(' of ')})" if up.shape[0] > 1 else ""
             raise ConfigError(f"upper = {up[i]}{where} must be > 0 when lower is not given (the limits are then "
                               f"+-upper); give lower too for limits that do not contain 0")
         lo = vector("lower", -np.asarray(up) if lower is None else lower)
@@ -147,7 +154,7 @@ class Saturation(ByValue):
         bad = np.nonzero(lo >= up)[0]
         if bad.size:
             i = int(bad[0])
-            raise ConfigError(f"torque limits of joint {i}: lower = {lo[i]} must be below upper = {up[i]}")
+            raise ConfigError(f"torque limits{_of_coordinate(i, size)}: lower = {lo[i]} must be below upper = {up[i]}")
         lo.setflags(write=False)
         up.setflags(write=False)
         object.__setattr__(self, "lower", lo)
