@@ -91,6 +91,16 @@ def test_a_state_whose_derivative_is_never_written_is_refused():
     assert sr.simulate(ROBOT, M.DeclaredState(), **RUN).ok
 
 
+def test_an_allocation_without_nrt_says_why_it_does_not_compile():
+    """Numba 0.60's words for it ("Only accept returning of array passed into the function as argument") were
+    not recognised: the message ended at the pass name ("Failed in nopython mode pipeline ... line 15")."""
+    from spacerobot._jit import REFCOUNT_FREE
+
+    if not REFCOUNT_FREE:
+        pytest.skip("this Numba has no _nrt option")
+    _refused(M.AllocatesWithoutNRT.make(), "does not compile", "it allocates an array", "_nrt=False cannot")
+
+
 def test_plain_python_law_mistakes():
     _refused(M.RebindsV(), "never writes v[0, 1, 2]", "v[:] = ...")
     _refused(M.NoReturn(), "must return an integer status", "None")

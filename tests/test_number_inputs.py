@@ -18,6 +18,9 @@ BAD = {
     "PD kp boolean": (lambda: sr.PD(kp=True, kd=1.0), "kp must be a number or a list of numbers, got True (a boolean)"),
     "PD kp string": (lambda: sr.PD(kp="40", kd=1.0), "kp must be a number or a list of numbers, got '40' (a string)"),
     "PD kp text": (lambda: sr.PD(kp="abc", kd=1.0), "kp must be a number"),
+    # None became NaN in NumPy, and the message said "kp must be finite, got [nan]"
+    "PD kp None": (lambda: sr.PD(kp=None, kd=1.0), "kp must be a number or a list of numbers, got None"),
+    "validate_gain None entry": (lambda: sr.validate_gain("kp", [1.0, None]), "got [1.0, None] (a None entry)"),
     "MBFT c_eta string": (lambda: sr.MBFT.paper(c_eta="1e-4"), "c_eta must be a number, got '1e-4' (a string)"),
     "MBFT c_eta boolean": (lambda: sr.MBFT.paper(c_eta=True), "c_eta must be a number, got True (a boolean)"),
     "SumOfSines strings": (lambda: sr.SumOfSines("1", "1"), "amplitude must be a number or an array of numbers"),

@@ -33,6 +33,8 @@ def frozen(a: np.ndarray) -> np.ndarray:
 def _not_a_number(value: Any) -> str | None:
     """Why ``value`` is not plain numeric input (a boolean or a string, which NumPy and ``float`` would silently
     turn into numbers: ``True`` -> 1.0, ``"40"`` -> 40.0), or None. Scenario files refuse both; so does Python."""
+    if value is None:  # NumPy would make it NaN, and the message "must be finite, got [nan]"
+        return "a None"
     if isinstance(value, bool | np.bool_):
         return "a boolean"
     if isinstance(value, str | bytes):
@@ -53,7 +55,7 @@ def number_check(name: str, value: Any, what: str = "a number or a list of numbe
     """A one-line ConfigError if ``value`` is a boolean or a string (or holds one): see :func:`_not_a_number`."""
     why = _not_a_number(value)
     if why is not None:
-        raise ConfigError(f"{name} must be {what}, got {short_repr(value)} ({why})")
+        raise ConfigError(f"{name} must be {what}, got {short_repr(value)}" + ("" if value is None else f" ({why})"))
 
 
 _SHORT = reprlib.Repr()  #: one-line reprs of long inputs (attributes: Python 3.11's Repr takes no keywords)

@@ -303,3 +303,21 @@ class InitBug(RightPD):
     def __init__(self, kp: float | list[float] = 400.0, kd: float | list[float] = 200.0) -> None:
         super().__init__(kp, kd)
         {}["gains"]  # the bug is the point
+
+
+def _allocating_law(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws):
+    e = np.empty(q.shape[0])  # an allocation: a law compiled with _nrt=False cannot make one
+    for i in range(q.shape[0]):
+        e[i] = q[i] - qd[i]
+        v[i] = -cp[int(cp[KP]) + i] * e[i]
+    return 0
+
+
+class AllocatesWithoutNRT(RightPD):
+    """A law compiled with _nrt=False (docs/custom-controllers.md) that allocates an array; built on demand, as
+    Numba versions without the option cannot take it."""
+
+    @classmethod
+    def make(cls) -> AllocatesWithoutNRT:
+        cls.law = staticmethod(njit(_nrt=False)(_allocating_law))
+        return cls()

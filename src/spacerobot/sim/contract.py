@@ -120,13 +120,16 @@ _SIGNATURE_TEXT = "law(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws) -> int64"
 def _compile_cause(exc: BaseException) -> str:
     """The line of a Numba compile error that says why (its first lines only name the compiler pass)."""
     text = str(exc)
-    if "NRT required but not enabled" in text:
+    # Numba's words for an allocation without NRT: "NRT required but not enabled" (older), or the array
+    # constructor's overload refusing to return a new array (0.60 and later)
+    if "NRT required but not enabled" in text or "Only accept returning of array passed into the function" in text:
         return ("it allocates an array (np.empty, np.zeros, a slice copy, ...), which a law compiled with "
                 "_nrt=False cannot: use the scratch ws (workspace_size) or leave _nrt out")
     skip = ("Failed in ", "During:", "File ", "- ", "raised from", "^", ">>>", "There are", "Rejected as",
             "With argument", "Overload in")
     for line in (ln.strip() for ln in text.splitlines()):
-        if line and not line.startswith(skip) and not line.startswith("No implementation of function Function("):
+        if line and not line.startswith(skip) and not line.startswith("No implementation of function Function(") \
+                and "Failed in nopython mode pipeline" not in line:  # a nested error's header names the pass only
             where = next((ln.strip() for ln in text.splitlines()
                           if ln.strip().startswith("File ") and "site-packages" not in ln), "")
             return line + (f" ({where.removeprefix('File ').rstrip(':')})" if where else "")
