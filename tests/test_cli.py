@@ -272,10 +272,13 @@ def test_run_reports_compile_load_and_simulation_time_separately(tmp_path):
 
 
 def test_run_replaces_an_existing_output_folder_whole_or_leaves_it_untouched(tmp_path):
+    from spacerobot.experiments import commit_folder, tmp_sibling
+
     out = tmp_path / "res"
-    out.mkdir()  # a previous run's folder
-    (out / "run.json").write_text("{}")
-    (out / "old_marker.txt").write_text("previous results")
+    prev = tmp_sibling(out)  # a previous run's folder, as spacerobot writes it (with its list of files)
+    (prev / "run.json").write_text("{}")
+    (prev / "old_marker.txt").write_text("previous results")
+    commit_folder(prev, out)
     bad = tmp_path / "bad.toml"
     bad.write_text(scenarios.shipped_text("pd").replace("dt = 0.0001", "dt = -1.0"))
     assert cli("run", str(bad), "--out", str(out)).returncode == 2
@@ -359,9 +362,10 @@ def test_reproduce_leaves_an_existing_folder_untouched_when_it_fails(tmp_path, m
     from spacerobot import experiments
 
     out = tmp_path / "results"
-    out.mkdir()  # a previous reproduction
-    (out / "manifest.json").write_text("{}")
-    (out / "keep.txt").write_text("old")
+    prev = experiments.tmp_sibling(out)  # a previous reproduction, as spacerobot writes it (with its list of files)
+    (prev / "manifest.json").write_text("{}")
+    (prev / "keep.txt").write_text("old")
+    experiments.commit_folder(prev, out)
 
     def boom(cls, d):
         raise RuntimeError("collecting a run failed on purpose")

@@ -167,9 +167,10 @@ def test_the_next_run_into_the_same_destination_removes_a_killed_runs_tmp_folder
 
 def test_commit_folder_still_replaces_a_spacerobot_folder_whole(tmp_path):
     out = tmp_path / "o"
-    out.mkdir()
-    (out / "run.json").write_text("{}")
-    (out / "old.txt").write_text("old")
+    prev = tmp_sibling(out)  # a previous run's folder, as commit_folder writes it (with its list of files)
+    (prev / "run.json").write_text("{}")
+    (prev / "old.txt").write_text("old")
+    commit_folder(prev, out)
     tmp = tmp_sibling(out)
     (tmp / "run.json").write_text('{"new": 1}')
     commit_folder(tmp, out)

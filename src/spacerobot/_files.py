@@ -116,6 +116,10 @@ def _files_under(folder: Path) -> list[str]:
     return sorted(str(p.relative_to(folder)) for p in folder.rglob("*") if p.is_file() or p.is_symlink())
 
 
+def _folders_under(folder: Path) -> list[str]:
+    return sorted(str(p.relative_to(folder)) for p in folder.rglob("*") if p.is_dir() and not p.is_symlink())
+
+
 def _check_writable(out: Path) -> None:
     """A one-line ConfigError, before any work, if ``out`` cannot be written: a file where a parent folder must be,
     or a place where this process may not create anything (tried with a temporary folder, removed at once)."""
@@ -158,9 +162,12 @@ def check_replaceable(out: Path) -> None:
     """Refuse to replace anything but a missing or empty folder, or one that spacerobot wrote and nobody added to.
 
     Replacing ``--out .`` or a home directory whole would destroy unrelated files, so a non-empty folder must
-    hold one of :data:`OUTPUT_MARKERS`. A folder written by :func:`commit_folder` also lists its files
-    (:data:`FILE_LIST`): a file added since (the user's notes, a figure saved beside the results, a file copied
-    in) is never deleted by replacing the folder; the replacement is refused, naming the files. A file spacerobot
+    hold one of :data:`OUTPUT_MARKERS` and the list of files :func:`commit_folder` wrote (:data:`FILE_LIST`);
+    without the list (a campaign or tuning folder, which grows chunk by chunk; a user's folder that happens to
+    hold a ``manifest.json``; a copy that lost the hidden list) nothing proves the rest is spacerobot's, and the
+    replacement is refused. A file or folder added since (the user's notes, a figure saved beside the results, a
+    file copied in, an empty folder made there) is never deleted by replacing the folder; the replacement is
+    refused, naming them. A file spacerobot
     itself wrote there later (an animation: :func:`record_written`) is on the list, and is replaced with the
     folder, as is the temporary file of one of its own writes that a kill interrupted (``.tmp-xxxxxxxx.mp4``).
     """
@@ -169,17 +176,28 @@ def check_replaceable(out: Path) -> None:
         return
     if not out.is_dir():
         raise ConfigError(f"{out} exists and is not a folder")
-    if any(out.iterdir()) and not any((out / m).is_file() for m in OUTPUT_MARKERS):
+    if not any(out.iterdir()):
+        return
+    if not any((out / m).is_file() for m in OUTPUT_MARKERS):
         raise ConfigError(f"refusing to replace {out}: it is not empty and not a spacerobot output folder (it has "
                           f"no {' or '.join(OUTPUT_MARKERS)}); choose another --out or remove it yourself")
     listing = out / FILE_LIST
-    if listing.is_file():
-        written = set(listing.read_text(encoding="utf-8").splitlines())
-        added = [f for f in _files_under(out) if f not in written and f != FILE_LIST and not _leftover(f)]
-        if added:
-            more = f" and {len(added) - 3} more" if len(added) > 3 else ""
-            raise ConfigError(f"refusing to replace {out}: it holds files spacerobot did not write there "
-                              f"({', '.join(added[:3])}{more}); move them out, or choose another --out")
+    if not listing.is_file():  # not written by commit_folder: a marker alone proves nothing about the rest
+        raise ConfigError(f"refusing to replace {out}: it does not list the files spacerobot wrote there "
+                          f"({FILE_LIST}), so it may hold files that are not spacerobot's (a campaign or tuning "
+                          "folder, a folder of yours with a manifest.json, a run folder copied without its hidden "
+                          "file); choose another --out or remove it yourself")
+    written = set(listing.read_text(encoding="utf-8").splitlines())
+    files = _files_under(out)
+    added = [f for f in files if f not in written and f != FILE_LIST and not _leftover(f)]
+    # a folder the user made (empty, or holding only other such folders) is theirs too
+    mine = {str(q) for f in written for q in Path(f).parents}
+    holding = {str(q) for f in files for q in Path(f).parents}  # a folder with a file in it: that file is named
+    added += [d + "/" for d in _folders_under(out) if d not in mine and d not in holding]
+    if added:
+        more = f" and {len(added) - 3} more" if len(added) > 3 else ""
+        raise ConfigError(f"refusing to replace {out}: it holds files spacerobot did not write there "
+                          f"({', '.join(added[:3])}{more}); move them out, or choose another --out")
 
 
 def commit_folder(tmp: Path, out: Path) -> None:
