@@ -244,7 +244,8 @@ def test_mp4_without_imageio_ffmpeg_is_a_clear_error_and_gif_still_works(runs, t
 
 def test_a_failed_write_leaves_an_existing_file_untouched(runs, tmp_path: Path, monkeypatch) -> None:
     target = tmp_path / "keep.mp4"
-    target.write_bytes(b"old")
+    old = b"\x00\x00\x00\x18ftypisom" + b"an earlier animation"  # an MP4's start: it may be replaced
+    target.write_bytes(old)
 
     def boom(*args, **kwargs):
         raise RuntimeError("encoder died")
@@ -252,7 +253,7 @@ def test_a_failed_write_leaves_an_existing_file_untouched(runs, tmp_path: Path, 
     monkeypatch.setattr(an, "_write_mp4", boom)
     with pytest.raises(RuntimeError, match="encoder died"):
         an.animate(runs["fine"], target)
-    assert target.read_bytes() == b"old"
+    assert target.read_bytes() == old
     assert sorted(p.name for p in tmp_path.iterdir()) == ["keep.mp4"]
 
 

@@ -131,3 +131,30 @@ def test_cli_animate_then_run_again_into_the_same_folder(tmp_path, capsys):
         cli_main(args)
     err = capsys.readouterr().err.strip().splitlines()
     assert ex.value.code == 2 and len(err) == 1 and "did not write there (notes.txt)" in err[0]
+
+
+def test_an_animation_never_overwrites_a_file_or_folder_it_did_not_write(tmp_path):
+    """`spacerobot animate FOLDER` overwrote a result.gif/.mp4 the user had put there (and then listed it as its
+    own, so the next run deleted it); `-o` over any other file replaced it; `-o` naming a folder ended in
+    'internal error: Is a directory: .tmp-xxxx.mp4', exit 3. Each is now refused before rendering, the file or
+    folder untouched. Negative controls: an animation spacerobot wrote, in a run folder or elsewhere, is replaced."""
+    out = run_folder(tmp_path / "results-pd")
+    (out / "result.gif").write_text("the user's clip")
+    with pytest.raises(ConfigError, match=r"refusing to overwrite .*result.gif: spacerobot did not write it there"):
+        an.animate(motion(), out / "result.gif", fps=5)
+    assert (out / "result.gif").read_text() == "the user's clip" and "result.gif" not in listed(out)
+    (out / "result.gif").unlink()
+    first = an.animate(motion(), out / "result.gif", fps=5).read_bytes()
+    assert an.animate(motion(), out / "result.gif", fps=4).read_bytes() != first  # its own: replaced
+    elsewhere = tmp_path / "notes.gif"
+    elsewhere.write_text("not a GIF")
+    with pytest.raises(ConfigError, match=r"refusing to overwrite .*notes.gif: it is not an GIF file"):
+        an.animate(motion(), elsewhere, fps=5)
+    assert elsewhere.read_text() == "not a GIF"
+    clip = tmp_path / "clip.gif"
+    an.animate(motion(), clip, fps=5)
+    an.animate(motion(), clip, fps=4)  # an earlier animation at that path: replaced
+    (tmp_path / "folder.gif").mkdir()
+    with pytest.raises(ConfigError, match=r"folder.gif is a folder: give the animation's file name"):
+        an.animate(motion(), tmp_path / "folder.gif", fps=5)
+    assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith(".tmp-")) == []

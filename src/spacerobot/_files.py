@@ -227,6 +227,16 @@ def output_folders_holding(path: Path) -> list[Path]:
     return [d for d in p.parents if (d / FILE_LIST).is_file() and any((d / m).is_file() for m in OUTPUT_MARKERS)]
 
 
+def written_here(path: Path) -> Path | None:
+    """The nearest output folder whose list of files (:data:`FILE_LIST`) names ``path``, or None: a file there
+    that spacerobot wrote, which it may replace."""
+    p = Path(os.path.abspath(path))
+    for folder in output_folders_holding(p):
+        if str(p.relative_to(folder)) in (folder / FILE_LIST).read_text(encoding="utf-8").splitlines():
+            return folder
+    return None
+
+
 def record_written(path: Path) -> list[Path]:
     """Add ``path``, a file spacerobot has just written, to the list of every output folder it lies in.
 

@@ -36,7 +36,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
-from ._files import FILE_LIST, current_umask, record_written
+from ._files import FILE_LIST, current_umask, output_folders_holding, record_written, written_here
 from .control.base import controller_label
 from .errors import ConfigError
 from .model import Robot
@@ -631,6 +631,7 @@ def animate(result: SimulationResult, path: str | os.PathLike[str], fps: float =
         raise ConfigError(f"fps = {fps:g} is too low for a GIF: a GIF frame lasts at most "
                           f"{GIF_MAX_DELAY_MS / 1000:g} s (its delay is a 16-bit count of 1/100 s), so fps must be "
                           f">= {GIF_MIN_FPS:.6g} (1/{GIF_MAX_DELAY_MS / 1000:g}); write an .mp4 for a slower clip")
+    _check_overwrite(p, ext)
     if ext == ".mp4":
         _ffmpeg()  # fail before rendering
     renderer = FrameRenderer(result, robot=robot, fps=fps, speed=speed, trail=trail, ghost=ghost,
@@ -650,6 +651,33 @@ def animate(result: SimulationResult, path: str | os.PathLike[str], fps: float =
         raise
     _list_in_output_folder(p)
     return p
+
+
+#: how each format's file starts (MP4: an ``ftyp`` box at byte 4; GIF: its signature)
+_SIGNATURES = {".mp4": lambda head: head[4:8] == b"ftyp", ".gif": lambda head: head[:6] in (b"GIF87a", b"GIF89a")}
+
+
+def _check_overwrite(p: Path, ext: str) -> None:
+    """Refuse, before rendering, to write over a folder, or over a file that is not a previous animation: in a
+    spacerobot output folder only a file on its list (spacerobot's own) is replaced; elsewhere only a file of
+    the same format (an earlier animation at that path)."""
+    if p.is_dir():
+        raise ConfigError(f"{p} is a folder: give the animation's file name (ending in {' or '.join(FORMATS)})")
+    if not p.exists():
+        return
+    if output_folders_holding(p):
+        if written_here(p) is None:
+            raise ConfigError(f"refusing to overwrite {p}: spacerobot did not write it there (it is not on its "
+                              f"folder's {FILE_LIST}); move it, or give another -o")
+        return
+    try:
+        with open(p, "rb") as fh:
+            head = fh.read(12)
+    except OSError as exc:
+        raise ConfigError(f"cannot replace {p}: {exc.strerror or exc}") from None
+    if not _SIGNATURES[ext](head):
+        raise ConfigError(f"refusing to overwrite {p}: it is not an {ext[1:].upper()} file (an earlier animation "
+                          "would be); give another -o, or remove it yourself")
 
 
 def _list_in_output_folder(p: Path) -> None:
