@@ -198,6 +198,12 @@ def test_a_missing_result_names_both_names_tried(tmp_path: Path) -> None:
     fake(n=5).save(tmp_path / "run" / "result.npz")
     with pytest.raises(ConfigError, match=r"run is a folder, not a result file; pass .*run/result\.npz$"):
         SimulationResult.load(tmp_path / "run")
+    for nameless in (".", "", "/"):  # a bare ValueError ("PosixPath('.') has an empty name") before
+        with pytest.raises(ConfigError, match=r"is a folder, not a result file"):
+            SimulationResult.load(nameless)
+    fake(n=5).save(tmp_path / "both.npz")
+    (tmp_path / "both").mkdir()
+    assert SimulationResult.load(tmp_path / "both").t.shape == (5,)  # a folder beside the file save wrote: the file
 
 
 SCENARIO_TEXT = 'schema_version = 1\nname = "pd_env"\n[solver]\nmethod = "rk4"\n'

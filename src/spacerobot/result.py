@@ -262,12 +262,12 @@ class SimulationResult:
         """
         p = Path(path)
         if not p.is_file():
+            if p.is_dir() and (not p.name or not result_path(p).is_file()):  # ".", "/" have no name to extend
+                hint = f"; pass {p / 'result.npz'}" if (p / "result.npz").is_file() else ""
+                raise ConfigError(f"{p} is a folder, not a result file{hint}")
             written = result_path(p)
             if written != p and written.is_file():
                 p = written
-            elif p.is_dir():
-                hint = f"; pass {p / 'result.npz'}" if (p / "result.npz").is_file() else ""
-                raise ConfigError(f"{p} is a folder, not a result file{hint}")
             else:
                 tried = f" (nor {written})" if written != p else ""
                 raise ConfigError(f"no result file at {p}{tried}")
