@@ -37,10 +37,13 @@ def _wait_for(pred, timeout: float, proc: subprocess.Popen) -> None:
 
 
 def _interrupt(tmp_path: Path, *args: str, delay: float = 1.5) -> tuple[subprocess.CompletedProcess, Path]:
+    from spacerobot._files import commit_folder, tmp_sibling
+
     out = tmp_path / "out"
-    out.mkdir()
-    (out / "run.json").write_text('{"earlier": true}', encoding="utf-8")  # an earlier spacerobot output
-    (out / "keep.txt").write_text("earlier results", encoding="utf-8")
+    earlier = tmp_sibling(out)  # an earlier spacerobot output, as spacerobot writes it (with its list of files)
+    (earlier / "run.json").write_text('{"earlier": true}', encoding="utf-8")
+    (earlier / "keep.txt").write_text("earlier results", encoding="utf-8")
+    commit_folder(earlier, out)
     env = {**os.environ, "PYTHONPATH": str(ROOT / "src"), "NUMBA_CACHE_DIR": str(tmp_path / "empty-cache")}
     proc = subprocess.Popen([sys.executable, "-m", "spacerobot.cli", *args, "--out", str(out)], cwd=tmp_path,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
@@ -63,7 +66,7 @@ def _check(p: subprocess.CompletedProcess, tmp_path: Path, out: Path) -> None:
     assert "internal error" not in p.stderr and "Traceback" not in p.stderr, p.stderr[-3000:]
     leftovers = sorted(x.name for x in tmp_path.iterdir() if x.name.startswith(".out."))
     assert leftovers == [], leftovers
-    assert sorted(x.name for x in out.iterdir()) == ["keep.txt", "run.json"]  # untouched
+    assert sorted(x.name for x in out.iterdir()) == [".spacerobot-files", "keep.txt", "run.json"]  # untouched
     assert (out / "run.json").read_text(encoding="utf-8") == '{"earlier": true}'
 
 
