@@ -94,3 +94,61 @@ def test_factories_presets_and_replace_name_an_unknown_keyword_too(call, words) 
     with pytest.raises(UnknownKeywordError) as info:
         call()
     assert words in str(info.value) and "\n" not in str(info.value)
+
+
+def _public_functions() -> list[tuple[str, object]]:
+    """Every public function and class-level factory of the package's namespaces, and the methods a user calls on
+    a result, a robot, a scenario, a funnel law and a funnel (the Controller interface's methods, which a user's
+    class overrides and the simulator calls with m, are left out)."""
+    from spacerobot import animation, plotting, scenarios
+    from spacerobot.model import kinematics
+
+    out: list[tuple[str, object]] = []
+    for prefix, mod in (("sr", sr), ("kinematics", kinematics), ("animation", animation), ("plotting", plotting)):
+        for name in getattr(mod, "__all__", []):
+            obj = getattr(mod, name, None)
+            if inspect.isfunction(obj):
+                out.append((f"{prefix}.{name}", obj))
+            elif inspect.isclass(obj) and not issubclass(obj, BaseException | Warning):
+                out += [(f"{prefix}.{name}.{a}", getattr(obj, a)) for a, v in vars(obj).items()
+                        if not a.startswith("_") and isinstance(v, classmethod | staticmethod)]
+    robot = sr.Robot.paper()
+    res = sr.simulate(robot, sr.PD.default(robot), q0=[0.1, 0.1, 0.1], t_final=0.01)
+    for label, obj, names in (
+            ("result", res, ("disturbance_torque", "save", "to_dataframe", "weights", "plot", "metrics")),
+            ("robot", robot, ("angular_momentum", "body_positions", "coriolis_matrix", "energy_coefficients",
+                              "forward_dynamics", "kinetic_energy", "mass_matrix", "to_dict")),
+            ("scenario", scenarios.load_shipped("pd"), ("has", "override", "to_toml", "simulate")),
+            ("mbft", sr.MBFT.paper(), ("fixed_time_bound", "gains", "internal_signals", "virtual_control",
+                                       "replace")),
+            ("funnel", sr.MBFT.paper().funnel, ("barrier", "bounds", "contains", "half_rise_time", "xi", "xi_dot"))):
+        out += [(f"{label}.{n}", getattr(obj, n)) for n in names if callable(getattr(obj, n, None))]
+    return out
+
+
+def test_every_public_function_and_method_names_an_unknown_keyword() -> None:
+    """43 public functions and factories (the kinematics, the animation, every from_dict, tune, run_campaign, ...)
+    and most methods of a result, a robot and a scenario gave Python's bare "unexpected keyword argument" where
+    simulate, plot and the constructors name it with the valid keywords (python-control's rule)."""
+    bare = []
+    for name, fn in _public_functions():
+        try:
+            fn(bogus_key=1)
+        except UnknownKeywordError as exc:
+            assert "bogus_key" in str(exc) and "\n" not in str(exc), (name, exc)
+        except TypeError as exc:
+            if "bogus_key" in str(exc):
+                bare.append(name)
+        except Exception:  # the keyword was accepted, and a later check (a missing argument) failed
+            pass
+    assert bare == []
+    assert len(_public_functions()) > 100  # the list is not empty by mistake
+
+
+def test_negative_control_an_undecorated_function_gives_the_bare_type_error() -> None:
+    def plain(x: int = 0) -> int:
+        return x
+
+    with pytest.raises(TypeError) as info:
+        plain(bogus_key=1)  # type: ignore[call-arg]
+    assert not isinstance(info.value, UnknownKeywordError)

@@ -121,6 +121,7 @@ class DeadZone(ByValue):
         return {k: getattr(self, k).tolist() for k in ("b_right", "b_left", "h_right", "h_left")}
 
     @classmethod
+    @check_call_keywords
     def from_dict(cls, d: dict[str, Any]) -> DeadZone:
         """The inverse of :meth:`to_dict`."""
         return from_table(cls, d)
@@ -167,6 +168,7 @@ class Saturation(ByValue):
         return {"lower": self.lower.tolist(), "upper": self.upper.tolist()}
 
     @classmethod
+    @check_call_keywords
     def from_dict(cls, d: dict[str, Any]) -> Saturation:
         """The inverse of :meth:`to_dict`."""
         return from_table(cls, d)
@@ -226,6 +228,7 @@ class Actuator:
                 **({"free_base": True} if self.free_base else {})}
 
     @classmethod
+    @check_call_keywords
     def from_dict(cls, d: dict[str, Any]) -> Actuator:
         """The inverse of :meth:`to_dict`."""
         return from_table(cls, d, {"dead_zone": DeadZone.from_dict, "saturation": Saturation.from_dict})

@@ -37,6 +37,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import numpy as np
 
 from ._files import FILE_LIST, current_umask, output_folders_holding, record_written, written_here
+from ._validate import check_call_keywords
 from .control.base import controller_label
 from .errors import ConfigError
 from .model import Robot
@@ -88,6 +89,7 @@ def default_base_width(robot: Robot) -> float:
     return 0.7 * float(robot.lengths[0])
 
 
+@check_call_keywords
 def frame_geometry(robot: Robot, q: Any, base_width: float | None = None) -> FrameGeometry:
     """The drawn geometry for configuration(s) ``q`` (..., n+1) [rad], from :meth:`Robot.body_positions`.
 
@@ -111,6 +113,7 @@ def _axis(q: Any) -> np.ndarray:
     return np.stack([np.cos(q0), np.sin(q0)], axis=-1)
 
 
+@check_call_keywords
 def frame_times(t_start: float, t_end: float, fps: float, speed: float) -> np.ndarray:
     """``t_k = t_start + k * speed / fps`` [s] for every k with ``t_k <= t_end`` (1e-9 frame of slack)."""
     step = speed / fps
@@ -118,6 +121,7 @@ def frame_times(t_start: float, t_end: float, fps: float, speed: float) -> np.nd
     return t_start + step * np.arange(max(count, 1))
 
 
+@check_call_keywords
 def interpolate(t_rec: np.ndarray, x: np.ndarray, dx: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Cubic Hermite interpolation of records ``x`` (N, m) with derivatives ``dx`` at times ``t`` (K,).
 
@@ -592,6 +596,7 @@ def _write_gif(renderer: FrameRenderer, path: str, colors: int,
                           ".mp4") from None
 
 
+@check_call_keywords
 def animate(result: SimulationResult, path: str | os.PathLike[str], fps: float = 30.0, speed: float = 1.0,
             trail: bool | float = True, ghost: bool = False, errors_inset: bool = False, *,
             robot: Robot | None = None, size: Sequence[float] | None = None, dpi: float = 100.0,
@@ -694,6 +699,7 @@ def _list_in_output_folder(p: Path) -> None:
 # -- stroboscopic figure -------------------------------------------------------------------------------------
 
 
+@check_call_keywords
 def stroboscope(result: SimulationResult, times: Sequence[float] | None = None, *, count: int = 8,
                 robot: Robot | None = None, ax: Axes | None = None, path: bool = True,
                 base_width: float | None = None, title: str | None = None,

@@ -202,6 +202,7 @@ class Disturbance(ByValue):
         return d
 
     @classmethod
+    @check_call_keywords
     def from_dict(cls, d: dict[str, Any]) -> Disturbance:
         kw = {k: v for k, v in d.items() if k != "kind"}
         kind = d.get("kind", "sum_of_sines")
@@ -262,6 +263,7 @@ class MeasurementNoise(ByValue):
                 "resolution": self.resolution.tolist(), "seed": self.seed}
 
     @classmethod
+    @check_call_keywords
     def from_dict(cls, d: dict[str, Any]) -> MeasurementNoise:
         """The inverse of :meth:`to_dict`."""
         return from_table(cls, d)
@@ -325,6 +327,7 @@ class Environment(ByValue):
                 "noise": None if self.noise is None else self.noise.to_dict(), "delay_samples": int(self.delay_samples)}
 
     @classmethod
+    @check_call_keywords
     def from_dict(cls, d: dict[str, Any]) -> Environment:
         """The inverse of :meth:`to_dict` (as a result's ``meta["environment"]`` records it)."""
         return from_table(cls, d, {"disturbance": Disturbance.from_dict, "noise": MeasurementNoise.from_dict})

@@ -59,6 +59,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from ._files import atomic_write
+from ._validate import check_call_keywords
 from .errors import ConfigError
 from .result import SimulationResult
 
@@ -196,6 +197,7 @@ class RunMetrics:
         return d
 
     @classmethod
+    @check_call_keywords
     def from_dict(cls, d: dict[str, Any]) -> RunMetrics:
         """Inverse of :meth:`to_dict`."""
         def f(x: Any) -> float:

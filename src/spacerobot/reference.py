@@ -70,6 +70,7 @@ class Reference(ByValue):
         return out
 
     @classmethod
+    @check_call_keywords
     def from_dict(cls, d: dict[str, Any]) -> Reference:
         """The inverse of :meth:`to_dict` (its ``"type"`` aside): the entries as keyword arguments. A class whose
         constructor does not take its fields by name needs its own ``to_dict`` and ``from_dict``."""

@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ._files import atomic_write
+from ._validate import check_call_keywords
 from .errors import ConfigError
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -155,6 +156,7 @@ class SimulationResult:
 
         return Funnel.from_dict(d)
 
+    @check_call_keywords
     def disturbance_torque(self) -> np.ndarray:
         """The external disturbance d(t) at the record times, (N, m) [N m]; zeros if the run had none.
 
@@ -172,6 +174,7 @@ class SimulationResult:
             return np.zeros_like(self.tau)
         return Disturbance.from_dict(d).evaluate(self.t, self.n_dof)
 
+    @check_call_keywords
     def weights(self) -> np.ndarray | None:
         """The controller state as NN weights, shape (N, n_nodes, m) [N m], or None if the run has no weights.
 
@@ -208,6 +211,7 @@ class SimulationResult:
                 f"t=[{self.t[0]:.3g}, {self.t[-1]:.3g}] s, {self.t.shape[0]} records)")
 
     # -- tables ----------------------------------------------------------------------------------------
+    @check_call_keywords
     def to_dataframe(self) -> pd.DataFrame:
         """One row per record time; columns ``q_base``, ``dq_joint1``, ``e_base``, ``v_...``, ``tau_...``, ``z..``."""
         import pandas as pd
@@ -218,6 +222,7 @@ class SimulationResult:
         return df
 
     # -- files -----------------------------------------------------------------------------------------
+    @check_call_keywords
     def save(self, path: str | os.PathLike[str]) -> Path:
         """Write every array and the metadata to ``path`` (.npz), losslessly, compressed and atomically.
 
@@ -253,6 +258,7 @@ class SimulationResult:
         return p
 
     @classmethod
+    @check_call_keywords
     def load(cls, path: str | os.PathLike[str]) -> SimulationResult:
         """Read a file written by :meth:`save` (compressed, or uncompressed as written before 0.2).
 

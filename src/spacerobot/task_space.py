@@ -37,7 +37,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from ._equality import ByValue
-from ._validate import ArrayLike, check_keywords, frozen, number_check, positive_scalar
+from ._validate import ArrayLike, check_call_keywords, check_keywords, frozen, number_check, positive_scalar
 from .errors import ConfigError
 from .model import Robot
 from .model.inverse_kinematics import FAIL_NEWTON, FAIL_SINGULAR, newton_into, solve_nodes
@@ -263,11 +263,13 @@ class AttitudeProfile(ByValue):
         object.__setattr__(self, "t_end", t1)
 
     @classmethod
+    @check_call_keywords
     def hold(cls, angle: float = 0.0) -> AttitudeProfile:
         """The base attitude held at ``angle`` [rad]."""
         return cls(angle, angle)
 
     @classmethod
+    @check_call_keywords
     def quintic(cls, start: float, goal: float, t_end: float, t_start: float = 0.0) -> AttitudeProfile:
         """A rest-to-rest turn of the base from ``start`` to ``goal`` [rad] between ``t_start`` and ``t_end`` [s]."""
         return cls(start, goal, t_end=t_end, t_start=t_start)
@@ -294,6 +296,7 @@ class AttitudeProfile(ByValue):
                 "t_end": self.t_end}
 
     @classmethod
+    @check_call_keywords
     def from_dict(cls, d: Any) -> AttitudeProfile:
         """From ``{"kind": "hold", "angle": ..}`` or ``{"kind": "quintic", "start", "goal", "t_end", "t_start"}``."""
         if isinstance(d, int | float) and not isinstance(d, bool):
@@ -480,6 +483,7 @@ class TaskSpaceReference(Reference):
         return cls(robot, WaypointPath(points, times), base_attitude, **kw)
 
     @classmethod
+    @check_call_keywords
     def from_dict(cls, robot: Robot, d: dict[str, Any]) -> TaskSpaceReference:
         """From :meth:`to_dict` (the ``type`` key is optional) and the robot."""
         args = {k: v for k, v in d.items() if k != "type"}

@@ -42,6 +42,7 @@ import pandas as pd
 
 from .._compile_ahead import compile_ahead
 from .._manifest import job_lock
+from .._validate import check_call_keywords
 from ..errors import ConfigError, warm_up_run
 from ..scenarios import Scenario, from_dict
 from ..sim.simulate import compile_units
@@ -234,6 +235,7 @@ def compile_once(base: Scenario) -> float:
     return time.perf_counter() - t0
 
 
+@check_call_keywords
 def run_campaign(
     spec: CampaignSpec | str | os.PathLike[str],
     out: str | os.PathLike[str],

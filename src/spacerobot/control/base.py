@@ -38,7 +38,7 @@ import numpy as np
 from numba import types
 
 from .._equality import ByValue, generic_to_dict_for_users
-from .._validate import ArrayLike, did_you_mean, from_table, gain, import_class, number_check
+from .._validate import ArrayLike, check_call_keywords, did_you_mean, from_table, gain, import_class, number_check
 from ..errors import ConfigError, UnknownKeywordError
 
 if typing.TYPE_CHECKING:
@@ -181,6 +181,7 @@ class Controller(ByValue):
         return {"derived": derived} if derived else {}
 
     @classmethod
+    @check_call_keywords
     def from_dict(cls, d: dict[str, Any]) -> Self:
         """Rebuild from :meth:`to_dict`: the entries as keyword arguments, with a table (dict) given for a field
         annotated as a configuration class (Robot, Funnel, DeadZone, RBFNetwork, ...) turned into that object by
@@ -285,6 +286,7 @@ def builtin_names() -> list[str]:
     return sorted(n for n, c in _REGISTRY.items() if c.__module__.startswith("spacerobot."))
 
 
+@check_call_keywords
 def controller_from_dict(d: dict[str, Any]) -> Controller:
     """Rebuild any controller from its ``to_dict()`` (dispatching on ``"type"``, see :func:`controller_class`)."""
     if not isinstance(d, dict) or not isinstance(d.get("type"), str):
@@ -309,6 +311,7 @@ class NetworkWeights:
         return za.reshape(*za.shape[:-1], self.network.n_nodes, m)
 
 
+@check_call_keywords
 def per_joint(name: str, a: np.ndarray, m: int) -> np.ndarray:
     """A gain vector for m coordinates: one entry broadcast to all m, or exactly m entries (a ConfigError naming
     the parameter and both lengths otherwise). Public as ``spacerobot.per_joint``: a user's
@@ -320,6 +323,7 @@ def per_joint(name: str, a: np.ndarray, m: int) -> np.ndarray:
     return np.asarray(a, dtype=np.float64)
 
 
+@check_call_keywords
 def validate_gain(name: str, value: ArrayLike, *, allow_zero: bool = False) -> np.ndarray:
     """A diagonal gain, validated: a number, a per-joint list or a diagonal matrix -> a read-only vector.
 

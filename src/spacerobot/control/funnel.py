@@ -364,6 +364,7 @@ class Funnel(ByValue):
                 for v in (getattr(self, k),)}
 
     @classmethod
+    @check_call_keywords
     def from_dict(cls, d: dict[str, Any]) -> Funnel:
         unknown = set(d) - set(_FIELDS)
         if unknown:
@@ -380,6 +381,7 @@ class Funnel(ByValue):
     def _squeeze(self, a: np.ndarray, m: int | None) -> np.ndarray:
         return a[:, 0] if (m is None and self.size == 1) else a
 
+    @check_call_keywords
     def xi(self, t: ArrayLike, m: int | None = None) -> np.ndarray:
         """xi(t) [-]: shape (len(t),) for a scalar funnel, else (len(t), m)."""
         ts = self._times(t)
@@ -388,6 +390,7 @@ class Funnel(ByValue):
         _switching_many(self.pack(k), ts, xi, dxi)
         return self._squeeze(xi, m)
 
+    @check_call_keywords
     def xi_dot(self, t: ArrayLike, m: int | None = None) -> np.ndarray:
         """d xi/dt [1/s], shaped like :meth:`xi`."""
         ts = self._times(t)
@@ -396,6 +399,7 @@ class Funnel(ByValue):
         _switching_many(self.pack(k), ts, xi, dxi)
         return self._squeeze(dxi, m)
 
+    @check_call_keywords
     def bounds(self, t: ArrayLike, m: int | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(Y_l(t), Y_u(t)) [rad], each of shape (len(t),) for a scalar funnel, else (len(t), m)."""
         ts = self._times(t)[:, None]
@@ -406,6 +410,7 @@ class Funnel(ByValue):
         up = p[:, 5] + p[:, 6] * s
         return self._squeeze(lo, m), self._squeeze(up, m)
 
+    @check_call_keywords
     def contains(self, t: ArrayLike, e: ArrayLike) -> np.ndarray:
         """Boolean array, True where ``-Y_l(t) < e < Y_u(t)``; e has shape (len(t), m) (or (len(t),)).
 
@@ -419,6 +424,7 @@ class Funnel(ByValue):
             lo, up = lo[:, 0], up[:, 0]
         return (ea > -lo) & (ea < up)
 
+    @check_call_keywords
     def barrier(self, t: ArrayLike, e: ArrayLike) -> BarrierValues:
         """Barrier quantities at each (t_k, e_k); ``e`` has shape (len(t), m)."""
         ts = self._times(t)
@@ -429,6 +435,7 @@ class Funnel(ByValue):
         _barrier_many(self.pack(E.shape[1]), ts, E, out)
         return BarrierValues(*(out[:, :, j] for j in range(10)))
 
+    @check_call_keywords
     def half_rise_time(self) -> np.ndarray:
         """t at which xi = 1/2 [s]: Ts (1 - (2/pi) atan(sigma (2 ln 2)^(1/(2n))))."""
         n, Ts, sg = self._arr("order"), self._arr("Ts"), self._arr("sigma")

@@ -25,7 +25,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from .._jit import kernel
-from .._validate import ArrayLike, number_check
+from .._validate import ArrayLike, check_call_keywords, number_check
 from ..errors import ConfigError
 from ..model import Robot
 from .base import Layout, per_joint, validate_gain
@@ -255,6 +255,7 @@ class FunnelLaw:
             except ConfigError as exc:
                 raise ConfigError(f"{exc}{self._sizing_hint}") from None
 
+    @check_call_keywords
     def gains(self, m: int) -> tuple[np.ndarray, ...]:
         """The parameters named by ``gain_names`` (K1, K2, K3, K4, ...) as per-joint vectors of length m."""
         return tuple(per_joint(n, getattr(self, n), m) for n in self.gain_names)
@@ -265,6 +266,7 @@ class FunnelLaw:
         return funnel_law_parts(m, self.funnel, K1, K2, K3, K4, self.c_eta, self.c_e2)
 
     # -- analysis -------------------------------------------------------------------------------------
+    @check_call_keywords
     def virtual_control(self, t: Any, e1: Any, de1: Any, dqd: Any, ddqd: Any) -> dict[str, np.ndarray]:
         """alpha, alpha_dot, eta, rho, g, xi at samples (t (K,), others (K, m)), as the compiled law sees them."""
         e1a = np.atleast_2d(np.asarray(e1, dtype=np.float64))
@@ -275,6 +277,7 @@ class FunnelLaw:
         return funnel_signals(self.funnel, K1, K2, self.c_eta, t, e1a, np.asarray(de1) + dqda,
                               np.zeros_like(e1a), dqda, ddqd)
 
+    @check_call_keywords
     def internal_signals(self, res: Any, plant: Robot | None = None) -> dict[str, np.ndarray]:
         """From a SimulationResult: alpha, alpha_dot, eta, rho, g, xi, e2 and the Lyapunov functions
         ``V1 = eta.eta/2`` and ``V2 = V1 + e2' D e2/2``, with D the inertia matrix of ``plant``, the Robot that

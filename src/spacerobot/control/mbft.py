@@ -25,7 +25,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from .._jit import kernel
-from .._validate import check_keywords
+from .._validate import check_call_keywords, check_keywords
 from ..actuators import Actuator, DeadZone, dead_zone_inverse_scalar
 from ..errors import ConfigError
 from ..model import Robot
@@ -149,6 +149,7 @@ class MBFT(FunnelLaw, Controller):
 
 
     # -- analysis (virtual_control and internal_signals: control/funnel_law.py) --------------------------
+    @check_call_keywords
     def fixed_time_bound(self, plant: Robot | None = None) -> FixedTimeBound:
         """Theorem 1's settling-time bound, corrected (control/bounds.py), for the plant ``plant`` (required: the
         theorem assumes an exact model, so pass ``self.nominal`` for that case)."""

@@ -25,7 +25,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from .._jit import kernel
-from .._validate import ArrayLike, check_keywords, positive
+from .._validate import ArrayLike, check_call_keywords, check_keywords, positive
 from ..errors import ConfigError
 from ..model import Robot
 from . import gains
@@ -147,6 +147,7 @@ class NNFT(NetworkWeights, FunnelLaw, Controller):
 
 
     # -- analysis (virtual_control: control/funnel_law.py) -----------------------------------------------
+    @check_call_keywords
     def fixed_time_bound(self, plant: Robot | None = None, **assumptions: float) -> FixedTimeBound:
         """Theorem 2's bound, corrected (control/bounds.py), for the plant ``plant`` (required).
 

@@ -159,6 +159,7 @@ class RBFNetwork(ByValue):
         }
 
     @classmethod
+    @check_call_keywords
     def from_dict(cls, d: dict[str, Any]) -> RBFNetwork:
         unknown = set(d) - {"centres", "width", "n_nodes", "inputs"}
         if unknown:

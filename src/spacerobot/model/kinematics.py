@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._jit import kernel
-from .._validate import ArrayLike, float_array
+from .._validate import ArrayLike, check_call_keywords, float_array
 from ..errors import ConfigError
 from . import kernels
 from .robot import Robot
@@ -173,6 +173,7 @@ def _generalized_traj(rp: np.ndarray, c: np.ndarray, Q: np.ndarray, Jstar: np.nd
 # -- Python interface ------------------------------------------------------------------------------------------
 
 
+@check_call_keywords
 def end_effector_levers(robot: Robot) -> np.ndarray:
     """The constant levers ``c_j`` [m] (length n+1) such that the end effector is ``p = sum_j c_j e_j``."""
     _check_robot(robot)
@@ -182,6 +183,7 @@ def end_effector_levers(robot: Robot) -> np.ndarray:
     return c
 
 
+@check_call_keywords
 def end_effector_position(robot: Robot, q: ArrayLike) -> np.ndarray:
     """End-effector position relative to the system CoM [m], shape (..., 2) for q of shape (..., n+1) [rad]."""
     c, (Q,), lead = _prepare(robot, q=q)
@@ -190,6 +192,7 @@ def end_effector_position(robot: Robot, q: ArrayLike) -> np.ndarray:
     return P.reshape(*lead, 2)
 
 
+@check_call_keywords
 def end_effector_velocity(robot: Robot, q: ArrayLike, dq: ArrayLike) -> np.ndarray:
     """End-effector velocity ``v = J(q) dq`` [m/s], shape (..., 2); q [rad], dq [rad/s] of shape (..., n+1)."""
     c, (Q, dQ), lead = _prepare(robot, q=q, dq=dq)
@@ -198,6 +201,7 @@ def end_effector_velocity(robot: Robot, q: ArrayLike, dq: ArrayLike) -> np.ndarr
     return V.reshape(*lead, 2)
 
 
+@check_call_keywords
 def end_effector_acceleration(robot: Robot, q: ArrayLike, dq: ArrayLike, ddq: ArrayLike) -> np.ndarray:
     """End-effector acceleration ``a = J ddq + Jdot dq`` [m/s^2], shape (..., 2); ddq [rad/s^2]."""
     c, (Q, dQ, ddQ), lead = _prepare(robot, q=q, dq=dq, ddq=ddq)
@@ -206,6 +210,7 @@ def end_effector_acceleration(robot: Robot, q: ArrayLike, dq: ArrayLike, ddq: Ar
     return A.reshape(*lead, 2)
 
 
+@check_call_keywords
 def jacobian(robot: Robot, q: ArrayLike) -> np.ndarray:
     """Barycentric Jacobian ``J(q) = dp_ee/dq`` [m/rad], shape (..., 2, n+1); column 0 is the base attitude's."""
     c, (Q,), lead = _prepare(robot, q=q)
@@ -214,6 +219,7 @@ def jacobian(robot: Robot, q: ArrayLike) -> np.ndarray:
     return Js.reshape(*lead, 2, c.shape[0])
 
 
+@check_call_keywords
 def jacobian_dot(robot: Robot, q: ArrayLike, dq: ArrayLike) -> np.ndarray:
     """Time derivative ``Jdot(q, dq)`` of the barycentric Jacobian [m/(rad s)], shape (..., 2, n+1)."""
     c, (Q, dQ), lead = _prepare(robot, q=q, dq=dq)
@@ -222,6 +228,7 @@ def jacobian_dot(robot: Robot, q: ArrayLike, dq: ArrayLike) -> np.ndarray:
     return Jds.reshape(*lead, 2, c.shape[0])
 
 
+@check_call_keywords
 def generalized_jacobian(robot: Robot, q: ArrayLike) -> np.ndarray:
     """Generalised Jacobian ``J* = J_m - J_b H_bb^-1 H_bm`` of the free-floating robot [m/rad], shape (..., 2, n).
 
@@ -232,11 +239,13 @@ def generalized_jacobian(robot: Robot, q: ArrayLike) -> np.ndarray:
     return _generalized(robot, q)[0]
 
 
+@check_call_keywords
 def base_attitude_jacobian(robot: Robot, q: ArrayLike) -> np.ndarray:
     """``-H_bb^-1 H_bm`` [rad/rad], shape (..., n): the base's rate per joint rate at zero angular momentum."""
     return _generalized(robot, q)[1]
 
 
+@check_call_keywords
 def free_floating_base_rate(robot: Robot, q: ArrayLike, dq_joints: ArrayLike,
                             angular_momentum: float = 0.0) -> np.ndarray:
     """Base attitude rate ``dq_0 = (L - H_bm dq_m) / H_bb`` [rad/s] of the free-floating robot, shape (...).
@@ -256,6 +265,7 @@ def free_floating_base_rate(robot: Robot, q: ArrayLike, dq_joints: ArrayLike,
     return L / Hbb + np.einsum("...i,...i->...", Jb, dqm)
 
 
+@check_call_keywords
 def free_floating_base_attitude(robot: Robot, q_joints: ArrayLike, base0: float = 0.0, *,
                                 angular_momentum: float = 0.0, t: ArrayLike | None = None) -> np.ndarray:
     """Base attitude [rad] along a joint path of the free-floating robot, shape (K,).

@@ -130,6 +130,7 @@ class Robot:
         params.update(changes)
         return Robot(**params)
 
+    @check_call_keywords
     def to_dict(self) -> dict[str, list[float]]:
         """The constructor's arguments as plain lists (round-trips through ``Robot(**d)``)."""
         return {
@@ -140,6 +141,7 @@ class Robot:
         }
 
     @classmethod
+    @check_call_keywords
     def from_dict(cls, d: dict[str, Any]) -> Robot:
         """The inverse of :meth:`to_dict` (a one-line ConfigError for a missing or unknown key)."""
         return from_table(cls, d)
@@ -185,6 +187,7 @@ class Robot:
         """Read-only float64 array consumed by the compiled kernels: ``[m, P (m*m), J (m)]``."""
         return self._packed
 
+    @check_call_keywords
     def energy_coefficients(self) -> np.ndarray:
         """E1..E6 of the paper's Appendix A (n = 2 only) [kg m^2], with the corrected E1..E3 parentheses."""
         if self.n_links != 2:
@@ -202,6 +205,7 @@ class Robot:
     def _state(self, name: str, x: ArrayLike) -> np.ndarray:
         return np.ascontiguousarray(vector(name, x, self.n_dof, broadcast=False))
 
+    @check_call_keywords
     def mass_matrix(self, q: ArrayLike, *, compiled: bool = True) -> np.ndarray:
         """D(q) [kg m^2], symmetric positive definite, (n+1) x (n+1).
 
@@ -215,12 +219,14 @@ class Robot:
         fn(self._packed, self._state("q", q), D)
         return D
 
+    @check_call_keywords
     def coriolis_matrix(self, q: ArrayLike, dq: ArrayLike) -> np.ndarray:
         """Christoffel C(q, dq) [kg m^2/s]; ``Ddot - 2C`` is skew-symmetric."""
         C = np.empty((self.n_dof, self.n_dof))
         kernels.coriolis_matrix_into(self._packed, self._state("q", q), self._state("dq", dq), C)
         return C
 
+    @check_call_keywords
     def forward_dynamics(self, q: ArrayLike, dq: ArrayLike, tau: ArrayLike) -> np.ndarray:
         """ddq [rad/s^2] solving ``D(q) ddq + C(q, dq) dq = tau`` (tau [N m], base torque first)."""
         ddq = np.empty(self.n_dof)
@@ -232,15 +238,18 @@ class Robot:
             raise ConfigError("mass matrix is not positive definite at this configuration")
         return ddq
 
+    @check_call_keywords
     def kinetic_energy(self, q: ArrayLike, dq: ArrayLike) -> float:
         """T = 1/2 dq' D(q) dq [J]."""
         work = np.empty((self.n_dof, self.n_dof))
         return float(kernels.kinetic_energy(self._packed, self._state("q", q), self._state("dq", dq), work))
 
+    @check_call_keywords
     def angular_momentum(self, q: ArrayLike, dq: ArrayLike) -> float:
         """Total angular momentum about the system CoM [kg m^2/s]; equals ``(D dq)_0`` since q_0 is cyclic."""
         return float((self.mass_matrix(q) @ self._state("dq", dq))[0])
 
+    @check_call_keywords
     def body_positions(self, q: ArrayLike) -> BodyPositions:
         """Each body's CoM, each joint and the end effector relative to the fixed system CoM [m].
 

@@ -20,6 +20,7 @@ from pydantic import ValidationError
 
 from .._frozen import KeepsParsedFiles
 from .._toml_files import parse_toml, read_text
+from .._validate import check_call_keywords
 from ..control.base import Controller
 from ..environment import Environment
 from ..errors import ConfigError
@@ -94,6 +95,7 @@ class Scenario(KeepsParsedFiles):
         meta = {**kw.pop("meta", {}), "scenario": scenario}  # in the result from the start: results are frozen
         return simulate(self.robot, self.controller, self.reference, meta=meta, **kw)
 
+    @check_call_keywords
     def override(self, changes: Mapping[str, Any]) -> Scenario:
         """A new, re-validated scenario with some values changed, e.g. ``{"solver.t_final": 3.0}``.
 
@@ -110,6 +112,7 @@ class Scenario(KeepsParsedFiles):
                 raise ConfigError(f"{self.name}: cannot override {key}: {exc}") from None
         return from_dict(raw, source=self.source)
 
+    @check_call_keywords
     def has(self, key: str) -> bool:
         """True if this scenario has the value at ``key`` (a path as for :meth:`override`)."""
         try:
@@ -118,6 +121,7 @@ class Scenario(KeepsParsedFiles):
             return False
         return True
 
+    @check_call_keywords
     def to_toml(self) -> str:
         """The scenario as TOML text (the same data as the file, comments not kept); loads back identically."""
         return dumps_toml(self.raw)

@@ -14,7 +14,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from .._validate import check_keywords, did_you_mean, from_table, positive_int, positive_scalar
+from .._validate import check_call_keywords, check_keywords, did_you_mean, from_table, positive_int, positive_scalar
 from ..errors import ConfigError, UnknownKeywordError
 
 METHODS = ("rk4", "dopri5")
@@ -102,6 +102,7 @@ class SolverOptions:
         set_(self, "dt_min", positive_scalar("dt_min", dt_min))
 
     @classmethod
+    @check_call_keywords
     def names(cls) -> tuple[str, ...]:
         """The keyword names (the same in simulate())."""
         return tuple(f.name for f in dataclasses.fields(cls))
@@ -118,6 +119,7 @@ class SolverOptions:
         return cls(**kw)
 
     @classmethod
+    @check_call_keywords
     def from_dict(cls, d: dict[str, Any]) -> SolverOptions:
         """The inverse of :meth:`to_dict` (its keys; a one-line ConfigError for an unknown one)."""
         return from_table(cls, d)

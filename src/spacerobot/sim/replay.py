@@ -13,7 +13,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from .._validate import import_class
+from .._validate import check_call_keywords, import_class
 from ..actuators import Actuator
 from ..control.base import controller_from_dict
 from ..environment import Environment
@@ -29,6 +29,7 @@ _REFERENCES: dict[str, type[Reference]] = {"sum_of_sines": SumOfSines, "quintic"
                                            "quintic_hermite": QuinticHermite}
 
 
+@check_call_keywords
 def reference_from_dict(d: Mapping[str, Any], robot: Robot | None = None) -> Reference:
     """A reference from its ``to_dict()``, by its ``type``; a task-space reference is solved for ``robot``."""
     if not isinstance(d, Mapping) or not isinstance(d.get("type"), str):
@@ -54,6 +55,7 @@ def reference_from_dict(d: Mapping[str, Any], robot: Robot | None = None) -> Ref
         raise ConfigError(f"reference ({kind}): {exc}") from None
 
 
+@check_call_keywords
 def replay_inputs(result: Any) -> dict[str, Any]:
     """The keyword arguments of :func:`~spacerobot.simulate` that made ``result`` (a SimulationResult, also one
     loaded from a file), rebuilt from its ``meta``: ``robot``, ``controller``, ``reference``, ``actuator``,

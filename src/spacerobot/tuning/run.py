@@ -27,6 +27,7 @@ import numpy as np
 import pandas as pd
 
 from .._manifest import job_lock
+from .._validate import check_call_keywords
 from ..campaigns.engines import scheduler_address
 from ..campaigns.variants import VariantPool
 from ..errors import ConfigError
@@ -161,6 +162,7 @@ def _record_stop(out_dir: Path, exc: BaseException, where: str, started: str, sp
                                     "executor": executor, "method": method, "outcome": what + where})
 
 
+@check_call_keywords
 def tune(spec: TuneSpec | str | os.PathLike[str], out: str | os.PathLike[str], *, budget: int | None = None,
          workers: int | None = None, scheduler: str | None = None, executor: Executor | None = None,
          progress: Progress | None = None, report: bool = True, connect_timeout: float = 10.0) -> TuneResult:
