@@ -250,6 +250,44 @@ def test_workers_that_cannot_import_the_users_module_fail_the_chunk_not_the_draw
     assert res.chunks_run == 2 and res.table["status"].tolist() == ["ok"] * 4
 
 
+def test_workers_that_run_other_code_fail_the_chunk(tmp_path, monkeypatch) -> None:
+    """A worker that imported the user's module before it was edited (a Dask worker kept from the last campaign;
+    here a spawned process reused), or that runs another spacerobot, gave its old law's rows without a word, and
+    the folder recorded the new module's fingerprint. The worker now compares its code with the parent's and the
+    chunk fails in one line. Negative controls: the same pool before the edit, and fresh workers after it."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    from spacerobot import campaigns
+    from spacerobot._user_code import PACKAGE_KEY, running_code
+    from spacerobot.campaigns.run import WorkerSetupError, require_same_code
+
+    home = _user_folder(tmp_path)
+    # a module name of this test's own: other tests import my_controllers from their folders into this process
+    (home / "my_controllers.py").rename(home / "my_stale_controllers.py")
+    ct = home / "ct.toml"
+    ct.write_text(ct.read_text(encoding="utf-8").replace("my_controllers:", "my_stale_controllers:"), encoding="utf-8")
+    monkeypatch.syspath_prepend(str(home))
+    spawn = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(1, mp_context=spawn) as kept:
+        first = campaigns.run_campaign(home / "camp.toml", tmp_path / "before", executor=kept, report=False)
+        assert first.table["status"].tolist() == ["ok"] * 4  # the same code on both sides: runs
+        module = home / "my_stale_controllers.py"
+        module.write_text(module.read_text(encoding="utf-8") + "\n# edited after the workers imported it\n",
+                          encoding="utf-8")
+        with pytest.raises(sr.ConfigError) as info:
+            campaigns.run_campaign(home / "camp.toml", tmp_path / "after", executor=kept, report=False)
+        msg = str(info.value)
+        assert "\n" not in msg and "runs other code than this process: its my_stale_controllers.py differs" in msg, msg
+        assert not list((tmp_path / "after" / "runs").glob("*.parquet"))
+    res = campaigns.run_campaign(home / "camp.toml", tmp_path / "after", workers=1, report=False)  # fresh workers
+    assert res.chunks_run == 2
+    sc = campaigns.campaign_spec(tmp_path / "after").base
+    require_same_code(running_code(sc))  # this process against itself
+    with pytest.raises(WorkerSetupError, match="its spacerobot differs"):
+        require_same_code({**running_code(sc), PACKAGE_KEY: "0" * 64})
+
+
 def _builtin_controller_classes() -> list[type[Controller]]:
     """Every Controller subclass defined in a module of spacerobot.control (found by walking the package, not
     from any list the package keeps)."""

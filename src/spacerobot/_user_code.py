@@ -11,6 +11,7 @@ package's own modules are covered by its version.
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
 import inspect
 import os
@@ -20,7 +21,8 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-__all__ = ["changed_code", "scenario_code", "user_code"]
+__all__ = ["PACKAGE_KEY", "changed_code", "code_differences", "package_digest", "running_code", "scenario_code",
+           "user_code"]
 
 _PACKAGE = __name__.split(".")[0]
 
@@ -124,3 +126,53 @@ def scenario_code(scenario: Any) -> dict[str, str]:
 def changed_code(recorded: Mapping[str, str], now: Mapping[str, str]) -> list[str]:
     """The modules whose recorded fingerprint differs from ``now`` (added or removed ones included)."""
     return sorted(m for m in set(recorded) | set(now) if recorded.get(m) != now.get(m))
+
+
+#: the key of the package's own source digest in :func:`running_code`
+PACKAGE_KEY = f"{_PACKAGE} (its source files)"
+
+
+@functools.lru_cache(maxsize=1)
+def package_digest() -> str:
+    """sha256 over the package's own source files (their paths and contents, in sorted order): two processes with
+    the same digest run the same spacerobot, whatever their version strings say. Computed once per process."""
+    root = Path(__file__).resolve().parent
+    h = hashlib.sha256()
+    for path in sorted(root.rglob("*.py")):
+        h.update(str(path.relative_to(root)).encode())
+        h.update(b"\0")
+        h.update(path.read_bytes())
+    return h.hexdigest()
+
+
+def running_code(scenario: Any) -> dict[str, str]:
+    """What a worker must run to give this process's rows for ``scenario``: :func:`scenario_code` (the user's
+    modules) and the package's :func:`package_digest`."""
+    return {**scenario_code(scenario), PACKAGE_KEY: package_digest()}
+
+
+@functools.cache
+def _digest_when_first_seen(module: str) -> str:
+    """:func:`_digest` of a module the first time this process checks it (a worker: right after importing it), kept:
+    a file edited later is not what the process runs, which stays the code it imported."""
+    return _digest(module)
+
+
+def code_differences(expected: Mapping[str, str]) -> list[str]:
+    """In a worker: the entries of ``expected`` (:func:`running_code` of the parent) that this process's code does
+    not match, as short phrases ("its my_controllers.py differs", "its spacerobot differs"); [] if none."""
+    import importlib
+
+    out = []
+    for module, digest in expected.items():
+        if module == PACKAGE_KEY:
+            if package_digest() != digest:
+                out.append(f"its {_PACKAGE} differs (another version or edited source)")
+            continue
+        if module not in sys.modules:
+            with contextlib.suppress(Exception):  # cannot import: require_controller_types says so already
+                importlib.import_module(module)
+        if _digest_when_first_seen(module) != digest:
+            name = Path(getattr(sys.modules.get(module), "__file__", None) or module).name
+            out.append(f"its {name} differs")
+    return out

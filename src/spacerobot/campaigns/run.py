@@ -31,9 +31,9 @@ import contextlib
 import math
 import os
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import Executor, Future, as_completed
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -42,6 +42,7 @@ import pandas as pd
 
 from .._compile_ahead import compile_ahead
 from .._manifest import job_lock
+from .._user_code import running_code
 from .._validate import check_call_keywords
 from ..errors import ConfigError, warm_up_run
 from ..scenarios import Scenario, from_dict
@@ -85,6 +86,21 @@ def require_controller_types(types: Sequence[str]) -> None:
                                    "the module where they run, or put its folder on their PYTHONPATH)") from None
 
 
+def require_same_code(expected: Mapping[str, str]) -> None:
+    """In a worker: raise :class:`WorkerSetupError` if this process runs other code than the parent that validated
+    the task (``expected``: its :func:`~spacerobot._user_code.running_code`): a Dask worker started before the
+    package or the user's module changed, or from another install, would silently give another law's rows."""
+    from .._user_code import code_differences
+
+    differs = code_differences(expected)
+    if differs:
+        import socket
+
+        raise WorkerSetupError(f"a worker on {socket.gethostname()} (pid {os.getpid()}) runs other code than this "
+                               f"process: {'; '.join(differs)}; restart the workers with this process's code (your "
+                               "own module: the same file on their PYTHONPATH, or Client.upload_file)")
+
+
 def table_columns(spec_columns: Sequence[str], n_dof: int) -> list[str]:
     """The table's columns in order: run id, the draws, the run-level fields, success, the metrics."""
     return ["run_id", *spec_columns, "status", "status_time", "success", "message", "n_steps", "n_rejected",
@@ -108,6 +124,7 @@ class ChunkTask:
     widths: tuple[int, ...] = ()  #: each variable's columns (default: the coordinates; z: the state size)
     stride: int = 1
     n_records: int = 0  #: stored records per run (``ceil(records / stride)``)
+    code: Mapping[str, str] = field(default_factory=dict)  #: the parent's running_code (checked by the worker)
 
 
 def evaluate_raws(raws: Sequence[dict[str, Any]], sources: Sequence[str] | None = None, **kw: Any
@@ -149,6 +166,7 @@ def run_chunk(task: ChunkTask) -> tuple[pd.DataFrame, dict[str, np.ndarray] | No
     """
     set_numba_threads(task.numba_threads)
     require_controller_types([str(task.base_raw["controller"]["type"])])  # the draws change numbers only
+    require_same_code(task.code)
     names = [c.name for c in task.columns]
     raws = [variant_raw(task.base_raw, task.columns, row, task.campaign, int(rid))
             for rid, row in zip(task.run_ids, task.draws, strict=True)]
@@ -339,6 +357,7 @@ def _run_chunks(sp: CampaignSpec, out_dir: Path, eng: Any, todo: Sequence[int], 
         traj_vars, stride = sp.trajectories or ((), 1)
         n_traj = store.trajectory_records(sp) if traj_vars else 0
         timing["compile_s"] = compile_once(sp.base)
+        code = running_code(sp.base)
         with environ(**eng.env):  # inherited by the pool's processes, started as tasks are submitted
             for k in todo:
                 ids = list(sp.chunk_runs(k))
@@ -346,7 +365,7 @@ def _run_chunks(sp: CampaignSpec, out_dir: Path, eng: Any, todo: Sequence[int], 
                                  base_raw=dict(sp.base_raw), campaign=sp.name, requirement=sp.requirement.text,
                                  coordinates=sp.coordinates, numba_threads=eng.numba_threads,
                                  trajectories=traj_vars, stride=stride, n_records=n_traj,
-                                 widths=tuple(len(store.trajectory_labels(sp, v)) for v in traj_vars))
+                                 widths=tuple(len(store.trajectory_labels(sp, v)) for v in traj_vars), code=code)
                 futures[eng.executor.submit(collecting_warnings, os.getpid(), run_chunk, task)] = k
         for fut in as_completed(futures):
             k = futures[fut]

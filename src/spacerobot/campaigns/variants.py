@@ -22,25 +22,28 @@ from typing import Any
 
 import pandas as pd
 
+from .._user_code import running_code
 from ..errors import ConfigError
 from ..result import coordinate_names
 from ..scenarios import from_dict
 from .engines import Engine, collecting_warnings, engine, environ, failure_hint, reissue, set_numba_threads
 from .evaluation import metric_columns
 from .requirement import parse_requirement
-from .run import compile_once, evaluate_raws, require_controller_types, typed
+from .run import compile_once, evaluate_raws, require_controller_types, require_same_code, typed
 
 __all__ = ["VariantPool", "evaluate_variant_chunk"]
 
 
 def evaluate_variant_chunk(raws: list[dict[str, Any]], first: int, numba_threads: int | None,
-                           controller_types: Sequence[str] = ()) -> pd.DataFrame:
+                           controller_types: Sequence[str] = (), code: Mapping[str, str] | None = None
+                           ) -> pd.DataFrame:
     """Worker task: evaluate ``raws`` (variants ``first``, ``first + 1``, ...); their rows.
 
     ``controller_types`` (the types that imported in the parent) must import here too, or the task raises
     :class:`~.run.WorkerSetupError` (a variant whose type imports nowhere is an ``invalid`` row, as before)."""
     set_numba_threads(numba_threads)
     require_controller_types(controller_types)
+    require_same_code(code or {})
     rows = evaluate_raws(raws, [f"variant {first + k}" for k in range(len(raws))])
     return pd.DataFrame([{"variant": first + k, **r} for k, r in enumerate(rows)])
 
@@ -121,9 +124,10 @@ class VariantPool:
         size = self.chunk_size or max(1, -(-n // (4 * workers)))
         t0 = time.perf_counter()
         types = _importable_types(items)
+        code = running_code(first)
         with environ(**eng.env):
             futures = {eng.executor.submit(collecting_warnings, os.getpid(), evaluate_variant_chunk,
-                                           items[i:i + size], i, eng.numba_threads, types): i
+                                           items[i:i + size], i, eng.numba_threads, types, code): i
                        for i in range(0, n, size)}
         try:
             parts = []
