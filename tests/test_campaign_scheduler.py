@@ -107,3 +107,29 @@ def test_the_probe_itself_returns_within_the_timeout(server: str) -> None:
     t0 = time.perf_counter()
     reason = _probe_scheduler(server, 1.0)
     assert reason is not None and time.perf_counter() - t0 < 1.0 + 1.5, reason
+
+
+def test_a_cluster_without_workers_is_one_line_not_an_endless_wait(tmp_path, monkeypatch) -> None:
+    """A Dask cluster whose workers all left (one that cannot import spacerobot leaves at its first task; all of
+    them killed) kept the campaign at 0/N for ever, without a word. With no worker for NO_WORKERS_S while tasks
+    wait it now stops with a WorkersLostError naming the cause and the resume (the CLI: one line, exit 3)."""
+    distributed = pytest.importorskip("distributed")
+    from spacerobot.campaigns import engines, run_campaign
+    from spacerobot.errors import WorkersLostError
+
+    monkeypatch.setattr(engines, "NO_WORKERS_S", 2.0)
+    monkeypatch.setattr(engines, "_POLL_S", 0.25)
+    spec = tmp_path / "c.toml"
+    spec.write_text('schema_version = 1\nname = "c"\ntitle = "t"\nscenario = "pd"\nruns = 2\nchunk_size = 1\n'
+                    'requirement = "ok"\n[solver]\nmethod = "rk4"\nt_final = 0.05\n'
+                    '[[parameter]]\npath = "plant.masses[1]"\ndistribution = "uniform"\nlow = -0.1\nhigh = 0.1\n'
+                    'mode = "relative"\n', encoding="utf-8")
+    with distributed.LocalCluster(n_workers=0, processes=False, dashboard_address=None) as cluster:
+        t0 = time.monotonic()
+        with pytest.raises(WorkersLostError, match=r"has had no workers for 2 s with 2 tasks waiting: start workers"):
+            run_campaign(spec, tmp_path / "o", scheduler=cluster.scheduler_address, report=False)
+        assert time.monotonic() - t0 < 60
+        cluster.scale(1)  # negative control: with a worker the same command resumes and finishes
+        cluster.wait_for_workers(1)
+        res = run_campaign(spec, tmp_path / "o", scheduler=cluster.scheduler_address, report=False)
+        assert res.chunks_run == 2 and res.table["status"].tolist() == ["ok", "ok"]

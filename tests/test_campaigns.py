@@ -348,7 +348,7 @@ def test_a_script_without_the_main_guard_is_told_why_its_pool_broke(tmp_path):
                        env=ENV, check=False)
     assert p.returncode != 0
     last = p.stderr.strip().splitlines()[-1]
-    assert last.startswith("RuntimeError: chunk ") and "BrokenProcessPool" in last, last
+    assert last.startswith("spacerobot.errors.WorkersLostError: chunk ") and "BrokenProcessPool" in last, last
     assert 'if __name__ == "__main__":' in last and "out of memory" in last, last
     assert failure_hint(BrokenProcessPool("x")) and failure_hint(ValueError("x")) == ""  # the negative control
 

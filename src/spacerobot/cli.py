@@ -32,6 +32,7 @@ from .errors import (
     Interrupted,
     ResolutionWarning,
     SimulationError,
+    WorkersLostError,
     warm_up_run,
 )
 
@@ -514,6 +515,11 @@ def _main(args: list[str]) -> None:
         if _Interrupt.caused(exc):
             _interrupted()
         _err(f"{exc.strerror or exc}{': ' + str(exc.filename) if exc.filename else ''}")
+        sys.exit(EXIT_INTERNAL)
+    except WorkersLostError as exc:  # the workers failed, not spacerobot: no "internal error"
+        if _Interrupt.caused(exc):
+            _interrupted()
+        _err(str(exc))
         sys.exit(EXIT_INTERNAL)
     except Exception as exc:
         if _Interrupt.caused(exc):

@@ -20,6 +20,12 @@ class SimulationError(RuntimeError):
     """A simulation could not be carried out (raised only when the caller asks for errors over statuses)."""
 
 
+class WorkersLostError(RuntimeError):
+    """A campaign's or tuning run's workers failed it, not its input or its runs: a worker process died (killed,
+    out of memory), or a Dask cluster lost every worker (one that cannot import spacerobot leaves at once). The
+    finished chunks are kept; the same command resumes. The command line says it in one line (exit 3)."""
+
+
 class UnknownKeywordError(ConfigError, TypeError):
     """An unknown keyword argument (a TypeError too, as Python raises for any function's unknown keyword)."""
 

@@ -12,18 +12,24 @@ import contextlib
 import os
 import re
 import signal
+import time
 import warnings
 from collections.abc import Callable, Iterable, Iterator
-from concurrent.futures import Executor, Future, ProcessPoolExecutor
+from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from typing import Any
 
 from .._workers import exit_with_parent
-from ..errors import ConfigError
+from ..errors import ConfigError, WorkersLostError
 
 __all__ = ["Engine", "engine", "environ", "failure_hint", "set_numba_threads", "usable_cores"]
 
 _THREADS_SET = False
+
+
+#: how long a Dask cluster may have no workers while tasks wait [s], and how often that is looked at [s]
+NO_WORKERS_S = 30.0
+_POLL_S = 2.0
 
 
 def collecting_warnings(parent: int, fn: Callable[..., Any], *args: Any
@@ -77,11 +83,22 @@ def failure_hint(exc: BaseException) -> str:
     built-in pool is a worker process that died, and in a script the usual cause is the missing main guard."""
     from concurrent.futures.process import BrokenProcessPool
 
+    if type(exc).__name__ == "KilledWorker":
+        return (" A Dask worker died while running it, as many times as the scheduler allows (killed, out of "
+                "memory?): see the workers' logs.")
     if isinstance(exc, BrokenProcessPool):
         return (" A worker process died: it was killed (out of memory?), or this runs from a script without the "
                 "`if __name__ == \"__main__\":` guard (the pool spawns its workers and each imports the script "
                 "again: 'Safe importing of main module' in Python's multiprocessing docs).")
     return ""
+
+
+def workers_lost(exc: BaseException) -> bool:
+    """True for a task failure that says a worker died rather than that the task raised: the built-in pool's
+    BrokenProcessPool, Dask's KilledWorker (a worker lost while running it, as often as the scheduler allows)."""
+    from concurrent.futures.process import BrokenProcessPool
+
+    return isinstance(exc, BrokenProcessPool) or type(exc).__name__ == "KilledWorker"
 
 
 def usable_cores() -> int:
@@ -115,6 +132,36 @@ class Engine:
     close: Callable[[bool], None] | None = None  #: close(aborting) for executors made here
     #: True when ``close(aborting=True)`` itself ends every pending future (the built-in pool: its thread fails them)
     fails_pending: bool = False
+    #: the number of workers the executor has now (a Dask cluster), or None where that cannot be lost
+    workers_now: Callable[[], int] | None = None
+
+    def completed(self, futures: Iterable[Future]) -> Iterator[Future]:
+        """``as_completed(futures)``, except that a Dask cluster left without workers for :data:`NO_WORKERS_S`
+        raises :class:`~spacerobot.errors.WorkersLostError` instead of waiting for ever (a worker that cannot
+        import spacerobot leaves the cluster at its first task; all of them killed)."""
+        pending = set(futures)
+        empty_since: float | None = None
+        while pending:
+            done, pending = wait(pending, timeout=_POLL_S, return_when=FIRST_COMPLETED)
+            yield from done
+            if done or self.workers_now is None:
+                empty_since = None
+                continue
+            try:
+                n = self.workers_now()
+            except Exception:  # the scheduler itself is gone: the futures will say so
+                n = 1
+            now = time.monotonic()
+            if n > 0:
+                empty_since = None
+            elif empty_since is None:
+                empty_since = now
+            elif now - empty_since >= NO_WORKERS_S:
+                raise WorkersLostError(
+                    f"{self.description.split(' (')[0]} has had no workers for {NO_WORKERS_S:g} s with "
+                    f"{len(pending)} tasks waiting: start workers (dask worker ADDRESS), or read their logs (a worker "
+                    "that cannot import spacerobot leaves the cluster at its first task); the finished chunks are "
+                    "kept, run the same command again to resume")
 
     def release(self, futures: Iterable[Future], aborting: bool) -> None:
         """End this run's ``futures`` and close what was made here; ``aborting``: do not wait for running work.
@@ -172,7 +219,7 @@ def scheduler_address(scheduler: str | None) -> str | None:
     return address
 
 
-def _first_line(exc: BaseException) -> str:
+def first_line(exc: BaseException) -> str:
     return (str(exc).strip().splitlines() or [type(exc).__name__])[0]
 
 
@@ -214,8 +261,8 @@ def _probe_scheduler(address: str, timeout: float) -> str | None:
     if isinstance(exc, asyncio.TimeoutError | TimeoutError):
         return f"no Dask answer within {timeout:g} s; is a Dask scheduler listening there?"
     if isinstance(exc, OSError):
-        return _first_line(exc)
-    return f"what answers there is not a Dask scheduler: {type(exc).__name__}: {_first_line(exc)}"
+        return first_line(exc)
+    return f"what answers there is not a Dask scheduler: {type(exc).__name__}: {first_line(exc)}"
 
 
 def _dask(address: str, timeout: float) -> Engine:
@@ -232,14 +279,17 @@ def _dask(address: str, timeout: float) -> Engine:
     try:
         client = Client(address, timeout=f"{timeout}s", set_as_default=False)
     except Exception as exc:  # whatever the client raises, it is one line here
-        raise ConfigError(f"--scheduler {address}: cannot reach the Dask scheduler ({_first_line(exc)})") from None
+        raise ConfigError(f"--scheduler {address}: cannot reach the Dask scheduler ({first_line(exc)})") from None
     n = len(client.scheduler_info().get("workers", {}))
 
     def close(aborting: bool) -> None:
         client.close()
 
+    def workers_now() -> int:
+        return len(client.nthreads())
+
     return Engine(client.get_executor(pure=False), f"Dask cluster {address} ({n} workers at start)", None,
-                   {}, close)
+                   {}, close, workers_now=workers_now)
 
 
 def engine(executor: Executor | None, workers: int | None, scheduler: str | None, timeout: float) -> Engine:

@@ -32,7 +32,7 @@ import math
 import os
 import time
 from collections.abc import Callable, Mapping, Sequence
-from concurrent.futures import Executor, Future, as_completed
+from concurrent.futures import Executor, Future
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -44,11 +44,20 @@ from .._compile_ahead import compile_ahead
 from .._manifest import job_lock
 from .._user_code import running_code
 from .._validate import check_call_keywords
-from ..errors import ConfigError, warm_up_run
+from ..errors import ConfigError, WorkersLostError, warm_up_run
 from ..scenarios import Scenario, from_dict
 from ..sim.simulate import compile_units
 from . import store
-from .engines import collecting_warnings, engine, environ, failure_hint, reissue, set_numba_threads
+from .engines import (
+    collecting_warnings,
+    engine,
+    environ,
+    failure_hint,
+    first_line,
+    reissue,
+    set_numba_threads,
+    workers_lost,
+)
 from .evaluation import RUN_FIELDS, evaluate, metric_columns
 from .requirement import parse_requirement
 from .spec import CampaignSpec, Column, resolve, variant_raw
@@ -367,7 +376,7 @@ def _run_chunks(sp: CampaignSpec, out_dir: Path, eng: Any, todo: Sequence[int], 
                                  trajectories=traj_vars, stride=stride, n_records=n_traj,
                                  widths=tuple(len(store.trajectory_labels(sp, v)) for v in traj_vars), code=code)
                 futures[eng.executor.submit(collecting_warnings, os.getpid(), run_chunk, task)] = k
-        for fut in as_completed(futures):
+        for fut in eng.completed(futures):
             k = futures[fut]
             try:
                 (table, traj), said = fut.result()
@@ -377,9 +386,10 @@ def _run_chunks(sp: CampaignSpec, out_dir: Path, eng: Any, todo: Sequence[int], 
                                   "command again to resume") from None
             except Exception as exc:
                 n_done = len(store.finished_chunks(out_dir, sp.n_chunks))
-                raise RuntimeError(f"chunk {k} failed ({type(exc).__name__}: {exc}); the {n_done} finished "
-                                   "shards are kept, run the same command again to resume."
-                                   + failure_hint(exc)) from exc
+                lost = workers_lost(exc)  # the workers failed (a killed process), not the package
+                raise (WorkersLostError if lost else RuntimeError)(
+                    f"chunk {k} failed ({type(exc).__name__}: {first_line(exc)}); the {n_done} finished shards are "
+                    "kept, run the same command again to resume." + failure_hint(exc)) from exc
             reissue(said)  # the worker's warnings, here
             if traj is not None:  # the trajectories first: the shard, written last, commits the chunk
                 store.write_trajectories(out_dir, sp, sp.chunk_runs(k).start, traj)

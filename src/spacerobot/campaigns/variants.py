@@ -17,7 +17,7 @@ from __future__ import annotations
 import os
 import time
 from collections.abc import Mapping, Sequence
-from concurrent.futures import Executor, as_completed
+from concurrent.futures import Executor
 from typing import Any
 
 import pandas as pd
@@ -131,7 +131,7 @@ class VariantPool:
                        for i in range(0, n, size)}
         try:
             parts = []
-            for f in as_completed(futures):
+            for f in eng.completed(futures):
                 part, said = f.result()
                 reissue(said)  # the worker's warnings, here
                 parts.append(part)
