@@ -431,3 +431,11 @@ def test_cli_animate_of_a_too_slow_gif_exits_2_with_one_line(runs, tmp_path: Pat
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "fps must be >= 0.0015259" in err[0]
     assert not (tmp_path / "slow.gif").exists()
+
+
+@pytest.mark.parametrize("fps", ["30", True])
+def test_fps_must_be_a_number_not_text_or_a_boolean(runs, tmp_path: Path, fps) -> None:
+    """fps="30" was accepted (float("30")), where simulate(t_final="1") and every constructor refuse text."""
+    with pytest.raises(ConfigError, match=r"^fps must be a positive number, got "):
+        an.animate(runs["fine"], tmp_path / "a.gif", fps=fps)
+    assert not list(tmp_path.iterdir())

@@ -481,6 +481,15 @@ def test_unreachable_scheduler_is_a_one_line_error_with_exit_2(tmp_path):
     assert not (tmp_path / "never").exists()  # a malformed address: the next test (in this process)
 
 
+def test_an_unreachable_scheduler_from_the_environment_is_named_so(tmp_path, monkeypatch):
+    """With DASK_SCHEDULER_ADDRESS and no option, the message said '--scheduler ...', which the user never gave."""
+    pytest.importorskip("distributed")
+    monkeypatch.setenv("DASK_SCHEDULER_ADDRESS", "tcp://127.0.0.1:9")
+    p = cli_here("campaign", str(write_spec(tmp_path)), "--out", str(tmp_path / "never"), "--connect-timeout", "2")
+    assert p.returncode == 2
+    assert one_error_line(p).startswith("spacerobot: error: DASK_SCHEDULER_ADDRESS=tcp://127.0.0.1:9: cannot reach")
+
+
 @pytest.mark.parametrize("address, expected", [("localhost", "'localhost' is not a Dask scheduler address"),
                                                ("  ", "'' is not a Dask scheduler address")])
 def test_a_malformed_scheduler_address_fails_before_the_spec_is_read(tmp_path, address: str, expected: str):

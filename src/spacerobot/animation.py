@@ -37,7 +37,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import numpy as np
 
 from ._files import FILE_LIST, current_umask, output_folders_holding, record_written, written_here
-from ._validate import check_call_keywords
+from ._validate import check_call_keywords, number_check
 from .control.base import controller_label
 from .errors import ConfigError
 from .model import Robot
@@ -157,6 +157,7 @@ def robot_of(result: SimulationResult, robot: Robot | None = None) -> Robot:
 
 
 def _positive(name: str, value: Any) -> float:
+    number_check(name, value, "a positive number")  # "30" or True is not a number, as elsewhere
     try:
         x = float(value)
     except (TypeError, ValueError):

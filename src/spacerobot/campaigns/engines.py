@@ -273,13 +273,15 @@ def _dask(address: str, timeout: float) -> Engine:
         who = "DASK_SCHEDULER_ADDRESS" if env else "--scheduler"
         raise ConfigError(f"{who}: running on a Dask cluster needs the dask extra: "
                           "pip install 'spacerobot[dask]'") from None
+    env = os.environ.get("DASK_SCHEDULER_ADDRESS", "").strip() == address  # the address came from there
+    who = f"DASK_SCHEDULER_ADDRESS={address}" if env else f"--scheduler {address}"
     problem = _probe_scheduler(address, timeout)
     if problem is not None:
-        raise ConfigError(f"--scheduler {address}: cannot reach the Dask scheduler ({problem})")
+        raise ConfigError(f"{who}: cannot reach the Dask scheduler ({problem})")
     try:
         client = Client(address, timeout=f"{timeout}s", set_as_default=False)
     except Exception as exc:  # whatever the client raises, it is one line here
-        raise ConfigError(f"--scheduler {address}: cannot reach the Dask scheduler ({first_line(exc)})") from None
+        raise ConfigError(f"{who}: cannot reach the Dask scheduler ({first_line(exc)})") from None
     n = len(client.scheduler_info().get("workers", {}))
 
     def close(aborting: bool) -> None:
