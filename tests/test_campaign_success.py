@@ -55,3 +55,21 @@ def test_the_shipped_campaigns_require_ok_so_their_verdicts_do_not_change() -> N
     for name in campaigns.shipped_campaigns():
         text = campaigns.load_shipped(name).requirement.text
         assert text.startswith("ok and ") and " or " not in text and "not" not in text.split(), (name, text)
+
+
+def test_worst_runs_are_ranked_by_rmse_when_the_default_metric_is_n_a_everywhere(tmp_path: Path) -> None:
+    """Every run ending before Ts left rmse_after_ts n/a ('–') in every row, so the worst runs came in run order.
+    They are now ranked by rmse, and the note says why. Negative control: a finite worst_by is kept, no note."""
+    spec = {**STOPPING, "requirement": "ok", "solver": {"method": "rk4", "t_final": 0.5}}
+    sp = campaigns.from_dict(spec)
+    table, _ = run_chunk(_chunk(sp))
+    page = write_report(tmp_path, sp, table).read_text(encoding="utf-8")
+    worst = page.split("<h2>Worst runs</h2>", 1)[1].split("</table>", 1)[0]
+    assert "rmse_after_ts is n/a in every run, so they are ranked by rmse" in worst
+    ids = [int(r.split("<td>")[1].split("</td>")[0]) for r in worst.split("<tr>")[2:]]
+    rmse = table.set_index("run_id")[[f"rmse.{c}" for c in sp.coordinates]].max(axis=1)
+    assert ids == [int(i) for i in rmse.sort_values(ascending=False, kind="stable").index]
+    assert ids != sorted(ids)  # here the ranking is not the run order, so the check above can fail
+    other = campaigns.from_dict({**spec, "report": {"worst_by": "peak_torque"}})
+    page = write_report(tmp_path / "b", other, table).read_text(encoding="utf-8")
+    assert "is n/a in every run" not in page and "then by max peak_torque" in page

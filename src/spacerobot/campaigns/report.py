@@ -380,7 +380,12 @@ def _worst_section(d: Path, spec: CampaignSpec, table: pd.DataFrame, success: np
     n = min(spec.n_worst, len(table))
     if n == 0:
         return ""
-    key = metric_max(table, spec.worst_by, spec.coordinates)
+    by, why = spec.worst_by, ""
+    key = metric_max(table, by, spec.coordinates)
+    if by != "rmse" and not np.isfinite(key).any():  # e.g. rmse_after_ts when every run ends before Ts
+        why = f" ({_e(by)} is n/a in every run, so they are ranked by rmse)"
+        by = "rmse"
+        key = metric_max(table, by, spec.coordinates)
     score = np.where(np.isfinite(key), key, np.inf)  # a run without the metric (stopped early) ranks worst
     order = np.lexsort((table["run_id"].to_numpy(), -score, success))  # failed first, then by the metric
     rows = []
@@ -392,9 +397,9 @@ def _worst_section(d: Path, spec: CampaignSpec, table: pd.DataFrame, success: np
                      _n(r["status_time"]), _n(key[idx]), *[_n(r[p], digits[p]) for p in params],
                      f"<code>spacerobot campaign replay {_e(d)} {int(r['run_id'])}</code>"])
     return ("<h2>Worst runs</h2><p class='note'>Runs that failed the requirement first, then by max "
-            f"{_e(spec.worst_by)}. Each replays with the command shown: it writes the run's scenario file and "
+            f"{_e(by)}{why}. Each replays with the command shown: it writes the run's scenario file and "
             "checks its metrics against this table.</p>"
-            + _table(["run", "met", "status", "stopped at [s]", f"max {spec.worst_by}{_unit(spec.worst_by)}",
+            + _table(["run", "met", "status", "stopped at [s]", f"max {by}{_unit(by)}",
                       *params, "replay"], rows))
 
 
