@@ -296,6 +296,9 @@ def test_reproduce_quick_end_to_end(quick_reproduction):
     assert "wrote" in p.stdout and "report.html" in p.stdout
     html = (out / "report.html").read_text()
     assert "QUICK MODE" in html
+    # the set-up states the paper's printed gains and the leakage reading (a reviewer found them nowhere)
+    assert "printed gains (kept)</td><td>MBFT: K1 = (2.5, 2.5, 2.5), K2 = (0.1, 0.1, 0.1)" in html
+    assert "leakage σ in the update law (eq. 30)</td><td>σ_W = (0.5" in html
     metrics = json.loads((out / "metrics.json").read_text())["runs"]
     study = [step_study_name(dt) for dt in STEP_STUDY_DTS]
     assert sorted(metrics) == sorted(run_names() + study)  # the paper's runs only, not the example robots

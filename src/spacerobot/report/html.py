@@ -271,7 +271,17 @@ def _choices_section(rep: Reproduction) -> str:
                  + " (step-size study below)")
     else:
         stiff = "the barrier is stiff (no step-size study in this report)"
+    nc = nn_p.controller
     rows = [
+        ("the paper's printed gains (kept)",
+         f"MBFT: K1 = {_vec(mb.K1)}, K2 = {_vec(mb.K2)}, K3 = {_vec(mb.K3)}, K4 = {_vec(mb.K4)}; NNFT: K1 = "
+         f"{_vec(nc.K1)}, K2 = {_vec(nc.K2)}, K3 = {_vec(nc.K3)}, K4 = {_vec(nc.K4)}, Γ = {_vec(nc.gamma)}",
+         "as printed in the paper's section 4, not tuned"),
+        ("NN leakage σ in the update law (eq. 30)", f"σ_W = {_vec(nc.sigma_w)}",
+         "the paper's σ has three meanings (funnel, leakage, sliding); its printed σ = 0.5 is read as the "
+         "leakage too"),
+        ("external disturbance", "none (every run of the paper's examples)",
+         "the abstract names disturbances, eq. (1) has none; the plant's model error is the uncertainty"),
         ("initial velocities dq0", _vec(base.dq0) + " rad/s (every run)",
          f"not given; rest is the natural reading, so e1_dot(0) = dq0 - q_d_dot(0) = "
          f"{_vec(np.asarray(base.dq0) - dqd0[0])} rad/s"),
