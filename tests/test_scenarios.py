@@ -498,3 +498,19 @@ def test_summarize_refuses_what_it_reads_as_load_does(tmp_path) -> None:
         assert what in str(e.value) and "\n" not in str(e.value)
         with pytest.raises(ConfigError):
             scenarios.load(path)  # the negative control of the same file: load refuses it too
+
+
+def test_a_byte_order_mark_is_read_as_the_file_it_starts(tmp_path):
+    """A scenario saved with a UTF-8 BOM (some Windows editors) was 'not valid TOML: Invalid statement (at line 1,
+    column 1)', for a file that looks right in every editor. Negative control: the file without it loads the same."""
+    text = scenarios.shipped_text("pd")
+    (tmp_path / "bom.toml").write_bytes(b"\xef\xbb\xbf" + text.encode("utf-8"))
+    (tmp_path / "plain.toml").write_text(text, encoding="utf-8")
+    assert scenarios.load(tmp_path / "bom.toml").raw == scenarios.load(tmp_path / "plain.toml").raw
+
+
+@pytest.mark.parametrize(("key", "value"), [("q0", [float("inf"), 1.0, 1.0]), ("dq0", float("nan"))])
+def test_a_non_finite_initial_state_names_the_file_and_the_key(key, value):
+    """It said only 'q0 must be finite, got [inf, 1.0, 1.0]' (from simulate), without the file or the key."""
+    with pytest.raises(ConfigError, match=rf"^pd.toml: initial_state.{key}: must be finite, got \["):
+        scenarios.from_dict(_set(raw("pd"), f"initial_state.{key}", value), source="pd.toml")

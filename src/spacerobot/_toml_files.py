@@ -40,7 +40,7 @@ def read_text(path: str | Path) -> str:
     except OSError as exc:
         raise ConfigError(f"{p}: cannot read ({exc.strerror})") from None
     try:
-        return data.decode("utf-8")
+        return data.decode("utf-8-sig")  # a byte-order mark (some Windows editors write one) is not TOML: dropped
     except UnicodeDecodeError:
         raise ConfigError(f"{p}: not valid TOML: the file is not UTF-8 text") from None
 

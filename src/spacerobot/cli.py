@@ -3,7 +3,8 @@
 Exit status: 0 on success; 1 when a ``run`` did not complete (diverged, left the funnel, ...: its results are
 still written); 2 for invalid input (a missing, unreadable or invalid scenario file, an unknown name, a bad
 option); 3 for an unexpected internal error; 130 when interrupted (Ctrl-C, SIGINT: the output folder is left as
-it was). Every error is one line on stderr, never a traceback.
+it was); 141 when a listing's reader closed stdout early (``spacerobot list | head -3``). Every error is one
+line on stderr, never a traceback.
 
 The CLI only writes files, so it selects Matplotlib's non-interactive Agg backend before anything imports
 Matplotlib; the library itself never chooses a backend.
@@ -25,6 +26,7 @@ from typing import Annotated, Any
 import typer
 
 from . import _start_guard
+from ._console import console, quiet_broken_pipe
 from .errors import (
     ChatterWarning,
     ConfigError,
@@ -242,7 +244,6 @@ def run(
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-    from rich.console import Console
     from rich.table import Table
 
     table = Table(title=f"{sc.name}: {res.status}" + (f" at t = {res.status_time:.4g} s" if not res.ok else ""))
@@ -253,7 +254,7 @@ def run(
                    "in_funnel_after_ts", "peak_command", "peak_torque", "effort", "total_variation"):
         unit = f" [{UNITS[metric]}]" if UNITS[metric] else ""
         table.add_row(metric + unit, *[_cell(metric, v) for v in rm.values(metric)])
-    Console().print(table)
+    console().print(table)
     for note in rm.notes:
         print(f"n/a: {note}")
     for key, value in motion.items():
@@ -291,7 +292,6 @@ def animate(
 @app.command("list")
 def list_() -> None:
     """List the scenarios shipped with the package."""
-    from rich.console import Console
     from rich.table import Table
 
     from .scenarios import environment_summary, shipped_names, shipped_path, summarize
@@ -304,7 +304,7 @@ def list_() -> None:
         q0 = f"{sc.q0[0]:g} (all)" if len(set(sc.q0.tolist())) == 1 else ", ".join(f"{x:g}" for x in sc.q0)
         table.add_row(name, sc.controller_type, str(sc.n_dof - 1), q0,
                       f"{sc.t_final:g}", environment_summary(sc, short=True) or "-", sc.title)
-    Console(width=max(120, shutil.get_terminal_size().columns)).print(table)
+    console(width=max(120, shutil.get_terminal_size().columns)).print(table)
 
 
 @app.command()
@@ -444,7 +444,13 @@ def main(argv: list[str] | None = None) -> None:
     shown = warnings.showwarning
     warnings.showwarning = _one_line_warning(shown)
     try:
-        _main(args)
+        try:
+            _main(args)
+        finally:  # flush here, where a reader that closed stdout early is a quiet 141, not Python's exit 1 later
+            try:
+                sys.stdout.flush()
+            except BrokenPipeError:
+                quiet_broken_pipe()
     finally:
         warnings.showwarning = shown
         if previous is not None:
@@ -511,6 +517,8 @@ def _main(args: list[str]) -> None:
             _interrupted()
         _err(str(exc))
         sys.exit(EXIT_RUN_FAILED)
+    except BrokenPipeError:  # stdout's reader is gone (`spacerobot list | head -3`): the work is done, say nothing
+        quiet_broken_pipe()
     except OSError as exc:
         if _Interrupt.caused(exc):
             _interrupted()

@@ -22,6 +22,7 @@ from typing import Annotated, Any
 import typer
 from typer.core import TyperGroup
 
+from .._console import console
 from .._progress_bar import stop as stop_bar
 from ..errors import Interrupted
 
@@ -141,7 +142,6 @@ def run_cmd(
 @campaign_app.command("list")
 def list_cmd() -> None:
     """List the campaigns shipped with the package."""
-    from rich.console import Console
     from rich.table import Table
 
     from .spec import load_shipped, shipped_campaigns
@@ -154,7 +154,7 @@ def list_cmd() -> None:
         grid = " x ".join(str(len(c.grid or ())) for c in sp.grid_columns)
         design = (f"grid {grid}" + (f" + {sp.sampling}" if sp.random_columns else "")) if grid else sp.sampling
         table.add_row(name, sp.scenario, str(sp.runs), design, str(len(sp.columns)), sp.title)
-    Console(width=max(120, shutil.get_terminal_size().columns)).print(table)
+    console(width=max(120, shutil.get_terminal_size().columns)).print(table)
 
 
 @campaign_app.command("show")

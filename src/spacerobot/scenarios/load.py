@@ -184,10 +184,13 @@ def _from_dict(raw: Mapping[str, Any], source: str) -> Scenario:
         reference = build.reference(spec, m, plant=robot)
         solver = build.solver_settings(spec)
         build.check_reference_covers(reference, m, solver)
+        q0 = np.array(build.broadcast(spec.initial_state.q0, m), dtype=np.float64)
+        dq0 = np.array(build.broadcast(spec.initial_state.dq0, m), dtype=np.float64)
+        for key, x in (("q0", q0), ("dq0", dq0)):  # named here, with the file: simulate() would say only "q0"
+            if not np.all(np.isfinite(x)):
+                raise ConfigError(f"initial_state.{key}: must be finite, got {x.tolist()}")
     except ConfigError as exc:
         raise ConfigError(prefix + str(exc)) from None
-    q0 = np.array(build.broadcast(spec.initial_state.q0, m))
-    dq0 = np.array(build.broadcast(spec.initial_state.dq0, m))
     q0.setflags(write=False)
     dq0.setflags(write=False)
     return Scenario(name=spec.name, title=spec.title, description=spec.description, robot=robot,

@@ -22,6 +22,7 @@ from typing import Annotated, Any
 import typer
 from typer.core import TyperGroup
 
+from .._console import console
 from .._progress_bar import stop as stop_bar
 from ..errors import Interrupted
 
@@ -138,7 +139,6 @@ def _after_ts(spec: Any, value: float) -> str:
 @tune_app.command("list")
 def list_cmd() -> None:
     """List the tuning specs shipped with the package."""
-    from rich.console import Console
     from rich.table import Table
 
     from .spec import load_shipped, shipped_specs
@@ -149,7 +149,7 @@ def list_cmd() -> None:
     for name in shipped_specs():
         sp = load_shipped(name)
         table.add_row(name, sp.scenario, str(sp.dim), str(len(sp.plants)), str(sp.budget), sp.method, sp.title)
-    Console(width=max(120, shutil.get_terminal_size().columns)).print(table)
+    console(width=max(120, shutil.get_terminal_size().columns)).print(table)
 
 
 @tune_app.command("show")
