@@ -426,20 +426,24 @@ def test_commit_folder_refuses_to_replace_a_file(tmp_path):
     assert target.read_text() == "a file"
 
 
-def test_a_listing_whose_reader_closes_stdout_early_ends_quietly_with_141():
-    """`spacerobot list | head -3` ended with status 1 and nothing said (rich's reaction to a closed pipe), and 1
-    is documented as a run that did not complete. Negative control: the same listing into a pipe read whole."""
+def test_a_command_whose_reader_closes_stdout_early_does_its_work_and_ends_quietly_with_141(tmp_path):
+    """`spacerobot list | head -3` ended with status 1 and nothing said (rich's or click's reaction to a closed
+    pipe), and 1 is documented as a run that did not complete; `spacerobot run ... | head` died at its first note,
+    before writing its folder. Negative control: the same commands into a pipe read whole."""
     import os
     import subprocess
     import sys
 
-    for args in (["list"], ["campaign", "list"]):
+    run = ["run", str(short_scenario(tmp_path)), "--no-figures", "--out"]
+    for args in (["list"], ["campaign", "list"], ["show", "mbft"], [*run, str(tmp_path / "cut")]):
         r, w = os.pipe()
         os.close(r)  # the reader is gone before the first line
         p = subprocess.run([sys.executable, "-m", "spacerobot.cli", *args], stdout=w, stderr=subprocess.PIPE,
                            text=True, timeout=120, check=False)
         os.close(w)
         assert p.returncode == 141 and p.stderr == "", (args, p.returncode, p.stderr)
-        whole = subprocess.run([sys.executable, "-m", "spacerobot.cli", *args], capture_output=True, text=True,
-                               timeout=120, check=False)
+        whole = subprocess.run([sys.executable, "-m", "spacerobot.cli", *args[:-1], str(tmp_path / "whole")]
+                               if args[0] == "run" else [sys.executable, "-m", "spacerobot.cli", *args],
+                               capture_output=True, text=True, timeout=120, check=False)
         assert whole.returncode == 0 and whole.stdout.strip()
+    assert (tmp_path / "cut" / "result.npz").is_file() and (tmp_path / "cut" / "run.json").is_file()

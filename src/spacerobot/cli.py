@@ -3,8 +3,8 @@
 Exit status: 0 on success; 1 when a ``run`` did not complete (diverged, left the funnel, ...: its results are
 still written); 2 for invalid input (a missing, unreadable or invalid scenario file, an unknown name, a bad
 option); 3 for an unexpected internal error; 130 when interrupted (Ctrl-C, SIGINT: the output folder is left as
-it was); 141 when a listing's reader closed stdout early (``spacerobot list | head -3``). Every error is one
-line on stderr, never a traceback.
+it was); 141 when stdout's reader left before the end (``spacerobot list | head -3``: the command still does
+all its work, a run writes its folder). Every error is one line on stderr, never a traceback.
 
 The CLI only writes files, so it selects Matplotlib's non-interactive Agg backend before anything imports
 Matplotlib; the library itself never chooses a backend.
@@ -26,7 +26,7 @@ from typing import Annotated, Any
 import typer
 
 from . import _start_guard
-from ._console import console, quiet_broken_pipe
+from ._console import EXIT_BROKEN_PIPE, ReaderSafeStdout, console, quiet_broken_pipe
 from .errors import (
     ChatterWarning,
     ConfigError,
@@ -443,15 +443,21 @@ def main(argv: list[str] | None = None) -> None:
     Interrupted.last = ""
     shown = warnings.showwarning
     warnings.showwarning = _one_line_warning(shown)
+    real_stdout = sys.stdout
+    out = sys.stdout = ReaderSafeStdout(real_stdout)  # a reader that leaves early never stops the work
     try:
         try:
             _main(args)
-        finally:  # flush here, where a reader that closed stdout early is a quiet 141, not Python's exit 1 later
-            try:
-                sys.stdout.flush()
-            except BrokenPipeError:
-                quiet_broken_pipe()
+        except SystemExit as exc:
+            out.flush()
+            if out.reader_gone and exc.code in (0, None):  # done, but the reader did not read it all
+                raise SystemExit(EXIT_BROKEN_PIPE) from None
+            raise
+        out.flush()
+        if out.reader_gone:
+            raise SystemExit(EXIT_BROKEN_PIPE)
     finally:
+        sys.stdout = real_stdout
         warnings.showwarning = shown
         if previous is not None:
             _Interrupt.uninstall(previous)
