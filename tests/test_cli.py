@@ -447,3 +447,21 @@ def test_a_command_whose_reader_closes_stdout_early_does_its_work_and_ends_quiet
                                capture_output=True, text=True, timeout=120, check=False)
         assert whole.returncode == 0 and whole.stdout.strip()
     assert (tmp_path / "cut" / "result.npz").is_file() and (tmp_path / "cut" / "run.json").is_file()
+
+
+def test_the_listings_never_cut_a_name_short():
+    """At 120 columns or fewer (and in pipes) `spacerobot list` printed 'free_floating_pd_d…' and
+    'task_space_mbft_li…', names that `show` and `run` cannot take. Each listing's names are now whole."""
+    import subprocess
+    import sys
+
+    from spacerobot import campaigns, tuning
+    from spacerobot.scenarios import shipped_names
+
+    for args, names in ((["list"], shipped_names()), (["campaign", "list"], campaigns.shipped_campaigns()),
+                        (["tune", "list"], tuning.shipped_specs())):
+        p = subprocess.run([sys.executable, "-m", "spacerobot.cli", *args], capture_output=True, text=True,
+                           timeout=120, check=False, env={**os.environ, "COLUMNS": "80", "NO_COLOR": "1"})
+        assert p.returncode == 0, p.stderr
+        first = [ln.split("│")[1].strip() for ln in p.stdout.splitlines() if ln.count("│") > 2]
+        assert set(names) <= set(first), sorted(set(names) - set(first))

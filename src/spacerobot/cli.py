@@ -297,9 +297,11 @@ def list_() -> None:
     from .scenarios import environment_summary, shipped_names, shipped_path, summarize
 
     table = Table(title="shipped scenarios (spacerobot show NAME prints one)")
+    names = shipped_names()
     for col in ("name", "controller", "links", "q0 [rad]", "t_final [s]", "environment", "title"):
-        table.add_column(col)
-    for name in shipped_names():
+        # a name is what `show` and `run` take: never cut short (the other columns wrap instead)
+        table.add_column(col, **({"min_width": max(map(len, names)), "no_wrap": True} if col == "name" else {}))
+    for name in names:
         sc = summarize(shipped_path(name))  # the listing's facts only: nothing compiled (tests: the same as load)
         q0 = f"{sc.q0[0]:g} (all)" if len(set(sc.q0.tolist())) == 1 else ", ".join(f"{x:g}" for x in sc.q0)
         table.add_row(name, sc.controller_type, str(sc.n_dof - 1), q0,

@@ -147,9 +147,10 @@ def list_cmd() -> None:
     from .spec import load_shipped, shipped_campaigns
 
     table = Table(title="shipped campaigns (spacerobot campaign show NAME prints one)")
-    for col in ("name", "scenario", "runs", "design", "columns", "title"):
-        table.add_column(col)
-    for name in shipped_campaigns():
+    names = shipped_campaigns()
+    for col in ("name", "scenario", "runs", "design", "columns", "title"):  # a name is never cut short
+        table.add_column(col, **({"min_width": max(map(len, names)), "no_wrap": True} if col == "name" else {}))
+    for name in names:
         sp = load_shipped(name)
         grid = " x ".join(str(len(c.grid or ())) for c in sp.grid_columns)
         design = (f"grid {grid}" + (f" + {sp.sampling}" if sp.random_columns else "")) if grid else sp.sampling

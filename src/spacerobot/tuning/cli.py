@@ -144,9 +144,10 @@ def list_cmd() -> None:
     from .spec import load_shipped, shipped_specs
 
     table = Table(title="shipped tuning specs (spacerobot tune show NAME prints one)")
-    for col in ("name", "scenario", "gains", "plants", "budget", "optimiser", "title"):
-        table.add_column(col)
-    for name in shipped_specs():
+    names = shipped_specs()
+    for col in ("name", "scenario", "gains", "plants", "budget", "optimiser", "title"):  # a name is never cut short
+        table.add_column(col, **({"min_width": max(map(len, names)), "no_wrap": True} if col == "name" else {}))
+    for name in names:
         sp = load_shipped(name)
         table.add_row(name, sp.scenario, str(sp.dim), str(len(sp.plants)), str(sp.budget), sp.method, sp.title)
     console(width=max(120, shutil.get_terminal_size().columns)).print(table)
