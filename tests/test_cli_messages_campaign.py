@@ -75,15 +75,20 @@ def test_the_cli_says_it_in_one_line_with_exit_2(tmp_path: Path) -> None:
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 
 
+def _campaign_cli(spec: Path, out: Path) -> subprocess.CompletedProcess:
+    """``spacerobot campaign SPEC --out OUT --workers 1 --no-report`` in a fresh process."""
+    return subprocess.run([sys.executable, "-m", "spacerobot.cli", "campaign", str(spec), "--out", str(out),
+                           "--workers", "1", "--no-report"], capture_output=True, text=True, timeout=300,
+                          env={**os.environ, "COLUMNS": "160", "NO_COLOR": "1"}, check=False)
+
+
 def test_a_campaign_whose_runs_all_fail_the_requirement_exits_0_as_documented(tmp_path: Path) -> None:
     spec = tmp_path / "never.toml"
     spec.write_text('schema_version = 1\nname = "never"\ntitle = "t"\nscenario = "pd"\nruns = 2\nchunk_size = 2\n'
                     'requirement = "max(rmse) <= 0"\n[solver]\nmethod = "rk4"\nt_final = 0.05\n'
                     '[[parameter]]\npath = "plant.masses[1]"\ndistribution = "uniform"\nlow = -0.1\nhigh = 0.1\n'
                     'mode = "relative"\n', encoding="utf-8")
-    p = subprocess.run([sys.executable, "-m", "spacerobot.cli", "campaign", str(spec), "--out", str(tmp_path / "o"),
-                        "--workers", "1", "--no-report"], capture_output=True, text=True, timeout=300,
-                       env={**os.environ, "COLUMNS": "160", "NO_COLOR": "1"}, check=False)
+    p = _campaign_cli(spec, tmp_path / "o")
     assert p.returncode == 0, p.stderr
     assert "never: 0 of 2 runs met 'max(rmse) <= 0'" in p.stdout, p.stdout
     text = " ".join((DOCS / "campaigns.md").read_text(encoding="utf-8").split())
@@ -118,9 +123,7 @@ def test_warnings_of_the_spec_and_of_the_workers_are_one_line_each_once(tmp_path
         '"environment.disturbance.amplitude=0.1", "environment.disturbance.frequency=5000.0"]\n'
         '[solver]\nmethod = "rk4"\nt_final = 0.05\n'
         '[[grid]]\npath = "controller.funnel.order"\nmode = "absolute"\nvalues = [1, 2]\n', encoding="utf-8")
-    p = subprocess.run([sys.executable, "-m", "spacerobot.cli", "campaign", str(spec), "--out", str(tmp_path / "o"),
-                        "--workers", "1", "--no-report"], capture_output=True, text=True, timeout=300,
-                       env={**os.environ, "COLUMNS": "160", "NO_COLOR": "1"}, check=False)
+    p = _campaign_cli(spec, tmp_path / "o")
     assert p.returncode == 0, p.stderr
     lines = [ln for ln in p.stderr.splitlines() if ln.strip() and "━" not in ln]
     assert "UserWarning" not in p.stderr and "ResolutionWarning" not in p.stderr, p.stderr

@@ -10,30 +10,22 @@ import os
 import sys
 from typing import Any
 
-from rich.console import Console
-
 EXIT_BROKEN_PIPE = 141  #: 128 + SIGPIPE
 
 
-def quiet_broken_pipe() -> None:
-    """Point stdout at /dev/null (Python's own flush at exit would fail again) and exit 141."""
+def _to_devnull(stream: Any) -> None:
+    """Point ``stream``'s file descriptor at /dev/null: the interpreter's own flush at exit would fail again."""
     try:
         devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-    except (OSError, ValueError):  # no real stdout (captured): nothing to redirect
+        os.dup2(devnull, stream.fileno())
+    except (OSError, ValueError, AttributeError):  # no real file behind it (captured): nothing to redirect
         pass
+
+
+def quiet_broken_pipe() -> None:
+    """Exit 141 quietly for a BrokenPipeError that escaped :class:`ReaderSafeStdout` (a write that went around it)."""
+    _to_devnull(sys.stdout)
     raise SystemExit(EXIT_BROKEN_PIPE)
-
-
-class _Console(Console):
-    def on_broken_pipe(self) -> None:
-        self.quiet = True
-        quiet_broken_pipe()
-
-
-def console(**kwargs: Any) -> Console:
-    """A rich Console (``kwargs`` as rich's) that ends the command with status 141 when stdout's reader is gone."""
-    return _Console(**kwargs)
 
 
 class ReaderSafeStdout:
@@ -61,11 +53,7 @@ class ReaderSafeStdout:
 
     def _gone(self) -> None:
         self.reader_gone = True
-        try:  # the interpreter's own flush at exit would fail again
-            devnull = os.open(os.devnull, os.O_WRONLY)
-            os.dup2(devnull, self._stream.fileno())
-        except (OSError, ValueError, AttributeError):  # no real file behind it (captured): nothing to redirect
-            pass
+        _to_devnull(self._stream)
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self._stream, name)

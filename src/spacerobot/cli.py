@@ -26,7 +26,7 @@ from typing import Annotated, Any
 import typer
 
 from . import _start_guard
-from ._console import EXIT_BROKEN_PIPE, ReaderSafeStdout, console, quiet_broken_pipe
+from ._console import EXIT_BROKEN_PIPE, ReaderSafeStdout, quiet_broken_pipe
 from .errors import (
     ChatterWarning,
     ConfigError,
@@ -244,6 +244,7 @@ def run(
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
+    from rich.console import Console
     from rich.table import Table
 
     table = Table(title=f"{sc.name}: {res.status}" + (f" at t = {res.status_time:.4g} s" if not res.ok else ""))
@@ -254,7 +255,7 @@ def run(
                    "in_funnel_after_ts", "peak_command", "peak_torque", "effort", "total_variation"):
         unit = f" [{UNITS[metric]}]" if UNITS[metric] else ""
         table.add_row(metric + unit, *[_cell(metric, v) for v in rm.values(metric)])
-    console().print(table)
+    Console().print(table)
     for note in rm.notes:
         print(f"n/a: {note}")
     for key, value in motion.items():
@@ -292,6 +293,7 @@ def animate(
 @app.command("list")
 def list_() -> None:
     """List the scenarios shipped with the package."""
+    from rich.console import Console
     from rich.table import Table
 
     from .scenarios import environment_summary, shipped_names, shipped_path, summarize
@@ -306,7 +308,7 @@ def list_() -> None:
         q0 = f"{sc.q0[0]:g} (all)" if len(set(sc.q0.tolist())) == 1 else ", ".join(f"{x:g}" for x in sc.q0)
         table.add_row(name, sc.controller_type, str(sc.n_dof - 1), q0,
                       f"{sc.t_final:g}", environment_summary(sc, short=True) or "-", sc.title)
-    console(width=max(120, shutil.get_terminal_size().columns)).print(table)
+    Console(width=max(120, shutil.get_terminal_size().columns)).print(table)
 
 
 @app.command()

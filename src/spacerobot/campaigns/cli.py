@@ -22,7 +22,6 @@ from typing import Annotated, Any
 import typer
 from typer.core import TyperGroup
 
-from .._console import console
 from .._progress_bar import stop as stop_bar
 from ..errors import Interrupted
 
@@ -142,6 +141,7 @@ def run_cmd(
 @campaign_app.command("list")
 def list_cmd() -> None:
     """List the campaigns shipped with the package."""
+    from rich.console import Console
     from rich.table import Table
 
     from .spec import load_shipped, shipped_campaigns
@@ -155,7 +155,7 @@ def list_cmd() -> None:
         grid = " x ".join(str(len(c.grid or ())) for c in sp.grid_columns)
         design = (f"grid {grid}" + (f" + {sp.sampling}" if sp.random_columns else "")) if grid else sp.sampling
         table.add_row(name, sp.scenario, str(sp.runs), design, str(len(sp.columns)), sp.title)
-    console(width=max(120, shutil.get_terminal_size().columns)).print(table)
+    Console(width=max(120, shutil.get_terminal_size().columns)).print(table)
 
 
 @campaign_app.command("show")

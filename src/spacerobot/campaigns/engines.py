@@ -266,15 +266,13 @@ def _probe_scheduler(address: str, timeout: float) -> str | None:
 
 
 def _dask(address: str, timeout: float) -> Engine:
+    from_env = os.environ.get("DASK_SCHEDULER_ADDRESS", "").strip() == address  # the address came from there
     try:
         from distributed import Client
     except ImportError:
-        env = os.environ.get("DASK_SCHEDULER_ADDRESS", "").strip() == address  # the address came from there
-        who = "DASK_SCHEDULER_ADDRESS" if env else "--scheduler"
-        raise ConfigError(f"{who}: running on a Dask cluster needs the dask extra: "
-                          "pip install 'spacerobot[dask]'") from None
-    env = os.environ.get("DASK_SCHEDULER_ADDRESS", "").strip() == address  # the address came from there
-    who = f"DASK_SCHEDULER_ADDRESS={address}" if env else f"--scheduler {address}"
+        raise ConfigError(f"{'DASK_SCHEDULER_ADDRESS' if from_env else '--scheduler'}: running on a Dask cluster "
+                          "needs the dask extra: pip install 'spacerobot[dask]'") from None
+    who = f"DASK_SCHEDULER_ADDRESS={address}" if from_env else f"--scheduler {address}"
     problem = _probe_scheduler(address, timeout)
     if problem is not None:
         raise ConfigError(f"{who}: cannot reach the Dask scheduler ({problem})")

@@ -22,7 +22,6 @@ from typing import Annotated, Any
 import typer
 from typer.core import TyperGroup
 
-from .._console import console
 from .._progress_bar import stop as stop_bar
 from ..errors import Interrupted
 
@@ -139,6 +138,7 @@ def _after_ts(spec: Any, value: float) -> str:
 @tune_app.command("list")
 def list_cmd() -> None:
     """List the tuning specs shipped with the package."""
+    from rich.console import Console
     from rich.table import Table
 
     from .spec import load_shipped, shipped_specs
@@ -150,7 +150,7 @@ def list_cmd() -> None:
     for name in names:
         sp = load_shipped(name)
         table.add_row(name, sp.scenario, str(sp.dim), str(len(sp.plants)), str(sp.budget), sp.method, sp.title)
-    console(width=max(120, shutil.get_terminal_size().columns)).print(table)
+    Console(width=max(120, shutil.get_terminal_size().columns)).print(table)
 
 
 @tune_app.command("show")
