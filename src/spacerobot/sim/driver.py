@@ -22,7 +22,10 @@ first-class helpers, and its first run compiles neither twin.
 
 Every array, scratch (:func:`workspace`, y starting as y0) and output, is preallocated by the caller:
 ``T (nrec)``, ``Y (nrec, ny)``, ``V (nrec, m)``, ``TAU (nrec, m)``, ``REF (nrec, 3m)`` and ``info (8)`` =
-``[status, t_stop, cause, n_recorded, n_steps, n_rejected, n_rhs, 0]``.
+``[status, t_stop, cause, n_recorded, n_steps, n_rejected, n_rhs, stop]``: ``stop`` (:data:`INFO_STOP`) is
+an input, polled at the start of every step; another thread sets it != 0 to end the run there
+(:data:`ST_INTERRUPTED`; sim/interrupt.py, so that Ctrl-C stops a long compiled run within a step). The
+driver resets it to 0 when it finishes.
 
 **Metric mode.** With ``mp`` not empty, a record is not stored: its time goes to ``T[k]`` and the rest is folded
 into per-coordinate accumulators ``MACC (m, NACC)`` (:func:`_accumulate`; the weight norms of a network
@@ -56,6 +59,9 @@ from ..reference import REFERENCE_TYPE
 
 # run status (info[0])
 ST_OK, ST_DIVERGED, ST_LEFT_FUNNEL, ST_STEP_TOO_SMALL, ST_MAX_STEPS, ST_INTERNAL = 0, 1, 2, 3, 4, 5
+ST_INTERRUPTED = 6  #: the caller set info[INFO_STOP] (sim/interrupt.py: Ctrl-C); _run raises, no result has it
+#: the slot of ``info`` the driver polls at every step: the caller sets it != 0 (from another thread) to stop
+INFO_STOP = 7
 # cause (info[2])
 CAUSE_NONE, CAUSE_NONFINITE_STATE, CAUSE_STATE_LIMIT, CAUSE_NONFINITE_COMMAND = 0, 1, 2, 3
 CAUSE_SINGULAR_MASS, CAUSE_BARRIER, CAUSE_ERROR_CONTROL, CAUSE_LAW_STATUS = 4, 5, 6, 7
@@ -511,6 +517,10 @@ def run_rk4(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min, st
     step = 0
     for step in range(nsteps_total):
         t = step * dt
+        if info[7] != 0.0:  # INFO_STOP: asked to stop (sim/interrupt.py)
+            status = ST_INTERRUPTED
+            t_stop = t
+            break
         # guarded advance over [t, t + dt]: halve on a barrier violation, down to dt_min
         done = 0.0
         h = dt
@@ -632,6 +642,10 @@ def run_dopri5(m, t_final, dt, rtol, atol, rec_every, rec_dt, zoh_every, dt_min,
     while status == ST_OK and k < nrec:
         if n_steps >= max_steps:
             status = ST_MAX_STEPS
+            t_stop = t
+            break
+        if info[7] != 0.0:  # INFO_STOP: asked to stop (sim/interrupt.py)
+            status = ST_INTERRUPTED
             t_stop = t
             break
         if h > t_final - t:

@@ -35,7 +35,7 @@ from ..errors import (
 from ..model import Robot
 from ..reference import REFERENCE_SIGNATURE, Reference, SumOfSines
 from ..result import SimulationResult, read_only_fields, table_dict
-from . import contract, driver, streaming
+from . import contract, driver, interrupt, streaming
 from .chatter import chatter_reason
 from .options import SolverOptions
 from .status import STATUS_BY_CODE, Status
@@ -237,9 +237,16 @@ def _run(plan: _Plan, T: np.ndarray, Y: np.ndarray, V: np.ndarray, TAU: np.ndarr
     compiled = isinstance(plan.law, Dispatcher)
     entry = driver.compiled_driver(o.method) if compiled else python_twin(driver.ENTRIES[o.method])
     helpers = driver.helpers(mp.shape[0] > 0, o.zoh_every > 0, compiled=compiled)
-    entry(plan.m, o.t_final, o.dt, o.rtol, o.atol, o.rec_every, o.record_dt, o.zoh_every, o.dt_min,
-          o.state_limit, o.max_steps, plan.rp, plan.ap, plan.ref, plan.refp, plan.law, plan.cp, *helpers, *plan.env,
-          *driver.workspace(plan.y0, plan.m, plan.nws), T, Y, V, TAU, REF, mp, MACC, WN, info)
+    args = (plan.m, o.t_final, o.dt, o.rtol, o.atol, o.rec_every, o.record_dt, o.zoh_every, o.dt_min,
+            o.state_limit, o.max_steps, plan.rp, plan.ap, plan.ref, plan.refp, plan.law, plan.cp, *helpers, *plan.env,
+            *driver.workspace(plan.y0, plan.m, plan.nws), T, Y, V, TAU, REF, mp, MACC, WN, info)
+    # a compiled run holds the main thread where Ctrl-C cannot reach it: a long one runs in a thread instead
+    if compiled and interrupt.python_handles_sigint() and interrupt.worth_a_thread(o.method, round(o.t_final / o.dt)):
+        interrupt.call_stoppable(entry, args, info)
+    else:
+        entry(*args)
+    if int(info[0]) == driver.ST_INTERRUPTED:  # stopped on request (simulate_batch's threads after a Ctrl-C)
+        raise KeyboardInterrupt("the run was stopped before t_final")
 
 
 def _message(status: int, cause: int, t_stop: float) -> str:
@@ -335,6 +342,9 @@ def simulate(
         A :class:`~spacerobot.result.SimulationResult`; a run that diverges or leaves the funnel stops there
         and says when and why in ``status`` (a :class:`~spacerobot.sim.status.Status`), ``status_time`` and
         ``message``. With ``metrics``: a :class:`~spacerobot.sim.streaming.StreamedMetrics`.
+
+    Ctrl-C (KeyboardInterrupt) stops a run within one step and propagates; no partial result is returned
+    (sim/interrupt.py).
     """
     if metrics is not None and metrics is not False:
         request = MetricsRequest() if metrics is True else metrics
@@ -488,7 +498,8 @@ def simulate_batch(variants: Sequence[Mapping[str, Any]], *, keep_results: bool 
     type, number of coordinates and time grid. ``keep_results=False`` skips building per-run result objects.
 
     Runs go to a pool of ``workers`` threads (default: one per core); the compiled driver releases the GIL, so
-    they run truly in parallel, each exactly as :func:`simulate` would run it (bit for bit).
+    they run truly in parallel, each exactly as :func:`simulate` would run it (bit for bit). Ctrl-C stops the
+    running ones within a step, starts no other and propagates (KeyboardInterrupt).
     """
     if isinstance(variants, Mapping) or not isinstance(variants, Sequence) or len(variants) == 0:
         raise ConfigError("variants must be a non-empty list of dicts of simulate() arguments")
@@ -539,8 +550,14 @@ def simulate_batch(variants: Sequence[Mapping[str, Any]], *, keep_results: bool 
             for p, o in zip(plans[1:], outs[1:], strict=True):
                 _run(p, *o)
         else:
-            with ThreadPoolExecutor(max_workers=n_workers) as pool:
+            pool = ThreadPoolExecutor(max_workers=n_workers)
+            try:
                 list(pool.map(lambda po: _run(po[0], *po[1]), zip(plans[1:], outs[1:], strict=True)))
+            except BaseException:  # Ctrl-C (or a run that raised): stop the running ones, start no other
+                interrupt.request_stop(o[5] for o in outs)
+                pool.shutdown(wait=True, cancel_futures=True)
+                raise
+            pool.shutdown(wait=True)
     results = tuple(_result(p, *o, False) for p, o in zip(plans, outs, strict=True)) if keep_results else ()
     m, nrec = p0.m, p0.options.n_records
     ny = p0.y0.shape[0]
