@@ -57,8 +57,60 @@ def test_the_drift_summary_says_when_an_external_torque_broke_the_predictions_pr
     summary = motion_summary(pushed, res)
     assert summary["angular_momentum_change"] == pytest.approx(2.0 * 2.0, rel=1e-6)  # 2 N m for 2 s
     title = base_drift_figure(res, pushed.robot).axes[0].get_title()
-    assert "the prediction assumes the angular momentum conserved; an external torque changed it by +4" in title
+    assert "the prediction assumes the angular momentum conserved; an external torque changed it by up to +4" in title
     assert "external torque" not in base_drift_figure(free.simulate(), free.robot).axes[0].get_title()
+
+
+def test_a_base_torque_that_averages_to_zero_is_reported_by_its_largest_change() -> None:
+    """A sinusoidal base torque over whole periods returns L to L(0): L(end) - L(0) ~ 0 while the prediction is off
+    by 0.6 rad, and the figure said nothing (found by a user probe). The largest change is the torque's impulse
+    up to t = pi / w, 2 A / w (the independent check); the end-to-end change is the negative control."""
+    from spacerobot import scenarios
+    from spacerobot.motion_figures import base_drift_figure, motion_summary
+
+    w = 2.0 * np.pi / 5.0  # one period in the scenario's 5 s
+    sc = scenarios.load_shipped("free_floating_pd_drift", overrides=[
+        'environment.disturbance.kind="sinusoid"', "environment.disturbance.amplitude=[5.0, 0.0, 0.0]",
+        f"environment.disturbance.frequency={w!r}"])
+    res = sc.simulate()
+    summary = motion_summary(sc, res)
+    assert abs(summary["angular_momentum_change"]) < 1e-6  # back to L(0): the old check saw nothing
+    assert summary["angular_momentum_largest_change"] == pytest.approx(2.0 * 5.0 / w, rel=1e-4)
+    assert summary["base_drift_max_prediction_error_rad"] > 0.1
+    title = base_drift_figure(res, sc.robot).axes[0].get_title()
+    assert "an external torque changed it by up to +7.96 kg m^2/s" in title, title
+
+
+def test_the_initial_angular_momentum_keeps_its_sign() -> None:
+    """run.json's initial_angular_momentum was |L0|: a run spinning clockwise read as counter-clockwise."""
+    from spacerobot import scenarios
+    from spacerobot.motion_figures import motion_summary
+
+    for w0 in (-0.3, 0.3):
+        sc = scenarios.load_shipped("free_floating_pd_drift", overrides=["solver.t_final=0.5",
+                                                                         f"initial_state.dq0=[{w0}, 0.0, 0.0]"])
+        got = motion_summary(sc, sc.simulate())["initial_angular_momentum"]
+        expected = float((sc.robot.mass_matrix(sc.q0) @ np.array([w0, 0.0, 0.0]))[0])  # D[0, :] dq0
+        assert got == pytest.approx(expected, rel=1e-12)
+        assert np.sign(got) == np.sign(w0)
+
+
+def test_the_angular_momentum_along_a_trajectory_is_d_row_0_times_dq_at_every_sample() -> None:
+    """kinematics.angular_momentum against D(q)[0, :] dq from the mass matrix, sample by sample; the negative
+    control pairs each q with another sample's dq."""
+    from spacerobot.model import kinematics
+
+    robot = sr.Robot.paper()
+    rng = np.random.default_rng(3)
+    Q = rng.uniform(-np.pi, np.pi, (50, 3))
+    dQ = rng.normal(0.0, 1.0, (50, 3))
+    L = kinematics.angular_momentum(robot, Q, dQ)
+    ref = np.array([(robot.mass_matrix(q) @ dq)[0] for q, dq in zip(Q, dQ, strict=True)])
+    np.testing.assert_allclose(L, ref, rtol=1e-12, atol=1e-12)
+    assert kinematics.angular_momentum(robot, Q[0], dQ[0]).shape == ()
+    assert np.abs(kinematics.angular_momentum(robot, Q, np.roll(dQ, 1, axis=0)) - ref).max() > 1e-2
+    with pytest.raises(sr.ConfigError, match="dq must have the shape of q"):
+        kinematics.angular_momentum(robot, Q, dQ[:, :2])
 
 
 def test_a_momentum_change_without_a_disturbance_is_called_integration_error() -> None:

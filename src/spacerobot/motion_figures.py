@@ -21,7 +21,7 @@ import numpy as np
 
 from .errors import ConfigError
 from .model import Robot
-from .model.kinematics import end_effector_position, free_floating_base_attitude
+from .model.kinematics import angular_momentum, end_effector_position, free_floating_base_attitude
 from .task_space import TaskSpaceReference
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -72,13 +72,14 @@ def hand_path_figure(result: SimulationResult, reference: TaskSpaceReference, ro
 
 
 def base_drift(result: SimulationResult, robot: Robot) -> tuple[np.ndarray, float]:
-    """(predicted base attitude [rad] (N,), |angular momentum| at the start [kg m^2/s]) for a free-floating run:
+    """(predicted base attitude [rad] (N,), angular momentum L0 at the start [kg m^2/s], signed: positive
+    counter-clockwise, as q_0) for a free-floating run:
     :func:`free_floating_base_attitude` of the recorded joint path from the recorded initial attitude, at the
     run's initial angular momentum L0 (``int L0 / H_bb dt`` over the record times is added when L0 != 0)."""
     L0 = float(robot.angular_momentum(result.q[0], result.dq[0]))
     pred = free_floating_base_attitude(robot, result.q[:, 1:], base0=float(result.q[0, 0]), angular_momentum=L0,
                                        t=result.t)
-    return pred, abs(L0)
+    return pred, L0
 
 
 #: |change of the angular momentum| [kg m^2/s] below which a run counts as conserving it (integration error only)
@@ -90,6 +91,13 @@ def angular_momentum_change(result: SimulationResult, robot: Robot) -> float:
     which breaks the premise of the generalised Jacobian's prediction."""
     return float(robot.angular_momentum(result.q[-1], result.dq[-1]) - robot.angular_momentum(result.q[0],
                                                                                                result.dq[0]))
+
+
+def angular_momentum_largest_change(result: SimulationResult, robot: Robot) -> float:
+    """L(t) - L(0) [kg m^2/s] at the record where it is largest in magnitude (signed): what breaks the prediction's
+    premise even when L returns to L(0) by the end (a base torque that averages to zero over the run)."""
+    dL = angular_momentum(robot, result.q, result.dq) - angular_momentum(robot, result.q[0], result.dq[0])
+    return float(dL[np.argmax(np.abs(dL))])
 
 
 def base_drift_figure(result: SimulationResult, robot: Robot, title: str = "") -> Figure:
@@ -107,11 +115,11 @@ def base_drift_figure(result: SimulationResult, robot: Robot, title: str = "") -
     ax.legend(fontsize="small")
     title_text = (f"base drift {result.q[-1, 0] - result.q[0, 0]:+.4g} rad (unactuated base); "
                   f"max |simulated - predicted| = {np.abs(result.q[:, 0] - pred).max():.2g} rad")
-    dL = angular_momentum_change(result, robot)
+    dL = angular_momentum_largest_change(result, robot)
     if abs(dL) > _L_CONSERVED:
         pushed = (result.meta.get("environment") or {}).get("disturbance") is not None
         why = "an external torque" if pushed else "the integration error (no external torque acts)"
-        title_text += (f"\nthe prediction assumes the angular momentum conserved; {why} changed it by "
+        title_text += (f"\nthe prediction assumes the angular momentum conserved; {why} changed it by up to "
                        f"{dL:+.3g} kg m^2/s")
     ax.set_title(title_text, fontsize="medium")
     for j in range(1, result.q.shape[1]):
@@ -128,8 +136,9 @@ def base_drift_figure(result: SimulationResult, robot: Robot, title: str = "") -
 def motion_summary(scenario: Any, result: SimulationResult) -> dict[str, float]:
     """The summary figures of a scenario's run in the robot's own terms, computed, not drawn (empty when
     neither applies): ``hand_path_max_deviation_m`` [m] for a task-space reference; ``base_drift_rad`` [rad],
-    ``base_drift_max_prediction_error_rad`` [rad], ``initial_angular_momentum`` and ``angular_momentum_change``
-    (L(end) - L(0); the prediction assumes 0, which an external torque on the base breaks) [kg m^2/s] for a
+    ``base_drift_max_prediction_error_rad`` [rad], ``initial_angular_momentum`` (L(0), signed),
+    ``angular_momentum_change`` (L(end) - L(0)) and ``angular_momentum_largest_change`` (L(t) - L(0) where largest
+    in magnitude; the prediction assumes 0, which an external torque on the base breaks) [kg m^2/s] for a
     free-floating base. ``spacerobot run`` writes them into ``run.json``, with or without figures."""
     out: dict[str, float] = {}
     robot = scenario.robot
@@ -142,6 +151,7 @@ def motion_summary(scenario: Any, result: SimulationResult) -> dict[str, float]:
         out["base_drift_max_prediction_error_rad"] = float(np.abs(result.q[:, 0] - pred).max())
         out["initial_angular_momentum"] = L0
         out["angular_momentum_change"] = angular_momentum_change(result, robot)  # 0 unless a disturbance acts
+        out["angular_momentum_largest_change"] = angular_momentum_largest_change(result, robot)
     return out
 
 

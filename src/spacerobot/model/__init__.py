@@ -2,6 +2,7 @@
 
 from . import kinematics
 from .kinematics import (
+    angular_momentum,
     base_attitude_jacobian,
     end_effector_acceleration,
     end_effector_position,
@@ -15,6 +16,7 @@ from .robot import Robot
 
 __all__ = [
     "Robot",
+    "angular_momentum",
     "base_attitude_jacobian",
     "end_effector_acceleration",
     "end_effector_position",

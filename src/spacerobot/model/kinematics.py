@@ -32,6 +32,7 @@ from . import kernels
 from .robot import Robot
 
 __all__ = [
+    "angular_momentum",
     "base_attitude_jacobian",
     "end_effector_acceleration",
     "end_effector_levers",
@@ -243,6 +244,18 @@ def generalized_jacobian(robot: Robot, q: ArrayLike) -> np.ndarray:
 def base_attitude_jacobian(robot: Robot, q: ArrayLike) -> np.ndarray:
     """``-H_bb^-1 H_bm`` [rad/rad], shape (..., n): the base's rate per joint rate at zero angular momentum."""
     return _generalized(robot, q)[1]
+
+
+@check_call_keywords
+def angular_momentum(robot: Robot, q: ArrayLike, dq: ArrayLike) -> np.ndarray:
+    """Total angular momentum about the system CoM ``L = D(q)[0, :] . dq`` [kg m^2/s], shape (...), for q [rad]
+    and dq [rad/s] of shape (..., n+1): :meth:`Robot.angular_momentum` along a trajectory (``H_bb (dq_0 - Jb .
+    dq_m)``, with ``Jb = -H_bb^-1 H_bm``)."""
+    _, Jb, Hbb = _generalized(robot, q)
+    dqa = float_array("dq", dq)
+    if dqa.shape != (*Jb.shape[:-1], robot.n_dof):
+        raise ConfigError(f"dq must have the shape of q, {(*Jb.shape[:-1], robot.n_dof)}, got {dqa.shape}")
+    return Hbb * (dqa[..., 0] - np.einsum("...i,...i->...", Jb, dqa[..., 1:]))
 
 
 @check_call_keywords
