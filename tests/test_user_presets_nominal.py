@@ -122,3 +122,29 @@ def test_a_bug_in_a_users_class_is_its_one_line_config_error_not_an_internal_err
         from_dict(_raw({"type": f"mistakes:{cls}"}))
     assert str(info.value) == f"<string>: {said}"
     assert isinstance(from_dict(_raw({"type": "mistakes:RightPD"})).controller, M.RightPD)
+
+
+@pytest.mark.parametrize("debug", [True, False], ids=["SPACEROBOT_DEBUG=1", "negative-control-without-it"])
+def test_spacerobot_debug_shows_the_traceback_of_a_users_bug_behind_its_one_line(tmp_path: Path, debug: bool) -> None:
+    """The docs said SPACEROBOT_DEBUG=1 re-raises; it did only for internal errors, so the one error a user most
+    needs to trace, their own class's, stayed one line (found by a user probe). Now the line comes first, then
+    the traceback down to the user's file; the exit status stays 2. Without the variable: the line alone."""
+    import os
+    import subprocess
+
+    (tmp_path / "bug.toml").write_text(dumps_toml(_raw({"type": "mistakes:CheckCompatibleBug"})), encoding="utf-8")
+    env = {k: v for k, v in os.environ.items() if k != "SPACEROBOT_DEBUG"}
+    env["PYTHONPATH"] = os.pathsep.join([str(Path(__file__).parents[1] / "src"),
+                                         str(Path(__file__).parent / "user_controllers")])
+    if debug:
+        env["SPACEROBOT_DEBUG"] = "1"
+    p = subprocess.run([sys.executable, "-m", "spacerobot.cli", "run", "bug.toml", "--out", "o"], cwd=tmp_path,
+                       env=env, capture_output=True, text=True, timeout=300)
+    assert p.returncode == 2, p.stderr
+    first, *rest = p.stderr.splitlines()
+    assert first.startswith("spacerobot: error: bug.toml: controller: CheckCompatibleBug.check_compatible(3) failed")
+    if debug:
+        assert "Traceback" in p.stderr and f"user_controllers{os.sep}mistakes.py" in p.stderr, p.stderr
+        assert "AttributeError: 'list' object has no attribute 'shape'" in p.stderr
+    else:
+        assert rest == [] and "Traceback" not in p.stderr

@@ -19,6 +19,7 @@ import signal
 import sys
 import threading
 import time
+import traceback
 import warnings
 from pathlib import Path
 from typing import Annotated, Any
@@ -496,6 +497,13 @@ def _one_line_warning(default: Any) -> Any:
     return show
 
 
+def _traceback_when_debugging(exc: BaseException) -> None:
+    """With SPACEROBOT_DEBUG set, the error's traceback (and those of its causes: your own controller's or
+    module's exception behind a one-line ConfigError) on stderr, after the one-line message."""
+    if os.environ.get("SPACEROBOT_DEBUG"):
+        traceback.print_exception(exc, file=sys.stderr)
+
+
 def _main(args: list[str]) -> None:
     try:
         rv = app(args=args, prog_name="spacerobot", standalone_mode=False)
@@ -521,11 +529,13 @@ def _main(args: list[str]) -> None:
         if _Interrupt.caused(exc):
             _interrupted()
         _err(str(exc))
+        _traceback_when_debugging(exc)
         sys.exit(EXIT_INVALID)
     except (RunFailedError, SimulationError) as exc:
         if _Interrupt.caused(exc):
             _interrupted()
         _err(str(exc))
+        _traceback_when_debugging(exc)
         sys.exit(EXIT_RUN_FAILED)
     except BrokenPipeError:  # stdout's reader is gone (`spacerobot list | head -3`): the work is done, say nothing
         quiet_broken_pipe()
@@ -533,18 +543,19 @@ def _main(args: list[str]) -> None:
         if _Interrupt.caused(exc):
             _interrupted()
         _err(f"{exc.strerror or exc}{': ' + str(exc.filename) if exc.filename else ''}")
+        _traceback_when_debugging(exc)
         sys.exit(EXIT_INTERNAL)
     except WorkersLostError as exc:  # the workers failed, not spacerobot: no "internal error"
         if _Interrupt.caused(exc):
             _interrupted()
         _err(str(exc))
+        _traceback_when_debugging(exc)
         sys.exit(EXIT_INTERNAL)
     except Exception as exc:
         if _Interrupt.caused(exc):
             _interrupted()
         _err(f"internal error ({type(exc).__name__}): {exc}")
-        if os.environ.get("SPACEROBOT_DEBUG"):
-            raise
+        _traceback_when_debugging(exc)
         sys.exit(EXIT_INTERNAL)
     if _Interrupt.received or rv == EXIT_INTERRUPTED:  # typer returns 130 for a KeyboardInterrupt it caught
         _interrupted()

@@ -615,8 +615,8 @@ def _build_plugin(table: Mapping[str, Any], m: int, path: str, plant: Robot | No
     except ConfigError as exc:
         raise located(exc) from None
     except (TypeError, ValueError) as exc:  # a constructor that raises something else: still one line
-        raise ConfigError(f"{path}: {cls.__name__}: {exc}") from None
+        raise ConfigError(f"{path}: {cls.__name__}: {exc}") from exc  # chained: its traceback, for SPACEROBOT_DEBUG
     except Exception as exc:  # a user's code (a typo, an IndexError...): its fault, named, not an internal error
         text = " ".join(str(exc).split())
-        raise ConfigError(f"{path}: {step} failed: {type(exc).__name__}: {text[:300]}") from None
+        raise ConfigError(f"{path}: {step} failed: {type(exc).__name__}: {text[:300]}") from exc
     return ctrl

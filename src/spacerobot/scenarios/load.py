@@ -189,8 +189,8 @@ def _from_dict(raw: Mapping[str, Any], source: str) -> Scenario:
         for key, x in (("q0", q0), ("dq0", dq0)):  # named here, with the file: simulate() would say only "q0"
             if not np.all(np.isfinite(x)):
                 raise ConfigError(f"initial_state.{key}: must be finite, got {x.tolist()}")
-    except ConfigError as exc:
-        raise ConfigError(prefix + str(exc)) from None
+    except ConfigError as exc:  # the file's name added; a user's exception behind it kept (SPACEROBOT_DEBUG)
+        raise ConfigError(prefix + str(exc)) from exc.__cause__
     q0.setflags(write=False)
     dq0.setflags(write=False)
     return Scenario(name=spec.name, title=spec.title, description=spec.description, robot=robot,

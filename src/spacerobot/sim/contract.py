@@ -62,7 +62,7 @@ def _call(controller: Controller, method: str, m: int) -> Any:
         raise
     except Exception as exc:  # a user's method: a NumPy broadcast error, NotImplementedError, a typo...
         raise ConfigError(f"{type(controller).__name__}.{method}({m}) failed: {type(exc).__name__}: "
-                          f"{_one_line(exc)}") from None
+                          f"{_one_line(exc)}") from exc  # chained: its traceback, for SPACEROBOT_DEBUG
 
 
 def _one_line(exc: BaseException) -> str:
