@@ -469,3 +469,49 @@ def test_solver_options_replace_keeps_given_record_dt_and_dt_min_and_derives_def
     assert derived.replace(t_final=0.0005, dt=0.0005).record_dt == 0.0005  # capped at the new t_final
     assert coarse.replace(t_final=20.0).dt_min == 0.01 / 1024  # still derived after two replaces
     assert given == sr.SolverOptions(t_final=10.0, dt=1e-3, record_dt=0.01, dt_min=1e-5)  # equality by value
+
+
+@pytest.mark.parametrize(("t_final", "dt"), [(1000.0, 1.0000004e-3), (50.0, 1.00000003e-5)])
+def test_a_dt_that_divides_t_final_only_to_a_fraction_of_a_step_is_refused_for_long_runs(t_final, dt) -> None:
+    """The check allowed 1e-6 steps per step: from 1e6 steps on, any dt passed, and a 1000 s run ended at
+    1000.0004 s while its status_time said 1000 (found by a user probe). Negative control: the exact dt of the same
+    length of run is accepted, from a scenario file too."""
+    from spacerobot import scenarios
+
+    with pytest.raises(sr.ConfigError, match=r"t_final = .* must be a whole multiple of dt"):
+        sr.SolverOptions(t_final=t_final, dt=dt)
+    with pytest.raises(sr.ConfigError, match=r"solver\.t_final: .* must be a whole multiple of solver\.dt"):
+        scenarios.load_shipped("pd", overrides=[f"solver.t_final={t_final}", f"solver.dt={dt!r}"])
+    exact = 1e-3 if dt > 1e-4 else 1e-5
+    assert sr.SolverOptions(t_final=t_final, dt=exact).t_final == t_final
+    scenarios.load_shipped("pd", overrides=[f"solver.t_final={t_final}", f"solver.dt={exact!r}"])
+
+
+@pytest.mark.parametrize(("value", "why"), [
+    (np.array([44.0 + 1j, 4.8, 3.6]), "a complex array"),
+    ([np.complex128(44.0), 4.8, 3.6], "a complex number entry"),
+    (np.ma.masked_array([44.0, 4.8, 3.6], mask=[False, True, False]), "a masked array with masked entries"),
+    (np.array([44.0, 4.8, True], dtype=object), "a boolean entry"),
+])
+def test_complex_and_masked_numbers_are_refused_not_cut_to_their_real_or_raw_values(value, why) -> None:
+    """NumPy turns a complex array into its real part (a ComplexWarning only) and ignores a mask: a robot, a gain,
+    q0 or t_final took a value the user did not give (found by a user probe). Negative controls: a real array and
+    a masked array without masked entries are taken as they are."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no ComplexWarning on the way
+        with pytest.raises(sr.ConfigError, match=f"masses must be a number or a list of numbers, got .*\\({why}\\)"):
+            ROBOT.replace(masses=value)
+        with pytest.raises(sr.ConfigError, match=f"\\({why}\\)"):
+            sr.PD(kp=value, kd=1.0)
+        with pytest.raises(sr.ConfigError, match=f"q0 .*\\({why}\\)"):
+            simulate(ROBOT, PD_PAPER, q0=value, t_final=0.01)
+    with pytest.raises(sr.ConfigError, match=r"t_final must be a number, got .* \(a complex number\)"):
+        simulate(ROBOT, PD_PAPER, q0=Q0, t_final=np.complex128(0.01))
+    with pytest.raises(sr.ConfigError) as info:
+        ROBOT.replace(masses=value)
+    assert "\n" not in str(info.value)  # one line
+    np.testing.assert_array_equal(ROBOT.replace(masses=np.array([44.0, 4.8, 3.6])).masses, [44.0, 4.8, 3.6])
+    unmasked = np.ma.masked_array([44.0, 4.8, 3.6], mask=[False, False, False])
+    np.testing.assert_array_equal(ROBOT.replace(masses=unmasked).masses, [44.0, 4.8, 3.6])

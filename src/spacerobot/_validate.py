@@ -39,8 +39,13 @@ def _not_a_number(value: Any) -> str | None:
         return "a boolean"
     if isinstance(value, str | bytes):
         return "a string"
+    if isinstance(value, complex | np.complexfloating):  # NumPy keeps the real part (ComplexWarning only)
+        return "a complex number"
+    if isinstance(value, np.ma.MaskedArray) and np.ma.is_masked(value):  # NumPy uses the masked values
+        return "a masked array with masked entries"
     if isinstance(value, np.ndarray):
-        return {"b": "a boolean array", "U": "an array of strings", "S": "an array of strings"}.get(value.dtype.kind)
+        return {"b": "a boolean array", "U": "an array of strings", "S": "an array of strings",
+                "c": "a complex array", "O": _object_array(value)}.get(value.dtype.kind)
     if isinstance(value, list | tuple):
         for v in value:
             if type(v) is float or type(v) is int:  # the common case, without the checks above (bool is not int)
@@ -48,6 +53,15 @@ def _not_a_number(value: Any) -> str | None:
             why = _not_a_number(v)
             if why is not None:
                 return f"{why} entry"
+    return None
+
+
+def _object_array(value: np.ndarray) -> str | None:
+    """Why an object array is not numeric input (its first entry that is not), or None."""
+    for v in value.flat:
+        why = _not_a_number(v)
+        if why is not None:
+            return f"{why} entry"
     return None
 
 
@@ -64,8 +78,9 @@ _SHORT.maxstring = _SHORT.maxother = 60
 
 
 def short_repr(value: Any) -> str:
-    """``repr(value)`` cut to one short line (a few entries of a long list), for messages."""
-    return _SHORT.repr(value)
+    """``repr(value)`` cut to one short line (a few entries of a long list; NumPy's line breaks joined), for
+    messages."""
+    return " ".join(_SHORT.repr(value).split())
 
 
 def float_array(name: str, value: Any, what: str = "an array of numbers") -> np.ndarray:
@@ -152,7 +167,12 @@ def gain(name: str, value: ArrayLike, size: int, *, allow_zero: bool = False) ->
     Gains must be positive definite (semi-definite with ``allow_zero``); a full matrix that is not diagonal is
     rejected because every law here uses diagonal gains (the paper's K1..K4 are diagonal).
     """
-    arr = np.asarray(value, dtype=np.float64) if not isinstance(value, np.ndarray) else value.astype(np.float64)
+    number_check(name, value, "a number, a list of numbers or a diagonal matrix")
+    try:
+        arr = np.asarray(value, dtype=np.float64) if not isinstance(value, np.ndarray) else value.astype(np.float64)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{name} must be a number, a list of numbers or a diagonal matrix, got "
+                          f"{short_repr(value)}") from None
     if arr.ndim == 2:
         if arr.shape != (size, size):
             raise ConfigError(f"{name} must be {size}x{size}, got shape {arr.shape}")
@@ -272,3 +292,11 @@ def check_keywords(cls: type[_T]) -> type[_T]:
 
     cls.__init__ = checked_init  # type: ignore[method-assign]
     return cls
+
+
+def whole_multiple(value: float, step: float) -> bool:
+    """True if ``value`` is ``k * step`` for a whole k >= 1, to 1e-9 of ``value`` (the rounding of decimal inputs
+    such as 30 / 1e-4, never a whole step: a tolerance in steps, as before, let 1,000,000 steps of 1.0000004 ms
+    end at 1000.0004 s for t_final = 1000 s)."""
+    k = round(value / step)
+    return k >= 1 and abs(k * step - value) <= 1e-9 * value

@@ -14,6 +14,7 @@ import re
 from dataclasses import dataclass
 from typing import Any
 
+from .._validate import whole_multiple
 from ..actuators import Actuator, DeadZone, Saturation
 from ..environment import Disturbance, Environment, MeasurementNoise, samples_before
 from ..errors import ConfigError
@@ -236,8 +237,7 @@ def _solver_values(spec: ScenarioSpec) -> dict[str, Any]:
                 raise ConfigError(f"solver.{key}: only used by method = \"dopri5\"; remove it for rk4")
         for key, val in (("t_final", s.t_final), ("record_dt", v["record_dt"])) + (
                 (("sample_period", s.sample_period),) if s.sample_period is not None else ()):
-            k = val / s.dt
-            if abs(k - round(k)) > 1e-6 * max(1.0, k):
+            if not whole_multiple(val, s.dt):
                 raise ConfigError(f"solver.{key}: {val} s must be a whole multiple of solver.dt = {s.dt} s "
                                   "with rk4")
     else:

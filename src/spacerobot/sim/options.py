@@ -14,7 +14,15 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from .._validate import check_call_keywords, check_keywords, did_you_mean, from_table, positive_int, positive_scalar
+from .._validate import (
+    check_call_keywords,
+    check_keywords,
+    did_you_mean,
+    from_table,
+    positive_int,
+    positive_scalar,
+    whole_multiple,
+)
 from ..errors import ConfigError, UnknownKeywordError
 
 METHODS = ("rk4", "dopri5")
@@ -82,18 +90,15 @@ class SolverOptions:
             raise ConfigError(f"record_dt = {record_dt} must not exceed t_final = {t_final}")
         set_(self, "record_dt", record_dt)
         if self.method == "rk4":
-            rec_every = round(record_dt / dt)
-            if rec_every < 1 or abs(rec_every * dt - record_dt) > 1e-9 * record_dt:
+            if not whole_multiple(record_dt, dt):
                 raise ConfigError(f"record_dt = {record_dt} must be a whole multiple of dt = {dt} with rk4")
-            n = t_final / dt
-            if abs(n - round(n)) > 1e-6 * max(1.0, n):
+            if not whole_multiple(t_final, dt):
                 raise ConfigError(f"t_final = {t_final} must be a whole multiple of dt = {dt} with rk4")
         if self.sample_period is not None:
             sp = positive_scalar("sample_period", self.sample_period)
             if self.method != "rk4":
                 raise ConfigError("sample_period (zero-order hold) needs method='rk4'")
-            k = round(sp / dt)
-            if k < 1 or abs(k * dt - sp) > 1e-9 * sp:
+            if not whole_multiple(sp, dt):
                 raise ConfigError(f"sample_period = {sp} must be a whole multiple of dt = {dt}")
             set_(self, "sample_period", sp)
         dt_min = self.dt_min
