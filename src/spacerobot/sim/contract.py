@@ -189,6 +189,40 @@ def _builtin(controller: Controller) -> bool:
     return type(controller).__module__.startswith("spacerobot.")
 
 
+_INPUTS = ("q", "dq", "z", "qd", "dqd", "ddqd", "cp")  #: the law's input arrays, in its argument order
+
+
+def guarded_python_law(controller: Controller, law: Any) -> Any:
+    """A plain Python law as the interpreted driver calls it, checked at every call, not only at t = 0
+    (:func:`dry_run`): its inputs are read-only while it runs, so a write is a one-line ConfigError naming the input
+    and the time (it changed the plant's state or the recorded reference, and the run went on "ok"), and an
+    exception it raises is a one-line ConfigError naming the law and the time (not an "internal error")."""
+    name = type(controller).__name__
+
+    def call(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws):  # the law's own signature
+        arrays = (q, dq, z, qd, dqd, ddqd, cp)
+        writable = [a.flags.writeable for a in arrays]
+        for a in arrays:
+            a.flags.writeable = False
+        try:
+            return law(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws)
+        except ConfigError:
+            raise
+        except Exception as exc:  # the user's code: named, with the time
+            if isinstance(exc, ValueError) and "read-only" in str(exc):
+                raise ConfigError(f"{name}'s law writes into one of its inputs ({', '.join(_INPUTS)}) at t = "
+                                  f"{t:.6g} s: they are the simulator's own state, reference and parameters; "
+                                  "compute into locals or the scratch ws instead") from exc
+            raise ConfigError(f"{name}'s law raised {type(exc).__name__} at t = {t:.6g} s: {_one_line(exc)}"
+                              ) from exc
+        finally:
+            for a, w in zip(arrays, writable, strict=True):
+                if w:
+                    a.flags.writeable = True
+
+    return call
+
+
 def dry_run(controller: Controller, law: Any, m: int, parts: ControllerParts, q0: np.ndarray,
             dq0: np.ndarray) -> None:
     """Evaluate ``law`` once, interpreted, at (t = 0, q0, dq0, z0, a zero reference) on exactly sized arrays.

@@ -130,7 +130,9 @@ def _plan(
     n_samples = 0 if opts.sample_period is None else round(opts.t_final / opts.sample_period) + 1
     return _Plan(
         y0=y0, m=m, options=opts, rp=np.array(robot.packed), ap=actuator.pack(m), refp=reference.pack(m),
-        ref=fast_function_argument(type(reference).kernel), law=fast_function_argument(law),
+        ref=fast_function_argument(type(reference).kernel),
+        law=(fast_function_argument(law) if isinstance(law, Dispatcher)
+             else contract.guarded_python_law(controller, law)),
         cp=parts.cp, env=environment.pack(m, n_samples), nws=parts.nws,
         nz=parts.nz, shape_key=(m, type(controller), parts.nz, opts.n_records, opts.t_final, opts.dt, opts.method,
                                 opts.record_dt, opts.sample_period),
@@ -241,10 +243,19 @@ def _run(plan: _Plan, T: np.ndarray, Y: np.ndarray, V: np.ndarray, TAU: np.ndarr
             o.state_limit, o.max_steps, plan.rp, plan.ap, plan.ref, plan.refp, plan.law, plan.cp, *helpers, *plan.env,
             *driver.workspace(plan.y0, plan.m, plan.nws), T, Y, V, TAU, REF, mp, MACC, WN, info)
     # a compiled run holds the main thread where Ctrl-C cannot reach it: a long one runs in a thread instead
-    if compiled and interrupt.python_handles_sigint() and interrupt.worth_a_thread(o.method, round(o.t_final / o.dt)):
-        interrupt.call_stoppable(entry, args, info)
-    else:
-        entry(*args)
+    try:
+        if compiled and interrupt.python_handles_sigint() and interrupt.worth_a_thread(o.method,
+                                                                                    round(o.t_final / o.dt)):
+            interrupt.call_stoppable(entry, args, info)
+        else:
+            entry(*args)
+    except ConfigError:
+        raise
+    except Exception as exc:  # only a compiled law raises in the compiled driver (Numba's raise): the user's code
+        if not compiled:
+            raise
+        raise ConfigError(f"the controller's compiled law raised {type(exc).__name__} during the run: "
+                          f"{' '.join(str(exc).split())[:300]}") from exc
     if int(info[0]) == driver.ST_INTERRUPTED:  # stopped on request (simulate_batch's threads after a Ctrl-C)
         raise KeyboardInterrupt("the run was stopped before t_final")
 
