@@ -595,6 +595,31 @@ def test_trajectories_are_stored_at_a_stride_and_match_the_replay(tmp_path):
         campaigns.load(write_spec(tmp_path, "bad.toml", extra='\n[trajectories]\nvariables = ["zz"]\n'))
 
 
+def test_a_time_axis_a_kill_left_empty_is_written_again_and_a_temporary_one_is_not_read(tmp_path):
+    """A kill between Zarr's metadata and data of ``t`` left it all zeros for good: it was written only when
+    missing (found by a user probe). It is now written whole (temporary sibling, rename) and checked at every
+    chunk. The damaged state is built here as the kill left it (metadata, no data), the negative control shows it
+    reads as zeros, and a leftover temporary sibling is not taken for a stored variable."""
+    zarr = pytest.importorskip("zarr")
+    from spacerobot.campaigns import store
+
+    extra = '\n[trajectories]\nstride = 5\nvariables = ["e"]\n'
+    sp = campaigns.load(write_spec(tmp_path, extra=extra, runs=24, chunk=12))
+    out = tmp_path / "traj"
+    times = store.trajectory_times(sp)
+    tpath = out / store.TRAJECTORIES / "t"
+    zarr.open_array(str(tpath), mode="w", shape=times.shape, dtype="float64")  # metadata only: the kill
+    (out / store.TRAJECTORIES / ".t.tmp-999").mkdir()
+    assert not np.array_equal(zarr.open_array(str(tpath), mode="r")[:], times)  # damaged: zeros
+    e = np.zeros((12, store.trajectory_records(sp), 3), dtype=np.float32)
+    store.write_trajectories(out, sp, 12, {"e": e})
+    tr = campaigns.read_trajectories(out)
+    assert set(tr) == {"t", "e"} and np.array_equal(tr["t"][:], times)
+    stamp = (tpath / "zarr.json").stat().st_mtime_ns
+    store.write_trajectories(out, sp, 0, {"e": e})  # already right: left as it is
+    assert (tpath / "zarr.json").stat().st_mtime_ns == stamp
+
+
 def test_list_and_show_the_shipped_campaigns():
     names = campaigns.shipped_campaigns()
     assert {"mbft_uncertain", "nnft_strong_uncertain", "nnft_paper_uncertain", "mbft_deadzone_grid",

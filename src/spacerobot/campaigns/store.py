@@ -24,6 +24,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import shutil
 import time
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -367,14 +368,27 @@ def _traj_array(out: Path, spec: CampaignSpec, name: str) -> Any:
 
 def write_trajectories(out: Path, spec: CampaignSpec, first_run: int, arrays: dict[str, np.ndarray]) -> None:
     """Write one chunk's trajectories into their region of the campaign's Zarr arrays (and ``t`` once)."""
-    zarr = zarr_module()
-
-    tpath = out / TRAJECTORIES / "t"
-    if not tpath.exists():
-        t = trajectory_times(spec)
-        zarr.open_array(str(tpath), mode="w", shape=t.shape, dtype="float64")[:] = t
+    _write_times(out / TRAJECTORIES / "t", trajectory_times(spec))
     for name, arr in arrays.items():
         _traj_array(out, spec, name)[first_run: first_run + arr.shape[0]] = arr
+
+
+def _write_times(tpath: Path, t: np.ndarray) -> None:
+    """The record times ``t``, unless already stored exactly: written into a temporary sibling and renamed, so
+    that a kill leaves either no ``t`` or a whole one. (Written in place, a kill between Zarr's metadata and its
+    data left ``t`` existing and all zeros, and it was never written again: found by a user probe.)"""
+    zarr = zarr_module()
+    if tpath.exists():
+        try:
+            if np.array_equal(zarr.open_array(str(tpath), mode="r")[:], t):
+                return
+        except Exception:  # damaged by a kill: written again below
+            pass
+        shutil.rmtree(tpath)
+    tmp = tpath.with_name(f".{tpath.name}.tmp-{os.getpid()}")
+    shutil.rmtree(tmp, ignore_errors=True)
+    zarr.open_array(str(tmp), mode="w", shape=t.shape, dtype="float64")[:] = t
+    os.replace(tmp, tpath)
 
 
 def read_trajectories(out: str | os.PathLike[str]) -> dict[str, Any]:
@@ -383,4 +397,5 @@ def read_trajectories(out: str | os.PathLike[str]) -> dict[str, Any]:
     if not d.is_dir():
         raise ConfigError(f"{out}: no trajectories stored (add [trajectories] to the spec)")
     zarr = zarr_module()
-    return {p.name: zarr.open_array(str(p), mode="r") for p in sorted(d.iterdir()) if p.is_dir()}
+    return {p.name: zarr.open_array(str(p), mode="r") for p in sorted(d.iterdir())
+            if p.is_dir() and not p.name.startswith(".")}  # not a temporary sibling a kill left
