@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import tomllib
 
 import matplotlib
 import numpy as np
@@ -515,3 +516,27 @@ def test_complex_and_masked_numbers_are_refused_not_cut_to_their_real_or_raw_val
     np.testing.assert_array_equal(ROBOT.replace(masses=np.array([44.0, 4.8, 3.6])).masses, [44.0, 4.8, 3.6])
     unmasked = np.ma.masked_array([44.0, 4.8, 3.6], mask=[False, False, False])
     np.testing.assert_array_equal(ROBOT.replace(masses=unmasked).masses, [44.0, 4.8, 3.6])
+
+
+def test_a_run_or_a_campaign_too_big_for_the_memory_is_refused_before_it_starts(monkeypatch) -> None:
+    """A 1e5 s run recorded every 1 ms needs 33 GiB: it failed with a bare MemoryError (CLI: internal error, exit 3)
+    after allocating, and a campaign of 1e9 runs grew to 2 GB with no message and ignored Ctrl-C (found by a user
+    probe). The sizes are known before any work, so they are refused in one line. The available memory is fixed
+    here (1 GiB) so that the test does not depend on the machine; negative controls: a run and a campaign that
+    fit, and no check where the system does not say (None)."""
+    from spacerobot import _memory, campaigns
+
+    monkeypatch.setattr(_memory, "available_bytes", lambda: 2**30)
+    with pytest.raises(sr.ConfigError, match=r"recording 4,000,001 samples of 6 states \(t_final = 4000 s every "
+                                             r"record_dt = 0\.001 s\) would need about 1\.31 GiB of memory, more "
+                                             r"than the 1 GiB available on this machine; raise record_dt"):
+        simulate(ROBOT, PD_PAPER, q0=Q0, t_final=4000.0, record_dt=1e-3)
+    with pytest.raises(sr.ConfigError, match=r"for each of 120 runs would need about 1\.18 GiB"):
+        sr.simulate_batch([{"q0": Q0}] * 120, robot=ROBOT, controller=PD_PAPER, t_final=30.0, record_dt=1e-3)
+    assert simulate(ROBOT, PD_PAPER, q0=Q0, t_final=1.0).status == "ok"  # 0.35 MB
+    raw = tomllib.loads(campaigns.shipped_campaign_text("mbft_uncertain"))
+    with pytest.raises(sr.ConfigError, match=r"runs: 1,000,000,000 runs \(the table of their results\) would need"):
+        campaigns.from_dict({**raw, "runs": 10**9})
+    assert campaigns.from_dict({**raw, "runs": 1000}).runs == 1000
+    monkeypatch.setattr(_memory, "available_bytes", lambda: None)
+    assert campaigns.from_dict({**raw, "runs": 10**9}).runs == 10**9  # unknown: not checked

@@ -61,6 +61,7 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from pydantic import BeforeValidator, Field, ValidationError
 
+from .. import _memory
 from .._frozen import KeepsParsedFiles
 from .._toml_files import parse_toml, read_text, shipped_file, shipped_stems
 from ..errors import ConfigError
@@ -667,6 +668,10 @@ def _from_dict(raw: Mapping[str, Any], *, base_dir: Path | None, runs: int | Non
         if n_runs > n_points and n_random == 0:
             raise ConfigError(f"runs: {n_runs} runs on {n_points} grid points repeat identical runs; add a "
                               "[[parameter]] or set runs = the number of grid points")
+    # this process holds the whole table (and its shards read back): a size that cannot fit is refused now
+    row_bytes = 3 * 8 * (len(PER_COORDINATE) * len(coords) + len(columns) + 10)
+    _memory.require(n_runs * row_bytes, f"runs: {n_runs:,} runs (the table of their results)",
+                    "split the campaign into several of fewer runs (or a coarser grid)")
     # requirement and report
     req = parse_requirement(spec.requirement, coords)
     if spec.report.worst_by not in PER_COORDINATE and spec.report.worst_by != "status_time":

@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Any, overload
 import numpy as np
 from numba.core.dispatcher import Dispatcher
 
+from .. import _memory
 from .._compile_ahead import compile_ahead
 from .._jit import fast_function_argument, python_twin
 from .._validate import did_you_mean, short_repr, vector
@@ -292,7 +293,29 @@ def _result(plan: _Plan, T, Y, V, TAU, REF, info, raise_on_failure: bool) -> Sim
     )
 
 
+def _recording(plan: _Plan, runs: int = 1) -> tuple[float, str, str]:
+    """(bytes, what, advice) of ``runs`` recorded runs of ``plan``: T, Y, V, TAU, REF and the result's copies."""
+    o = plan.options
+    n, ny = o.n_records, plan.y0.shape[0]
+    what = (f"recording {n:,} samples of {ny} states (t_final = {o.t_final:g} s every record_dt = {o.record_dt:g} s)"
+            + (f" for each of {runs:,} runs" if runs > 1 else ""))
+    advice = ("raise record_dt, shorten t_final, or compute the metrics in the loop (simulate_metrics), which keeps "
+              "no trajectory")
+    return runs * 2 * 8 * n * (1 + ny + 5 * plan.m), what, advice
+
+
 def _outputs(plan: _Plan) -> tuple[np.ndarray, ...]:
+    """The run's preallocated outputs; a size the machine cannot give is refused before the run starts."""
+    need, what, advice = _recording(plan)
+    _memory.require(need, what, advice)
+    try:
+        return _allocate_outputs(plan)
+    except MemoryError:  # less than the system said (a ulimit, another process): the same line
+        raise ConfigError(f"{what} would need about {_memory.gib(need)} of memory, more than this process can "
+                          f"allocate; {advice}") from None
+
+
+def _allocate_outputs(plan: _Plan) -> tuple[np.ndarray, ...]:
     n, m = plan.options.n_records, plan.m
     return (np.zeros(n), np.zeros((n, plan.y0.shape[0])), np.zeros((n, m)), np.zeros((n, m)),
             np.zeros((n, 3 * m)), np.zeros(8))
@@ -553,6 +576,7 @@ def simulate_batch(variants: Sequence[Mapping[str, Any]], *, keep_results: bool 
             raise ConfigError(f"variant {i} labels its controller states {list(p.state_labels)}, variant 0 "
                               f"{list(p0.state_labels)}; a batch shares one set of state labels")
     R = len(plans)
+    _memory.require(*_recording(p0, R))  # every run's outputs at once (each is checked alone below too)
     outs = [_outputs(p) for p in plans]
     _run(plans[0], *outs[0])  # compiles (or loads) the driver and the law once, before any thread starts
     n_workers = max(1, min(os.cpu_count() or 1, R - 1) if workers is None else int(workers))
