@@ -200,3 +200,32 @@ def test_no_report_removes_an_earlier_report_that_no_longer_describes_the_folder
     (out / "report.html").write_text("<html>4 runs</html>")  # as an earlier session without --no-report left it
     _run(out, runs=6)  # extended, --no-report: the 4-run report would contradict the 6-run table
     assert not (out / "report.html").exists()
+
+
+def test_an_extension_that_stops_leaves_no_report_of_the_smaller_campaign(tmp_path: Path) -> None:
+    """A --runs extension stopped by Ctrl-C left the smaller campaign's report.html beside a table that had grown,
+    reading as the finished result (found by a user probe). A session with chunks to run removes it first; the
+    negative control: a session with nothing to run, stopped the same way, keeps it."""
+    sp = campaigns.from_dict(BASE)
+    report = tmp_path / "c" / "report.html"
+
+    class StopError(Exception):
+        pass
+
+    def stop_at_once(done: int, total: int) -> None:  # the first progress call, before any new chunk
+        raise StopError
+
+    def run(runs: int, progress=None) -> None:
+        with ThreadPoolExecutor(2) as ex:
+            run_campaign(sp, tmp_path / "c", executor=ex, runs=runs, report=True, progress=progress)
+
+    run(5)
+    assert report.is_file()
+    with pytest.raises(StopError):
+        run(8, stop_at_once)
+    assert not report.exists()
+    run(8)
+    assert report.is_file()
+    with pytest.raises(StopError):
+        run(8, stop_at_once)  # nothing to run: the report still describes the folder
+    assert report.is_file()

@@ -310,6 +310,8 @@ def run_campaign(
             if eng is not None and eng.close is not None:
                 eng.close(True)
             raise
+        if todo:  # the table is about to grow: an earlier report describes fewer runs, and a stop would leave it
+            (out_dir / "report.html").unlink(missing_ok=True)
         runs_done = sum(len(sp.chunk_runs(k)) for k in done)
         written: list[int] = []  # the chunks this session wrote
         timing = {"compile_s": 0.0}
