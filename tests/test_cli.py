@@ -465,3 +465,22 @@ def test_the_listings_never_cut_a_name_short():
         assert p.returncode == 0, p.stderr
         first = [ln.split("│")[1].strip() for ln in p.stdout.splitlines() if ln.count("│") > 2]
         assert set(names) <= set(first), sorted(set(names) - set(first))
+
+
+@pytest.mark.parametrize("value", ["0", "-1", "abc"])
+def test_a_numba_thread_count_numba_cannot_use_is_one_line_with_exit_2(value, tmp_path):
+    """NUMBA_NUM_THREADS=0 made every command, --version included, print Numba's 20-line import traceback and exit
+    1 (found by a user probe). Negative control: a valid value runs the command."""
+    import os
+    import subprocess
+
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1] / "src"), "NUMBA_NUM_THREADS": value}
+    p = subprocess.run([sys.executable, "-m", "spacerobot", "--version"], env=env, capture_output=True, text=True,
+                       timeout=120, cwd=tmp_path)
+    assert p.returncode == 2 and p.stdout == "", p.stderr
+    assert p.stderr == (f"spacerobot: error: NUMBA_NUM_THREADS = {value!r}: must be a whole number >= 1 (Numba's "
+                        f"threads per process; this machine has {os.cpu_count()} cores); unset it or set it to a "
+                        "number of threads\n")
+    ok = subprocess.run([sys.executable, "-m", "spacerobot", "--version"], env={**env, "NUMBA_NUM_THREADS": "1"},
+                        capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    assert ok.returncode == 0 and ok.stdout.startswith("spacerobot "), ok.stderr

@@ -136,6 +136,23 @@ def test_controller_class_resolves_import_paths_and_reports_failures_in_one_line
     np.testing.assert_array_equal(back.pack(3), ComputedTorque(ROBOT, kp=[20.0, 25.0, 30.0]).pack(3))
 
 
+@pytest.mark.parametrize("code", ["0", "None", "3"])
+def test_a_module_that_calls_sys_exit_at_import_is_a_one_line_error(tmp_path: Path, monkeypatch, code: str) -> None:
+    """A controller module whose top level ran sys.exit(0) made `spacerobot run` exit 0, printing and writing
+    nothing (found by a user probe): SystemExit is not an Exception. Negative control: the same module without the
+    call resolves to its class."""
+    name = f"exits_here_{'none' if code == 'None' else code}"  # its own name: classes register as they are defined
+    (tmp_path / f"{name}.py").write_text("import sys\nimport spacerobot as sr\n\n\nclass C(sr.Controller):\n"
+                                            f"    pass\n\n\nsys.exit({code})\n", encoding="utf-8")
+    (tmp_path / "stays_here.py").write_text("import spacerobot as sr\n\n\nclass C(sr.Controller):\n    pass\n",
+                                            encoding="utf-8")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    with pytest.raises(sr.ConfigError, match=rf"importing module '{name}' called sys.exit\({code}\)") as info:
+        controller_class(f"{name}:C")
+    assert "\n" not in str(info.value)
+    assert controller_class("stays_here:C").__name__ == "C"
+
+
 def _user_folder(tmp_path: Path) -> Path:
     """A user's folder: the controller module ``my_controllers.py``, a scenario ``ct.toml`` naming it (the shipped
     pd scenario with its [controller] table replaced, as docs/custom-controllers.md says) and a campaign on it."""

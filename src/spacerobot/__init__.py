@@ -12,6 +12,9 @@ Quick start::
 from . import _start_guard as _start_guard  # first: a Ctrl-C while the command starts is one line, exit 130
 
 # isort: split
+from . import _numba_environment as _numba_environment  # before Numba: a NUMBA_NUM_THREADS it refuses
+
+# isort: split
 from . import _jit_cache as _jit_cache  # clears a stale Numba cache before any kernel is imported
 from . import animation
 from .actuators import Actuator, DeadZone, Saturation

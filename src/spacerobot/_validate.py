@@ -222,7 +222,11 @@ def import_class(path: str, base: type, what: str) -> type:
     try:
         mod = importlib.import_module(module)
     except Exception as exc:  # ImportError, or any error raised while importing the user's module
-        raise ConfigError(f"{what} {path!r}: cannot import module {module!r} ({type(exc).__name__}: {exc})") from None
+        raise ConfigError(f"{what} {path!r}: cannot import module {module!r} ({type(exc).__name__}: {exc})") from exc
+    except SystemExit as exc:  # sys.exit() at the module's top level: the command had exited 0, silently
+        raise ConfigError(f"{what} {path!r}: importing module {module!r} called sys.exit({exc.code!r}); a module a "
+                          "scenario names must define its classes, not run a script (put that under "
+                          "if __name__ == \"__main__\":)") from None
     obj: Any = mod
     for part in attr.split("."):
         obj = getattr(obj, part, None)
