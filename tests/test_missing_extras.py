@@ -64,6 +64,17 @@ def test_subpackages_are_reachable_from_the_package_without_importing_them() -> 
         sr.campaign  # noqa: B018
 
 
+def test_dir_lists_the_lazy_names_without_importing_them() -> None:
+    """dir(sr) and tab completion hid run_campaign, tune and the lazy subpackages the docs use (found by a user
+    probe); listing them imports nothing. Negative control: a name the package does not have is not listed."""
+    import subprocess
+
+    code = ("import sys, spacerobot as sr; d = dir(sr); print(all(n in d for n in ('run_campaign', 'tune', "
+            "'campaigns', 'tuning', 'scenarios', 'simulate')), 'campaign' in d, 'spacerobot.campaigns' in sys.modules)")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0 and p.stdout.split() == ["True", "False", "False"], (p.stdout, p.stderr)
+
+
 def test_without_dask_the_message_names_where_the_address_came_from(monkeypatch: pytest.MonkeyPatch) -> None:
     """With DASK_SCHEDULER_ADDRESS set and no --scheduler, the missing-extra line began with "--scheduler:"
     (install probe)."""

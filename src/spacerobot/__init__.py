@@ -130,3 +130,9 @@ def __getattr__(name: str) -> object:  # run_campaign, tune on first use: campai
 
 #: subpackages that ``spacerobot.<name>`` imports on first use (they load pandas, pyarrow, scipy.stats)
 _LAZY_SUBPACKAGES = ("campaigns", "tuning", "scenarios", "experiments", "report", "plotting", "metrics")
+
+
+def __dir__() -> list[str]:
+    """The module's names with the lazy ones (run_campaign, tune and the subpackages above), which dir() and
+    tab completion would not otherwise list until first used."""
+    return sorted({*globals(), *__all__, *_LAZY_SUBPACKAGES})

@@ -1,7 +1,7 @@
 """Actuator models: the input dead zone of the paper's eq. (2), its exact inverse, and torque saturation.
 
 The chain is ``command v -> DeadZone -> Saturation -> applied torque tau`` (per joint, base torque first).
-The dead zone (right breakpoint ``b_right`` > ``b_left``, slopes ``h_right``, ``h_left`` > 0)::
+The dead zone (right breakpoint ``b_right`` >= ``b_left``, slopes ``h_right``, ``h_left`` > 0)::
 
     tau = h_right (v - b_right)   if v >= b_right
           0                        if b_left < v < b_right

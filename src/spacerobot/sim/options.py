@@ -38,7 +38,8 @@ class SolverOptions:
         dt: step [s] for rk4 (t_final and record_dt must be whole multiples of it); the first step for dopri5.
         method: "rk4" (fixed step, with the funnel stage guard) or "dopri5" (Dormand-Prince 5(4), steps set by
             error control alone; records between steps come from its 4th-order continuous extension).
-        rtol, atol: dopri5's relative and absolute tolerances [-, state units].
+        rtol, atol: dopri5's relative and absolute tolerances [-, state units]; default 1e-8 and 1e-10 here (a
+            scenario file must state both for dopri5; campaigns and tuning default to 1e-6 and 1e-8).
         record_dt: output interval [s]; default 1 ms (rounded to a whole multiple of dt for rk4), capped at
             t_final. It never limits dopri5's step.
         sample_period: zero-order-hold period of a digital controller [s] (rk4 only, a whole multiple of dt;

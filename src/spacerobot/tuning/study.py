@@ -26,6 +26,7 @@ import pandas as pd
 from ..metrics import JointMetrics, RunMetrics
 from ..result import coordinate_names
 from . import store
+from .run import best_row
 
 __all__ = ["candidate_claims", "metrics_from_row", "summarise"]
 
@@ -81,7 +82,7 @@ def summarise(folders: dict[str, Path]) -> pd.DataFrame:
     for kind, d in folders.items():
         ev = store.read_evals(d)
         ok = ev["feasible"].to_numpy(bool) & np.isfinite(ev["cost"].to_numpy(float))
-        best = ev[ok].sort_values("cost").iloc[0] if ok.any() else ev.sort_values("violation").iloc[0]
+        best, _ = best_row(ev)  # the candidate `spacerobot tune` ships (the first of equals), not a sort's pick
         rows.append({"controller": kind, "evaluations": len(ev), "plants": int(ev["plants_ok"].max()),
                      "feasible": int(ok.sum()), "best_is_feasible": bool(ok.any()), "best_eval": int(best["eval"]),
                      "best_worst_rmse_after_ts_rad": float(best["worst_rmse_after_ts"]),
