@@ -540,3 +540,36 @@ def test_a_run_or_a_campaign_too_big_for_the_memory_is_refused_before_it_starts(
     assert campaigns.from_dict({**raw, "runs": 1000}).runs == 1000
     monkeypatch.setattr(_memory, "available_bytes", lambda: None)
     assert campaigns.from_dict({**raw, "runs": 10**9}).runs == 10**9  # unknown: not checked
+
+
+@pytest.mark.parametrize(("solver", "said"), [
+    ({"method": "dopri5", "rtol": 0.5}, r"rtol = 0\.5 must be between 1e-13 .* and 0\.1"),
+    ({"method": "dopri5", "rtol": 1e-200}, r"rtol = 1e-200 must be between"),
+    ({"dt": 1e-320, "t_final": 1e-318}, r"dt = .* s is below 1e-12 s"),
+    ({"dt": 1e-7, "t_final": 1e5}, r"t_final / dt = 1e\+12 rk4 steps, more than 1e\+11"),
+    ({"dt": 1e-3, "dt_min": 1e-2}, r"dt_min = 0\.01 must not exceed dt = 0\.001"),
+], ids=["rtol-0.5", "rtol-1e-200", "dt-denormal", "rk4-1e12-steps", "dt_min-above-dt"])
+def test_solver_settings_that_cannot_give_a_meaningful_run_are_refused(solver, said) -> None:
+    """rtol = 0.5 let a stable loop report "diverged", 1e-200 a non-finite derivative that does not exist; a
+    denormal dt was an OverflowError (CLI: internal error); 1e12 rk4 steps was accepted silently; dt_min > dt was
+    accepted from Python though a scenario file refuses it (found by a user probe)."""
+    with pytest.raises(sr.ConfigError, match=said):
+        simulate(ROBOT, PD_PAPER, q0=Q0, **{"t_final": 1.0, **solver})
+
+
+def test_the_solver_bounds_themselves_are_accepted() -> None:
+    """Negative control of the refusals above: the limits are inclusive and a typical tolerance runs."""
+    for rtol in (1e-13, 0.1, 1e-6):
+        sr.SolverOptions(t_final=1.0, method="dopri5", rtol=rtol)
+    sr.SolverOptions(t_final=1.0, dt=1e-12, method="dopri5")
+    sr.SolverOptions(t_final=100.0, dt=1e-9)  # 1e11 steps: planned, not run
+    sr.SolverOptions(t_final=1.0, dt=1e-3, dt_min=1e-3)
+    assert simulate(ROBOT, PD_PAPER, q0=Q0, t_final=0.2, method="dopri5", rtol=0.1, atol=1e-6).status == "ok"
+
+
+def test_a_scenario_file_names_the_key_of_a_refused_rtol() -> None:
+    from spacerobot import scenarios
+
+    with pytest.raises(sr.ConfigError, match=r"solver\.rtol: 0\.5 must be between 1e-13 and 0\.1"):
+        scenarios.load_shipped("pd", overrides=['solver.method="dopri5"', "solver.rtol=0.5", "solver.atol=1e-8"])
+    scenarios.load_shipped("pd", overrides=['solver.method="dopri5"', "solver.rtol=0.1", "solver.atol=1e-8"])

@@ -21,6 +21,7 @@ from ..errors import ConfigError
 from ..model import Robot
 from ..reference import Quintic, Reference, Sampled, SumOfSines
 from ..result import coordinate_names
+from ..sim.options import RTOL_RANGE
 from ..task_space import TaskSpaceReference
 from .errors import at
 from .specs import (
@@ -244,6 +245,10 @@ def _solver_values(spec: ScenarioSpec) -> dict[str, Any]:
         for key in ("rtol", "atol"):
             if getattr(s, key) is None:
                 raise ConfigError(f"solver.{key}: missing (required for method = \"dopri5\")")
+        if not RTOL_RANGE[0] <= s.rtol <= RTOL_RANGE[1]:
+            raise ConfigError(f"solver.rtol: {s.rtol:g} must be between {RTOL_RANGE[0]:g} and {RTOL_RANGE[1]:g} "
+                              "(below, rounding noise drives the steps; above, the error control no longer follows "
+                              "the solution)")
         if s.sample_period is not None:
             raise ConfigError("solver.sample_period: the zero-order hold needs method = \"rk4\"")
     return v

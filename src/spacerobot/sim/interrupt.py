@@ -32,8 +32,9 @@ def python_handles_sigint() -> bool:
     return threading.current_thread() is threading.main_thread() and callable(signal.getsignal(signal.SIGINT))
 
 
-def worth_a_thread(method: str, n_steps: int) -> bool:
-    """True if a run of ``method`` with ``n_steps`` planned steps (rk4) can last long enough to need stopping."""
+def worth_a_thread(method: str, n_steps: float) -> bool:
+    """True if a run of ``method`` with ``n_steps`` planned steps (rk4; t_final / dt, for dopri5 unused) can last
+    long enough to need stopping."""
     return method != "rk4" or n_steps >= THREAD_FROM_STEPS
 
 

@@ -26,6 +26,13 @@ from .._validate import (
 from ..errors import ConfigError, UnknownKeywordError
 
 METHODS = ("rk4", "dopri5")
+#: dopri5's rtol must lie in this range (rtol = 0.5 let a stable loop "diverge"; 1e-200 reported a non-finite
+#: derivative that does not exist, and 1e-22 took 1e7 steps)
+RTOL_RANGE = (1e-13, 0.1)
+#: the most rk4 steps a run may plan (1e11 steps: about a day at a microsecond a step)
+MAX_RK4_STEPS = 1e11
+#: the smallest step [s] (rk4) or first step (dopri5) a run may ask for
+MIN_DT = 1e-12
 
 
 @check_keywords
@@ -72,11 +79,21 @@ class SolverOptions:
         dt = positive_scalar("dt", self.dt)
         if dt > t_final:
             raise ConfigError(f"dt = {dt} must not exceed t_final = {t_final}")
+        if dt < MIN_DT:  # 1e-320 overflowed t_final / dt and 1e-3 / dt into an OverflowError
+            raise ConfigError(f"dt = {dt:g} s is below {MIN_DT:g} s")
         if self.method not in METHODS:
             raise ConfigError(f"method must be one of {sorted(METHODS)}, got {self.method!r}")
+        if self.method == "rk4" and t_final / dt > MAX_RK4_STEPS:  # also an overflowing t_final / dt (dt ~ 1e-320)
+            raise ConfigError(f"t_final / dt = {t_final / dt:.3g} rk4 steps, more than {MAX_RK4_STEPS:.0e} (days of "
+                              "computing): raise dt, shorten t_final, or use method = 'dopri5'")
         set_(self, "t_final", t_final)
         set_(self, "dt", dt)
-        set_(self, "rtol", positive_scalar("rtol", self.rtol))
+        rtol = positive_scalar("rtol", self.rtol)
+        if not RTOL_RANGE[0] <= rtol <= RTOL_RANGE[1]:  # below: rounding noise drives the steps; above: no control
+            raise ConfigError(f"rtol = {rtol:g} must be between {RTOL_RANGE[0]:g} (below it the error estimate is "
+                              f"rounding noise and the step shrinks without end) and {RTOL_RANGE[1]:g} (above it the "
+                              "error control no longer follows the solution)")
+        set_(self, "rtol", rtol)
         set_(self, "atol", positive_scalar("atol", self.atol))
         set_(self, "state_limit", positive_scalar("state_limit", self.state_limit))
         set_(self, "max_steps", positive_int("max_steps", self.max_steps))
@@ -104,8 +121,12 @@ class SolverOptions:
             set_(self, "sample_period", sp)
         dt_min = self.dt_min
         if dt_min is None:
-            dt_min = dt / 1024.0 if self.method == "rk4" else 1e-12 * max(1.0, t_final)
-        set_(self, "dt_min", positive_scalar("dt_min", dt_min))
+            dt_min = dt / 1024.0 if self.method == "rk4" else min(dt, 1e-12 * max(1.0, t_final))
+        dt_min = positive_scalar("dt_min", dt_min)
+        if dt_min > dt:
+            raise ConfigError(f"dt_min = {dt_min} must not exceed dt = {dt} (the smallest step the funnel guard or the "
+                              "error control may take)")
+        set_(self, "dt_min", dt_min)
 
     @classmethod
     @check_call_keywords

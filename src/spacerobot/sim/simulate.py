@@ -245,8 +245,7 @@ def _run(plan: _Plan, T: np.ndarray, Y: np.ndarray, V: np.ndarray, TAU: np.ndarr
             *driver.workspace(plan.y0, plan.m, plan.nws), T, Y, V, TAU, REF, mp, MACC, WN, info)
     # a compiled run holds the main thread where Ctrl-C cannot reach it: a long one runs in a thread instead
     try:
-        if compiled and interrupt.python_handles_sigint() and interrupt.worth_a_thread(o.method,
-                                                                                    round(o.t_final / o.dt)):
+        if compiled and interrupt.python_handles_sigint() and interrupt.worth_a_thread(o.method, o.t_final / o.dt):
             interrupt.call_stoppable(entry, args, info)
         else:
             entry(*args)
