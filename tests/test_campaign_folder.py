@@ -229,3 +229,25 @@ def test_an_extension_that_stops_leaves_no_report_of_the_smaller_campaign(tmp_pa
     with pytest.raises(StopError):
         run(8, stop_at_once)  # nothing to run: the report still describes the folder
     assert report.is_file()
+
+
+def test_a_shard_copied_from_another_campaign_with_the_same_chunking_is_refused(tmp_path: Path) -> None:
+    """Only the run ids were checked: a shard of another campaign (another seed, the same chunks) copied into a
+    finished folder was taken in, the rerun said "nothing to run" and the table mixed two campaigns (found by a
+    user probe). Its draws now tell. Negative control: the folder's own shard put back resumes with nothing to
+    run and the same table."""
+    import shutil
+
+    mine = _run(tmp_path / "mine")
+    _run(tmp_path / "other", seed=6)
+    shard = tmp_path / "mine" / "runs" / "chunk-00001.parquet"
+    kept = tmp_path / "kept.parquet"
+    shutil.copy(shard, kept)
+    shutil.copy(tmp_path / "other" / "runs" / "chunk-00001.parquet", shard)
+    with pytest.raises(ConfigError, match=r"chunk-00001\.parquet: holds runs 2\.\.3 with other draws than this "
+                                          r"campaign's \(the shard was copied from another campaign\); delete it"):
+        _run(tmp_path / "mine")
+    shutil.copy(kept, shard)
+    again = _run(tmp_path / "mine")
+    assert again.chunks_run == 0
+    pd.testing.assert_frame_equal(again.table, mine.table)

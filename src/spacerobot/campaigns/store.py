@@ -26,7 +26,7 @@ import json
 import os
 import shutil
 import time
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -253,10 +253,15 @@ def done_chunks(out: str | os.PathLike[str], spec: CampaignSpec) -> set[int]:
         runs = shard_run_ids(p)  # one read: the row count (a smaller campaign's shorter last chunk) and the ids
         want = spec.chunk_runs(k)
         if len(runs) == len(want):
+            again = (f"delete it and run the same command again: the resume runs chunk {k} again")
             if runs.tolist() != list(want):
                 raise ConfigError(f"{p}: holds runs {_span(runs)}, but chunk {k} is runs {want.start}..{want.stop - 1} "
-                                  f"(the shard was overwritten or copied); delete it and run the same command again: "
-                                  f"the resume runs chunk {k} again")
+                                  f"(the shard was overwritten or copied); {again}")
+            # the same ids can come from another campaign with the same chunking (a copied shard): its draws tell
+            names = [c.name for c in spec.columns]
+            if not np.array_equal(shard_values(p, names), spec.draws(np.arange(want.start, want.stop)).astype(float)):
+                raise ConfigError(f"{p}: holds runs {_span(runs)} with other draws than this campaign's (the shard "
+                                  f"was copied from another campaign); {again}")
             done.add(k)
     return done
 
@@ -272,6 +277,20 @@ def shard_run_ids(path: Path) -> np.ndarray:
 
     try:
         return np.asarray(pq.read_table(path, columns=["run_id"]).column("run_id").to_numpy())
+    except (OSError, KeyError, pa.ArrowException) as exc:
+        raise damaged_shard(path, exc) from None
+
+
+def shard_values(path: Path, columns: Sequence[str]) -> np.ndarray:
+    """The given columns of a shard as float64, shape (rows, len(columns)); damaged or missing: a one-line
+    ConfigError."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    try:
+        t = pq.read_table(path, columns=list(columns))
+        return np.column_stack([np.asarray(t.column(c).to_numpy(), dtype=np.float64) for c in columns]) \
+            if columns else np.zeros((t.num_rows, 0))
     except (OSError, KeyError, pa.ArrowException) as exc:
         raise damaged_shard(path, exc) from None
 
