@@ -201,6 +201,35 @@ def test_resume_gives_the_uninterrupted_history(tmp_path: Path, executor, method
     assert not np.array_equal(diff.evals["u.kp"].to_numpy()[:8], full.evals["u.kp"].to_numpy()[:8])
 
 
+@pytest.mark.parametrize("damage", ["truncate-evals", "truncate-runs"])
+def test_a_damaged_shard_is_one_line_naming_it_and_a_lost_runs_shard_is_run_again(tmp_path: Path, executor,
+                                                                                  damage: str) -> None:
+    """A truncated evals shard was "internal error (ArrowInvalid)", exit 3; a truncated or deleted runs shard was
+    not noticed at all, and the folder read as complete (found by a user probe). Now: one line naming the shard,
+    as a campaign says it; a deleted runs shard makes its batch run again, and the result is the undamaged one
+    (the negative control)."""
+    import shutil
+
+    spec = _spec(tmp_path, budget=12)
+    full = tune(spec, tmp_path / "a", executor=executor, report=False)
+    kind = damage.removeprefix("truncate-")
+    shutil.copytree(tmp_path / "a", tmp_path / "d")
+    shard = tmp_path / "d" / kind / "batch-00001.parquet"
+    shard.write_bytes(shard.read_bytes()[:200])
+    with pytest.raises(ConfigError, match=rf"{kind}/batch-00001\.parquet: damaged shard, not readable as Parquet "
+                                          r"\(.*\); delete it and run the same command again: the resume runs batch 1 "
+                                          r"again") as info:
+        tune(spec, tmp_path / "d", executor=executor, report=False)
+    assert "\n" not in str(info.value)
+    shard.unlink()  # as the message says
+    again = tune(spec, tmp_path / "d", executor=executor, report=False)
+    assert again.batches_run >= 1
+    pd.testing.assert_frame_equal(again.evals, full.evals)
+    from spacerobot.tuning import store as tstore
+
+    pd.testing.assert_frame_equal(tstore.read_runs(tmp_path / "d"), tstore.read_runs(tmp_path / "a"))
+
+
 def test_a_folder_with_another_spec_is_refused(tmp_path: Path, executor) -> None:
     tune(_spec(tmp_path, budget=4), tmp_path / "out", executor=executor, report=False)
     other = _spec(tmp_path, budget=4, name="other.toml", gains=KD_GAIN.replace("high = 100.0", "high = 50.0"))

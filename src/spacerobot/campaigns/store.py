@@ -227,9 +227,9 @@ def add_session(out: Path, session: dict[str, Any]) -> None:
 def damaged_shard(path: Path, exc: BaseException) -> ConfigError:
     """The one-line error for a shard that cannot be read (truncated, overwritten, not Parquet)."""
     first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
-    chunk = path.stem.removeprefix("chunk-").lstrip("0") or "0"
+    unit, _, number = path.stem.partition("-")  # chunk-00003 (a campaign's), batch-00002 (a tuning run's)
     return ConfigError(f"{path}: damaged shard, not readable as Parquet ({first}); delete it and run the same "
-                       f"command again: the resume runs chunk {chunk} again")
+                       f"command again: the resume runs {unit} {number.lstrip('0') or '0'} again")
 
 
 def done_chunks(out: str | os.PathLike[str], spec: CampaignSpec) -> set[int]:

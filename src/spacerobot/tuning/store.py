@@ -27,6 +27,7 @@ from .._files import atomic_write, check_folder_writable
 from .._manifest import check_resumable, check_user_code, is_skeleton, package_version, write_json
 from .._manifest import read_manifest as read_folder_manifest
 from .._user_code import scenario_code
+from ..campaigns.store import damaged_shard
 from ..errors import ConfigError
 from .spec import TuneSpec
 
@@ -85,12 +86,26 @@ def _path(out: Path, kind: str, batch: int) -> Path:
 
 
 def finished_batches(out: str | os.PathLike[str]) -> int:
-    """How many batches are stored, counting from batch 0 (a gap ends the count: later shards are ignored)."""
+    """How many batches are stored, counting from batch 0: both shards of each (the runs shard is written first,
+    so a batch without it was not written by a kill but lost later; it is run again). A gap ends the count:
+    later shards are ignored, and replaced as the search reaches them again."""
     d = Path(out)
     k = 0
-    while _path(d, "evals", k).is_file():
+    while _path(d, "evals", k).is_file() and _path(d, "runs", k).is_file():
+        _check_readable(_path(d, "runs", k))  # the search reads only the evals; a damaged runs shard is seen here
         k += 1
     return k
+
+
+def _check_readable(path: Path) -> None:
+    """A one-line ConfigError if the shard's Parquet footer cannot be read (truncated, not Parquet)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    try:
+        pq.read_metadata(path)
+    except (OSError, pa.ArrowException) as exc:
+        raise damaged_shard(path, exc) from None
 
 
 def write_batch(out: Path, batch: int, runs: pd.DataFrame, evals: pd.DataFrame) -> None:
@@ -100,16 +115,25 @@ def write_batch(out: Path, batch: int, runs: pd.DataFrame, evals: pd.DataFrame) 
                      lambda fh, t=table: t.to_parquet(fh, index=False, engine="pyarrow", compression="zstd"))
 
 
+def _read_shard(path: Path) -> pd.DataFrame:
+    """One shard; damaged (truncated, not Parquet): a one-line ConfigError naming it and what to do."""
+    import pyarrow as pa
+
+    try:
+        return pd.read_parquet(path, engine="pyarrow")
+    except (OSError, pa.ArrowException) as exc:
+        raise damaged_shard(path, exc) from None
+
+
 def read_batch_evals(out: str | os.PathLike[str], batch: int) -> pd.DataFrame:
-    return pd.read_parquet(_path(Path(out), "evals", batch), engine="pyarrow")
+    return _read_shard(_path(Path(out), "evals", batch))
 
 
 def _read(out: str | os.PathLike[str], kind: str) -> pd.DataFrame:
     n = finished_batches(out)
     if n == 0:
         return pd.DataFrame()
-    return pd.concat([pd.read_parquet(_path(Path(out), kind, k), engine="pyarrow") for k in range(n)],
-                     ignore_index=True)
+    return pd.concat([_read_shard(_path(Path(out), kind, k)) for k in range(n)], ignore_index=True)
 
 
 def read_evals(out: str | os.PathLike[str]) -> pd.DataFrame:
