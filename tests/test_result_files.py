@@ -291,3 +291,30 @@ def test_meta_that_cannot_be_saved_is_refused_before_the_run(meta, words):
     assert words in str(info.value) and "\n" not in str(info.value)
     ok = sr.simulate(robot, sr.PD.default(robot), q0=[0.1, 0.2, 0.3], t_final=0.05, meta={"gains": [1.0, 2.0]})
     assert ok.meta["gains"] == [1.0, 2.0]  # the negative control: JSON data is kept
+
+
+def test_a_folder_a_kill_moved_aside_mid_commit_is_put_back_by_the_next_run(tmp_path):
+    """commit_folder moves the old folder aside, then the new one in: a kill between the two renames made the
+    folder vanish, its results hidden in .NAME.old-* for good (found by a user probe). The next run into the same
+    destination puts it back first (then replaces it whole, as ever). Negative controls: an aside folder of a
+    live process, or one beside an existing folder, is left alone."""
+    import os
+
+    out = tmp_path / "o"
+    prev = tmp_sibling(out)
+    (prev / "run.json").write_text('{"earlier": true}')
+    commit_folder(prev, out)
+    aside = tmp_path / f".o.old-{_dead_pid()}-{_host_tag()}-k1ll"
+    os.replace(out, aside)  # what the kill left: no folder, the old one aside
+    live = _plant(tmp_path, f".o.old-{os.getppid()}-{_host_tag()}-live")
+    tmp = tmp_sibling(out)  # the next run starts
+    assert (out / "run.json").read_text() == '{"earlier": true}' and not aside.exists()
+    assert live.exists()  # a live process's: maybe mid-commit right now
+    (tmp / "run.json").write_text('{"new": true}')
+    commit_folder(tmp, out)
+    assert (out / "run.json").read_text() == '{"new": true}'
+    beside = tmp_path / f".o.old-{_dead_pid()}-{_host_tag()}-xx"
+    beside.mkdir()
+    (beside / ".spacerobot-files").write_text("run.json\n")
+    tmp_sibling(out).rmdir()
+    assert beside.exists() and (out / "run.json").read_text() == '{"new": true}'  # out exists: nothing restored

@@ -56,8 +56,36 @@ def _host_tag() -> str:
     return "".join(ch for ch in socket.gethostname() if ch.isalnum())[:32] or "host"
 
 
-def _tmp_pattern(out: Path) -> re.Pattern[str]:
-    return re.compile(rf"^\.{re.escape(out.name)}\.tmp-(\d+)-([A-Za-z0-9]*)-")
+def _tmp_pattern(out: Path, kind: str = "tmp") -> re.Pattern[str]:
+    return re.compile(rf"^\.{re.escape(out.name)}\.{kind}-(\d+)-([A-Za-z0-9]*)-")
+
+
+def _stale_siblings(out: Path, kind: str) -> list[Path]:
+    """The ``.NAME.<kind>-PID-HOST-*`` folders next to ``out`` made on this machine by processes that are gone."""
+    pat, host, found = _tmp_pattern(out, kind), _host_tag(), []
+    try:
+        entries = list(out.parent.iterdir())
+    except OSError:
+        return found
+    for p in entries:
+        mt = pat.match(p.name)
+        if mt is None or not p.is_dir() or p.is_symlink() or mt.group(2) != host:
+            continue
+        if int(mt.group(1)) == os.getpid() or _process_alive(int(mt.group(1))):
+            continue
+        found.append(p)
+    return found
+
+
+def restore_interrupted_commit(out: Path) -> Path | None:
+    """Put back the previous ``out`` that :func:`commit_folder` had moved aside (``.NAME.old-PID-HOST-*``) when its
+    process was killed before the new folder took its place: ``out`` had vanished, its old results hidden and
+    never cleaned (found by a user probe). Only when ``out`` is missing; returns the folder restored."""
+    old = sorted(_stale_siblings(out, "old"), key=lambda p: p.stat().st_mtime)
+    if out.exists() or not old or not (old[-1] / FILE_LIST).is_file():
+        return None
+    os.replace(old[-1], out)
+    return out
 
 
 def _process_alive(pid: int) -> bool:
@@ -79,19 +107,9 @@ def remove_stale_tmp(out: Path) -> list[Path]:
     in its name). Folders of live processes (a run writing into the same destination right now) and folders
     made on other machines (a shared file system) are left alone. Returns the removed folders.
     """
-    pat, host, removed = _tmp_pattern(out), _host_tag(), []
-    try:
-        entries = list(out.parent.iterdir())
-    except OSError:
-        return removed
-    for p in entries:
-        mt = pat.match(p.name)
-        if mt is None or not p.is_dir() or p.is_symlink() or mt.group(2) != host:
-            continue
-        if int(mt.group(1)) == os.getpid() or _process_alive(int(mt.group(1))):
-            continue
+    removed = _stale_siblings(out, "tmp")
+    for p in removed:
         shutil.rmtree(p, ignore_errors=True)
-        removed.append(p)
     return removed
 
 
@@ -103,6 +121,7 @@ def tmp_sibling(out: Path) -> Path:
     """
     out.parent.mkdir(parents=True, exist_ok=True)
     remove_stale_tmp(out)
+    restore_interrupted_commit(out)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-{os.getpid()}-{_host_tag()}-", dir=out.parent))
     tmp.chmod(0o777 & ~current_umask())
     return tmp
@@ -207,7 +226,7 @@ def commit_folder(tmp: Path, out: Path) -> None:
     (tmp / FILE_LIST).write_text("".join(f + "\n" for f in _files_under(tmp)), encoding="utf-8")
     old = None
     if out.exists():
-        old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=out.parent))
+        old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-{os.getpid()}-{_host_tag()}-", dir=out.parent))
         old.rmdir()
         os.replace(out, old)
     try:
