@@ -202,3 +202,24 @@ def test_single_column_table_broadcasts_to_every_coordinate() -> None:
 def test_bad_reference_raises_config_error_naming_the_parameter(make, pattern) -> None:
     with pytest.raises(ConfigError, match=pattern):
         make()
+
+
+def test_a_sampled_table_whose_spline_swings_far_outside_it_warns_and_one_too_dense_is_refused() -> None:
+    """A step in the table (samples 1 ms apart among 1 s ones) made the not-a-knot spline through values in [0, 1]
+    reach 74,332 rad with the run "ok"; samples 1e-300 s apart gave a NaN reference blamed on the controller's
+    command (found by a user probe). Negative control: an evenly spaced smooth table (the spline stays within
+    10 % of its samples' range) gives no warning."""
+    import warnings
+
+    import spacerobot as sr
+
+    step = sr.Sampled(times=[0.0, 0.999, 1.0, 1.001, 2.0], values=[0.0, 0.0, 1.0, 1.0, 1.0])
+    with pytest.warns(UserWarning, match=r"spline leaves the samples. range \[0, 1\] of coordinate 0 by 7\.43e\+04"):
+        step.pack(3)
+    t = np.linspace(0.0, 2.0, 21)
+    smooth = sr.Sampled(times=t, values=np.sin(t))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        smooth.pack(3)
+    with pytest.raises(sr.ConfigError, match=r"spline through the samples is not finite \(samples 1e-300 s apart\)"):
+        sr.Sampled(times=[0.0, 1e-300, 2e-300, 2.0, 3.0], values=[0.0, 1.0, 0.0, 0.0, 0.0]).pack(3)

@@ -264,7 +264,13 @@ class Sampled(Reference):
             raise ConfigError(f"values has {vals.shape[1]} columns, the robot has {m} coordinates")
         from scipy.interpolate import CubicSpline  # imported here: SciPy's interpolate costs ~0.3 s at import
 
-        cs = CubicSpline(self.times, vals, bc_type=self.bc_type, axis=0)
+        with np.errstate(all="ignore"):  # samples far too close overflow: refused just below
+            cs = CubicSpline(self.times, vals, bc_type=self.bc_type, axis=0)
+        if not np.all(np.isfinite(cs.c)):  # samples 1e-300 s apart: a NaN reference, blamed on the command
+            gap = float(np.diff(self.times).min())
+            raise ConfigError(f"the cubic spline through the samples is not finite (samples {gap:g} s apart): "
+                              "space the times further")
+        _warn_overshoot(cs, self.times, vals)
         nk = self.times.shape[0]
         # coefficients c[p, k, i], p = 0..3 for (x - x_k)^(3-p)
         return np.concatenate([[KIND_SAMPLED, m, nk], self.times, cs.c.ravel()]).astype(np.float64)
@@ -272,6 +278,28 @@ class Sampled(Reference):
     def to_dict(self) -> dict[str, Any]:
         return {"type": "sampled", "times": self.times.tolist(), "values": self.values.tolist(),
                 "bc_type": self.bc_type}
+
+
+#: a spline that leaves its samples' range by more than this fraction of the range (per coordinate) is warned of
+OVERSHOOT_FRACTION = 0.1
+
+
+def _warn_overshoot(cs: Any, times: np.ndarray, vals: np.ndarray) -> None:
+    """Warn when the spline swings well outside its samples: a step in the table (two samples 1 ms apart among
+    1 s ones) made a not-a-knot spline through values in [0, 1] reach 74,332 rad, and the run said ok."""
+    x = np.linspace(times[:-1], times[1:], 33, axis=1).ravel()  # 33 points on every interval (ends included)
+    y = cs(x)
+    lo, hi = vals.min(axis=0), vals.max(axis=0)
+    span = np.maximum(hi - lo, 1e-3)  # rad: a constant column is judged against 1 mrad
+    out = np.maximum(y.max(axis=0) - hi, lo - y.min(axis=0)) / span
+    i = int(np.argmax(out))
+    if out[i] > OVERSHOOT_FRACTION:
+        import warnings
+
+        warnings.warn(f"the sampled reference's cubic spline leaves the samples' range [{lo[i]:.6g}, {hi[i]:.6g}] "
+                      f"of coordinate {i} by {out[i] * span[i]:.3g} ({out[i]:.3g} times its width): samples much "
+                      "closer together than their neighbours (a step) make a cubic spline swing; space them evenly, "
+                      "or give a smooth table", UserWarning, stacklevel=4)
 
 
 @check_keywords
