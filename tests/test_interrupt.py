@@ -168,3 +168,46 @@ def test_a_command_started_with_sigint_ignored_keeps_it_ignored_as_python_does(t
             assert proc.returncode == 130, stderr[-2000:]
             assert not out.exists()
     assert seen == {True: True, False: False}
+
+
+_CHILD_PROBE = """
+import multiprocessing as mp, os, signal, sys
+sys.path.insert(0, {here!r})
+import sigint_probe
+
+if __name__ == "__main__":
+    if sys.argv[1] == "command":
+        os.environ["SPACEROBOT_COMMAND_PID"] = str(os.getpid())  # as the command sets it for what it starts
+    q = mp.get_context("spawn").Queue()
+    p = mp.get_context("spawn").Process(target=sigint_probe.report, args=(q,))
+    p.start()
+    print(q.get(timeout=120))
+    p.join()
+"""
+
+_PROBE_MODULE = """
+import signal
+import spacerobot  # noqa: F401  (what a worker imports before its initializer runs)
+
+
+def report(q):
+    h = signal.getsignal(signal.SIGINT)
+    q.put("ignored" if h is signal.SIG_IGN else "default" if h is signal.default_int_handler else repr(h))
+"""
+
+
+@pytest.mark.parametrize("parent", ["command", "negative-control-a-plain-script"])
+def test_a_worker_the_command_spawns_ignores_sigint_from_its_first_import(tmp_path, parent):
+    """A Ctrl-C while a spawned worker was still importing the package (1-2 s, before its initializer ignores
+    SIGINT) printed the worker's KeyboardInterrupt traceback above the command's one line (3 of 14 tries of
+    `spacerobot tune`; found by a user probe). The command marks the processes it starts, and the package's first
+    import ignores SIGINT there. Negative control: a spawned child of a plain script keeps Python's handler."""
+    (tmp_path / "sigint_probe.py").write_text(_PROBE_MODULE, encoding="utf-8")
+    script = tmp_path / "parent.py"
+    script.write_text(_CHILD_PROBE.format(here=str(tmp_path)), encoding="utf-8")
+    env = {k: v for k, v in os.environ.items() if k != "SPACEROBOT_COMMAND_PID"}
+    env["PYTHONPATH"] = str(ROOT / "src")
+    p = subprocess.run([sys.executable, str(script), parent.split("-")[0]], capture_output=True, text=True,
+                       timeout=300, env=env, cwd=tmp_path)
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert p.stdout.strip() == ("ignored" if parent == "command" else "default")

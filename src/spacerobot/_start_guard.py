@@ -15,9 +15,26 @@ import signal
 import sys
 from typing import Any
 
-__all__ = ["install", "running_as_cli", "uninstall"]
+__all__ = ["install", "running_as_cli", "uninstall", "worker_of_the_command"]
 
 _LINE = b"spacerobot: error: interrupted while starting; nothing was run or written\n"
+
+
+def _argv_is_the_command() -> bool:
+    if sys.argv and os.path.basename(sys.argv[0]) in ("spacerobot", "spacerobot.exe"):
+        return True
+    orig = list(getattr(sys, "orig_argv", ()))
+    return "-m" in orig and orig[orig.index("-m") + 1:orig.index("-m") + 2] in (["spacerobot"], ["spacerobot.cli"])
+
+
+#: set by the command for the processes it starts: its pid (a spawned worker imports the package before
+#: multiprocessing tells it that it has a parent, with the command's sys.argv)
+COMMAND_PID = "SPACEROBOT_COMMAND_PID"
+
+
+def worker_of_the_command() -> bool:
+    """True in a process the ``spacerobot`` command started (a pool's worker, the compile helper)."""
+    return os.environ.get(COMMAND_PID) == str(os.getppid())
 
 
 def running_as_cli() -> bool:
@@ -25,12 +42,7 @@ def running_as_cli() -> bool:
     ``python -m spacerobot.cli``), not one of its pool's workers (which inherit its ``sys.argv``)."""
     import multiprocessing
 
-    if multiprocessing.parent_process() is not None:
-        return False
-    if sys.argv and os.path.basename(sys.argv[0]) in ("spacerobot", "spacerobot.exe"):
-        return True
-    orig = list(getattr(sys, "orig_argv", ()))
-    return "-m" in orig and orig[orig.index("-m") + 1:orig.index("-m") + 2] in (["spacerobot"], ["spacerobot.cli"])
+    return multiprocessing.parent_process() is None and not worker_of_the_command() and _argv_is_the_command()
 
 
 def _interrupted(signum: int, frame: Any) -> None:
@@ -46,9 +58,17 @@ def uninstall() -> None:
 
 
 def install() -> None:
-    """Set the start-up handler if this process is the command and SIGINT still has Python's default handler."""
-    if running_as_cli() and signal.getsignal(signal.SIGINT) is signal.default_int_handler:
-        signal.signal(signal.SIGINT, _interrupted)
+    """Set the start-up handler if this process is the command and SIGINT still has Python's default handler; in
+    a worker the command spawned, ignore SIGINT from the start (the command handles Ctrl-C and stops its workers;
+    a worker's initializer ignores it too, but only after the package is imported, and a Ctrl-C in those 1-2 s
+    printed the worker's traceback above the command's one line)."""
+    if worker_of_the_command():
+        if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+    elif running_as_cli():
+        os.environ[COMMAND_PID] = str(os.getpid())  # inherited by the processes it starts
+        if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+            signal.signal(signal.SIGINT, _interrupted)
 
 
 install()
