@@ -211,3 +211,47 @@ def test_a_worker_the_command_spawns_ignores_sigint_from_its_first_import(tmp_pa
                        timeout=300, env=env, cwd=tmp_path)
     assert p.returncode == 0, p.stderr[-2000:]
     assert p.stdout.strip() == ("ignored" if parent == "command" else "default")
+
+
+def test_sigterm_ends_a_campaign_as_ctrl_c_does_with_status_143_and_its_session_recorded(tmp_path):
+    """SIGTERM (a batch scheduler's stop, `kill PID`) killed the command at once: exit 143 with nothing said, the
+    session unrecorded, and the manifest read as if the last finished session were the whole story (found by a
+    user probe). Now it ends as Ctrl-C does: one line saying what is kept, the session recorded as interrupted,
+    status 143 (128 + 15). Negative control: the same command run again resumes and completes."""
+    import json
+
+    spec = tmp_path / "c.toml"
+    spec.write_text("""schema_version = 1
+name = "term"
+title = "SIGTERM"
+scenario = "pd"
+overrides = ["solver.t_final=0.5"]
+runs = 400
+seed = 1
+chunk_size = 4
+requirement = "ok"
+[solver]
+method = "rk4"
+[[parameter]]
+path = "plant.masses[1]"
+distribution = "uniform"
+low = -0.1
+high = 0.1
+mode = "relative"
+""", encoding="utf-8")
+    env = {**os.environ, "PYTHONPATH": str(ROOT / "src")}
+    cmd = [sys.executable, "-m", "spacerobot", "campaign", str(spec), "--out", "out", "--workers", "1", "--no-report"]
+    proc = subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    shards = tmp_path / "out" / "runs"
+    _wait_for(lambda: shards.is_dir() and len(list(shards.glob("chunk-*.parquet"))) >= 2, 300, proc)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 143, err[-2000:]
+    said = [line for line in err.splitlines() if not line.startswith("runs ")]  # the progress bar's last state
+    assert len(said) == 1 and "chunks are finished and kept in out; run the same command again" in said[0], err
+    sessions = json.loads((tmp_path / "out" / "manifest.json").read_text(encoding="utf-8"))["sessions"]
+    assert [s["outcome"] for s in sessions] == ["interrupted"]
+    again = subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
+    assert again.returncode == 0, again.stderr[-2000:]
+    sessions = json.loads((tmp_path / "out" / "manifest.json").read_text(encoding="utf-8"))["sessions"]
+    assert [s["outcome"] for s in sessions] == ["interrupted", "completed"]

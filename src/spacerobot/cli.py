@@ -3,8 +3,8 @@
 Exit status: 0 on success; 1 when a ``run`` did not complete (diverged, left the funnel, ...: its results are
 still written); 2 for invalid input (a missing, unreadable or invalid scenario file, an unknown name, a bad
 option); 3 for an unexpected internal error; 130 when interrupted (Ctrl-C, SIGINT: the output folder is left as
-it was); 141 when stdout's reader left before the end (``spacerobot list | head -3``: the command still does
-all its work, a run writes its folder). Every error is one line on stderr, never a traceback.
+it was), 143 when stopped by SIGTERM (the same ending); 141 when stdout's reader left before the end (the command
+still does all its work, a run writes its folder). Every error is one line on stderr, never a traceback.
 
 The CLI only writes files, so it selects Matplotlib's non-interactive Agg backend before anything imports
 Matplotlib; the library itself never chooses a backend.
@@ -344,6 +344,17 @@ class _Interrupt:
 
     received = False
     RETRY_S = 0.05
+    #: the exit status of the interruption: 130 for SIGINT, 143 for SIGTERM (128 + the signal, the shell's rule)
+    status = EXIT_INTERRUPTED
+    _previous_term: Any = None
+
+    @classmethod
+    def term_handler(cls, signum: int, frame: Any) -> None:
+        """SIGTERM (a scheduler's or `kill`'s stop) ends the command as Ctrl-C does, so that the work done is kept
+        and recorded (a campaign's or tuning run's session says "interrupted"), with status 143. Before, Python's
+        default action killed it at once: nothing recorded, nothing said."""
+        cls.status = 128 + signum
+        cls.handler(signum, frame)
 
     @classmethod
     def handler(cls, signum: int, frame: Any) -> None:
@@ -368,6 +379,9 @@ class _Interrupt:
             signal.setitimer(signal.ITIMER_REAL, 0.0)
             signal.signal(signal.SIGALRM, signal.SIG_DFL)
         signal.signal(signal.SIGINT, previous)
+        if cls._previous_term is not None:
+            signal.signal(signal.SIGTERM, cls._previous_term)
+            cls._previous_term = None
 
     @classmethod
     def install(cls) -> Any:
@@ -377,8 +391,11 @@ class _Interrupt:
         start a script's background commands (``spacerobot campaign a.toml &``) that way, so that a Ctrl-C for
         the script's foreground command does not stop them."""
         cls.received = False
+        cls.status = EXIT_INTERRUPTED
         if threading.current_thread() is not threading.main_thread():
             return None
+        if signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
+            cls._previous_term = signal.signal(signal.SIGTERM, cls.term_handler)
         if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
             return None
         return signal.signal(signal.SIGINT, cls.handler)
@@ -421,21 +438,21 @@ def _working_folder_importable() -> None:
 
 
 def _interrupted(exc: BaseException | None = None) -> None:
-    """Exit 130 with one line: what the interrupted command kept (an :class:`Interrupted` among ``exc``'s causes
-    says it), else that the output folder was left as it was."""
+    """Exit 130 (143 after SIGTERM) with one line: what the interrupted command kept (an :class:`Interrupted`
+    among ``exc``'s causes says it), else that the output folder was left as it was."""
     seen: set[int] = set()
     e = exc
     while e is not None and id(e) not in seen:
         if isinstance(e, Interrupted) and str(e):
             _err(str(e))
-            sys.exit(EXIT_INTERRUPTED)
+            sys.exit(_Interrupt.status)
         seen.add(id(e))
         e = e.__cause__ or e.__context__
     if Interrupted.last:  # typer caught it and returned 130: the message it carried
         _err(Interrupted.last)
-        sys.exit(EXIT_INTERRUPTED)
+        sys.exit(_Interrupt.status)
     _err("interrupted; the output folder was left as it was")
-    sys.exit(EXIT_INTERRUPTED)
+    sys.exit(_Interrupt.status)
 
 
 def main(argv: list[str] | None = None) -> None:
