@@ -36,7 +36,11 @@ def _wait_for(pred, timeout: float, proc: subprocess.Popen) -> None:
         time.sleep(0.05)
 
 
-def _interrupt(tmp_path: Path, *args: str, delay: float = 1.5) -> tuple[subprocess.CompletedProcess, Path]:
+def _interrupt(tmp_path: Path, *args: str, delay: float = 1.5, cold: bool = True
+               ) -> tuple[subprocess.CompletedProcess, Path, float]:
+    """Run the command into ``out`` (an earlier spacerobot folder there), SIGINT ``delay`` s after its temporary
+    folder appears (with an empty Numba cache: inside the compilation; ``cold=False``: the shared cache, inside
+    the run); returns the finished process, ``out`` and the seconds from the signal to the exit."""
     from spacerobot._files import commit_folder, tmp_sibling
 
     out = tmp_path / "out"
@@ -44,12 +48,15 @@ def _interrupt(tmp_path: Path, *args: str, delay: float = 1.5) -> tuple[subproce
     (earlier / "run.json").write_text('{"earlier": true}', encoding="utf-8")
     (earlier / "keep.txt").write_text("earlier results", encoding="utf-8")
     commit_folder(earlier, out)
-    env = {**os.environ, "PYTHONPATH": str(ROOT / "src"), "NUMBA_CACHE_DIR": str(tmp_path / "empty-cache")}
+    env = {**os.environ, "PYTHONPATH": str(ROOT / "src")}
+    if cold:
+        env["NUMBA_CACHE_DIR"] = str(tmp_path / "empty-cache")
     proc = subprocess.Popen([sys.executable, "-m", "spacerobot.cli", *args, "--out", str(out)], cwd=tmp_path,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     _wait_for(lambda: any(p.name.startswith(".out.tmp-") for p in tmp_path.iterdir()), 300, proc)
-    time.sleep(delay)  # inside the compilation of the driver
+    time.sleep(delay)  # inside the compilation of the driver (cold), or inside the run
     assert proc.poll() is None, "the command finished before it could be interrupted"
+    sent = time.monotonic()
     proc.send_signal(signal.SIGINT)
     try:
         stdout, stderr = proc.communicate(timeout=300)
@@ -57,7 +64,7 @@ def _interrupt(tmp_path: Path, *args: str, delay: float = 1.5) -> tuple[subproce
         proc.kill()
         proc.communicate()
         pytest.fail("the interrupted command did not exit")
-    return subprocess.CompletedProcess(proc.args, proc.returncode, stdout, stderr), out
+    return subprocess.CompletedProcess(proc.args, proc.returncode, stdout, stderr), out, time.monotonic() - sent
 
 
 def _check(p: subprocess.CompletedProcess, tmp_path: Path, out: Path) -> None:
@@ -71,12 +78,20 @@ def _check(p: subprocess.CompletedProcess, tmp_path: Path, out: Path) -> None:
 
 
 def test_ctrl_c_while_run_compiles(tmp_path):
-    p, out = _interrupt(tmp_path, "run", "pd")
+    p, out, _ = _interrupt(tmp_path, "run", "pd")
     _check(p, tmp_path, out)
 
 
+def test_ctrl_c_during_a_long_compiled_run_exits_130_at_once(tmp_path):
+    """Warm: the signal reaches the run itself (30,000 s of PD, ~40 s of compute); the compiled driver stops
+    within a step (sim/interrupt.py) instead of the command waiting for t_final."""
+    p, out, took = _interrupt(tmp_path, "run", "pd", "--set", "solver.t_final=30000", delay=3.0, cold=False)
+    _check(p, tmp_path, out)
+    assert took < 5.0, f"exited {took:.1f} s after SIGINT"
+
+
 def test_ctrl_c_while_reproduce_compiles(tmp_path):
-    p, out = _interrupt(tmp_path, "reproduce", "--quick", "--jobs", "2")
+    p, out, _ = _interrupt(tmp_path, "reproduce", "--quick", "--jobs", "2")
     _check(p, tmp_path, out)
 
 

@@ -1,5 +1,5 @@
 """Ctrl-C during a compiled run stops it within a step (sim/interrupt.py), in simulate(), simulate_batch() and
-`spacerobot run`, instead of waiting for t_final.
+`spacerobot run` (tests/test_interrupt.py), instead of waiting for t_final.
 
 The driver polls ``info[INFO_STOP]`` at every step; a long run executes in a helper thread so that the main thread
 can take the signal. Negative control: the same run kept in the calling thread (the previous behaviour) takes
@@ -11,13 +11,11 @@ from __future__ import annotations
 import importlib
 import os
 import signal
-import subprocess
 import sys
 import threading
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -28,7 +26,6 @@ from spacerobot.sim import driver, interrupt
 
 sim = importlib.import_module("spacerobot.sim.simulate")  # the module (the package exports its simulate())
 
-ROOT = Path(__file__).resolve().parents[1]
 
 pytestmark = pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
 
@@ -137,30 +134,3 @@ def test_ctrl_c_stops_the_running_runs_of_simulate_batch_and_starts_no_further_o
         assert driver.ST_INTERRUPTED in status[1:3], status
     else:  # without the request the running runs went on to t_final
         assert status[1:3] == [driver.ST_OK, driver.ST_OK] and infos[1][1] == 50.0, status
-
-
-def test_ctrl_c_during_a_long_spacerobot_run_exits_130_at_once(tmp_path):
-    out = tmp_path / "out"
-    env = {**os.environ, "PYTHONPATH": str(ROOT / "src")}
-    proc = subprocess.Popen([sys.executable, "-m", "spacerobot.cli", "run", "pd", "--set", "solver.t_final=30000",
-                             "--out", str(out)], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, env=env)
-    t0 = time.monotonic()
-    while not any(p.name.startswith(".out.tmp-") for p in tmp_path.iterdir()):
-        assert proc.poll() is None and time.monotonic() - t0 < 120, proc.communicate()
-        time.sleep(0.05)
-    time.sleep(3.0)  # loading the driver from the cache (warm) and well into the 30,000 s run (~40 s of compute)
-    assert proc.poll() is None
-    sent = time.monotonic()
-    proc.send_signal(signal.SIGINT)
-    try:
-        _, err = proc.communicate(timeout=60)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.communicate()
-        pytest.fail("the interrupted command did not exit")
-    took = time.monotonic() - sent
-    assert proc.returncode == 130 and "interrupted" in err and "Traceback" not in err, err[-2000:]
-    assert took < 5.0, f"exited {took:.1f} s after SIGINT"
-    assert not out.exists() and not [p for p in tmp_path.iterdir() if p.name.startswith(".out.")]
-

@@ -12,6 +12,9 @@ from pathlib import Path
 
 from .errors import ConfigError
 
+#: needs below this many bytes are not checked (no machine that runs the package lacks them)
+SMALL = 64 * 2**20
+
 
 def available_bytes() -> int | None:
     """The memory available to a new allocation [bytes] (Linux ``MemAvailable``), or None when unknown."""
@@ -32,6 +35,8 @@ def gib(n: float) -> str:
 def require(need: float, what: str, advice: str) -> None:
     """A one-line ConfigError if ``need`` bytes exceed the available memory: ``<what> would need about X of memory,
     more than the Y available; <advice>``."""
+    if need < SMALL:  # every run of a normal size: no file read on the way
+        return
     avail = available_bytes()
     if avail is not None and need > avail:
         raise ConfigError(f"{what} would need about {gib(need)} of memory, more than the {gib(avail)} available "
