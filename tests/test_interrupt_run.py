@@ -84,19 +84,58 @@ def test_ctrl_c_stops_a_long_compiled_simulate_within_a_fraction_of_a_second(sol
     assert waited < 1.5, f"KeyboardInterrupt {waited:.2f} s after the start (SIGINT at 0.3 s)"
 
 
-@pytest.mark.parametrize("threaded", [True, False], ids=["threaded", "negative-control-in-the-calling-thread"])
-def test_the_signal_stops_the_run_mid_way_and_only_a_run_in_the_calling_thread_goes_to_t_final(threaded,
-                                                                                                 monkeypatch):
-    monkeypatch.setattr(interrupt, "worth_a_thread", lambda method, n_steps: threaded)
+@contextmanager
+def another_wakeup_fd() -> Iterator[None]:
+    """A wakeup fd of someone else's (as an asyncio loop sets one) for the duration: the helper thread's case."""
+    r, w = os.pipe()
+    os.set_blocking(w, False)
+    previous = signal.set_wakeup_fd(w)
+    try:
+        yield
+    finally:
+        signal.set_wakeup_fd(previous)
+        os.close(r)
+        os.close(w)
+
+
+@pytest.mark.parametrize("way", ["wakeup-fd", "helper-thread", "negative-control-no-mechanism"])
+def test_the_signal_stops_the_run_mid_way_and_without_the_mechanism_it_goes_to_t_final(way, monkeypatch):
+    """The wakeup fd (no other set) and the helper thread (another wakeup fd set) both stop the run mid-way; the
+    negative control calls the driver as before the change: the signal waits for the run's end."""
+    if way.startswith("negative"):
+        monkeypatch.setattr(interrupt, "call_stoppable", lambda fn, args, info, long=True: fn(*args))
     plan = sim._plan(SC.robot, SC.controller, SC.reference, q0=SC.q0, actuator=SC.actuator,
                      **(LONG_RK4 | {"t_final": 40.0}))  # ~ 0.5 s of compute
     out = sim._outputs(plan)
     info = out[5]
-    interrupted_after(lambda: sim._run(plan, *out), 0.1)
-    if threaded:
-        assert int(info[0]) == driver.ST_INTERRUPTED and 0.0 < info[1] < 20.0, info
-    else:  # the old behaviour: the signal waited for the end of the run
+    if way == "helper-thread":
+        with another_wakeup_fd():
+            interrupted_after(lambda: sim._run(plan, *out), 0.1)
+    else:
+        interrupted_after(lambda: sim._run(plan, *out), 0.1)
+    if way.startswith("negative"):  # the old behaviour: the signal waited for the end of the run
         assert int(info[0]) == driver.ST_OK and info[1] == 40.0 and int(info[3]) == plan.options.n_records, info
+    else:
+        assert int(info[0]) == driver.ST_INTERRUPTED and 0.0 < info[1] < 20.0, info
+    assert signal.set_wakeup_fd(-1) == -1  # the mechanism gave the wakeup fd back
+
+
+def test_another_signal_handlers_exception_is_its_own_not_blamed_on_the_law():
+    """A user's SIGALRM watchdog that raises TimeoutError during a compiled run was reported as "the controller's
+    compiled law raised TimeoutError" (found by a review probe). Its exception now propagates as it is; a
+    compiled law's own exception is still named as the law's (tests/test_user_law_runtime.py)."""
+    def watchdog(signum, frame):
+        raise TimeoutError("watchdog")
+
+    previous = signal.signal(signal.SIGALRM, watchdog)
+    try:
+        signal.setitimer(signal.ITIMER_REAL, 0.2)
+        with pytest.raises(TimeoutError, match="watchdog"):
+            SC.simulate(**(LONG_RK4 | {"t_final": 40.0}))
+            time.sleep(5.0)
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0.0)
+        signal.signal(signal.SIGALRM, previous)
 
 
 @pytest.mark.parametrize("stops", [True, False], ids=["stops", "negative-control-without-the-stop-request"])

@@ -296,16 +296,20 @@ def test_meta_that_cannot_be_saved_is_refused_before_the_run(meta, words):
 def test_a_folder_a_kill_moved_aside_mid_commit_is_put_back_by_the_next_run(tmp_path):
     """commit_folder moves the old folder aside, then the new one in: a kill between the two renames made the
     folder vanish, its results hidden in .NAME.old-* for good (found by a user probe). The next run into the same
-    destination puts it back first (then replaces it whole, as ever). Negative controls: an aside folder of a
-    live process, or one beside an existing folder, is left alone."""
+    destination puts it back first (then replaces it whole, as ever). Only that case leaves the dead process's
+    new folder (.NAME.tmp-PID-*) beside the aside one. Negative controls: an aside folder without it (a kill
+    during the removal of the old folder, after the new one was in place; then the user deleted the folder) is
+    removed, not brought back; a live process's aside folder is left alone."""
     import os
 
     out = tmp_path / "o"
     prev = tmp_sibling(out)
     (prev / "run.json").write_text('{"earlier": true}')
     commit_folder(prev, out)
-    aside = tmp_path / f".o.old-{_dead_pid()}-{_host_tag()}-k1ll"
-    os.replace(out, aside)  # what the kill left: no folder, the old one aside
+    dead = _dead_pid()
+    aside = tmp_path / f".o.old-{dead}-{_host_tag()}-k1ll"
+    os.replace(out, aside)  # what the kill left: no folder, the old one aside, the new one not yet renamed
+    _plant(tmp_path, f".o.tmp-{dead}-{_host_tag()}-new1")
     live = _plant(tmp_path, f".o.old-{os.getppid()}-{_host_tag()}-live")
     tmp = tmp_sibling(out)  # the next run starts
     assert (out / "run.json").read_text() == '{"earlier": true}' and not aside.exists()
@@ -313,8 +317,13 @@ def test_a_folder_a_kill_moved_aside_mid_commit_is_put_back_by_the_next_run(tmp_
     (tmp / "run.json").write_text('{"new": true}')
     commit_folder(tmp, out)
     assert (out / "run.json").read_text() == '{"new": true}'
-    beside = tmp_path / f".o.old-{_dead_pid()}-{_host_tag()}-xx"
-    beside.mkdir()
-    (beside / ".spacerobot-files").write_text("run.json\n")
+    # a cut removal: the aside folder alone, and the user has deleted the folder since
+    cut = tmp_path / f".o.old-{dead}-{_host_tag()}-cut1"
+    cut.mkdir()
+    (cut / ".spacerobot-files").write_text("run.json\n")
+    (cut / "run.json").write_text('{"two runs back": true}')
+    import shutil
+
+    shutil.rmtree(out)
     tmp_sibling(out).rmdir()
-    assert beside.exists() and (out / "run.json").read_text() == '{"new": true}'  # out exists: nothing restored
+    assert not out.exists() and not cut.exists()  # not brought back; the garbage is gone

@@ -483,6 +483,7 @@ def test_a_dt_that_divides_t_final_only_to_a_fraction_of_a_step_is_refused_for_l
         sr.SolverOptions(t_final=t_final, dt=dt)
     with pytest.raises(sr.ConfigError, match=r"solver\.t_final: .* must be a whole multiple of solver\.dt"):
         scenarios.load_shipped("pd", overrides=[f"solver.t_final={t_final}", f"solver.dt={dt!r}"])
+    assert sr.SolverOptions(t_final=3.0, dt=np.float32(1e-3)).dt == np.float32(1e-3)  # a float32 step's rounding
     exact = 1e-3 if dt > 1e-4 else 1e-5
     assert sr.SolverOptions(t_final=t_final, dt=exact).t_final == t_final
     scenarios.load_shipped("pd", overrides=[f"solver.t_final={t_final}", f"solver.dt={exact!r}"])
@@ -531,8 +532,11 @@ def test_a_run_or_a_campaign_too_big_for_the_memory_is_refused_before_it_starts(
                                              r"record_dt = 0\.001 s\) would need about 1\.31 GiB of memory, more "
                                              r"than the 1 GiB available on this machine; raise record_dt"):
         simulate(ROBOT, PD_PAPER, q0=Q0, t_final=4000.0, record_dt=1e-3)
-    with pytest.raises(sr.ConfigError, match=r"for each of 120 runs would need about 1\.18 GiB"):
+    with pytest.raises(sr.ConfigError, match=r"for each of 120 runs would need about 1\.77 GiB"):  # results kept
         sr.simulate_batch([{"q0": Q0}] * 120, robot=ROBOT, controller=PD_PAPER, t_final=30.0, record_dt=1e-3)
+    with pytest.raises(sr.ConfigError, match=r"for each of 120 runs would need about 1\.18 GiB"):
+        sr.simulate_batch([{"q0": Q0}] * 120, robot=ROBOT, controller=PD_PAPER, t_final=30.0, record_dt=1e-3,
+                          keep_results=False)
     assert simulate(ROBOT, PD_PAPER, q0=Q0, t_final=1.0).status == "ok"  # 0.35 MB
     raw = tomllib.loads(campaigns.shipped_campaign_text("mbft_uncertain"))
     with pytest.raises(sr.ConfigError, match=r"runs: 1,000,000,000 runs \(the table of their results\) would need"):

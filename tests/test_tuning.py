@@ -218,7 +218,7 @@ def test_a_damaged_shard_is_one_line_naming_it_and_a_lost_runs_shard_is_run_agai
     shard.write_bytes(shard.read_bytes()[:200])
     with pytest.raises(ConfigError, match=rf"{kind}/batch-00001\.parquet: damaged shard, not readable as Parquet "
                                           r"\(.*\); delete it and run the same command again: the resume runs batch 1 "
-                                          r"again") as info:
+                                          r"and the later ones \(the search goes on from it\) again") as info:
         tune(spec, tmp_path / "d", executor=executor, report=False)
     assert "\n" not in str(info.value)
     shard.unlink()  # as the message says

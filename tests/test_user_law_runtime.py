@@ -100,3 +100,23 @@ def test_the_guard_leaves_the_simulators_arrays_writable_and_a_clean_law_unchang
     compiled = sr.simulate(ROBOT, _controller(njit(clean_law)), t_final=0.3, **RUN)
     assert py.status == compiled.status == "ok"
     np.testing.assert_allclose(py.q, compiled.q, rtol=0, atol=1e-12)
+
+
+def test_a_read_only_array_of_the_users_own_is_not_called_a_write_into_an_input():
+    """The law that writes into a read-only array of its own was told it "writes into one of its inputs" (the
+    check matched the text "read-only"; found by a review probe). Negative control: a write into q still is."""
+    table = np.zeros(3)
+    table.setflags(write=False)
+
+    def writes_own_table(t, q, dq, z, qd, dqd, ddqd, cp, v, dz, ws):
+        _pd(q, dq, qd, dqd, v)
+        if t > 0.1:
+            table[0] = 1.0
+        return 0
+
+    with pytest.raises(sr.ConfigError, match=r"writes_own_table's law raised ValueError at t = 0\.10\d* s: "
+                                             r"assignment destination is read-only"):
+        sr.simulate(ROBOT, _controller(writes_own_table), t_final=0.5, **RUN)
+    with pytest.raises(sr.ConfigError, match=r"writes into one of its inputs"):
+        sr.simulate(ROBOT, _controller(writes_q_later), t_final=0.5, **RUN)
+

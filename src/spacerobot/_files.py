@@ -80,12 +80,25 @@ def _stale_siblings(out: Path, kind: str) -> list[Path]:
 def restore_interrupted_commit(out: Path) -> Path | None:
     """Put back the previous ``out`` that :func:`commit_folder` had moved aside (``.NAME.old-PID-HOST-*``) when its
     process was killed before the new folder took its place: ``out`` had vanished, its old results hidden and
-    never cleaned (found by a user probe). Only when ``out`` is missing; returns the folder restored."""
-    old = sorted(_stale_siblings(out, "old"), key=lambda p: p.stat().st_mtime)
-    if out.exists() or not old or not (old[-1] / FILE_LIST).is_file():
+    never cleaned (found by a user probe). That case, and only it, leaves the dead process's new folder beside
+    it too (``.NAME.tmp-PID-...``, not yet renamed); an aside folder without one is the remains of a removal the
+    kill cut short after the new folder was in place (garbage, removed). Only where ``out`` is missing; returns
+    the folder restored."""
+    if out.exists():
         return None
-    os.replace(old[-1], out)
-    return out
+    pending = {int(_tmp_pattern(out).match(t.name).group(1)) for t in _stale_siblings(out, "tmp")}  # type: ignore[union-attr]
+    restored = None
+    for old in sorted(_stale_siblings(out, "old"), key=lambda p: p.stat().st_mtime, reverse=True):
+        pid = int(_tmp_pattern(out, "old").match(old.name).group(1))  # type: ignore[union-attr]
+        if restored is None and pid in pending and (old / FILE_LIST).is_file():
+            try:
+                os.replace(old, out)
+                restored = out
+                continue
+            except OSError:  # another run restored it first
+                pass
+        shutil.rmtree(old, ignore_errors=True)
+    return restored
 
 
 def _process_alive(pid: int) -> bool:
@@ -120,8 +133,8 @@ def tmp_sibling(out: Path) -> Path:
     removes it if that process was killed before it could clean up (:func:`remove_stale_tmp`).
     """
     out.parent.mkdir(parents=True, exist_ok=True)
+    restore_interrupted_commit(out)  # first: it tells a cut commit by the dead process's new folder beside it
     remove_stale_tmp(out)
-    restore_interrupted_commit(out)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-{os.getpid()}-{_host_tag()}-", dir=out.parent))
     tmp.chmod(0o777 & ~current_umask())
     return tmp

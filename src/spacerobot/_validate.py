@@ -299,8 +299,9 @@ def check_keywords(cls: type[_T]) -> type[_T]:
 
 
 def whole_multiple(value: float, step: float) -> bool:
-    """True if ``value`` is ``k * step`` for a whole k >= 1, to 1e-9 of ``value`` (the rounding of decimal inputs
-    such as 30 / 1e-4, never a whole step: a tolerance in steps, as before, let 1,000,000 steps of 1.0000004 ms
-    end at 1000.0004 s for t_final = 1000 s)."""
-    k = round(value / step)
-    return k >= 1 and abs(k * step - value) <= 1e-9 * value
+    """True if ``value`` is ``k * step`` for a whole k >= 1, to a thousandth of one step in all (the rounding of
+    decimal inputs such as 30 / 1e-4, or of a float32 step, never a sizeable part of a step: a tolerance that grew
+    with k, as before, let 1,000,000 steps of 1.0000004 ms end at 1000.0004 s for t_final = 1000 s)."""
+    n = value / step
+    k = round(n)
+    return k >= 1 and abs(n - k) <= 1e-3

@@ -228,8 +228,10 @@ def damaged_shard(path: Path, exc: BaseException) -> ConfigError:
     """The one-line error for a shard that cannot be read (truncated, overwritten, not Parquet)."""
     first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
     unit, _, number = path.stem.partition("-")  # chunk-00003 (a campaign's), batch-00002 (a tuning run's)
+    k = number.lstrip("0") or "0"
+    rerun = f"chunk {k}" if unit == "chunk" else f"batch {k} and the later ones (the search goes on from it)"
     return ConfigError(f"{path}: damaged shard, not readable as Parquet ({first}); delete it and run the same "
-                       f"command again: the resume runs {unit} {number.lstrip('0') or '0'} again")
+                       f"command again: the resume runs {rerun} again")
 
 
 def done_chunks(out: str | os.PathLike[str], spec: CampaignSpec) -> set[int]:

@@ -21,7 +21,7 @@ from ..errors import ConfigError
 from ..model import Robot
 from ..reference import Quintic, Reference, Sampled, SumOfSines
 from ..result import coordinate_names
-from ..sim.options import RTOL_RANGE
+from ..sim.options import MAX_RK4_STEPS, MIN_DT, RTOL_RANGE, STATE_LIMIT, solver_defaults
 from ..task_space import TaskSpaceReference
 from .errors import at
 from .specs import (
@@ -200,19 +200,6 @@ def check_environment(spec: ScenarioSpec, m: int) -> None:
 
 
 #: Default of ``solver.state_limit``: |state| beyond it counts as diverged (as :func:`spacerobot.simulate`).
-STATE_LIMIT = 1e6
-
-
-def solver_defaults(method: str, t_final: float, dt: float) -> dict[str, float]:
-    """The values :func:`spacerobot.simulate` uses for ``record_dt``, ``dt_min`` and ``state_limit`` when not given.
-
-    ``record_dt``: 1 ms, rounded to a whole multiple of ``dt`` for rk4 (at least ``dt``), at most ``t_final``;
-    ``dt_min``: ``dt / 1024`` for rk4 (ten halvings of the step), ``1e-12 * max(1, t_final)`` for dopri5;
-    ``state_limit``: 1e6. Units: s.
-    """
-    record_dt = dt * max(1, round(1e-3 / dt)) if method == "rk4" else 1e-3
-    dt_min = dt / 1024.0 if method == "rk4" else 1e-12 * max(1.0, t_final)
-    return {"record_dt": min(record_dt, t_final), "dt_min": dt_min, "state_limit": STATE_LIMIT}
 
 
 def _solver_values(spec: ScenarioSpec) -> dict[str, Any]:
@@ -223,6 +210,8 @@ def _solver_values(spec: ScenarioSpec) -> dict[str, Any]:
         if x is not None and (not math.isfinite(x) or x <= 0):
             raise ConfigError(f"solver.{key}: must be a finite number > 0, got {x!r}")
     v = {key: getattr(s, key) for key in type(s).model_fields}
+    if s.dt < MIN_DT:  # before the defaults, which divide by it
+        raise ConfigError(f"solver.dt: {s.dt:g} s is below {MIN_DT:g} s")
     for key, default in solver_defaults(s.method, s.t_final, s.dt).items():
         if v[key] is None:
             v[key] = default
@@ -236,6 +225,9 @@ def _solver_values(spec: ScenarioSpec) -> dict[str, Any]:
         for key in ("rtol", "atol"):
             if getattr(s, key) is not None:
                 raise ConfigError(f"solver.{key}: only used by method = \"dopri5\"; remove it for rk4")
+        if s.t_final / s.dt > MAX_RK4_STEPS:
+            raise ConfigError(f"solver.t_final / solver.dt = {s.t_final / s.dt:.3g} rk4 steps, more than "
+                              f"{MAX_RK4_STEPS:.0e} (days of computing): raise dt, shorten t_final, or use dopri5")
         for key, val in (("t_final", s.t_final), ("record_dt", v["record_dt"])) + (
                 (("sample_period", s.sample_period),) if s.sample_period is not None else ()):
             if not whole_multiple(val, s.dt):

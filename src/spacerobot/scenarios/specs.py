@@ -168,7 +168,7 @@ class InitialStateSpec(Spec):
 
 
 class SolverSpec(Spec):
-    """``[solver]`` [s]. Keys left out get the simulator's defaults (:func:`.build.solver_defaults`)."""
+    """``[solver]`` [s]. Keys left out get the simulator's defaults (:func:`spacerobot.sim.options.solver_defaults`)."""
 
     method: Literal["rk4", "dopri5"]
     t_final: Num

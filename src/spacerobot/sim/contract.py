@@ -209,7 +209,7 @@ def guarded_python_law(controller: Controller, law: Any) -> Any:
         except ConfigError:
             raise
         except Exception as exc:  # the user's code: named, with the time
-            if isinstance(exc, ValueError) and "read-only" in str(exc):
+            if isinstance(exc, ValueError) and "read-only" in str(exc) and _fine_on_copies(law, t, arrays, v, dz, ws):
                 raise ConfigError(f"{name}'s law writes into one of its inputs ({', '.join(_INPUTS)}) at t = "
                                   f"{t:.6g} s: they are the simulator's own state, reference and parameters; "
                                   "compute into locals or the scratch ws instead") from exc
@@ -221,6 +221,18 @@ def guarded_python_law(controller: Controller, law: Any) -> Any:
                     a.flags.writeable = True
 
     return call
+
+
+def _fine_on_copies(law: Any, t: float, inputs: tuple[np.ndarray, ...], v: np.ndarray, dz: np.ndarray,
+                    ws: np.ndarray) -> bool:
+    """True if the law runs on writable copies of its inputs: its read-only refusal was one of the inputs (not an
+    array of the user's own). The run is stopping anyway; the outputs it writes here are thrown away."""
+    try:
+        with np.errstate(all="ignore"):
+            law(t, *(np.array(a) for a in inputs), v.copy(), dz.copy(), ws.copy())
+    except Exception:  # the same refusal (or another error) on copies: not ours
+        return False
+    return True
 
 
 def dry_run(controller: Controller, law: Any, m: int, parts: ControllerParts, q0: np.ndarray,

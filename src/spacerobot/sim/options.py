@@ -35,6 +35,23 @@ MAX_RK4_STEPS = 1e11
 MIN_DT = 1e-12
 
 
+#: the default bound on |state| [rad, rad/s, ...]: a run beyond it is reported as diverged
+STATE_LIMIT = 1e6
+
+
+def solver_defaults(method: str, t_final: float, dt: float) -> dict[str, float]:
+    """The values :func:`spacerobot.simulate` uses for ``record_dt``, ``dt_min`` and ``state_limit`` when not given
+    (one rule for the Python API and for scenario files).
+
+    ``record_dt``: 1 ms, rounded to a whole multiple of ``dt`` for rk4 (at least ``dt``), at most ``t_final``;
+    ``dt_min``: ``dt / 1024`` for rk4 (ten halvings of the step), ``1e-12 * max(1, t_final)`` for dopri5 (never
+    above ``dt``); ``state_limit``: :data:`STATE_LIMIT`. Units: s.
+    """
+    record_dt = dt * max(1, round(1e-3 / dt)) if method == "rk4" else 1e-3
+    dt_min = dt / 1024.0 if method == "rk4" else min(dt, 1e-12 * max(1.0, t_final))
+    return {"record_dt": min(record_dt, t_final), "dt_min": dt_min, "state_limit": STATE_LIMIT}
+
+
 @check_keywords
 @dataclass(frozen=True)
 class SolverOptions:
@@ -68,7 +85,7 @@ class SolverOptions:
     record_dt: float | None = None
     sample_period: float | None = None
     dt_min: float | None = None
-    state_limit: float = 1e6
+    state_limit: float = STATE_LIMIT
     max_steps: int = 10_000_000
     #: the options among record_dt, dt_min that were left to their defaults (set by __post_init__; not a field)
     _derived: ClassVar[frozenset[str]] = frozenset()
@@ -101,8 +118,7 @@ class SolverOptions:
         set_(self, "_derived", frozenset(n for n in ("record_dt", "dt_min") if getattr(self, n) is None))
         record_dt = self.record_dt
         if record_dt is None:
-            record_dt = dt * max(1, round(1e-3 / dt)) if self.method == "rk4" else 1e-3
-            record_dt = min(record_dt, t_final)
+            record_dt = solver_defaults(self.method, t_final, dt)["record_dt"]
         record_dt = positive_scalar("record_dt", record_dt)
         if record_dt > t_final:
             raise ConfigError(f"record_dt = {record_dt} must not exceed t_final = {t_final}")
@@ -121,7 +137,7 @@ class SolverOptions:
             set_(self, "sample_period", sp)
         dt_min = self.dt_min
         if dt_min is None:
-            dt_min = dt / 1024.0 if self.method == "rk4" else min(dt, 1e-12 * max(1.0, t_final))
+            dt_min = solver_defaults(self.method, t_final, dt)["dt_min"]
         dt_min = positive_scalar("dt_min", dt_min)
         if dt_min > dt:
             raise ConfigError(f"dt_min = {dt_min} must not exceed dt = {dt} (the smallest step the funnel guard or the "

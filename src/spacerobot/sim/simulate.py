@@ -243,21 +243,26 @@ def _run(plan: _Plan, T: np.ndarray, Y: np.ndarray, V: np.ndarray, TAU: np.ndarr
     args = (plan.m, o.t_final, o.dt, o.rtol, o.atol, o.rec_every, o.record_dt, o.zoh_every, o.dt_min,
             o.state_limit, o.max_steps, plan.rp, plan.ap, plan.ref, plan.refp, plan.law, plan.cp, *helpers, *plan.env,
             *driver.workspace(plan.y0, plan.m, plan.nws), T, Y, V, TAU, REF, mp, MACC, WN, info)
-    # a compiled run holds the main thread where Ctrl-C cannot reach it: a long one runs in a thread instead
-    try:
-        if compiled and interrupt.python_handles_sigint() and interrupt.worth_a_thread(o.method, o.t_final / o.dt):
-            interrupt.call_stoppable(entry, args, info)
+    try:  # a compiled run holds the main thread where Ctrl-C cannot reach it: sim/interrupt.py stops it then
+        if compiled and interrupt.python_handles_sigint():
+            interrupt.call_stoppable(entry, args, info, long=interrupt.worth_a_thread(o.method, o.t_final / o.dt))
         else:
             entry(*args)
+    except interrupt.RunRaised as carried:  # the compiled call raised: only a law does (Numba's raise)
+        raise _law_raised(carried.__cause__) from carried.__cause__
     except ConfigError:
         raise
-    except Exception as exc:  # only a compiled law raises in the compiled driver (Numba's raise): the user's code
-        if not compiled:
-            raise
-        raise ConfigError(f"the controller's compiled law raised {type(exc).__name__} during the run: "
-                          f"{' '.join(str(exc).split())[:300]}") from exc
+    except Exception as exc:  # off the main thread nothing else can raise from the compiled call
+        if not compiled or interrupt.python_handles_sigint():
+            raise  # a package bug in the interpreted twin, or a signal handler's own exception
+        raise _law_raised(exc) from exc
     if int(info[0]) == driver.ST_INTERRUPTED:  # stopped on request (simulate_batch's threads after a Ctrl-C)
         raise KeyboardInterrupt("the run was stopped before t_final")
+
+
+def _law_raised(exc: BaseException | None) -> ConfigError:
+    text = " ".join(str(exc).split())[:300]
+    return ConfigError(f"the controller's compiled law raised {type(exc).__name__} during the run: {text}")
 
 
 def _message(status: int, cause: int, t_stop: float) -> str:
@@ -292,15 +297,16 @@ def _result(plan: _Plan, T, Y, V, TAU, REF, info, raise_on_failure: bool) -> Sim
     )
 
 
-def _recording(plan: _Plan, runs: int = 1) -> tuple[float, str, str]:
-    """(bytes, what, advice) of ``runs`` recorded runs of ``plan``: T, Y, V, TAU, REF and the result's copies."""
+def _recording(plan: _Plan, runs: int = 1, copies: int = 2) -> tuple[float, str, str]:
+    """(bytes, what, advice) of ``runs`` recorded runs of ``plan``: T, Y, V, TAU, REF ``copies`` times (the
+    outputs and the result's copies; a batch that keeps its results stacks them once more)."""
     o = plan.options
     n, ny = o.n_records, plan.y0.shape[0]
     what = (f"recording {n:,} samples of {ny} states (t_final = {o.t_final:g} s every record_dt = {o.record_dt:g} s)"
             + (f" for each of {runs:,} runs" if runs > 1 else ""))
     advice = ("raise record_dt, shorten t_final, or compute the metrics in the loop (simulate_metrics), which keeps "
               "no trajectory")
-    return runs * 2 * 8 * n * (1 + ny + 5 * plan.m), what, advice
+    return runs * copies * 8 * n * (1 + ny + 5 * plan.m), what, advice
 
 
 def _outputs(plan: _Plan) -> tuple[np.ndarray, ...]:
@@ -575,7 +581,8 @@ def simulate_batch(variants: Sequence[Mapping[str, Any]], *, keep_results: bool 
             raise ConfigError(f"variant {i} labels its controller states {list(p.state_labels)}, variant 0 "
                               f"{list(p0.state_labels)}; a batch shares one set of state labels")
     R = len(plans)
-    _memory.require(*_recording(p0, R))  # every run's outputs at once (each is checked alone below too)
+    # every run's outputs, the batch's stacked arrays and, kept, the results' copies (each run is checked alone too)
+    _memory.require(*_recording(p0, R, copies=3 if keep_results else 2))
     outs = [_outputs(p) for p in plans]
     _run(plans[0], *outs[0])  # compiles (or loads) the driver and the law once, before any thread starts
     n_workers = max(1, min(os.cpu_count() or 1, R - 1) if workers is None else int(workers))
