@@ -39,7 +39,7 @@ _STOPPING = frozenset({int(signal.SIGINT), int(signal.SIGTERM)})
 
 def python_handles_sigint() -> bool:
     """True in the main thread when SIGINT has a Python handler (which cannot run while compiled code runs)."""
-    return threading.current_thread() is threading.main_thread() and callable(signal.getsignal(signal.SIGINT))
+    return threading.get_ident() == threading.main_thread().ident and callable(signal.getsignal(signal.SIGINT))
 
 
 def worth_a_thread(method: str, n_steps: float) -> bool:

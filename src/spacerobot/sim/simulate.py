@@ -297,27 +297,36 @@ def _result(plan: _Plan, T, Y, V, TAU, REF, info, raise_on_failure: bool) -> Sim
     )
 
 
-def _recording(plan: _Plan, runs: int = 1, copies: int = 2) -> tuple[float, str, str]:
-    """(bytes, what, advice) of ``runs`` recorded runs of ``plan``: T, Y, V, TAU, REF ``copies`` times (the
-    outputs and the result's copies; a batch that keeps its results stacks them once more)."""
+def _recording_bytes(plan: _Plan, runs: int = 1, copies: int = 2) -> int:
+    """Bytes of ``runs`` recorded runs of ``plan``: T, Y, V, TAU, REF ``copies`` times (the outputs and the
+    result's copies; a batch that keeps its results stacks them once more)."""
+    return runs * copies * 8 * plan.options.n_records * (1 + plan.y0.shape[0] + 5 * plan.m)
+
+
+def _require_memory(plan: _Plan, runs: int = 1, copies: int = 2) -> None:
+    need = _recording_bytes(plan, runs, copies)
+    if need >= _memory.SMALL:  # the message only when it may be needed (simulate's per-call cost)
+        _memory.require(need, *_recording_words(plan, runs))
+
+
+def _recording_words(plan: _Plan, runs: int = 1) -> tuple[str, str]:
     o = plan.options
-    n, ny = o.n_records, plan.y0.shape[0]
-    what = (f"recording {n:,} samples of {ny} states (t_final = {o.t_final:g} s every record_dt = {o.record_dt:g} s)"
-            + (f" for each of {runs:,} runs" if runs > 1 else ""))
+    what = (f"recording {o.n_records:,} samples of {plan.y0.shape[0]} states (t_final = {o.t_final:g} s every "
+            f"record_dt = {o.record_dt:g} s)" + (f" for each of {runs:,} runs" if runs > 1 else ""))
     advice = ("raise record_dt, shorten t_final, or compute the metrics in the loop (simulate_metrics), which keeps "
               "no trajectory")
-    return runs * copies * 8 * n * (1 + ny + 5 * plan.m), what, advice
+    return what, advice
 
 
 def _outputs(plan: _Plan) -> tuple[np.ndarray, ...]:
     """The run's preallocated outputs; a size the machine cannot give is refused before the run starts."""
-    need, what, advice = _recording(plan)
-    _memory.require(need, what, advice)
+    _require_memory(plan)
     try:
         return _allocate_outputs(plan)
     except MemoryError:  # less than the system said (a ulimit, another process): the same line
-        raise ConfigError(f"{what} would need about {_memory.gib(need)} of memory, more than this process can "
-                          f"allocate; {advice}") from None
+        what, advice = _recording_words(plan)
+        raise ConfigError(f"{what} would need about {_memory.gib(_recording_bytes(plan))} of memory, more than "
+                          f"this process can allocate; {advice}") from None
 
 
 def _allocate_outputs(plan: _Plan) -> tuple[np.ndarray, ...]:
@@ -582,7 +591,7 @@ def simulate_batch(variants: Sequence[Mapping[str, Any]], *, keep_results: bool 
                               f"{list(p0.state_labels)}; a batch shares one set of state labels")
     R = len(plans)
     # every run's outputs, the batch's stacked arrays and, kept, the results' copies (each run is checked alone too)
-    _memory.require(*_recording(p0, R, copies=3 if keep_results else 2))
+    _require_memory(p0, R, copies=3 if keep_results else 2)
     outs = [_outputs(p) for p in plans]
     _run(plans[0], *outs[0])  # compiles (or loads) the driver and the law once, before any thread starts
     n_workers = max(1, min(os.cpu_count() or 1, R - 1) if workers is None else int(workers))
