@@ -577,3 +577,20 @@ def test_a_scenario_file_names_the_key_of_a_refused_rtol() -> None:
     with pytest.raises(sr.ConfigError, match=r"solver\.rtol: 0\.5 must be between 1e-13 and 0\.1"):
         scenarios.load_shipped("pd", overrides=['solver.method="dopri5"', "solver.rtol=0.5", "solver.atol=1e-8"])
     scenarios.load_shipped("pd", overrides=['solver.method="dopri5"', "solver.rtol=0.1", "solver.atol=1e-8"])
+
+
+def test_a_lost_positive_definiteness_says_whether_the_step_or_the_robot_is_to_blame() -> None:
+    """A 50-link arm under MBFT at dt = 1e-4 ran its angles to 1e15 within one RK4 step, and the run said only "the
+    mass matrix lost positive definiteness", though the arm's mass matrix is fine (found by a user probe). The
+    message now says it is positive definite at the last record, so the step is to blame; the independent check
+    is the mass matrix's smallest eigenvalue there (0.38 > 0)."""
+    n = 50
+    arm = sr.Robot(masses=[40.0] + [4.0] * n, inertias=[16.67] + [1.5] * n, lengths=[1.0] * (n + 1),
+                   com_offsets=[0.5] * (n + 1))
+    res = simulate(arm, sr.MBFT.paper(arm), q0=[0.1] * (n + 1), t_final=0.01, dt=1e-4, record_dt=1e-4)
+    assert res.status == "diverged"
+    assert "the mass matrix lost positive definiteness; it is positive definite at the last record (t = 0.0001 s)" \
+        in res.message and "try a smaller dt" in res.message
+    assert np.linalg.eigvalsh(arm.mass_matrix(res.q[-1])).min() > 0.1
+    other = simulate(ROBOT, sr.PD(kp=1e8, kd=1e7), q0=[0.3, 0.2, 0.1], t_final=0.5, dt=1e-2, state_limit=1e300)
+    assert other.status == "diverged" and "positive definite" not in other.message  # another cause: no hint

@@ -34,6 +34,7 @@ from ..errors import (
     UnknownKeywordError,
 )
 from ..model import Robot
+from ..model.kernels import mass_matrix_into
 from ..reference import REFERENCE_SIGNATURE, Reference, SumOfSines
 from ..result import SimulationResult, read_only_fields, table_dict
 from . import contract, driver, interrupt, streaming
@@ -265,6 +266,19 @@ def _law_raised(exc: BaseException | None) -> ConfigError:
     return ConfigError(f"the controller's compiled law raised {type(exc).__name__} during the run: {text}")
 
 
+def _singular_mass_hint(rp: np.ndarray, q: np.ndarray, t: float) -> str:
+    """What a lost positive definiteness means, judged at the last recorded state: there D(q) is fine when the
+    state ran away inside a step (an unstable step: a 50-link arm at dt = 1e-4 reached angles of 1e15 within one),
+    or not, when the robot itself is singular to rounding."""
+    D = np.zeros((q.shape[0], q.shape[0]))
+    mass_matrix_into(rp, np.ascontiguousarray(q), D)
+    if np.all(np.isfinite(D)) and np.linalg.eigvalsh(D).min() > 0.0:
+        return (f"; it is positive definite at the last record (t = {t:.6g} s): the state ran away within a step, "
+                "typically a step too large for this loop (a numerical instability): try a smaller dt, or dopri5")
+    return (f"; it is not positive definite at the last record (t = {t:.6g} s) either: the robot's parameters "
+            "make it singular to rounding there")
+
+
 def _message(status: int, cause: int, t_stop: float) -> str:
     if status == driver.ST_OK:
         return ""
@@ -282,6 +296,8 @@ def _result(plan: _Plan, T, Y, V, TAU, REF, info, raise_on_failure: bool) -> Sim
     m = plan.m
     msg = _message(status, cause, t_stop)
     _, noise, quanta, _, _ = plan.env
+    if cause == driver.CAUSE_SINGULAR_MASS and k >= 1:
+        msg += _singular_mass_hint(plan.rp, Y[k - 1, :m], float(T[k - 1]))
     if cause == driver.CAUSE_BARRIER_SAMPLED and (noise.shape[0] > 0 or quanta.shape[0] > 0):
         msg += ("; it saw the measured state, with noise or quantisation: the true error (res.e) may still be "
                 "inside the funnel")
