@@ -66,3 +66,14 @@ def test_a_variant_that_is_not_a_dict_is_reported_as_such(variant):
 def test_a_variant_with_a_typo_is_still_an_unknown_argument():  # negative control: dicts reach the keyword check
     with pytest.raises(ConfigError, match=r"variant 0: unknown argument\(s\) \['q00'\]"):
         simulate_batch([{"q00": Q0S[0]}], **COMMON)
+
+
+def test_indexing_past_the_runs_says_which_runs_there_are_and_iteration_still_ends() -> None:
+    """batch[5] of a 2-run batch was a bare "tuple index out of range" (found by a user probe). Still an
+    IndexError, which iteration relies on (the negative control: list(batch) ends at the last run)."""
+    batch = simulate_batch([{"q0": q} for q in Q0S[:2]], **COMMON)
+    with pytest.raises(IndexError, match=r"^run 5 of a batch of 2 runs \(0 to 1, or negative from the end\)$"):
+        batch[5]
+    with pytest.raises(TypeError, match="indexed by a run number"):
+        batch["q"]  # type: ignore[index]
+    assert len(list(batch)) == 2 and batch[-1] is batch.results[1]

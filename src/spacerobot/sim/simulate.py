@@ -514,7 +514,13 @@ class BatchResult:
         """Run i as a full :class:`SimulationResult` (needs ``keep_results=True``)."""
         if not self.results:
             raise ConfigError("this batch was run with keep_results=False; use its stacked arrays or to_dataframe()")
-        return self.results[i]
+        try:
+            return self.results[i]
+        except IndexError:  # still an IndexError (iteration relies on it), saying which runs there are
+            raise IndexError(f"run {i} of a batch of {len(self.results)} runs (0 to {len(self.results) - 1}, or "
+                             "negative from the end)") from None
+        except TypeError:
+            raise TypeError(f"a batch is indexed by a run number (an int), got {type(i).__name__}") from None
 
     @property
     def e(self) -> np.ndarray:
