@@ -327,3 +327,32 @@ def test_a_folder_a_kill_moved_aside_mid_commit_is_put_back_by_the_next_run(tmp_
     shutil.rmtree(out)
     tmp_sibling(out).rmdir()
     assert not out.exists() and not cut.exists()  # not brought back; the garbage is gone
+
+
+def test_a_damaged_result_file_is_refused_without_leaving_the_file_open(tmp_path):
+    """Loading a damaged archive left NumPy's file handle open (a ResourceWarning; found by a user probe). The
+    file is now opened by SimulationResult.load itself. Negative control: NumPy's own np.load on the same file
+    leaks, so the check can see a leak."""
+    import contextlib
+    import gc
+    import warnings
+
+    import numpy as np
+
+    from spacerobot import ConfigError, SimulationResult
+
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"PK\x03\x04garbage")
+
+    def leaks(fn) -> bool:
+        with warnings.catch_warnings(record=True) as seen:
+            warnings.simplefilter("always")
+            with contextlib.suppress(Exception):  # the refusal itself is checked below
+                fn()
+            gc.collect()
+        return any(issubclass(w.category, ResourceWarning) for w in seen)
+
+    with pytest.raises(ConfigError, match="is not a spacerobot result file"):
+        SimulationResult.load(bad)
+    assert not leaks(lambda: SimulationResult.load(bad))
+    assert leaks(lambda: np.load(bad, allow_pickle=False))

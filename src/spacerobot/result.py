@@ -279,7 +279,8 @@ class SimulationResult:
                 raise ConfigError(f"no result file at {p}{tried}")
         _check_is_archive(p)
         try:
-            with np.load(p, allow_pickle=False) as data:
+            # the file opened here, not by np.load: NumPy leaves its own handle open when the archive is damaged
+            with open(p, "rb") as fh, np.load(fh, allow_pickle=False) as data:
                 if "header" not in data.files:
                     raise ConfigError(f"{p} is a NumPy .npz archive but not a spacerobot result file (it has no "
                                       f"header; results are written by `spacerobot run` or SimulationResult.save)")
