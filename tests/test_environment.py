@@ -274,3 +274,23 @@ def test_a_sample_period_as_long_as_the_run_warns() -> None:
         sr.simulate(ROBOT, PD, HOLD, q0=Q0, t_final=0.2, dt=1e-3, sample_period=0.1)  # two samples: no warning
         with sr.errors.warm_up_run():
             sr.simulate(ROBOT, PD, HOLD, q0=Q0, t_final=1e-3, dt=1e-3, sample_period=2e-3)  # a warm-up is silent
+
+
+def test_a_reference_faster_than_the_rk4_step_warns_as_a_disturbance_does() -> None:
+    """A sum-of-sines disturbance faster than rk4's step warned (it aliases); a reference at the same frequency ran
+    without a word (found by a user probe). Both warn now. Negative controls: a slow reference, and the fast one
+    under dopri5, which follows it."""
+    import warnings
+
+    from spacerobot.errors import ResolutionWarning
+
+    fast = sr.SumOfSines(amplitude=0.1, frequency=2000.0)
+    with pytest.warns(ResolutionWarning, match=r"the reference has a term at 2000 rad/s .* it aliases"):
+        sr.simulate(ROBOT, PD, fast, q0=np.zeros(3), t_final=0.01, dt=1e-3)
+    with pytest.warns(ResolutionWarning, match=r"the disturbance has a term at 2000 rad/s"):
+        sr.simulate(ROBOT, PD, q0=np.zeros(3), t_final=0.01, dt=1e-3,
+                    environment=sr.Environment(disturbance=sr.Disturbance.sinusoid([1.0, 0.0, 0.0], 2000.0)))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ResolutionWarning)
+        sr.simulate(ROBOT, PD, sr.SumOfSines(amplitude=0.1, frequency=1.0), q0=np.zeros(3), t_final=0.01, dt=1e-3)
+        sr.simulate(ROBOT, PD, fast, q0=np.zeros(3), t_final=0.001, method="dopri5", rtol=1e-6, atol=1e-8)

@@ -105,7 +105,7 @@ def _plan(
     if environment.needs_sampling and opts.sample_period is None:
         raise ConfigError("measurement noise and input delay act on a sampled controller: set sample_period "
                           "(rk4)")
-    _resolution_warnings(environment, opts)
+    _resolution_warnings(environment, opts, reference)
     delay = environment.delay_samples
     if delay > 0 and opts.sample_period is not None and delay >= samples_before(opts.t_final, opts.sample_period):
         warnings.warn(f"the input delay of {delay} samples ({delay * opts.sample_period:g} s) is at least as long "
@@ -170,13 +170,18 @@ def _compile_first_use(controller: Controller, reference: Reference, opts: Solve
                                 sampled=opts.zoh_every > 0))
 
 
-def _resolution_warnings(environment: Environment, opts: SolverOptions) -> None:
-    """Warn (:class:`~spacerobot.errors.ResolutionWarning`) when the time grid cannot resolve the set-up."""
-    d = environment.disturbance
-    if d is not None and opts.method == "rk4" and d.frequency.size and np.any(d.amplitude != 0.0):
+def _resolution_warnings(environment: Environment, opts: SolverOptions, reference: Reference) -> None:
+    """Warn (:class:`~spacerobot.errors.ResolutionWarning`) when the time grid cannot resolve the set-up: a
+    disturbance or a sum-of-sines reference with a term faster than rk4's step follows (w dt > 1)."""
+    sources = [("disturbance", environment.disturbance)]
+    if isinstance(reference, SumOfSines):  # the reference aliased silently where a disturbance warned
+        sources.append(("reference", reference))
+    for what, d in sources:
+        if d is None or opts.method != "rk4" or not d.frequency.size or not np.any(d.amplitude != 0.0):
+            continue
         w = float(np.max(np.abs(d.frequency[d.amplitude != 0.0])))
         if w * opts.dt > 1.0:  # fewer than 2 pi steps per period: rk4 samples the term, it does not follow it
-            warnings.warn(f"the disturbance has a term at {w:g} rad/s ({w / (2 * np.pi):g} Hz), faster than rk4's "
+            warnings.warn(f"the {what} has a term at {w:g} rad/s ({w / (2 * np.pi):g} Hz), faster than rk4's "
                           f"step dt = {opts.dt:g} s resolves ({2 * np.pi / (w * opts.dt):.2g} steps per period, "
                           "fewer than 2 pi): it aliases; use a smaller dt (below 1/omega) or dopri5",
                           ResolutionWarning, stacklevel=4)
