@@ -60,8 +60,9 @@ def _tmp_pattern(out: Path, kind: str = "tmp") -> re.Pattern[str]:
     return re.compile(rf"^\.{re.escape(out.name)}\.{kind}-(\d+)-([A-Za-z0-9]*)-")
 
 
-def _stale_siblings(out: Path, kind: str) -> list[Path]:
-    """The ``.NAME.<kind>-PID-HOST-*`` folders next to ``out`` made on this machine by processes that are gone."""
+def _stale_siblings(out: Path, kind: str) -> list[tuple[Path, int]]:
+    """The ``.NAME.<kind>-PID-HOST-*`` folders next to ``out`` made on this machine by processes that are gone,
+    each with that pid."""
     pat, host, found = _tmp_pattern(out, kind), _host_tag(), []
     try:
         entries = list(out.parent.iterdir())
@@ -71,9 +72,10 @@ def _stale_siblings(out: Path, kind: str) -> list[Path]:
         mt = pat.match(p.name)
         if mt is None or not p.is_dir() or p.is_symlink() or mt.group(2) != host:
             continue
-        if int(mt.group(1)) == os.getpid() or _process_alive(int(mt.group(1))):
+        pid = int(mt.group(1))
+        if pid == os.getpid() or _process_alive(pid):
             continue
-        found.append(p)
+        found.append((p, pid))
     return found
 
 
@@ -86,10 +88,9 @@ def restore_interrupted_commit(out: Path) -> Path | None:
     the folder restored."""
     if out.exists():
         return None
-    pending = {int(_tmp_pattern(out).match(t.name).group(1)) for t in _stale_siblings(out, "tmp")}  # type: ignore[union-attr]
+    pending = {pid for _, pid in _stale_siblings(out, "tmp")}
     restored = None
-    for old in sorted(_stale_siblings(out, "old"), key=lambda p: p.stat().st_mtime, reverse=True):
-        pid = int(_tmp_pattern(out, "old").match(old.name).group(1))  # type: ignore[union-attr]
+    for old, pid in sorted(_stale_siblings(out, "old"), key=lambda op: op[0].stat().st_mtime, reverse=True):
         if restored is None and pid in pending and (old / FILE_LIST).is_file():
             try:
                 os.replace(old, out)
@@ -120,7 +121,7 @@ def remove_stale_tmp(out: Path) -> list[Path]:
     in its name). Folders of live processes (a run writing into the same destination right now) and folders
     made on other machines (a shared file system) are left alone. Returns the removed folders.
     """
-    removed = _stale_siblings(out, "tmp")
+    removed = [p for p, _ in _stale_siblings(out, "tmp")]
     for p in removed:
         shutil.rmtree(p, ignore_errors=True)
     return removed

@@ -286,9 +286,20 @@ OVERSHOOT_FRACTION = 0.1
 
 def _warn_overshoot(cs: Any, times: np.ndarray, vals: np.ndarray) -> None:
     """Warn when the spline swings well outside its samples: a step in the table (two samples 1 ms apart among
-    1 s ones) made a not-a-knot spline through values in [0, 1] reach 74,332 rad, and the run said ok."""
-    x = np.linspace(times[:-1], times[1:], 33, axis=1).ravel()  # 33 points on every interval (ends included)
-    y = cs(x)
+    1 s ones) made a not-a-knot spline through values in [0, 1] reach 74,332 rad, and the run said ok.
+
+    Each piece's extremes are exact: its ends (the samples) and the roots of its derivative inside the interval.
+    """
+    c0, c1, c2, c3 = cs.c  # piece k, coordinate i: c0 x^3 + c1 x^2 + c2 x + c3 for x in [0, h_k]
+    h = np.diff(times)[:, None]
+    with np.errstate(all="ignore"):
+        disc = np.sqrt(np.maximum(c1 * c1 - 3.0 * c0 * c2, 0.0))
+        roots = [(-c1 + disc) / (3.0 * c0), (-c1 - disc) / (3.0 * c0), -c2 / (2.0 * c1)]  # cubic, cubic, quadratic
+    y = [vals]
+    for x in roots:
+        x = np.where(np.isfinite(x) & (x > 0.0) & (x < h), x, 0.0)  # outside the piece: its start, a sample
+        y.append(((c0 * x + c1) * x + c2) * x + c3)
+    y = np.concatenate(y, axis=0)
     lo, hi = vals.min(axis=0), vals.max(axis=0)
     span = np.maximum(hi - lo, 1e-3)  # rad: a constant column is judged against 1 mrad
     out = np.maximum(y.max(axis=0) - hi, lo - y.min(axis=0)) / span

@@ -248,6 +248,8 @@ def done_chunks(out: str | os.PathLike[str], spec: CampaignSpec) -> set[int]:
         raise ConfigError(f"{d / RUNS} holds files that are not shards of this campaign ({', '.join(stray[:3])}"
                           f"{more}; its shards are chunk-00000 to chunk-{spec.n_chunks - 1:05d}): move them out")
     done = set()
+    names = [c.name for c in spec.columns]
+    drawn: np.ndarray | None = None  # every run's draws, made once (a Latin hypercube or Sobol design is whole)
     for k in range(spec.n_chunks):
         p = shard_path(d, k)
         if not p.is_file():
@@ -260,8 +262,9 @@ def done_chunks(out: str | os.PathLike[str], spec: CampaignSpec) -> set[int]:
                 raise ConfigError(f"{p}: holds runs {_span(runs)}, but chunk {k} is runs {want.start}..{want.stop - 1} "
                                   f"(the shard was overwritten or copied); {again}")
             # the same ids can come from another campaign with the same chunking (a copied shard): its draws tell
-            names = [c.name for c in spec.columns]
-            if not np.array_equal(shard_values(p, names), spec.draws(np.arange(want.start, want.stop)).astype(float)):
+            if drawn is None:
+                drawn = spec.draws(np.arange(spec.runs)).astype(float)
+            if not np.array_equal(shard_values(p, names), drawn[want.start:want.stop]):
                 raise ConfigError(f"{p}: holds runs {_span(runs)} with other draws than this campaign's (the shard "
                                   f"was copied from another campaign); {again}")
             done.add(k)
